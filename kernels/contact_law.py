@@ -1,0 +1,342 @@
+"""The rollsim contact law: every term, in the order the kernels evaluate it.
+
+One implementation serves sphere-sphere and sphere-wall contacts.  The functions
+are ``@wp.func`` closures generated per :class:`ContactLaw` (the compile-time
+choice of sub-models and the floating-point precision) by
+:func:`make_contact_law`; continuous coefficients (k, c, mu, mu_r, ...) are
+runtime data in a :class:`PairParams` ``wp.struct``.
+
+Conventions (contact between particle i and j, or i and a plane wall):
+
+* ``n`` is the unit normal pointing from j to i (wall: the wall normal);
+  overlap ``d = R_i + R_j - |x_i - x_j| > 0`` (wall: ``d = R_i - (x_i - p).n``).
+* Effective radius ``R* = R_i R_j / (R_i + R_j)`` (wall: ``R* = R_i``).
+* Lever arms ``a_i = R_i - d/2`` and ``a_j = R_j - d/2``: the contact point is
+  the middle of the overlap, for a wall too (LAMMPS/LIGGGHTS ``cr = r - d/2``).
+* Relative velocity of i with respect to j at the contact point
+  ``v_rel = v_i + w_i x (-a_i n) - v_j - w_j x (a_j n)``,
+  ``v_n = v_rel . n`` (negative while approaching), ``v_t = v_rel - v_n n``.
+* Relative rolling angular velocity ``w_roll = (w_i - w_j) - ((w_i - w_j).n) n``
+  (torsion excluded).
+* Forces and torques returned are those **on i**; j receives ``-F`` and the
+  torque ``(-a_j n) x F_t - M``.
+
+Sub-models (each cites its source in its docstring):
+
+* normal: linear spring-dashpot without tension (Cundall & Strack 1979),
+* tangential: incremental spring with history, dashpot and Coulomb slider
+  (Cundall & Strack 1979; LIGGGHTS ``tangential history``),
+* rolling: ``none``, ``cdt`` (Zhou et al. 1999), ``viscous`` (Zhou et al. 1999,
+  capped), ``epsd`` (Ai, Chen, Rotter & Ooi 2011), ``paper`` (the source paper:
+  rolling spring, rolling damper and rolling slider with plastic memory).
+"""
+
+
+import dataclasses
+import functools
+
+import warp as wp
+
+# Rolling-model codes stored per material pair (PairParams.rolling_model).
+ROLL_NONE = 0
+ROLL_CDT = 1
+ROLL_VISCOUS = 2
+ROLL_EPSD = 3
+ROLL_PAPER = 4
+ROLLING_CODES = {"none": ROLL_NONE, "cdt": ROLL_CDT, "viscous": ROLL_VISCOUS, "epsd": ROLL_EPSD, "paper": ROLL_PAPER}
+ROLLING_WITH_SPRING = ("epsd", "paper")
+
+# Contact-width rule of the ``paper`` model (PairParams.width_rule).
+WIDTH_CHORD = 0  # B = 2 a, a = radius of the overlap lens (exact geometric chord)
+WIDTH_HERTZ = 1  # B = 2 sqrt(R* d), the Hertz contact diameter
+WIDTH_FIXED = 2  # B = PairParams.width (a user length)
+WIDTH_CODES = {"chord": WIDTH_CHORD, "hertz": WIDTH_HERTZ, "fixed": WIDTH_FIXED}
+
+# A stand-in for an infinite rolling limit ("no slider") that stays finite in float32.
+NO_LIMIT = 1.0e30
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactLaw:
+    """Compile-time choice of sub-models; the cache key of every kernel factory.
+
+    precision   "float32" | "float64"
+    tangential  False: no tangential force at all; True: spring + dashpot + slider with history
+    rolling     sorted tuple of the rolling models the scene's pairs use, without "none"
+                (empty: no rolling resistance is compiled in)
+    pairs       True when particle-particle contacts exist (more than one particle)
+    """
+
+    precision: str = "float64"
+    tangential: bool = True
+    rolling: tuple[str, ...] = ()
+    pairs: bool = False
+
+    @property
+    def rotation(self) -> bool:
+        """Angular state is needed only when a tangential force or a rolling torque exists."""
+        return self.tangential or bool(self.rolling)
+
+    @property
+    def rolling_spring(self) -> bool:
+        """A per-contact rolling spring is needed only by ``epsd`` and ``paper``."""
+        return any(m in ROLLING_WITH_SPRING for m in self.rolling)
+
+    @property
+    def float_type(self):
+        return wp.float64 if self.precision == "float64" else wp.float32
+
+
+@functools.cache
+def make_pair_params_struct(float_type):
+    """``PairParams``: runtime coefficients of one material pair, SI units.
+
+    kn [N/m], kt [N/m], cn [N s/m], ct [N s/m], mu [-]; rolling_model (code);
+    mu_r [-] (cdt, viscous, epsd: limit mu_r R* F_n); eta_r [-] (epsd damping ratio);
+    c_r [N m s/rad] (viscous, paper: absolute rolling damping); gamma [-] (paper
+    stiffness coefficient); zeta_r [-] (paper limit factor); width_rule (code) and
+    width [m] (paper contact width B when width_rule is fixed).
+    """
+    ft = float_type
+
+    @wp.struct
+    class PairParams:
+        kn: ft
+        kt: ft
+        cn: ft
+        ct: ft
+        mu: ft
+        rolling_model: wp.int32
+        mu_r: ft
+        eta_r: ft
+        c_r: ft
+        gamma: ft
+        zeta_r: ft
+        width_rule: wp.int32
+        width: ft
+
+    return PairParams
+
+
+@functools.cache
+def make_contact_law(law: ContactLaw):
+    """Build the ``@wp.func`` sub-models for ``law``; returns a namespace of them."""
+    ft = law.float_type
+    vec3 = wp.types.vector(3, ft)
+    PairParams = make_pair_params_struct(ft)
+    models = law.rolling
+    single_model = len(models) == 1
+
+    @wp.func
+    def project_tangent(s: vec3, n: vec3):
+        """Rotate a history vector into the current tangent plane, keeping its length.
+
+        s' = (s - (s.n) n) |s| / |s - (s.n) n|   (LIGGGHTS ``tangential history``; Luding 2008).
+        """
+        st = s - wp.dot(s, n) * n
+        lt = wp.length(st)
+        out = vec3(ft(0.0), ft(0.0), ft(0.0))
+        if lt > ft(0.0):
+            out = st * (wp.length(s) / lt)
+        return out
+
+    @wp.func
+    def normal_linear(d: ft, vn: ft, kn: ft, cn: ft):
+        """Linear spring-dashpot normal force without tension (Cundall & Strack 1979).
+
+        F_n = max(0, k_n d - c_n v_n); v_n < 0 while the particles approach.
+        """
+        return wp.max(ft(0.0), kn * d - cn * vn)
+
+    @wp.func
+    def tangential_history(s: vec3, n: vec3, vt: vec3, dt: ft, kt: ft, ct: ft, mu: ft, fn: ft):
+        """Tangential spring, dashpot and Coulomb slider (Cundall & Strack 1979).
+
+        s <- project(s) + v_t dt;  F_t = -k_t s - c_t v_t;
+        if |F_t| > mu F_n:  F_t <- mu F_n F_t/|F_t|  and  s <- -F_t / k_t
+        (the slider: the spring is left exactly at the limit, so a sliding contact
+        carries only the Coulomb force; the dashpot is inactive while sliding, as in
+        LIGGGHTS, but unlike LIGGGHTS the stick test includes the dashpot, so
+        |F_t| <= mu F_n always holds).  Returns (F_t on i, new s).
+        """
+        s1 = project_tangent(s, n) + vt * dt
+        f = -kt * s1 - ct * vt
+        fmax = mu * fn
+        mag = wp.length(f)
+        if mag > fmax:
+            if mag > ft(0.0):
+                f = f * (fmax / mag)
+            if kt > ft(0.0):
+                s1 = -f / kt
+        return f, s1
+
+    @wp.func
+    def rolling_cdt(w_roll: vec3, m_max: ft):
+        """Constant directional torque (Zhou, Wright, Yang, Xu & Yu 1999, model A; LIGGGHTS ``cdt``).
+
+        M = -M_max w_roll/|w_roll|,  M_max = mu_r R* F_n.  No static equilibrium:
+        after the stop the torque flips with w_roll every step (a known defect).
+        """
+        mag = wp.length(w_roll)
+        m = vec3(ft(0.0), ft(0.0), ft(0.0))
+        if mag > ft(0.0):
+            m = w_roll * (-m_max / mag)
+        return m
+
+    @wp.func
+    def rolling_viscous(w_roll: vec3, c_r: ft, m_max: ft):
+        """Viscous rolling torque, capped (Zhou et al. 1999, model B, with the plastic cap).
+
+        M = -c_r w_roll, scaled to |M| = M_max = mu_r R* F_n when larger.
+        """
+        m = -c_r * w_roll
+        mag = wp.length(m)
+        if mag > m_max:
+            m = m * (m_max / mag)
+        return m
+
+    @wp.func
+    def rolling_epsd(r: vec3, n: vec3, w_roll: vec3, dt: ft, k_r: ft, c_r: ft, m_max: ft):
+        """Elastic-plastic spring-dashpot (Ai, Chen, Rotter & Ooi 2011, Powder Technol. 206:269, eqs 6-12; LIGGGHTS ``epsd``).
+
+        r <- project(r) + w_roll dt;  M_k = -k_r r;  if |M_k| > M_max: M_k <- M_max M_k/|M_k|,
+        r <- -M_k/k_r (plastic, damping off: Ai's f = 0);  else M = M_k - c_r w_roll.
+        k_r = 2.25 k_n mu_r^2 R*^2, c_r = eta_r 2 sqrt(I_r k_r), M_max = mu_r R* F_n (set by the caller).
+        Returns (M on i, new r).
+        """
+        r1 = project_tangent(r, n) + w_roll * dt
+        mk = -k_r * r1
+        mag = wp.length(mk)
+        m = mk
+        if mag > m_max:
+            m = mk * (m_max / mag)
+            r1 = -m / k_r
+        else:
+            m = mk - c_r * w_roll
+        return m, r1
+
+    @wp.func
+    def rolling_paper(r: vec3, n: vec3, w_roll: vec3, dt: ft, k_r: ft, c_r: ft, m_max: ft):
+        """The source paper's rolling law: M = min(K_r d_r - C_r w, mu_r F_n) with plastic memory.
+
+        r <- project(r) + w_roll dt;  M = -K_r r - C_r w_roll;  if |M| > M_max:
+        M <- M_max M/|M| and r <- -M/K_r (the spring keeps only the limit, so the slider has
+        plastic memory and a finite stopping distance exists).  The cap applies to the total
+        (spring + damper), as the paper's min() is written.  K_r = gamma k_n d R*,
+        M_max = (B zeta_r / 2) F_n, set by the caller.  Returns (M on i, new r).
+        """
+        r1 = project_tangent(r, n) + w_roll * dt
+        m = -k_r * r1 - c_r * w_roll
+        mag = wp.length(m)
+        if mag > m_max:
+            m = m * (m_max / mag)
+            if k_r > ft(0.0):
+                r1 = -m / k_r
+        return m, r1
+
+    @wp.func
+    def contact_width(ri: ft, rj: ft, is_wall: wp.bool, d: ft, rstar: ft, rule: wp.int32, width: ft):
+        """Contact width B of the ``paper`` model (the paper leaves B undefined).
+
+        chord: B = 2a, a the radius of the overlap lens.  For spheres at distance
+        D = R_i + R_j - d the cap height on i is h = d (2 R_j - d) / (2 D), a^2 = h (2 R_i - h)
+        (cancellation-free form); for a wall h = d, a^2 = d (2 R_i - d).
+        hertz: B = 2 sqrt(R* d).  fixed: B = width.
+        """
+        b = width
+        if rule == WIDTH_CHORD:
+            h = d
+            if not is_wall:
+                h = d * (ft(2.0) * rj - d) / (ft(2.0) * (ri + rj - d))
+            b = ft(2.0) * wp.sqrt(wp.max(h * (ft(2.0) * ri - h), ft(0.0)))
+        elif rule == WIDTH_HERTZ:
+            b = ft(2.0) * wp.sqrt(rstar * d)
+        return b
+
+    @wp.func
+    def rolling_torque(
+        p: PairParams, r: vec3, n: vec3, w_roll: vec3, dt: ft, d: ft, fn: ft,
+        ri: ft, rj: ft, is_wall: wp.bool, rstar: ft, inertia_r: ft,
+    ):
+        """Dispatch to the rolling models compiled into this law; returns (M on i, new r).
+
+        With one model in the law there is no runtime branch; otherwise the pair's
+        ``rolling_model`` code selects among the compiled ones only.
+        """
+        m = vec3(ft(0.0), ft(0.0), ft(0.0))
+        r1 = r
+        code = p.rolling_model
+        if wp.static("cdt" in models):
+            if wp.static(single_model) or code == ROLL_CDT:
+                m = rolling_cdt(w_roll, p.mu_r * rstar * fn)
+        if wp.static("viscous" in models):
+            if wp.static(single_model) or code == ROLL_VISCOUS:
+                m = rolling_viscous(w_roll, p.c_r, p.mu_r * rstar * fn)
+        if wp.static("epsd" in models):
+            if wp.static(single_model) or code == ROLL_EPSD:
+                k_r = ft(2.25) * p.kn * p.mu_r * p.mu_r * rstar * rstar
+                c_r = p.eta_r * ft(2.0) * wp.sqrt(inertia_r * k_r)
+                m, r1 = rolling_epsd(r, n, w_roll, dt, k_r, c_r, p.mu_r * rstar * fn)
+        if wp.static("paper" in models):
+            if wp.static(single_model) or code == ROLL_PAPER:
+                k_r = p.gamma * p.kn * d * rstar
+                b = contact_width(ri, rj, is_wall, d, rstar, p.width_rule, p.width)
+                m, r1 = rolling_paper(r, n, w_roll, dt, k_r, p.c_r, ft(0.5) * b * p.zeta_r * fn)
+        return m, r1
+
+    @wp.func
+    def contact_pair(
+        p: PairParams, n: vec3, d: ft,
+        ri: ft, rj: ft, is_wall: wp.bool,
+        vi: vec3, wi: vec3, vj: vec3, wj: vec3,
+        inertia_r: ft, s: vec3, r: vec3, dt: ft,
+    ):
+        """Evaluate one contact: normal, then tangential, then rolling.
+
+        Returns (F on i, F_t on i, M on i, new shear spring s, new rolling spring r, a_i, a_j).
+        The torque on i is (-a_i n) x F_t + M; on j, (-a_j n) x F_t - M.
+        inertia_r is the rolling inertia I_r = [1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2)]^-1
+        (used by epsd damping only).
+        """
+        half = ft(0.5)
+        ai = ri - half * d
+        aj = rj - half * d
+        rstar = ri
+        if not is_wall:
+            rstar = ri * rj / (ri + rj)
+        else:
+            aj = ft(0.0)
+        v_rel = vi - vj
+        if wp.static(law.rotation):
+            v_rel = v_rel + wp.cross(wi, -ai * n) - wp.cross(wj, aj * n)
+        vn = wp.dot(v_rel, n)
+        fn = normal_linear(d, vn, p.kn, p.cn)
+        f = fn * n
+        f_t = vec3(ft(0.0), ft(0.0), ft(0.0))
+        m = vec3(ft(0.0), ft(0.0), ft(0.0))
+        s1 = s
+        r1 = r
+        if wp.static(law.tangential):
+            vt = v_rel - vn * n
+            f_t, s1 = tangential_history(s, n, vt, dt, p.kt, p.ct, p.mu, fn)
+            f = f + f_t
+        if wp.static(len(models) > 0):
+            w_rel = wi - wj
+            w_roll = w_rel - wp.dot(w_rel, n) * n
+            m, r1 = rolling_torque(p, r, n, w_roll, dt, d, fn, ri, rj, is_wall, rstar, inertia_r)
+        return f, f_t, m, s1, r1, ai, aj
+
+    return dict(
+        vec3=vec3,
+        PairParams=PairParams,
+        project_tangent=project_tangent,
+        normal_linear=normal_linear,
+        tangential_history=tangential_history,
+        rolling_cdt=rolling_cdt,
+        rolling_viscous=rolling_viscous,
+        rolling_epsd=rolling_epsd,
+        rolling_paper=rolling_paper,
+        contact_width=contact_width,
+        rolling_torque=rolling_torque,
+        contact_pair=contact_pair,
+    )

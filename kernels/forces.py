@@ -1,0 +1,270 @@
+"""Contact-force assembly: one thread per particle gathers all of its contacts.
+
+Each particle owns a fixed number K of contact slots (``contact_id (N, K)``,
+``contact_shear (N, K) vec3``, ``contact_roll (N, K) vec3``).  A slot holds the
+key of the contact partner (particle index ``j >= 0``; wall ``w`` as ``-2 - w``;
+``-1`` = free) and the springs of that contact.  A contact that persists keeps
+its slot and springs, one that opens frees its slot, a new one takes the first
+free slot starting from zero springs.  A contact that finds no free slot sets
+``overflow[0]`` (the host reports it; nothing is dropped silently).
+
+Particle-particle contacts are evaluated twice, once by each particle, always
+from the lower index's point of view (n from the higher to the lower index), so
+both copies of the springs stay bitwise identical, Newton's third law holds
+exactly and the result does not depend on thread order (no atomics).
+
+Candidates: every wall, and (when ``law.pairs``) every other particle — an exact
+O(N^2) search, the brute-force reference for the hash-grid search.
+"""
+
+
+import functools
+
+import warp as wp
+
+from .contact_law import ContactLaw, make_contact_law
+
+FLAG_ACTIVE = 1
+FLAG_FIXED = 2
+SLOT_FREE = -1
+
+
+@wp.func
+def wall_key(w: int):
+    """History key of wall ``w`` (distinct from particle indices and from a free slot)."""
+    return -2 - w
+
+
+@functools.cache
+def make_force_kernel(law: ContactLaw):
+    """Kernel factory: the force kernel specialised for ``law`` (cached per law)."""
+    ft = law.float_type
+    cl = make_contact_law(law)
+    vec3 = cl["vec3"]
+    PairParams = cl["PairParams"]
+    contact_pair = cl["contact_pair"]
+
+    @wp.func
+    def find_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int):
+        found = int(-1)
+        for k in range(k_max):
+            if found < 0 and contact_id[i, k] == key:
+                found = k
+        return found
+
+    @wp.func
+    def take_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int, overflow: wp.array(dtype=wp.int32)):
+        slot = find_slot(contact_id, i, key, k_max)
+        if slot < 0:
+            slot = find_slot(contact_id, i, SLOT_FREE, k_max)
+            if slot < 0:
+                overflow[0] = 1
+            else:
+                contact_id[i, slot] = key
+        return slot
+
+    @wp.func
+    def rolling_inertia(inv_m: ft, inv_i: ft, rad: ft):
+        # I + m R^2 of one sphere, from its inverse mass and inverse inertia
+        val = ft(0.0)
+        if inv_m > ft(0.0):
+            val = ft(1.0) / inv_i + rad * rad / inv_m
+        return val
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def contact_forces(
+        # Model:
+        particle_count: int,
+        particle_radius: wp.array(dtype=ft),
+        particle_inv_mass: wp.array(dtype=ft),
+        particle_inv_inertia: wp.array(dtype=ft),
+        particle_material: wp.array(dtype=wp.int32),
+        particle_flags: wp.array(dtype=wp.int32),
+        wall_count: int,
+        wall_point: wp.array(dtype=vec3),
+        wall_normal: wp.array(dtype=vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        material_count: int,
+        pair_params: wp.array(dtype=PairParams),
+        dt: ft,
+        # State in:
+        particle_x_in: wp.array(dtype=vec3),
+        particle_v_in: wp.array(dtype=vec3),
+        particle_omega_in: wp.array(dtype=vec3),
+        # Contact history (in and out, row i owned by thread i):
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_shear: wp.array2d(dtype=vec3),
+        contact_roll: wp.array2d(dtype=vec3),
+        # State out:
+        particle_f_out: wp.array(dtype=vec3),
+        particle_t_out: wp.array(dtype=vec3),
+        contact_count_out: wp.array(dtype=wp.int32),
+        overflow_out: wp.array(dtype=wp.int32),
+    ):
+        i = wp.tid()
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        f_sum = zero
+        t_sum = zero
+        count = int(0)
+        k_max = contact_id.shape[1]
+        if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
+            particle_f_out[i] = zero
+            if wp.static(law.rotation):
+                particle_t_out[i] = zero
+            contact_count_out[i] = 0
+            return
+        xi = particle_x_in[i]
+        vi = particle_v_in[i]
+        wi = zero
+        if wp.static(law.rotation):
+            wi = particle_omega_in[i]
+        ri = particle_radius[i]
+        mi = particle_material[i]
+        inv_mi = particle_inv_mass[i]
+        inertia_i = ft(0.0)
+        if wp.static("epsd" in law.rolling):
+            inertia_i = rolling_inertia(inv_mi, particle_inv_inertia[i], ri)
+
+        # --- plane walls -------------------------------------------------------
+        for w in range(wall_count):
+            nw = wall_normal[w]
+            d = ri - wp.dot(xi - wall_point[w], nw)
+            key = wall_key(w)
+            if d > ft(0.0):
+                slot = take_slot(contact_id, i, key, k_max, overflow_out)
+                if slot >= 0:
+                    p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
+                    s = zero
+                    r = zero
+                    if wp.static(law.tangential):
+                        s = contact_shear[i, slot]
+                    if wp.static(law.rolling_spring):
+                        r = contact_roll[i, slot]
+                    f, f_t, m, s1, r1, ai, aj = contact_pair(
+                        p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt
+                    )
+                    f_sum = f_sum + f
+                    if wp.static(law.rotation):
+                        t_sum = t_sum + wp.cross(-ai * nw, f_t) + m
+                    if wp.static(law.tangential):
+                        contact_shear[i, slot] = s1
+                    if wp.static(law.rolling_spring):
+                        contact_roll[i, slot] = r1
+                    count += 1
+            else:
+                slot = find_slot(contact_id, i, key, k_max)
+                if slot >= 0:
+                    contact_id[i, slot] = SLOT_FREE
+                    if wp.static(law.tangential):
+                        contact_shear[i, slot] = zero
+                    if wp.static(law.rolling_spring):
+                        contact_roll[i, slot] = zero
+
+        # --- particle-particle (exact all-pairs search) -------------------------
+        if wp.static(law.pairs):
+            # free the slots of contacts that opened
+            for k in range(k_max):
+                j = contact_id[i, k]
+                if j >= 0:
+                    dj = ri + particle_radius[j] - wp.length(xi - particle_x_in[j])
+                    if dj <= ft(0.0) or (particle_flags[j] & FLAG_ACTIVE) == 0:
+                        contact_id[i, k] = SLOT_FREE
+                        if wp.static(law.tangential):
+                            contact_shear[i, k] = zero
+                        if wp.static(law.rolling_spring):
+                            contact_roll[i, k] = zero
+            for j in range(particle_count):
+                if j != i and (particle_flags[j] & FLAG_ACTIVE) != 0:
+                    rj = particle_radius[j]
+                    xj = particle_x_in[j]
+                    delta = xi - xj
+                    dist = wp.length(delta)
+                    d = ri + rj - dist
+                    if d > ft(0.0) and dist > ft(0.0):
+                        slot = take_slot(contact_id, i, j, k_max, overflow_out)
+                        if slot >= 0:
+                            # canonical orientation: evaluate as (lo, hi), n from hi to lo
+                            lo = wp.min(i, j)
+                            hi = wp.max(i, j)
+                            n = (particle_x_in[lo] - particle_x_in[hi]) / dist
+                            mlo = particle_material[lo]
+                            mhi = particle_material[hi]
+                            p = pair_params[mlo * material_count + mhi]
+                            wlo = zero
+                            whi = zero
+                            if wp.static(law.rotation):
+                                wlo = particle_omega_in[lo]
+                                whi = particle_omega_in[hi]
+                            inertia_r = ft(0.0)
+                            if wp.static("epsd" in law.rolling):
+                                ilo = rolling_inertia(particle_inv_mass[lo], particle_inv_inertia[lo], particle_radius[lo])
+                                ihi = rolling_inertia(particle_inv_mass[hi], particle_inv_inertia[hi], particle_radius[hi])
+                                inertia_r = ilo * ihi / (ilo + ihi)
+                                if particle_inv_mass[lo] == ft(0.0):
+                                    inertia_r = ihi
+                                if particle_inv_mass[hi] == ft(0.0):
+                                    inertia_r = ilo
+                            s = zero
+                            r = zero
+                            if wp.static(law.tangential):
+                                s = contact_shear[i, slot]
+                            if wp.static(law.rolling_spring):
+                                r = contact_roll[i, slot]
+                            f, f_t, m, s1, r1, alo, ahi = contact_pair(
+                                p, n, d, particle_radius[lo], particle_radius[hi], False,
+                                particle_v_in[lo], wlo, particle_v_in[hi], whi, inertia_r, s, r, dt,
+                            )
+                            if i == lo:
+                                f_sum = f_sum + f
+                                if wp.static(law.rotation):
+                                    t_sum = t_sum + wp.cross(-alo * n, f_t) + m
+                            else:
+                                f_sum = f_sum - f
+                                if wp.static(law.rotation):
+                                    t_sum = t_sum + wp.cross(-ahi * n, f_t) - m
+                            if wp.static(law.tangential):
+                                contact_shear[i, slot] = s1
+                            if wp.static(law.rolling_spring):
+                                contact_roll[i, slot] = r1
+                            count += 1
+
+        particle_f_out[i] = f_sum
+        if wp.static(law.rotation):
+            particle_t_out[i] = t_sum
+        contact_count_out[i] = count
+
+    return contact_forces
+
+
+def launch_contact_forces(law: ContactLaw, model, state, dt):
+    """Launch the force kernel of ``law`` over all particles (``model``/``state``: rollsim containers)."""
+    wp.launch(
+        make_force_kernel(law),
+        dim=model.particle_count,
+        inputs=[
+            model.particle_count,
+            model.particle_radius,
+            model.particle_inv_mass,
+            model.particle_inv_inertia,
+            model.particle_material,
+            model.particle_flags,
+            model.wall_count,
+            model.wall_point,
+            model.wall_normal,
+            model.wall_material,
+            model.material_count,
+            model.pair_params,
+            law.float_type(dt),
+            state.particle_x,
+            state.particle_v,
+            state.particle_omega,
+            state.contact_id,
+            state.contact_shear,
+            state.contact_roll,
+            state.particle_f,
+            state.particle_t,
+            state.contact_count,
+            state.overflow,
+        ],
+        device=model.device,
+    )

@@ -1,0 +1,84 @@
+"""Semi-implicit (symplectic) Euler time integration of spheres.
+
+    v <- v + dt (F / m + g)          x <- x + dt v
+    w <- w + dt T / I                q <- exp(w dt / 2) q     (then normalised)
+
+(Hairer, Lubich & Wanner 2006, sec. I.1.2: the symplectic Euler method; for a sphere
+I is isotropic, so the world-frame angular velocity needs no gyroscopic term.)
+The orientation update is the exact rotation by |w| dt about w for the new w,
+applied on the left (world frame), which keeps q a unit quaternion up to
+rounding; it is renormalised every step.  Fixed or inactive particles are not
+moved.  Angular arrays are present only when the law has rotation.
+"""
+
+
+import functools
+
+import warp as wp
+
+from .contact_law import ContactLaw
+from .forces import FLAG_ACTIVE, FLAG_FIXED
+
+
+@functools.cache
+def make_integrate_kernel(law: ContactLaw):
+    ft = law.float_type
+    vec3 = wp.types.vector(3, ft)
+    quat = wp.types.quaternion(dtype=ft)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def integrate(
+        # Model:
+        particle_inv_mass: wp.array(dtype=ft),
+        particle_inv_inertia: wp.array(dtype=ft),
+        particle_flags: wp.array(dtype=wp.int32),
+        gravity: vec3,
+        dt: ft,
+        # State in:
+        particle_f_in: wp.array(dtype=vec3),
+        particle_t_in: wp.array(dtype=vec3),
+        # State in/out:
+        particle_x: wp.array(dtype=vec3),
+        particle_v: wp.array(dtype=vec3),
+        particle_omega: wp.array(dtype=vec3),
+        particle_q: wp.array(dtype=quat),
+    ):
+        i = wp.tid()
+        flags = particle_flags[i]
+        if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
+            return
+        v = particle_v[i] + dt * (particle_f_in[i] * particle_inv_mass[i] + gravity)
+        particle_v[i] = v
+        particle_x[i] = particle_x[i] + dt * v
+        if wp.static(law.rotation):
+            w = particle_omega[i] + dt * particle_inv_inertia[i] * particle_t_in[i]
+            particle_omega[i] = w
+            angle = wp.length(w) * dt
+            q = particle_q[i]
+            if angle > ft(0.0):
+                dq = wp.quat_from_axis_angle(w / wp.length(w), angle)
+                q = wp.normalize(dq * q)
+            particle_q[i] = q
+
+    return integrate
+
+
+def launch_integrate(law: ContactLaw, model, state, gravity, dt):
+    wp.launch(
+        make_integrate_kernel(law),
+        dim=model.particle_count,
+        inputs=[
+            model.particle_inv_mass,
+            model.particle_inv_inertia,
+            model.particle_flags,
+            gravity,
+            law.float_type(dt),
+            state.particle_f,
+            state.particle_t,
+            state.particle_x,
+            state.particle_v,
+            state.particle_omega,
+            state.particle_q,
+        ],
+        device=model.device,
+    )

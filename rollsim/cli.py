@@ -1,0 +1,142 @@
+"""Command line: ``rollsim list | show | run | compare-paper``.
+
+Bad input (unknown key, value out of range, a non-empty --out) prints one line
+``rollsim: error: ...`` naming the parameter and exits with code 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from .errors import ConfigError, SimulationError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own usage errors: one line, exit 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "auto"
+    if isinstance(v, float):
+        return "inf" if math.isinf(v) else f"{v:g}"
+    return str(v)
+
+
+def cmd_list(args) -> int:
+    from .registry import all_scenes
+
+    for name, mod in all_scenes().items():
+        print(f"{name:16s} {mod.DESCRIPTION}")
+        for case, c in mod.CASES.items():
+            print(f"  --case {case:12s} {c.description}")
+    return 0
+
+
+def cmd_show(args) -> int:
+    from .params import resolve
+    from .registry import get_scene
+
+    mod = get_scene(args.scene)
+    cfg = resolve(mod.PARAMS, mod.CASES, args.case)
+    print(f"{mod.NAME}" + (f" --case {args.case}: {mod.CASES[args.case].description}" if args.case else ""))
+    print(f"{'key (--set KEY=VALUE)':24s} {'value':>14s}  {'unit':10s} {'allowed':34s} meaning")
+    for p in mod.PARAMS:
+        print(f"{p.key:24s} {_fmt(cfg[p.key]):>14s}  {p.unit:10s} {p.allowed():34s} {p.help}")
+    return 0
+
+
+def _run_scene(mod, case, config_path, sets, out, overwrite, progress=True) -> int:
+    from .output import prepare_out_dir, write_text
+    from .params import read_toml, resolve, to_toml
+
+    config = read_toml(config_path) if config_path else None
+    if config and config.get("scene") not in (None, mod.NAME):
+        raise ConfigError("scene", config.get("scene"), f"'{mod.NAME}' (the scene being run)")
+    cfg = resolve(mod.PARAMS, mod.CASES, case, config, sets)
+    if config and case is None:
+        case = config.get("case")
+    out_dir = prepare_out_dir(out, overwrite)
+    write_text(out_dir / "config.toml", to_toml(cfg, mod.NAME, case))
+    summary = mod.run(cfg, out_dir, case, progress=progress and sys.stderr.isatty())
+    if hasattr(mod, "report"):
+        print(mod.report(summary))
+    print(f"outputs in {out_dir.resolve()}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from .registry import get_scene
+
+    return _run_scene(get_scene(args.scene), args.case, args.config, args.set, args.out, args.overwrite)
+
+
+def cmd_compare(args) -> int:
+    from .compare import paper_comparison
+
+    path = paper_comparison(Path(args.out), progress=sys.stderr.isatty())
+    print(f"wrote {path}")
+    return 0
+
+
+def _add_run_args(p):
+    p.add_argument("--case", help="a named case (see 'rollsim list')")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+    p.add_argument("--config", metavar="FILE.toml", help="parameters from a TOML file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (new or empty)")
+    p.add_argument("--overwrite", action="store_true", help="clear a non-empty --out first")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="rollsim", description="DEM with rolling resistance on NVIDIA Warp")
+    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    sub.add_parser("list", help="scenes and their cases").set_defaults(func=cmd_list)
+    p = sub.add_parser("show", help="every parameter of a scene: key, value, unit, allowed range, meaning")
+    p.add_argument("scene")
+    p.add_argument("--case")
+    p.set_defaults(func=cmd_show)
+    p = sub.add_parser("run", help="run a scene")
+    p.add_argument("scene")
+    _add_run_args(p)
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("compare-paper", help="run every paper case and write the comparison table")
+    p.add_argument("--out", default="docs/paper-comparison.md", metavar="FILE.md")
+    p.set_defaults(func=cmd_compare)
+    return ap
+
+
+def _guard(fn, *a) -> int:
+    try:
+        return fn(*a)
+    except ConfigError as exc:
+        print(f"rollsim: error: {exc}", file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"rollsim: simulation stopped: {exc}", file=sys.stderr)
+        return 3
+    except BrokenPipeError:  # e.g. 'rollsim show ... | head'
+        return 0
+    except KeyboardInterrupt:
+        print("rollsim: interrupted", file=sys.stderr)
+        return 130
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    return _guard(args.func, args)
+
+
+def scene_main(mod, argv=None) -> int:
+    """``python scenes/<scene>.py --case NAME --out DIR``: the same as ``rollsim run NAME ...``."""
+    ap = _Parser(prog=Path(mod.__file__).name, description=mod.DESCRIPTION)
+    _add_run_args(ap)
+    args = ap.parse_args(argv)
+    return _guard(_run_scene, mod, args.case, args.config, args.set, args.out, args.overwrite)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,316 @@
+"""Model (what does not change during a run) and State (what does), built by ModelBuilder.
+
+Struct of arrays, subject first, SI units:
+
+    particle_x [m] (N,) vec3         particle_v [m/s] (N,) vec3
+    particle_omega [rad/s] (N,) vec3 particle_q (N,) quaternion (x, y, z, w), body to world
+    particle_radius [m] (N,)         particle_inv_mass [1/kg] (N,)
+    particle_inv_inertia [1/(kg m^2)] (N,)  (solid sphere: I = 2/5 m R^2)
+    particle_material (N,) int32     particle_flags (N,) int32 (1 active, 2 fixed)
+    wall_point [m], wall_normal (W,) vec3, wall_material (W,) int32
+    contact_id (N, K) int32, contact_shear [m] (N, K) vec3, contact_roll [rad] (N, K) vec3
+
+Arrays the contact law does not need are not allocated (``None``): no angular
+state without rotation, no shear springs without a tangential force, no rolling
+springs unless a pair uses a spring-type rolling model (epsd, paper).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import warp as wp
+
+from .errors import ConfigError
+from .kernels.contact_law import (
+    NO_LIMIT,
+    ROLLING_CODES,
+    WIDTH_CODES,
+    ContactLaw,
+    make_pair_params_struct,
+)
+from .kernels.forces import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
+from .materials import ContactParams, Material, RollingModel
+
+PRECISIONS = ("float32", "float64")
+
+
+@dataclasses.dataclass
+class Model:
+    law: ContactLaw
+    device: str
+    particle_count: int
+    material_count: int
+    wall_count: int
+    materials: list
+    contacts: dict  # (particle material, material) -> ContactParams, symmetric, walls included
+    # host copies for set-up computations (time-step limit, outputs)
+    radius_np: np.ndarray
+    mass_np: np.ndarray
+    material_np: np.ndarray
+    wall_material_np: np.ndarray
+    # device arrays
+    particle_radius: wp.array
+    particle_inv_mass: wp.array
+    particle_inv_inertia: wp.array | None
+    particle_material: wp.array
+    particle_flags: wp.array
+    wall_point: wp.array
+    wall_normal: wp.array
+    wall_material: wp.array
+    pair_params: wp.array
+    contact_slots: int
+
+    @property
+    def vec3(self):
+        return wp.types.vector(3, self.law.float_type)
+
+    def bytes_per_particle(self, state: "State") -> float:
+        arrays = [self.particle_radius, self.particle_inv_mass, self.particle_inv_inertia, self.particle_material,
+                  self.particle_flags] + [getattr(state, f.name) for f in dataclasses.fields(State)]
+        total = sum(a.capacity for a in arrays if isinstance(a, wp.array) and a.shape and a.shape[0] == self.particle_count)
+        return total / self.particle_count
+
+
+@dataclasses.dataclass
+class State:
+    particle_x: wp.array
+    particle_v: wp.array
+    particle_omega: wp.array | None
+    particle_q: wp.array | None
+    particle_f: wp.array
+    particle_t: wp.array | None
+    contact_id: wp.array
+    contact_shear: wp.array | None
+    contact_roll: wp.array | None
+    contact_count: wp.array
+    overflow: wp.array
+    step: wp.array  # (1,) int64, device-side step counter
+
+    def numpy(self) -> dict:
+        """Host copies of the state arrays (one transfer each; not for the hot loop)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            a = getattr(self, f.name)
+            if a is not None:
+                out[f.name] = a.numpy()
+        return out
+
+
+class ModelBuilder:
+    """Collects particles, walls and material pairs, then allocates the device arrays.
+
+    >>> b = ModelBuilder(precision="float64")
+    >>> steel = b.add_material(Material("steel", 7800.0))
+    >>> b.set_contact(steel, steel, ContactParams(kn=1e5, kt=1e5, cn=5.0, ct=1.0, mu=0.5))
+    """
+
+    def __init__(self, *, precision: str = "float64", device: str = "cpu", contact_slots: int | None = None):
+        if precision not in PRECISIONS:
+            raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
+        self.precision = precision
+        self.device = device
+        self.contact_slots = contact_slots
+        self.materials: list[Material] = []
+        self.contacts: dict[tuple[int, int], ContactParams] = {}
+        self._x, self._v, self._w, self._r, self._mat, self._fixed = [], [], [], [], [], []
+        self._walls: list[tuple[np.ndarray, np.ndarray, int]] = []
+
+    # ---- materials ---------------------------------------------------------
+    def add_material(self, material: Material) -> int:
+        if any(m.name == material.name for m in self.materials):
+            raise ConfigError("material.name", material.name, "a name not used by another material")
+        self.materials.append(material)
+        return len(self.materials) - 1
+
+    def _mat_index(self, m) -> int:
+        if isinstance(m, str):
+            for k, mat in enumerate(self.materials):
+                if mat.name == m:
+                    return k
+            raise ConfigError("material", m, "one of " + ", ".join(x.name for x in self.materials))
+        if not 0 <= int(m) < len(self.materials):
+            raise ConfigError("material", m, f"an index in [0, {len(self.materials) - 1}]")
+        return int(m)
+
+    def set_contact(self, a, b, params: ContactParams):
+        """Contact parameters of the pair (a, b), symmetric; a or b may be a wall's material."""
+        ia, ib = self._mat_index(a), self._mat_index(b)
+        self.contacts[(ia, ib)] = params
+        self.contacts[(ib, ia)] = params
+
+    # ---- geometry ----------------------------------------------------------
+    def add_plane(self, point, normal, material) -> int:
+        """An infinite plane wall through ``point`` [m]; particles live on the side ``normal`` points to."""
+        n = np.asarray(normal, dtype=float)
+        ln = np.linalg.norm(n)
+        if not np.isfinite(ln) or ln == 0:
+            raise ConfigError("wall.normal", tuple(normal), "a non-zero finite vector")
+        self._walls.append((np.asarray(point, dtype=float), n / ln, self._mat_index(material)))
+        return len(self._walls) - 1
+
+    def add_sphere(self, x, radius: float, material, *, v=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0), fixed=False) -> int:
+        return int(self.add_spheres([x], [radius], material, v=[v], omega=[omega], fixed=fixed)[0])
+
+    def add_spheres(self, x, radius, material, *, v=None, omega=None, fixed=False) -> np.ndarray:
+        """Add many spheres at once (arrays (N, 3) and (N,)); returns their indices."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        nn = x.shape[0]
+        radius = np.broadcast_to(np.asarray(radius, dtype=float), (nn,))
+        if not np.all(np.isfinite(x)):
+            raise ConfigError("particle.x", "non-finite", "finite positions")
+        if not np.all(np.isfinite(radius) & (radius > 0)):
+            raise ConfigError("particle.radius", float(np.min(radius)), "> 0 m")
+        v = np.zeros((nn, 3)) if v is None else np.broadcast_to(np.asarray(v, dtype=float), (nn, 3))
+        omega = np.zeros((nn, 3)) if omega is None else np.broadcast_to(np.asarray(omega, dtype=float), (nn, 3))
+        m = self._mat_index(material)
+        start = sum(len(a) for a in self._x)
+        self._x.append(x)
+        self._v.append(np.array(v))
+        self._w.append(np.array(omega))
+        self._r.append(np.array(radius))
+        self._mat.append(np.full(nn, m, dtype=np.int32))
+        self._fixed.append(np.full(nn, bool(fixed)))
+        return np.arange(start, start + nn)
+
+    # ---- finalize ----------------------------------------------------------
+    def _law(self, used_pairs) -> ContactLaw:
+        params = [self.contacts[p] for p in used_pairs]
+        rolling = tuple(sorted({c.rolling.model.value for c in params} - {RollingModel.NONE.value}))
+        return ContactLaw(
+            precision=self.precision,
+            tangential=any(c.tangential for c in params),
+            rolling=rolling,
+            pairs=sum(len(a) for a in self._x) > 1,
+        )
+
+    def finalize(self) -> tuple[Model, State]:
+        if not self._x:
+            raise ConfigError("particles", 0, "at least one particle")
+        x = np.concatenate(self._x)
+        v = np.concatenate(self._v)
+        w = np.concatenate(self._w)
+        r = np.concatenate(self._r)
+        mat = np.concatenate(self._mat)
+        fixed = np.concatenate(self._fixed)
+        n = len(x)
+        nm = len(self.materials)
+        dens = np.array([m.density for m in self.materials])[mat]
+        mass = dens * 4.0 / 3.0 * math.pi * r**3
+        inv_mass = np.where(fixed, 0.0, 1.0 / mass)
+        inv_inertia = np.where(fixed, 0.0, 1.0 / (0.4 * mass * r**2))
+        flags = np.where(fixed, FLAG_ACTIVE | FLAG_FIXED, FLAG_ACTIVE).astype(np.int32)
+
+        present = sorted(set(mat.tolist()))
+        wall_mats = sorted({wm for _, _, wm in self._walls})
+        used = set()
+        if n > 1:
+            used |= {(a, b) for a in present for b in present}
+        used |= {(wm, a) for wm in wall_mats for a in present}
+        for a, b in sorted(used):
+            if (a, b) not in self.contacts:
+                raise ConfigError(f"contact[{self.materials[a].name}, {self.materials[b].name}]", None,
+                                  "contact parameters for every pair of materials that can touch (set_contact)")
+        law = self._law(sorted(used))
+        ft = law.float_type
+        vec3 = wp.types.vector(3, ft)
+        quat = wp.types.quaternion(dtype=ft)
+        np_ft = np.float64 if ft == wp.float64 else np.float32
+        dev = self.device
+
+        PairParams = make_pair_params_struct(ft)
+        table = []
+        for k in range(nm * nm + nm * nm):
+            # rows 0 .. nm^2-1: particle-particle (a * nm + b); then wall material wm: nm^2 + wm * nm + a
+            if k < nm * nm:
+                key = (k // nm, k % nm)
+            else:
+                kk = k - nm * nm
+                key = (kk // nm, kk % nm)
+            table.append(self._pair_struct(PairParams, ft, self.contacts.get(key)))
+        pair_params = wp.array(table, dtype=PairParams, device=dev)
+
+        k_slots = self.contact_slots
+        if k_slots is None:
+            k_slots = len(self._walls) + (16 if n > 1 else 0)
+        k_slots = max(int(k_slots), 1)
+
+        if self._walls:
+            wall_point = np.array([p for p, _, _ in self._walls])
+            wall_normal = np.array([nn for _, nn, _ in self._walls])
+            wall_mat = np.array([m for _, _, m in self._walls], dtype=np.int32)
+        else:
+            wall_point = np.zeros((0, 3))
+            wall_normal = np.zeros((0, 3))
+            wall_mat = np.zeros(0, dtype=np.int32)
+
+        def arr(a, dtype):
+            return wp.array(np.ascontiguousarray(a, dtype=np_ft if dtype in (ft, vec3) else None), dtype=dtype, device=dev)
+
+        rot = law.rotation
+        model = Model(
+            law=law,
+            device=dev,
+            particle_count=n,
+            material_count=nm,
+            wall_count=len(self._walls),
+            materials=list(self.materials),
+            contacts=dict(self.contacts),
+            radius_np=r,
+            mass_np=mass,
+            material_np=mat,
+            wall_material_np=wall_mat,
+            particle_radius=arr(r, ft),
+            particle_inv_mass=arr(inv_mass, ft),
+            particle_inv_inertia=arr(inv_inertia, ft) if rot else None,
+            particle_material=wp.array(mat, dtype=wp.int32, device=dev),
+            particle_flags=wp.array(flags, dtype=wp.int32, device=dev),
+            wall_point=arr(wall_point, vec3),
+            wall_normal=arr(wall_normal, vec3),
+            wall_material=wp.array(wall_mat, dtype=wp.int32, device=dev),
+            pair_params=pair_params,
+            contact_slots=k_slots,
+        )
+        q0 = np.zeros((n, 4), dtype=np_ft)
+        q0[:, 3] = 1.0
+        state = State(
+            particle_x=arr(x, vec3),
+            particle_v=arr(v, vec3),
+            particle_omega=arr(w, vec3) if rot else None,
+            particle_q=wp.array(q0, dtype=quat, device=dev) if rot else None,
+            particle_f=wp.zeros(n, dtype=vec3, device=dev),
+            particle_t=wp.zeros(n, dtype=vec3, device=dev) if rot else None,
+            contact_id=wp.array(np.full((n, k_slots), SLOT_FREE, dtype=np.int32), dtype=wp.int32, device=dev),
+            contact_shear=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.tangential else None,
+            contact_roll=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None,
+            contact_count=wp.zeros(n, dtype=wp.int32, device=dev),
+            overflow=wp.zeros(1, dtype=wp.int32, device=dev),
+            step=wp.zeros(1, dtype=wp.int64, device=dev),
+        )
+        if not rot and np.any(w != 0):
+            raise ConfigError("particle.omega", "non-zero", "zero when the contact law has no rotation "
+                              "(no tangential force and no rolling resistance)")
+        return model, state
+
+    @staticmethod
+    def _pair_struct(PairParams, ft, c: ContactParams | None):
+        p = PairParams()
+        if c is None:
+            p.kn = ft(0.0)
+            p.rolling_model = 0
+            p.width_rule = 0
+            return p
+        ro = c.rolling
+        p.kn, p.kt, p.cn, p.ct, p.mu = (ft(v) for v in (c.kn, c.kt, c.cn, c.ct, c.mu))
+        p.rolling_model = ROLLING_CODES[ro.model.value]
+        p.mu_r, p.eta_r, p.c_r, p.gamma = (ft(v) for v in (ro.mu_r, ro.eta_r, ro.c_r, ro.gamma))
+        p.zeta_r = ft(NO_LIMIT if math.isinf(ro.zeta_r) else ro.zeta_r)
+        if isinstance(ro.width, str):
+            p.width_rule = WIDTH_CODES[ro.width]
+            p.width = ft(0.0)
+        else:
+            p.width_rule = WIDTH_CODES["fixed"]
+            p.width = ft(ro.width)
+        return p

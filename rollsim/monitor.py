@@ -1,0 +1,98 @@
+"""Host side of the tracked-particle monitor (device kernel: ``rollsim/kernels/monitor.py``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from .kernels import monitor as kmon
+
+
+class TrackParticle:
+    """Follows one particle rolling along ``direction`` on a wall of normal ``normal``.
+
+    The rolling axis is ``normal x direction``; pure forward rolling is v = w R.
+    Summary quantities (see :meth:`summary`) are accumulated on the device every
+    step; a time-series row is kept every ``record_every`` steps.
+    """
+
+    def __init__(self, model, state, *, index=0, direction=(1.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
+                 record_every=1, slip_tol=None, stop_tol=1e-4):
+        self.model = model
+        self.index = int(index)
+        e = np.asarray(direction, float)
+        e = e / np.linalg.norm(e)
+        nrm = np.asarray(normal, float)
+        nrm = nrm / np.linalg.norm(nrm)
+        self.e = e
+        self.axis = np.cross(nrm, e)
+        self.radius = float(model.radius_np[self.index])
+        x0 = state.particle_x.numpy()[self.index].astype(float)
+        v0 = state.particle_v.numpy()[self.index].astype(float)
+        w0 = state.particle_omega.numpy()[self.index].astype(float) if state.particle_omega is not None else np.zeros(3)
+        self.x0 = x0
+        self.v0 = float(v0 @ e)
+        self.w0 = float(w0 @ self.axis)
+        slip0 = self.v0 - self.w0 * self.radius
+        # issue 2: pure rolling when |v - w R| < 1e-3 |v0 - w0 R| + 1e-6
+        self.slip_tol = 1e-3 * abs(slip0) + 1e-6 if slip_tol is None else float(slip_tol)
+        self.stop_tol = float(stop_tol)
+        self.record_every = max(int(record_every), 1)
+        self.stats = None
+        self.series = None
+
+    def allocate(self, total_steps: int):
+        dev = self.model.device
+        st = np.zeros(kmon.STATS_SIZE)
+        st[kmon.T_ROLL] = -1.0
+        st[kmon.LAST_MOVE] = -1.0
+        self.stats = wp.array(st, dtype=wp.float64, device=dev)
+        rows = total_steps // self.record_every + 1
+        self.series = wp.zeros((rows, len(kmon.SERIES_COLUMNS)), dtype=wp.float64, device=dev)
+        self.total_steps = total_steps
+
+    def launch(self, state, dt):
+        wp.launch(
+            kmon.make_monitor_kernel(self.model.law),
+            dim=1,
+            inputs=[self.index, self.radius, wp.vec3d(*self.x0), wp.vec3d(*self.e), wp.vec3d(*self.axis), float(dt),
+                    self.slip_tol, self.stop_tol, self.record_every, state.step, state.particle_x, state.particle_v,
+                    state.particle_omega, state.particle_q, self.stats, self.series],
+            device=self.model.device,
+        )
+
+    def timeseries(self) -> dict:
+        """Recorded rows as a dict of column -> array (rows actually reached)."""
+        data = self.series.numpy()
+        rows = min(self.total_steps // self.record_every + 1, data.shape[0])
+        return {c: data[:rows, k] for k, c in enumerate(kmon.SERIES_COLUMNS)}
+
+    def summary(self, t_end: float, dt: float) -> dict:
+        st = self.stats.numpy()
+        ts = self.timeseries()
+        t_roll = st[kmon.T_ROLL]
+        last_move = st[kmon.LAST_MOVE]
+        if last_move < 0:
+            stop_time = 0.0
+        elif last_move >= t_end - 0.5 * dt:
+            stop_time = None
+        else:
+            stop_time = last_move + dt
+        tail = ts["t"] >= ts["t"][-1] - 0.1 * ts["t"][-1]
+        final_amp_v = float(np.max(np.abs(ts["v"][tail]))) if np.any(tail) else math.nan
+        final_amp_s = float(0.5 * (np.max(ts["s"][tail]) - np.min(ts["s"][tail]))) if np.any(tail) else math.nan
+        return {
+            "final_velocity": float(ts["v"][-1]),
+            "final_angular_velocity": float(ts["omega"][-1]),
+            "time_to_pure_rolling": None if t_roll < 0 else float(t_roll),
+            "max_displacement": float(st[kmon.MAX_DISP]),
+            "final_displacement": float(ts["s"][-1]),
+            "stop_time": stop_time,
+            "direction_reversals": int(st[kmon.REVERSALS]),
+            "final_velocity_amplitude": final_amp_v,
+            "final_displacement_amplitude": final_amp_s,
+            "initial_velocity": self.v0,
+            "initial_angular_velocity": self.w0,
+        }

@@ -1,0 +1,109 @@
+"""Output files, each written atomically (temporary file in the same folder, fsync, rename).
+
+VTK goes through meshio (``.vtu`` per frame, point cloud with one vertex per
+particle and point data) plus a ParaView ``.pvd`` collection that carries the times.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path, suffix: str | None = None):
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_text(path: Path, text: str):
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        x = float(x)
+        return x if math.isfinite(x) else (None if math.isnan(x) else ("inf" if x > 0 else "-inf"))
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def write_json(path: Path, data: dict):
+    write_text(path, json.dumps(_jsonable(data), indent=2) + "\n")
+
+
+def write_csv(path: Path, columns: dict):
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[c], dtype=float) for c in names])
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+
+
+def write_vtu(path: Path, points, point_data: dict | None = None, cells=None):
+    """One ``.vtu`` file: ``points`` (N, 3); cells default to one vertex per point."""
+    import meshio
+
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if cells is None:
+        cells = [("vertex", np.arange(len(points)).reshape(-1, 1))]
+    mesh = meshio.Mesh(points, cells, point_data={k: np.asarray(v) for k, v in (point_data or {}).items()})
+    with atomic_path(path) as tmp:
+        meshio.write(tmp, mesh, file_format="vtu")
+
+
+def write_pvd(path: Path, entries: list[tuple[float, str]]):
+    """ParaView collection: (time, relative file name) pairs."""
+    rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>' for t, f in entries)
+    write_text(path, f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n{rows}\n'
+                     "  </Collection>\n</VTKFile>\n")
+
+
+def prepare_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
+    """Create ``out``; refuse a non-empty one unless ``overwrite`` (then clear it)."""
+    import shutil
+
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ConfigError("--out", str(out), "a directory path (a file of that name exists)")
+    if p.exists() and any(p.iterdir()):
+        if not overwrite:
+            raise ConfigError("--out", str(out), "an empty or new directory (or pass --overwrite)")
+        for child in p.iterdir():
+            if child.is_dir():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError("--out", str(out), f"a writable directory ({exc.strerror})") from None
+    return p

@@ -1,0 +1,98 @@
+"""Stability limit of the explicit time step, from the stiffest mode of the configured pairs.
+
+For a linear oscillator of stiffness k, damping c and mass m the symplectic Euler
+scheme is stable for
+
+    dt < (2 / w0) (sqrt(1 + z^2) - z),   w0 = sqrt(k / m),  z = c / (2 sqrt(k m))
+
+(and dt < 2 m / c for a pure damper, the k -> 0 limit); see
+``shared/reference/verification.md`` 1.1 and 2.6.  Modes checked for every material
+pair that can touch, using the smallest particle of each material:
+
+* normal:      k_n, c_n on the reduced mass m* = (1/m_i + 1/m_j)^-1;
+* tangential:  k_t, c_t on the tangential stick mass (1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j)^-1
+               (solid sphere on a wall: 2m/7, i.e. w_t = sqrt(3.5 k_t / m), stiffer than the
+               normal mode when k_t = k_n);
+* rolling:     k_r, c_r on the rotational inertia (1/I_i + 1/I_j)^-1, the conservative
+               single-DOF bound 2 sqrt(I/k_r) (spin about the centre).  epsd: k_r = 2.25 k_n
+               mu_r^2 R*^2, c_r = eta_r 2 sqrt(I_r k_r); paper: k_r = gamma k_n d R* evaluated at
+               d = 0.1 R* (an upper bound for overlaps a linear DEM run accepts), c_r absolute;
+               viscous: the pure damper c_r.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .materials import RollingModel
+
+PAPER_OVERLAP_BOUND = 0.1  # d / R* used to bound the paper model's overlap-dependent rolling stiffness
+
+
+def damped_limit(k: float, c: float, m: float) -> float:
+    """Largest stable symplectic-Euler step of m x'' + c x' + k x = 0."""
+    if m <= 0 or not math.isfinite(m):
+        return math.inf
+    if k > 0:
+        w0 = math.sqrt(k / m)
+        z = c / (2.0 * math.sqrt(k * m))
+        return (2.0 / w0) * (math.sqrt(1.0 + z * z) - z)
+    if c > 0:
+        return 2.0 * m / c
+    return math.inf
+
+
+@dataclasses.dataclass
+class StabilityLimit:
+    dt: float  # the limit [s]
+    mode: str  # which mode sets it
+    modes: dict  # "pair/mode" -> limit [s]
+
+
+def _inv(x):
+    return 0.0 if not math.isfinite(x) else 1.0 / x
+
+
+def stability_limit(model) -> StabilityLimit:
+    modes = {}
+    mats = model.materials
+    smallest = {}
+    for m in sorted(set(model.material_np.tolist())):
+        sel = model.material_np == m
+        k = int(model.radius_np[sel].argmin())
+        r = float(model.radius_np[sel][k])
+        mass = float(model.mass_np[sel][k])
+        smallest[m] = (r, mass, 0.4 * mass * r * r)
+    pairs = []
+    if model.particle_count > 1:
+        pairs += [(a, b, False) for a in smallest for b in smallest if a <= b]
+    pairs += [(a, int(wm), True) for a in smallest for wm in sorted(set(model.wall_material_np.tolist()))]
+    law = model.law
+    for a, b, wall in pairs:
+        ri, mi, ii = smallest[a]
+        if wall:
+            rj, mj, ij = 0.0, math.inf, math.inf
+        else:
+            rj, mj, ij = smallest[b]
+        c = model.contacts[(a, b)]
+        name = f"{mats[a].name}-{mats[b].name}"
+        mstar = 1.0 / (_inv(mi) + _inv(mj))
+        rstar = ri if wall else ri * rj / (ri + rj)
+        modes[f"{name}/normal"] = damped_limit(c.kn, c.cn, mstar)
+        if law.tangential and c.tangential:
+            inv_t = _inv(mi) + _inv(mj) + ri * ri * _inv(ii) + (0.0 if wall else rj * rj * _inv(ij))
+            modes[f"{name}/tangential"] = damped_limit(c.kt, c.ct, 1.0 / inv_t)
+        ro = c.rolling
+        i_eff = 1.0 / (_inv(ii) + _inv(ij))
+        if ro.model == RollingModel.EPSD:
+            kr = 2.25 * c.kn * ro.mu_r**2 * rstar**2
+            i_r = 1.0 / (1.0 / (ii + mi * ri * ri) + (0.0 if wall else 1.0 / (ij + mj * rj * rj)))
+            modes[f"{name}/rolling"] = damped_limit(kr, ro.eta_r * 2.0 * math.sqrt(i_r * kr), i_eff)
+        elif ro.model == RollingModel.PAPER:
+            kr = ro.gamma * c.kn * PAPER_OVERLAP_BOUND * rstar * rstar
+            modes[f"{name}/rolling"] = damped_limit(kr, ro.c_r, i_eff)
+        elif ro.model == RollingModel.VISCOUS:
+            modes[f"{name}/rolling"] = damped_limit(0.0, ro.c_r, i_eff)
+    mode = min(modes, key=modes.get)
+    return StabilityLimit(dt=modes[mode], mode=mode, modes=modes)

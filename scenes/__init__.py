@@ -1,0 +1,1 @@
+"""Scene set-ups of rollsim (installed as ``rollsim.scenes``); each module also runs as a script."""
