@@ -21,6 +21,8 @@ class TrackParticle:
     def __init__(self, model, state, *, index=0, direction=(1.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
                  record_every=1, slip_tol=None, stop_tol=1e-4):
         self.model = model
+        self.state = state
+        self.dt = None
         self.index = int(index)
         e = np.asarray(direction, float)
         e = e / np.linalg.norm(e)
@@ -54,6 +56,7 @@ class TrackParticle:
         self.total_steps = total_steps
 
     def launch(self, state, dt):
+        self.dt = float(dt)
         wp.launch(
             kmon.make_monitor_kernel(self.model.law),
             dim=1,
@@ -69,9 +72,17 @@ class TrackParticle:
         rows = min(self.total_steps // self.record_every + 1, data.shape[0])
         return {c: data[:rows, k] for k, c in enumerate(kmon.SERIES_COLUMNS)}
 
-    def summary(self, t_end: float, dt: float) -> dict:
+    def summary(self) -> dict:
+        """Summary of the run so far; final values are read from the current state."""
         st = self.stats.numpy()
         ts = self.timeseries()
+        dt = self.dt
+        t_end = int(self.state.step.numpy()[0]) * dt
+        i = self.index
+        x = self.state.particle_x.numpy()[i].astype(float)
+        v = float(self.state.particle_v.numpy()[i].astype(float) @ self.e)
+        w = float(self.state.particle_omega.numpy()[i].astype(float) @ self.axis) if self.state.particle_omega \
+            is not None else 0.0
         t_roll = st[kmon.T_ROLL]
         last_move = st[kmon.LAST_MOVE]
         if last_move < 0:
@@ -84,11 +95,11 @@ class TrackParticle:
         final_amp_v = float(np.max(np.abs(ts["v"][tail]))) if np.any(tail) else math.nan
         final_amp_s = float(0.5 * (np.max(ts["s"][tail]) - np.min(ts["s"][tail]))) if np.any(tail) else math.nan
         return {
-            "final_velocity": float(ts["v"][-1]),
-            "final_angular_velocity": float(ts["omega"][-1]),
+            "final_velocity": v,
+            "final_angular_velocity": w,
             "time_to_pure_rolling": None if t_roll < 0 else float(t_roll),
             "max_displacement": float(st[kmon.MAX_DISP]),
-            "final_displacement": float(ts["s"][-1]),
+            "final_displacement": float((x - self.x0) @ self.e),
             "stop_time": stop_time,
             "direction_reversals": int(st[kmon.REVERSALS]),
             "final_velocity_amplitude": final_amp_v,

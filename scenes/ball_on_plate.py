@@ -67,6 +67,7 @@ PARAMS = [
           choices=("float32", "float64")),
     Param("output.samples", 5000, "-", "time-series rows (timeseries.csv, plots)", kind=int, lo=10, hi=10_000_000),
     Param("output.frames", 100, "-", "VTK frames", kind=int, lo=1, hi=100_000),
+    Param("output.render", True, "-", "render ball.png off-screen with PyVista", kind=bool),
 ]
 
 _RR = {"ball.v0": 0.1, "ball.omega0": 1.0, "ball.spin_convention": "ccw", "rolling.model": "paper",
@@ -152,7 +153,7 @@ def simulate(cfg: dict, *, progress: bool = False):
     solver.run(steps=steps, progress=progress)
     wall = time.perf_counter() - t0
     t_end = steps * solver.dt
-    summary = mon.summary(t_end, solver.dt)
+    summary = mon.summary()
     summary.update({
         "dt": solver.dt,
         "dt_limit": solver.limit.dt,
@@ -168,7 +169,8 @@ def simulate(cfg: dict, *, progress: bool = False):
 
 
 def write_outputs(out: Path, cfg: dict, summary: dict, ts: dict, case: str | None):
-    """timeseries.csv, velocity.png, displacement.png, VTK frames + ball.pvd + plate.vtu; summary.json last."""
+    """timeseries.csv, velocity.png, displacement.png, ball.png, VTK frames + ball.pvd + plate.vtu;
+    summary.json last (its presence marks a complete run)."""
     from rollsim.output import write_csv, write_json, write_pvd, write_vtu
     from rollsim.plots import plot_ball
 
@@ -177,6 +179,10 @@ def write_outputs(out: Path, cfg: dict, summary: dict, ts: dict, case: str | Non
     write_csv(out / "timeseries.csv", {"t": ts["t"], "x": ts["s"], "v": ts["v"], "omega": ts["omega"],
                                        "slip": ts["slip"]})
     plot_ball(ts, R, out, f"{NAME} {case or ''}".strip())
+    if cfg["output.render"]:
+        from rollsim.render import render_ball_strobe
+
+        render_ball_strobe(ts, R, out / "ball.png", title=f"{NAME} {case or ''}".strip())
     rows = len(ts["t"])
     nf = min(cfg["output.frames"], rows)
     picks = np.unique(np.linspace(0, rows - 1, nf).round().astype(int))

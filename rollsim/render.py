@@ -1,0 +1,69 @@
+"""Off-screen renders with PyVista (VTK's EGL/OSMesa back ends; Mesa comes from install.sh)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SimulationError
+from .output import atomic_path
+
+
+def _plotter(size):
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    from vtkmodules.vtkCommonCore import vtkLogger, vtkObject
+
+    vtkObject.GlobalWarningDisplayOff()  # e.g. "bad X server connection" before the EGL/OSMesa fallback
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
+    try:
+        return pv, pv.Plotter(off_screen=True, window_size=size)
+    except Exception as exc:  # no OpenGL at all
+        raise SimulationError(f"off-screen rendering is unavailable ({exc}); run install.sh, which installs Mesa") \
+            from None
+
+
+def _rotate(points, q):
+    """Rotate body-frame points by the unit quaternion q = (x, y, z, w)."""
+    x, y, z, w = q
+    rot = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+    return points @ rot.T
+
+
+def render_ball_strobe(ts: dict, radius: float, path: Path, snapshots: int = 5, title: str = ""):
+    """The ball at a few instants on the plate (earliest faintest); a painted band shows the rotation,
+    a red line on the plate the path of the centre."""
+    pv, pl = _plotter((1200, 500))
+    rows = np.unique(np.linspace(0, len(ts["t"]) - 1, snapshots).round().astype(int))
+    base = pv.Sphere(radius=radius, theta_resolution=64, phi_resolution=64)
+    body = np.asarray(base.points)
+    band = np.clip(1.0 - np.abs(body[:, 0]) / (0.3 * radius), 0.0, 1.0)  # a band around the body y-z plane
+    xs = ts["x"]
+    lo, hi = min(xs.min(), 0.0) - 2 * radius, max(xs.max(), 0.0) + 2 * radius
+    plate = pv.Plane(center=((lo + hi) / 2, 0, 0), direction=(0, 0, 1), i_size=hi - lo, j_size=4 * radius)
+    pl.add_mesh(plate, color="#b0b0b0")
+    path_pts = np.column_stack([xs, ts["y"], np.full_like(xs, 1e-3 * radius)])
+    pl.add_mesh(pv.lines_from_points(path_pts[:: max(1, len(xs) // 2000)]), color="#c03030", line_width=4)
+    for k, row in enumerate(rows):
+        q = (ts["qx"][row], ts["qy"][row], ts["qz"][row], ts["qw"][row])
+        s = base.copy()
+        s.points = _rotate(body, q) + np.array([ts["x"][row], ts["y"][row], ts["z"][row]])
+        s["band"] = band
+        pl.add_mesh(s, scalars="band", cmap=["#2a6fb0", "#f0c040"], show_scalar_bar=False, smooth_shading=True,
+                    opacity=0.25 + 0.75 * (k + 1) / len(rows))
+    t = ts["t"]
+    pl.add_text(f"{title}\nt = 0 .. {t[-1]:.3g} s (faint: early), centre path in red, "
+                f"max displacement {np.max(np.abs(xs)):.4g} m", font_size=10)
+    pl.camera_position = "xz"
+    pl.camera.elevation = 20
+    pl.reset_camera()
+    pl.camera.zoom(1.3)
+    with atomic_path(Path(path)) as tmp:
+        pl.screenshot(str(tmp))
+    pl.close()
