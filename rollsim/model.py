@@ -107,12 +107,16 @@ class ModelBuilder:
     >>> b.set_contact(steel, steel, ContactParams(kn=1e5, kt=1e5, cn=5.0, ct=1.0, mu=0.5))
     """
 
-    def __init__(self, *, precision: str = "float64", device: str = "cpu", contact_slots: int | None = None):
+    def __init__(self, *, precision: str = "float64", device: str = "cpu", contact_slots: int | None = None,
+                 particle_pairs: bool | None = None):
+        """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
+        False = particles only meet walls (e.g. many independent balls, one per parameter set)."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
         self.device = device
         self.contact_slots = contact_slots
+        self.particle_pairs = particle_pairs
         self.materials: list[Material] = []
         self.contacts: dict[tuple[int, int], ContactParams] = {}
         self._x, self._v, self._w, self._r, self._mat, self._fixed = [], [], [], [], [], []
@@ -183,8 +187,12 @@ class ModelBuilder:
             precision=self.precision,
             tangential=any(c.tangential for c in params),
             rolling=rolling,
-            pairs=sum(len(a) for a in self._x) > 1,
+            pairs=self._pairs(),
         )
+
+    def _pairs(self) -> bool:
+        n = sum(len(a) for a in self._x)
+        return n > 1 if self.particle_pairs is None else (bool(self.particle_pairs) and n > 1)
 
     def finalize(self) -> tuple[Model, State]:
         if not self._x:
@@ -206,7 +214,7 @@ class ModelBuilder:
         present = sorted(set(mat.tolist()))
         wall_mats = sorted({wm for _, _, wm in self._walls})
         used = set()
-        if n > 1:
+        if self._pairs():
             used |= {(a, b) for a in present for b in present}
         used |= {(wm, a) for wm in wall_mats for a in present}
         for a, b in sorted(used):
@@ -234,7 +242,7 @@ class ModelBuilder:
 
         k_slots = self.contact_slots
         if k_slots is None:
-            k_slots = len(self._walls) + (16 if n > 1 else 0)
+            k_slots = len(self._walls) + (16 if self._pairs() else 0)
         k_slots = max(int(k_slots), 1)
 
         if self._walls:

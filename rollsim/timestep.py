@@ -65,7 +65,7 @@ def stability_limit(model) -> StabilityLimit:
         mass = float(model.mass_np[sel][k])
         smallest[m] = (r, mass, 0.4 * mass * r * r)
     pairs = []
-    if model.particle_count > 1:
+    if model.law.pairs:
         pairs += [(a, b, False) for a in smallest for b in smallest if a <= b]
     pairs += [(a, int(wm), True) for a in smallest for wm in sorted(set(model.wall_material_np.tolist()))]
     law = model.law
