@@ -4,8 +4,8 @@ Each particle owns a fixed number K of contact slots (``contact_id (N, K)``,
 ``contact_shear (N, K) vec3``, ``contact_roll (N, K) vec3``).  A slot holds the
 key of the contact partner (particle index ``j >= 0``; wall ``w`` as ``-2 - w``;
 ``-1`` = free) and the springs of that contact.  A contact that persists keeps
-its slot and springs, one that opens frees its slot, a new one takes the first
-free slot starting from zero springs.  A contact that finds no free slot sets
+its slot and springs, one that opens frees its slot (and a removed particle frees
+all of its slots), a new one takes the first free slot starting from zero springs.  A contact that finds no free slot sets
 ``overflow[0]`` (the host reports it; nothing is dropped silently).
 
 Particle-particle contacts are evaluated twice, once by each particle, always
@@ -13,8 +13,9 @@ from the lower index's point of view (n from the higher to the lower index), so
 both copies of the springs stay bitwise identical, Newton's third law holds
 exactly and the result does not depend on thread order (no atomics).
 
-Candidates: every wall, and (when ``law.pairs``) every other particle — an exact
-O(N^2) search, the brute-force reference for the hash-grid search.
+Candidates: every wall, and (when ``law.pairs``) the particles in the 27 cells of the
+cell list around the particle's cell (``neighbours.py``), in ascending cell and index
+order.
 """
 
 
@@ -54,14 +55,17 @@ def make_force_kernel(law: ContactLaw):
 
     @wp.func
     def take_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int, overflow: wp.array(dtype=wp.int32)):
+        """(slot, fresh): the contact's slot, or a newly taken free one (fresh: its springs start at zero)."""
         slot = find_slot(contact_id, i, key, k_max)
+        fresh = False
         if slot < 0:
+            fresh = True
             slot = find_slot(contact_id, i, SLOT_FREE, k_max)
             if slot < 0:
                 overflow[0] = 1
             else:
                 contact_id[i, slot] = key
-        return slot
+        return slot, fresh
 
     @wp.func
     def rolling_inertia(inv_m: ft, inv_i: ft, rad: ft):
@@ -79,7 +83,6 @@ def make_force_kernel(law: ContactLaw):
         particle_inv_mass: wp.array(dtype=ft),
         particle_inv_inertia: wp.array(dtype=ft),
         particle_material: wp.array(dtype=wp.int32),
-        particle_flags: wp.array(dtype=wp.int32),
         wall_count: int,
         wall_point: wp.array(dtype=vec3),
         wall_normal: wp.array(dtype=vec3),
@@ -87,7 +90,14 @@ def make_force_kernel(law: ContactLaw):
         material_count: int,
         pair_params: wp.array(dtype=PairParams),
         dt: ft,
+        # Cell list (law.pairs):
+        domain_lo: vec3,
+        inv_h: ft,
+        dims: wp.vec3i,
+        cell_count: wp.array(dtype=wp.int32),
+        cell_particles: wp.array2d(dtype=wp.int32),
         # State in:
+        particle_flags: wp.array(dtype=wp.int32),
         particle_x_in: wp.array(dtype=vec3),
         particle_v_in: wp.array(dtype=vec3),
         particle_omega_in: wp.array(dtype=vec3),
@@ -131,15 +141,17 @@ def make_force_kernel(law: ContactLaw):
             d = ri - wp.dot(xi - wall_point[w], nw)
             key = wall_key(w)
             if d > ft(0.0):
-                slot = take_slot(contact_id, i, key, k_max, overflow_out)
+                slot, fresh = take_slot(contact_id, i, key, k_max, overflow_out)
                 if slot >= 0:
                     p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
                     s = zero
                     r = zero
                     if wp.static(law.tangential):
-                        s = contact_shear[i, slot]
+                        if not fresh:
+                            s = contact_shear[i, slot]
                     if wp.static(law.rolling_spring):
-                        r = contact_roll[i, slot]
+                        if not fresh:
+                            r = contact_roll[i, slot]
                     f, f_t, m, s1, r1, ai, aj = contact_pair(
                         p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt
                     )
@@ -155,10 +167,6 @@ def make_force_kernel(law: ContactLaw):
                 slot = find_slot(contact_id, i, key, k_max)
                 if slot >= 0:
                     contact_id[i, slot] = SLOT_FREE
-                    if wp.static(law.tangential):
-                        contact_shear[i, slot] = zero
-                    if wp.static(law.rolling_spring):
-                        contact_roll[i, slot] = zero
 
         # --- particle-particle (exact all-pairs search) -------------------------
         if wp.static(law.pairs):
@@ -169,19 +177,28 @@ def make_force_kernel(law: ContactLaw):
                     dj = ri + particle_radius[j] - wp.length(xi - particle_x_in[j])
                     if dj <= ft(0.0) or (particle_flags[j] & FLAG_ACTIVE) == 0:
                         contact_id[i, k] = SLOT_FREE
-                        if wp.static(law.tangential):
-                            contact_shear[i, k] = zero
-                        if wp.static(law.rolling_spring):
-                            contact_roll[i, k] = zero
-            for j in range(particle_count):
-                if j != i and (particle_flags[j] & FLAG_ACTIVE) != 0:
+            cx = wp.clamp(int(wp.floor((xi[0] - domain_lo[0]) * inv_h)), 0, dims[0] - 1)
+            cy = wp.clamp(int(wp.floor((xi[1] - domain_lo[1]) * inv_h)), 0, dims[1] - 1)
+            cz = wp.clamp(int(wp.floor((xi[2] - domain_lo[2]) * inv_h)), 0, dims[2] - 1)
+            cap = cell_particles.shape[1]
+            for nb in range(27):
+                nx = cx + nb % 3 - 1
+                ny = cy + (nb // 3) % 3 - 1
+                nz = cz + nb // 9 - 1
+                if nx < 0 or ny < 0 or nz < 0 or nx >= dims[0] or ny >= dims[1] or nz >= dims[2]:
+                    continue
+                cell = (nz * dims[1] + ny) * dims[0] + nx
+                for q in range(wp.min(cell_count[cell], cap)):
+                    j = cell_particles[cell, q]
+                    if j == i:
+                        continue
                     rj = particle_radius[j]
                     xj = particle_x_in[j]
                     delta = xi - xj
                     dist = wp.length(delta)
                     d = ri + rj - dist
                     if d > ft(0.0) and dist > ft(0.0):
-                        slot = take_slot(contact_id, i, j, k_max, overflow_out)
+                        slot, fresh = take_slot(contact_id, i, j, k_max, overflow_out)
                         if slot >= 0:
                             # canonical orientation: evaluate as (lo, hi), n from hi to lo
                             lo = wp.min(i, j)
@@ -207,9 +224,11 @@ def make_force_kernel(law: ContactLaw):
                             s = zero
                             r = zero
                             if wp.static(law.tangential):
-                                s = contact_shear[i, slot]
+                                if not fresh:
+                                    s = contact_shear[i, slot]
                             if wp.static(law.rolling_spring):
-                                r = contact_roll[i, slot]
+                                if not fresh:
+                                    r = contact_roll[i, slot]
                             f, f_t, m, s1, r1, alo, ahi = contact_pair(
                                 p, n, d, particle_radius[lo], particle_radius[hi], False,
                                 particle_v_in[lo], wlo, particle_v_in[hi], whi, inertia_r, s, r, dt,
@@ -238,6 +257,7 @@ def make_force_kernel(law: ContactLaw):
 
 def launch_contact_forces(law: ContactLaw, model, state, dt):
     """Launch the force kernel of ``law`` over all particles (``model``/``state``: rollsim containers)."""
+    g = model.grid
     wp.launch(
         make_force_kernel(law),
         dim=model.particle_count,
@@ -247,7 +267,6 @@ def launch_contact_forces(law: ContactLaw, model, state, dt):
             model.particle_inv_mass,
             model.particle_inv_inertia,
             model.particle_material,
-            model.particle_flags,
             model.wall_count,
             model.wall_point,
             model.wall_normal,
@@ -255,6 +274,12 @@ def launch_contact_forces(law: ContactLaw, model, state, dt):
             model.material_count,
             model.pair_params,
             law.float_type(dt),
+            g.lo,
+            g.inv_h,
+            g.dims,
+            state.cell_count,
+            state.cell_particles,
+            state.particle_flags,
             state.particle_x,
             state.particle_v,
             state.particle_omega,

@@ -31,10 +31,10 @@ def make_integrate_kernel(law: ContactLaw):
         # Model:
         particle_inv_mass: wp.array(dtype=ft),
         particle_inv_inertia: wp.array(dtype=ft),
-        particle_flags: wp.array(dtype=wp.int32),
         gravity: vec3,
         dt: ft,
         # State in:
+        particle_flags: wp.array(dtype=wp.int32),
         particle_f_in: wp.array(dtype=vec3),
         particle_t_in: wp.array(dtype=vec3),
         # State in/out:
@@ -70,9 +70,9 @@ def launch_integrate(law: ContactLaw, model, state, gravity, dt):
         inputs=[
             model.particle_inv_mass,
             model.particle_inv_inertia,
-            model.particle_flags,
             gravity,
             law.float_type(dt),
+            state.particle_flags,
             state.particle_f,
             state.particle_t,
             state.particle_x,

@@ -56,26 +56,43 @@ class Model:
     particle_inv_mass: wp.array
     particle_inv_inertia: wp.array | None
     particle_material: wp.array
-    particle_flags: wp.array
     wall_point: wp.array
     wall_normal: wp.array
     wall_material: wp.array
     pair_params: wp.array
     contact_slots: int
+    grid: "GridSpec"
+    fixed_np: np.ndarray = None
 
     @property
     def vec3(self):
         return wp.types.vector(3, self.law.float_type)
 
     def bytes_per_particle(self, state: "State") -> float:
-        arrays = [self.particle_radius, self.particle_inv_mass, self.particle_inv_inertia, self.particle_material,
-                  self.particle_flags] + [getattr(state, f.name) for f in dataclasses.fields(State)]
+        arrays = [self.particle_radius, self.particle_inv_mass, self.particle_inv_inertia, self.particle_material] + [
+            getattr(state, f.name) for f in dataclasses.fields(State)]
         total = sum(a.capacity for a in arrays if isinstance(a, wp.array) and a.shape and a.shape[0] == self.particle_count)
         return total / self.particle_count
 
 
 @dataclasses.dataclass
+class GridSpec:
+    """The cell list over the domain box [lo, hi] (cells of side h >= 2 R_max); removal outside it."""
+
+    lo: object  # vec3 of the law's precision
+    hi: object
+    h: float
+    inv_h: object
+    dims: wp.vec3i
+    cell_total: int
+    capacity: int
+    lo_np: np.ndarray
+    hi_np: np.ndarray
+
+
+@dataclasses.dataclass
 class State:
+    particle_flags: wp.array  # (N,) int32: 1 active, 2 fixed; 0 = not (yet / any more) in the simulation
     particle_x: wp.array
     particle_v: wp.array
     particle_omega: wp.array | None
@@ -86,8 +103,11 @@ class State:
     contact_shear: wp.array | None
     contact_roll: wp.array | None
     contact_count: wp.array
-    overflow: wp.array
+    overflow: wp.array  # (1,) int32: 1 contact slots full, 2 a cell of the cell list full
     step: wp.array  # (1,) int64, device-side step counter
+    removed: wp.array  # (1,) int32: particles removed for leaving the domain
+    cell_count: wp.array  # (cells,) int32
+    cell_particles: wp.array  # (cells, capacity) int32
 
     def numpy(self) -> dict:
         """Host copies of the state arrays (one transfer each; not for the hot loop)."""
@@ -95,7 +115,7 @@ class State:
         for f in dataclasses.fields(self):
             a = getattr(self, f.name)
             if a is not None:
-                out[f.name] = a.numpy()
+                out[f.name] = a.numpy().copy()  # on the CPU device .numpy() is a view
         return out
 
 
@@ -117,6 +137,8 @@ class ModelBuilder:
         self.device = device
         self.contact_slots = contact_slots
         self.particle_pairs = particle_pairs
+        self.domain = None
+        self.cell_capacity = None
         self.materials: list[Material] = []
         self.contacts: dict[tuple[int, int], ContactParams] = {}
         self._x, self._v, self._w, self._r, self._mat, self._fixed = [], [], [], [], [], []
@@ -146,6 +168,16 @@ class ModelBuilder:
         self.contacts[(ib, ia)] = params
 
     # ---- geometry ----------------------------------------------------------
+    def set_domain(self, lo, hi, *, cell_capacity: int | None = None):
+        """The simulation box [m]: particles that leave it are removed (and counted); the cell list of the
+        neighbour search covers it.  Default (with particle pairs): the particles' bounding box, padded."""
+        lo = np.asarray(lo, dtype=float)
+        hi = np.asarray(hi, dtype=float)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(lo)) or not np.all(hi > lo):
+            raise ConfigError("domain", (tuple(lo), tuple(hi)), "finite corners lo < hi in x, y and z")
+        self.domain = (lo, hi)
+        self.cell_capacity = cell_capacity
+
     def add_plane(self, point, normal, material) -> int:
         """An infinite plane wall through ``point`` [m]; particles live on the side ``normal`` points to."""
         n = np.asarray(normal, dtype=float)
@@ -242,8 +274,12 @@ class ModelBuilder:
 
         k_slots = self.contact_slots
         if k_slots is None:
-            k_slots = len(self._walls) + (16 if self._pairs() else 0)
+            # kissing number 12 for equal spheres; a large sphere among small ones touches about
+            # 12 ((R_max/R_min + 1)/2)^2 of them (surface-area ratio)
+            ratio = float(r.max() / r.min())
+            k_slots = len(self._walls) + (int(math.ceil(12 * ((ratio + 1) / 2) ** 2)) + 2 if self._pairs() else 0)
         k_slots = max(int(k_slots), 1)
+        grid = self._grid(x, r, ft, vec3)
 
         if self._walls:
             wall_point = np.array([p for p, _, _ in self._walls])
@@ -274,16 +310,18 @@ class ModelBuilder:
             particle_inv_mass=arr(inv_mass, ft),
             particle_inv_inertia=arr(inv_inertia, ft) if rot else None,
             particle_material=wp.array(mat, dtype=wp.int32, device=dev),
-            particle_flags=wp.array(flags, dtype=wp.int32, device=dev),
             wall_point=arr(wall_point, vec3),
             wall_normal=arr(wall_normal, vec3),
             wall_material=wp.array(wall_mat, dtype=wp.int32, device=dev),
             pair_params=pair_params,
             contact_slots=k_slots,
+            grid=grid,
+            fixed_np=fixed,
         )
         q0 = np.zeros((n, 4), dtype=np_ft)
         q0[:, 3] = 1.0
         state = State(
+            particle_flags=wp.array(flags, dtype=wp.int32, device=dev),
             particle_x=arr(x, vec3),
             particle_v=arr(v, vec3),
             particle_omega=arr(w, vec3) if rot else None,
@@ -296,11 +334,41 @@ class ModelBuilder:
             contact_count=wp.zeros(n, dtype=wp.int32, device=dev),
             overflow=wp.zeros(1, dtype=wp.int32, device=dev),
             step=wp.zeros(1, dtype=wp.int64, device=dev),
+            removed=wp.zeros(1, dtype=wp.int32, device=dev),
+            cell_count=wp.zeros(grid.cell_total, dtype=wp.int32, device=dev),
+            cell_particles=wp.zeros((grid.cell_total, grid.capacity), dtype=wp.int32, device=dev),
         )
         if not rot and np.any(w != 0):
             raise ConfigError("particle.omega", "non-zero", "zero when the contact law has no rotation "
                               "(no tangential force and no rolling resistance)")
         return model, state
+
+    MAX_CELLS = 1 << 25
+
+    def _grid(self, x, r, ft, vec3) -> GridSpec:
+        """Cell list over the domain (cells of side 2 R_max); a single dummy cell without particle pairs."""
+        if not self._pairs():
+            lo = np.full(3, -np.inf) if self.domain is None else self.domain[0]
+            hi = np.full(3, np.inf) if self.domain is None else self.domain[1]
+            big = np.finfo(np.float32).max
+            lo, hi = np.maximum(lo, -big), np.minimum(hi, big)
+            return GridSpec(vec3(*lo), vec3(*hi), 1.0, ft(1.0), wp.vec3i(1, 1, 1), 1, 1, lo, hi)
+        if self.domain is None:
+            pad = max(20 * r.max(), 0.5 * float(np.max(x.max(0) - x.min(0))))
+            lo, hi = x.min(0) - pad, x.max(0) + pad
+        else:
+            lo, hi = self.domain
+        h = 2.0 * float(r.max()) * (1 + 1e-6)
+        dims = np.maximum(np.ceil((hi - lo) / h).astype(int), 1)
+        total = int(np.prod(dims))
+        if total > self.MAX_CELLS:
+            raise ConfigError("domain", (tuple(lo), tuple(hi)), f"a box of at most {self.MAX_CELLS} cells of side "
+                              f"{h:.3g} m (this one needs {total}); shrink it")
+        cap = self.cell_capacity
+        if cap is None:
+            # densest packing of the smallest spheres in one cell (0.74 of its volume), plus margin
+            cap = int(math.ceil(0.74 * h**3 / (4.0 / 3.0 * math.pi * float(r.min()) ** 3))) + 2
+        return GridSpec(vec3(*lo), vec3(*hi), h, ft(1.0 / h), wp.vec3i(*dims.tolist()), total, int(cap), lo, hi)
 
     @staticmethod
     def _pair_struct(PairParams, ft, c: ContactParams | None):

@@ -21,6 +21,7 @@ import warp as wp
 from .errors import ConfigError, SimulationError
 from .kernels.forces import launch_contact_forces
 from .kernels.integrate import launch_integrate
+from .kernels.neighbours import launch_neighbour_update
 from .kernels.monitor import advance_step
 from .timestep import StabilityLimit, stability_limit
 
@@ -69,8 +70,10 @@ class Solver:
         from .kernels.integrate import make_integrate_kernel
         from .kernels.monitor import make_monitor_kernel
 
+        from .kernels.neighbours import clear_cells, make_grid_kernels
+
         for k in (make_force_kernel(self.law), make_integrate_kernel(self.law), make_monitor_kernel(self.law),
-                  advance_step):
+                  advance_step, clear_cells, *make_grid_kernels(self.law)):
             wp.load_module(k.module, device=self.model.device)
 
     @property
@@ -83,7 +86,10 @@ class Solver:
         return monitor
 
     def step(self):
-        """One time step: forces, integration, bookkeeping (launches only, no host sync)."""
+        """One time step: neighbour update (with particle pairs), forces, integration, bookkeeping
+        (launches only, no host sync)."""
+        if self.law.pairs:
+            launch_neighbour_update(self.law, self.model, self.state)
         launch_contact_forces(self.law, self.model, self.state, self.dt)
         launch_integrate(self.law, self.model, self.state, self.gravity, self.dt)
         wp.launch(advance_step, dim=1, inputs=[self.state.step], device=self.model.device)
@@ -141,8 +147,13 @@ class Solver:
         return dtw
 
     def check(self):
-        """Raise if a contact found no free history slot (never drop contacts silently)."""
-        if int(self.state.overflow.numpy()[0]):
+        """Raise if a contact found no free history slot or a cell overflowed (never drop contacts silently)."""
+        flag = int(self.state.overflow.numpy()[0])
+        if flag == 1:
             raise SimulationError(
                 f"contact-slot overflow: a particle has more than {self.model.contact_slots} simultaneous "
                 "contacts; raise contact_slots")
+        if flag == 2:
+            raise SimulationError(
+                f"cell-list overflow: a cell holds more than {self.model.grid.capacity} particles "
+                "(overlapping particles?); raise cell_capacity")

@@ -213,6 +213,7 @@ def _two_particle_model(law_rolling="epsd", slots=None):
     b.set_contact(m, m, c)
     b.set_contact(m, w, c)
     b.add_plane((0, 0, 0), (0, 0, 1), w)
+    b.set_domain((-0.2, -0.2, -0.01), (0.2, 0.2, 0.2))
     b.add_sphere((0.0, 0.0, 0.0019), 0.002, m, v=(0.3, 0.1, 0.0), omega=(5.0, -3.0, 20.0))
     b.add_sphere((0.0038, 0.0005, 0.0019), 0.0021, m, v=(-0.2, 0.0, 0.05), omega=(-1.0, 7.0, 0.0))
     return b.finalize()
@@ -251,14 +252,33 @@ def test_history_slots_open_persist_and_close():
     s_before = state.contact_shear.numpy()[0, list(ids[0]).index(1)].copy()
     solver.run(steps=1)
     assert np.linalg.norm(state.contact_shear.numpy()[0, list(state.contact_id.numpy()[0]).index(1)] - s_before) > 0
-    # pull the particles apart and off the floor: every slot must be freed and zeroed
+    # pull the particles apart and off the floor: every slot must be freed
     x = state.particle_x.numpy()
     x[1] += (0.05, 0, 0.05)
     x[0] += (0, 0, 0.05)
     state.particle_x.assign(x)
     solver.run(steps=1)
     assert np.all(state.contact_id.numpy() == -1)
-    assert np.all(state.contact_shear.numpy() == 0) and np.all(state.contact_roll.numpy() == 0)
+    # a new contact starts from zero springs even though the freed slot still holds old values
+    state.particle_x.assign(x - (0, 0, 0.05) - np.array([[0, 0, 0], [0.05, 0, 0]]))
+    solver.run(steps=1)
+    ids = state.contact_id.numpy()
+    k = list(ids[0]).index(1)
+    vrel_dt = 1e-6 * 0.6  # |s| after one step is at most |v_t| dt (a few 0.1 m/s)
+    assert np.linalg.norm(state.contact_shear.numpy()[0, k]) < vrel_dt * 10
+
+
+def test_particles_leaving_the_domain_are_removed_and_counted():
+    model, state = _two_particle_model()
+    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0))
+    solver.run(steps=1)
+    x = state.particle_x.numpy()
+    x[1] = (0.5, 0.0, 0.01)  # outside the domain
+    state.particle_x.assign(x)
+    solver.run(steps=2)
+    assert state.particle_flags.numpy().tolist() == [1, 0]
+    assert int(state.removed.numpy()[0]) == 1
+    assert 1 not in state.contact_id.numpy()[0] and np.all(state.contact_id.numpy()[1] == -1)
 
 
 def test_slot_overflow_is_reported():

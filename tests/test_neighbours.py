@@ -1,0 +1,93 @@
+"""Cell-list neighbour search against O(N^2) brute force; contact history through rebuilds."""
+
+import math
+
+import numpy as np
+import pytest
+
+import rollsim as rs
+
+
+def brute_force_contacts(x, r, active):
+    idx = np.flatnonzero(active)
+    d = np.linalg.norm(x[idx, None, :] - x[None, idx, :], axis=2)
+    touch = (r[idx, None] + r[None, idx] - d > 0) & ~np.eye(len(idx), dtype=bool)
+    return {(int(idx[a]), int(idx[b])) for a, b in zip(*np.nonzero(touch))}
+
+
+def contacts_from_slots(ids):
+    return {(i, int(j)) for i in range(ids.shape[0]) for j in ids[i] if j >= 0}
+
+
+def make_cloud(kind, n, rng):
+    r = rng.uniform(0.001, 0.003, n)  # size ratio 3:1
+    if kind == "sparse":
+        x = rng.uniform(-0.08, 0.02, (n, 3))
+    elif kind == "clustered":
+        centres = rng.uniform(-0.04, 0.0, (5, 3))
+        x = centres[rng.integers(5, size=n)] + rng.normal(scale=0.006, size=(n, 3))
+    else:  # dense: a jittered lattice with many contacts
+        side = int(math.ceil(n ** (1 / 3)))
+        g = np.stack(np.meshgrid(*[np.arange(side)] * 3, indexing="ij"), -1).reshape(-1, 3)[:n]
+        x = -0.03 + g * 0.004 + rng.normal(scale=0.0005, size=(n, 3))
+    return x, r
+
+
+@pytest.mark.parametrize("kind", ["sparse", "clustered", "dense"])
+def test_cell_list_finds_exactly_the_brute_force_contacts(kind):
+    rng = np.random.default_rng({"sparse": 1, "clustered": 2, "dense": 3}[kind])
+    n = 600
+    x, r = make_cloud(kind, n, rng)
+    b = rs.ModelBuilder(contact_slots=64)
+    m = b.add_material(rs.Material("m", 2500.0))
+    b.set_contact(m, m, rs.ContactParams(kn=1.0, kt=0.5, cn=0.0, ct=0.0, mu=0.5,
+                                         rolling=rs.Rolling("epsd", mu_r=0.1)))
+    b.set_domain((-0.2, -0.2, -0.2), (0.2, 0.2, 0.2), cell_capacity=96)
+    v = rng.normal(scale=0.5, size=(n, 3))
+    b.add_spheres(x, r, m, v=v)
+    model, state = b.finalize()
+    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True)
+    total = 0
+    for step in range(40):
+        xs = state.particle_x.numpy().copy()  # on the CPU device .numpy() is a view
+        solver.run(steps=1)
+        found = contacts_from_slots(state.contact_id.numpy())
+        expected = brute_force_contacts(xs, r, state.particle_flags.numpy() > 0)
+        assert found == expected, (step, len(found ^ expected))
+        counts = state.contact_count.numpy()
+        assert counts.sum() == len(expected)
+        total += len(expected)
+    assert total > 40 * (20 if kind != "sparse" else 1)
+
+
+def test_resting_sphere_keeps_static_friction_through_rebuilds():
+    """A sphere on a fixed sphere under tilted gravity (tan a = 0.15 < mu, and below the rolling limit):
+    it must stay put, holding the load in its tangential and rolling springs, step after step."""
+    R, rho, kn = 0.002, 2500.0, 1e4
+    m = rho * 4 / 3 * math.pi * R**3
+    alpha = math.atan(0.15)
+    g = 9.81
+    grav = (g * math.sin(alpha), 0.0, -g * math.cos(alpha))
+    b = rs.ModelBuilder()
+    mat = b.add_material(rs.Material("m", rho))
+    c = rs.ContactParams(kn=kn, kt=kn * 2 / 7, cn=2 * math.sqrt(m / 2 * kn) * 0.5, ct=0.01, mu=0.5,
+                         rolling=rs.Rolling("epsd", mu_r=0.8, eta_r=0.5))
+    b.set_contact(mat, mat, c)
+    b.set_domain((-0.02, -0.02, -0.02), (0.02, 0.02, 0.03))
+    b.add_sphere((0, 0, 0), R, mat, fixed=True)
+    delta = m * g * math.cos(alpha) / kn
+    top = b.add_sphere((0, 0, 2 * R - delta), R, mat)
+    model, state = b.finalize()
+    solver = rs.Solver(model, state, gravity=grav)
+    solver.run(0.05)
+    x1 = state.particle_x.numpy()[top].copy()
+    slot = list(state.contact_id.numpy()[top]).index(0)
+    solver.run(0.2)
+    x2 = state.particle_x.numpy()[top]
+    assert list(state.contact_id.numpy()[top]).index(0) == slot
+    # the load is carried by the shear spring: |k_t s| ~ m g sin(a)
+    s = state.contact_shear.numpy()[top, slot]
+    assert np.linalg.norm(c.kt * s) == pytest.approx(m * g * math.sin(alpha), rel=0.05)
+    # no creep: over 0.2 s it moves far less than one step of free sliding would allow
+    assert np.linalg.norm(x2 - x1) < 1e-3 * R
+    assert np.linalg.norm(state.particle_v.numpy()[top]) < 1e-4
