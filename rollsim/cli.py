@@ -75,6 +75,15 @@ def cmd_run(args) -> int:
     return _run_scene(get_scene(args.scene), args.case, args.config, args.set, args.out, args.overwrite)
 
 
+def cmd_render(args) -> int:
+    from .render import render_output_dir
+
+    for path in render_output_dir(Path(args.dir), out=args.out, frame=args.frame, all_frames=args.all,
+                                  color_by=args.color_by):
+        print(f"wrote {path}")
+    return 0
+
+
 def cmd_compare(args) -> int:
     from .compare import paper_comparison
 
@@ -103,6 +112,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene")
     _add_run_args(p)
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("render", help="render a pile output directory off-screen to PNG")
+    p.add_argument("dir", help="an output directory of 'rollsim run poured-pile'")
+    p.add_argument("--out", metavar="FILE.png", help="output file (default DIR/pile.png, or DIR/renders/ with --all)")
+    p.add_argument("--frame", type=int, metavar="N", help="render frame N of DIR/pile.pvd instead of final.vtu")
+    p.add_argument("--all", action="store_true", help="render every frame (and an animated GIF when imageio exists)")
+    p.add_argument("--color-by", choices=("speed", "height"), default="height")
+    p.set_defaults(func=cmd_render)
     p = sub.add_parser("compare-paper", help="run every paper case and write the comparison table")
     p.add_argument("--out", default="docs/paper-comparison.md", metavar="FILE.md")
     p.set_defaults(func=cmd_compare)

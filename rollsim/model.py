@@ -141,7 +141,7 @@ class ModelBuilder:
         self.cell_capacity = None
         self.materials: list[Material] = []
         self.contacts: dict[tuple[int, int], ContactParams] = {}
-        self._x, self._v, self._w, self._r, self._mat, self._fixed = [], [], [], [], [], []
+        self._x, self._v, self._w, self._r, self._mat, self._fixed, self._active = [], [], [], [], [], [], []
         self._walls: list[tuple[np.ndarray, np.ndarray, int]] = []
 
     # ---- materials ---------------------------------------------------------
@@ -190,8 +190,10 @@ class ModelBuilder:
     def add_sphere(self, x, radius: float, material, *, v=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0), fixed=False) -> int:
         return int(self.add_spheres([x], [radius], material, v=[v], omega=[omega], fixed=fixed)[0])
 
-    def add_spheres(self, x, radius, material, *, v=None, omega=None, fixed=False) -> np.ndarray:
-        """Add many spheres at once (arrays (N, 3) and (N,)); returns their indices."""
+    def add_spheres(self, x, radius, material, *, v=None, omega=None, fixed=False, active=True) -> np.ndarray:
+        """Add many spheres at once (arrays (N, 3) and (N,)); returns their indices.
+
+        active=False reserves particles that enter later (insertion activates them)."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
         nn = x.shape[0]
         radius = np.broadcast_to(np.asarray(radius, dtype=float), (nn,))
@@ -209,6 +211,7 @@ class ModelBuilder:
         self._r.append(np.array(radius))
         self._mat.append(np.full(nn, m, dtype=np.int32))
         self._fixed.append(np.full(nn, bool(fixed)))
+        self._active.append(np.full(nn, bool(active)))
         return np.arange(start, start + nn)
 
     # ---- finalize ----------------------------------------------------------
@@ -242,6 +245,7 @@ class ModelBuilder:
         inv_mass = np.where(fixed, 0.0, 1.0 / mass)
         inv_inertia = np.where(fixed, 0.0, 1.0 / (0.4 * mass * r**2))
         flags = np.where(fixed, FLAG_ACTIVE | FLAG_FIXED, FLAG_ACTIVE).astype(np.int32)
+        flags[~np.concatenate(self._active)] = 0
 
         present = sorted(set(mat.tolist()))
         wall_mats = sorted({wm for _, _, wm in self._walls})

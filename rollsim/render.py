@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SimulationError
+from .errors import ConfigError, SimulationError
 from .output import atomic_path
 
 
@@ -67,3 +67,81 @@ def render_ball_strobe(ts: dict, radius: float, path: Path, snapshots: int = 5, 
     with atomic_path(Path(path)) as tmp:
         pl.screenshot(str(tmp))
     pl.close()
+
+
+def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "speed", size=(1200, 800)):
+    """Spheres at their true radii (glyphs), coloured by speed or height, the base in grey, with axes."""
+    import meshio
+
+    pv, pl = _plotter(size)
+    mesh = meshio.read(vtu)
+    pts = np.asarray(mesh.points)
+    pdata = mesh.point_data
+    cloud = pv.PolyData(pts)
+    cloud["radius"] = np.asarray(pdata["radius"], float)
+    speed = np.linalg.norm(np.asarray(pdata["velocity"], float), axis=1)
+    cloud["speed [m/s]"] = speed
+    cloud["height [m]"] = pts[:, 2]
+    fixed = np.asarray(pdata.get("fixed", np.zeros(len(pts))), int) != 0
+    sphere = pv.Sphere(radius=1.0, theta_resolution=12, phi_resolution=12)
+    scalars = "speed [m/s]" if color_by == "speed" else "height [m]"
+    moving = cloud.extract_points(~fixed, adjacent_cells=False) if fixed.any() else cloud
+    if moving.n_points:
+        glyphs = moving.glyph(geom=sphere, scale="radius", orient=False)
+        pl.add_mesh(glyphs, scalars=scalars, cmap="viridis", smooth_shading=True,
+                    scalar_bar_args={"title": scalars, "vertical": True})
+    if fixed.any():
+        base = cloud.extract_points(fixed, adjacent_cells=False).glyph(geom=sphere, scale="radius", orient=False)
+        pl.add_mesh(base, color="#9a9a9a")
+    pl.add_text(title, font_size=11)
+    pl.show_axes()
+    pl.camera_position = "xz"
+    pl.camera.elevation = 25
+    pl.camera.azimuth = 30
+    pl.reset_camera()
+    pl.camera.zoom(1.25)
+    with atomic_path(Path(path)) as tmp:
+        pl.screenshot(str(tmp))
+    pl.close()
+
+
+def _frames(d: Path) -> list[tuple[float, Path]]:
+    import re
+
+    pvd = d / "pile.pvd"
+    if not pvd.exists():
+        raise ConfigError("DIR", str(d), "an output directory with pile.pvd (from 'rollsim run poured-pile')")
+    return [(float(t), d / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd.read_text())]
+
+
+def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_by="height") -> list[Path]:
+    """``rollsim render DIR``: final.vtu (or one frame, or every frame) to PNG."""
+    d = Path(d)
+    frames = _frames(d)
+    if all_frames:
+        target = Path(out) if out else d / "renders"
+        paths = []
+        for k, (t, f) in enumerate(frames):
+            p = target / f"frame_{k:05d}.png"
+            render_pile(f, p, title=f"t = {t:.3f} s", color_by=color_by)
+            paths.append(p)
+        try:
+            import imageio.v2 as imageio
+        except ImportError:
+            return paths
+        gif = target / "pour.gif"
+        with atomic_path(gif) as tmp:
+            imageio.mimsave(tmp, [imageio.imread(p) for p in paths], format="GIF", duration=0.1)
+        return paths + [gif]
+    if frame is not None:
+        if not 0 <= frame < len(frames):
+            raise ConfigError("--frame", frame, f"0 <= N < {len(frames)} (frames in pile.pvd)")
+        t, f = frames[frame]
+        title = f"t = {t:.3f} s"
+    else:
+        f, title = d / "final.vtu", "final state"
+        if not f.exists():
+            raise ConfigError("DIR", str(d), "an output directory with final.vtu")
+    p = Path(out) if out else d / "pile.png"
+    render_pile(f, p, title=title, color_by=color_by)
+    return [p]

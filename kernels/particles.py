@@ -1,0 +1,62 @@
+"""Particle bookkeeping kernels: activation of inserted particles and kinetic-energy reduction."""
+
+import functools
+
+import warp as wp
+
+from .contact_law import ContactLaw
+from .forces import FLAG_ACTIVE, FLAG_FIXED
+
+
+@functools.cache
+def make_particle_kernels(law: ContactLaw):
+    ft = law.float_type
+    vec3 = wp.types.vector(3, ft)
+    quat = wp.types.quaternion(dtype=ft)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def activate(
+        start: int,
+        new_x: wp.array(dtype=vec3),
+        new_v: wp.array(dtype=vec3),
+        particle_flags: wp.array(dtype=wp.int32),
+        particle_x: wp.array(dtype=vec3),
+        particle_v: wp.array(dtype=vec3),
+        particle_omega: wp.array(dtype=vec3),
+        particle_q: wp.array(dtype=quat),
+    ):
+        """Insert particle start + k at new_x[k] with velocity new_v[k], at rest in rotation."""
+        k = wp.tid()
+        i = start + k
+        particle_x[i] = new_x[k]
+        particle_v[i] = new_v[k]
+        if wp.static(law.rotation):
+            particle_omega[i] = vec3(ft(0.0), ft(0.0), ft(0.0))
+            particle_q[i] = quat(ft(0.0), ft(0.0), ft(0.0), ft(1.0))
+        particle_flags[i] = FLAG_ACTIVE
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def kinetic_energy(
+        particle_inv_mass: wp.array(dtype=ft),
+        particle_inv_inertia: wp.array(dtype=ft),
+        particle_flags: wp.array(dtype=wp.int32),
+        particle_v: wp.array(dtype=vec3),
+        particle_omega: wp.array(dtype=vec3),
+        out: wp.array(dtype=wp.float64),
+    ):
+        """out[0] += translational + rotational kinetic energy [J]; out[1] += 1 per moving particle.
+
+        E = |v|^2 / (2 inv_m) + |w|^2 / (2 inv_I) over active, non-fixed particles."""
+        i = wp.tid()
+        f = particle_flags[i]
+        if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
+            return
+        v = particle_v[i]
+        e = wp.float64(wp.dot(v, v) / (ft(2.0) * particle_inv_mass[i]))
+        if wp.static(law.rotation):
+            w = particle_omega[i]
+            e = e + wp.float64(wp.dot(w, w) / (ft(2.0) * particle_inv_inertia[i]))
+        wp.atomic_add(out, 0, e)
+        wp.atomic_add(out, 1, wp.float64(1.0))
+
+    return activate, kinetic_energy

@@ -1,0 +1,87 @@
+"""Angle-of-repose measurement on synthetic cones; the poured-pile scene end to end."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import meshio
+import numpy as np
+import pytest
+
+from rollsim.analysis import angle_of_repose, synthetic_cone
+from rollsim.params import resolve
+from rollsim.scenes import poured_pile as pp
+
+
+@pytest.mark.parametrize("angle", [20.0, 30.0, 40.0])
+def test_angle_of_repose_of_synthetic_cones(angle):
+    rng = np.random.default_rng(int(angle))
+    r = 0.002
+    x = synthetic_cone(angle, 0.04, r, rng, n=20000)
+    rep = angle_of_repose(x, np.full(len(x), r))
+    assert abs(rep.angle_deg - angle) < 0.5
+    assert rep.height == pytest.approx(0.04, abs=2 * r)
+    assert rep.base_radius == pytest.approx(0.04 / math.tan(math.radians(angle)), rel=0.1)
+    assert all(abs(q - angle) < 2.0 for q in rep.quadrant_angles_deg)
+
+
+def test_hex_base_layer_is_close_packed_and_inside_the_disc():
+    p = pp.hex_layer(0.02, 0.002)
+    d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(len(p))
+    assert d.min() == pytest.approx(0.004)
+    assert np.all(np.hypot(p[:, 0], p[:, 1]) <= 0.018 + 1e-12)
+    assert np.sum(np.abs(d - 0.004) < 1e-9, axis=1).max() == 6
+
+
+def test_insertion_never_overlaps():
+    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=200", "pour.rate=20000", "pour.interval=0.002",
+                                                      "base.radius=0.02"])
+    solver, first, n_base, radii, rng = pp.build(cfg)
+    pour = pp.Pour(cfg, solver, first, radii, rng, 2 * cfg["particles.radius"])
+    for _ in range(30):
+        before = pour.inserted
+        pour.insert(cfg["pour.interval"])
+        st = solver.state
+        act = (st.particle_flags.numpy() & 1) != 0
+        new = np.arange(first + before, first + pour.inserted)
+        x = st.particle_x.numpy()
+        r = solver.model.radius_np
+        others = np.flatnonzero(act)
+        d = np.linalg.norm(x[new][:, None] - x[others][None], axis=2)
+        gap = d - (r[new][:, None] + r[others][None])
+        gap[new[:, None] == others[None, :]] = 1.0
+        assert gap.size == 0 or gap.min() >= 0  # a new particle touches nothing, old or new
+        solver.run(steps=200)
+    assert pour.inserted >= 150
+
+
+def test_small_pile_end_to_end(tmp_path):
+    out = tmp_path / "pile"
+    p = subprocess.run([sys.executable, "-m", "rollsim.cli", "run", "poured-pile", "--case", "rough",
+                        "--set", "pour.count=150", "--set", "base.radius=0.03", "--set", "settle.max_time=0.3",
+                        "--set", "output.frame_interval=0.05", "--out", str(out)], capture_output=True, text=True,
+                       timeout=600, env=os.environ | {"PYTHONWARNINGS": "ignore"})
+    assert p.returncode == 0, p.stderr
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("angle_of_repose_deg", "pile_height", "pile_base_radius", "n_inserted", "n_in_pile", "n_removed",
+                "sim_time", "steps", "dt", "wall_time_s", "particle_steps_per_s", "mean_contacts_per_particle",
+                "config"):
+        assert key in s
+    assert s["n_inserted"] == 150 and s["n_in_pile"] + s["n_removed"] == 150
+    assert s["pile_height"] > 2 * 0.002 and 0 < s["angle_of_repose_deg"] < 60
+    final = meshio.read(out / "final.vtu")
+    assert set(final.point_data) >= {"radius", "velocity", "angular_velocity", "id", "contact_count"}
+    assert len(final.points) == s["n_in_pile"] + s["n_base_particles"]
+    pvd = (out / "pile.pvd").read_text()
+    frames = sorted((out / "frames").glob("pile_*.vtu"))
+    assert len(frames) >= 5 and all(f.name in pvd for f in frames)
+    assert (out / "pile.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # rollsim render: one frame and the final state
+    p = subprocess.run([sys.executable, "-m", "rollsim.cli", "render", str(out), "--frame", "2", "--out",
+                        str(tmp_path / "f2.png")], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "f2.png").stat().st_size > 10000
+    p = subprocess.run([sys.executable, "-m", "rollsim.cli", "render", str(tmp_path)], capture_output=True, text=True)
+    assert p.returncode == 2 and "pile.pvd" in p.stderr
