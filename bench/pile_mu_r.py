@@ -30,19 +30,20 @@ def main(argv=None):
                                                                         "output.render=false"])
             s, rep, _ = pp.simulate(cfg)
             rows.append({"mu_r": mu_r, "seed": seed} | {k: s[k] for k in (
-                "angle_of_repose_deg", "quadrant_std_deg", "angle_fit_residual", "pile_height", "pile_base_radius",
+                "angle_of_repose_deg", "quadrant_std_deg", "angle_fit_residual", "height_ratio_angle_deg", "pile_height", "pile_base_radius",
                 "n_in_pile", "n_removed", "settled", "sim_time", "wall_time_s", "particle_steps_per_s")})
             print(json.dumps(rows[-1]), flush=True)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table.json").write_text(json.dumps(rows, indent=1))
     md = [f"`python bench/pile_mu_r.py {' '.join(sys.argv[1:] if argv is None else argv)}`", "",
-          "| mu_r | seed | angle [deg] | ± quadrants | fit residual [mm] | height [mm] | base radius [mm] | in pile | "
+          "| mu_r | seed | angle [deg] | ± quadrants | fit residual [mm] | atan(H/R95) [deg] | height [mm] | base radius [mm] | in pile | "
           "removed | settled | sim time [s] | wall [s] | M particle-steps/s |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         md.append(f"| {r['mu_r']:g} | {r['seed']} | {r['angle_of_repose_deg']:.1f} | {r['quadrant_std_deg']:.1f} | "
-                  f"{r['angle_fit_residual'] * 1e3:.2f} | {r['pile_height'] * 1e3:.1f} | "
+                  f"{r['angle_fit_residual'] * 1e3:.2f} | {r['height_ratio_angle_deg']:.1f} | "
+                  f"{r['pile_height'] * 1e3:.1f} | "
                   f"{r['pile_base_radius'] * 1e3:.1f} | {r['n_in_pile']} | {r['n_removed']} | {r['settled']} | "
                   f"{r['sim_time']:.2f} | {r['wall_time_s']:.0f} | {r['particle_steps_per_s'] / 1e6:.2f} |")
     (out / "table.md").write_text("\n".join(md) + "\n")

@@ -11,8 +11,11 @@ Method (a documented choice; compare LIGGGHTS runs only under the same one):
 3. Least squares h = a + b r over those bins; angle = atan(-b) in degrees, with the RMS
    residual of the fit.  The base radius is where the fitted line meets the base
    (r = -a / b).
+   When fewer than two bins lie in that window (a monolayer that spread over the base, or a
+   plateau) every occupied bin is fitted instead, which gives an angle near 0.
 4. The same fit in each of the four quadrants (by azimuth) gives the quadrant angles; their
    standard deviation is the scatter quoted with the angle.
+5. A second, fit-free number: atan(H / R_95), R_95 the radius holding 95 % of the particles.
 
 The profile is taken as the upper envelope because the free surface is what a laser
 scan or a photograph of a real pile measures; the binning biases the profile outward
@@ -35,6 +38,7 @@ class Repose:
     base_radius: float  # [m]
     quadrant_angles_deg: list
     quadrant_std_deg: float
+    height_ratio_angle_deg: float
     profile_r: np.ndarray
     profile_h: np.ndarray
     fit_mask: np.ndarray
@@ -49,6 +53,7 @@ class Repose:
             "pile_base_radius": self.base_radius,
             "quadrant_angles_deg": self.quadrant_angles_deg,
             "quadrant_std_deg": self.quadrant_std_deg,
+            "height_ratio_angle_deg": self.height_ratio_angle_deg,
         }
 
 
@@ -66,6 +71,9 @@ def _fit(r, h, lo, hi):
         return math.nan, math.nan, math.nan, np.zeros_like(ok), math.nan
     height = float(np.nanmax(h))
     mask = ok & (h >= lo * height) & (h <= hi * height)
+    if mask.sum() < 2:
+        # no slope to speak of (a monolayer or a plateau): fit every occupied bin, which gives ~0 deg
+        mask = ok
     if mask.sum() < 2:
         return math.nan, math.nan, height, mask, math.nan
     b, a = np.polyfit(r[mask], h[mask], 1)
@@ -101,8 +109,10 @@ def angle_of_repose(x: np.ndarray, radius: np.ndarray, *, z0: float = 0.0, bin_w
         bq, *_ = _fit(rq, hq, lo, hi)
         quads.append(math.degrees(math.atan(-bq)) if math.isfinite(bq) else math.nan)
     finite = [v for v in quads if math.isfinite(v)]
+    r95 = float(np.percentile(rad, 95))
     return Repose(angle_deg=angle, fit_residual=resid, height=height, base_radius=base_radius,
                   quadrant_angles_deg=quads, quadrant_std_deg=float(np.std(finite)) if len(finite) > 1 else math.nan,
+                  height_ratio_angle_deg=math.degrees(math.atan2(height, r95)),
                   profile_r=r, profile_h=h, fit_mask=mask, intercept=a, slope=b)
 
 

@@ -27,6 +27,13 @@ def test_angle_of_repose_of_synthetic_cones(angle):
     assert all(abs(q - angle) < 2.0 for q in rep.quadrant_angles_deg)
 
 
+def test_a_spread_monolayer_measures_near_zero():
+    rng = np.random.default_rng(3)
+    x = np.column_stack([rng.uniform(-0.05, 0.05, 400), rng.uniform(-0.05, 0.05, 400), np.full(400, 0.002)])
+    rep = angle_of_repose(x, np.full(400, 0.002))
+    assert abs(rep.angle_deg) < 1.0 and rep.height == pytest.approx(0.004)
+
+
 def test_hex_base_layer_is_close_packed_and_inside_the_disc():
     p = pp.hex_layer(0.02, 0.002)
     d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(len(p))
@@ -85,3 +92,13 @@ def test_small_pile_end_to_end(tmp_path):
     assert (tmp_path / "f2.png").stat().st_size > 10000
     p = subprocess.run([sys.executable, "-m", "rollsim.cli", "render", str(tmp_path)], capture_output=True, text=True)
     assert p.returncode == 2 and "pile.pvd" in p.stderr
+
+
+def test_pile_runs_are_bitwise_deterministic():
+    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=60", "base.radius=0.02", "settle.max_time=0.02",
+                                                      "output.frame_interval=0"])
+    _, _, s1 = pp.simulate(cfg)
+    _, _, s2 = pp.simulate(cfg)
+    a, b = s1.state.numpy(), s2.state.numpy()
+    for k in ("particle_x", "particle_v", "particle_omega", "contact_shear", "contact_roll", "contact_id"):
+        np.testing.assert_array_equal(a[k], b[k])
