@@ -36,6 +36,11 @@ from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 
 
+# LIGGGHTS wants large primes as random seeds; rollsim's seed k picks the k-th triple
+PRIMES = [15485863, 15485867, 32452843, 32452867, 49979687, 49979693, 67867967, 67867979, 86028121, 86028157,
+          104395301, 104395303, 122949823, 122949829, 141650939, 141650963, 160481183, 160481219]
+
+
 def deck(cfg: dict, workdir: Path) -> Path:
     """Write in.pile (and base.data for a rough base) for LIGGGHTS from a resolved pile configuration."""
     workdir.mkdir(parents=True, exist_ok=True)
@@ -64,6 +69,8 @@ def deck(cfg: dict, workdir: Path) -> Path:
     lo = (-rb - 4 * r0, -rb - 4 * r0, -0.02) if rough else (-rb, -rb, -4 * r0)
     hi = (rb + 4 * r0, rb + 4 * r0, z_ins + hc + 0.05)
     rolling = "rolling_friction epsd" if mu_r > 0 else "rolling_friction off"
+    k = (3 * cfg["seed"]) % (len(PRIMES) - 2)
+    seed_tpl, seed_dist, seed_ins = PRIMES[k], PRIMES[k + 1], PRIMES[k + 2]
 
     def pair(v11, v12, v22):
         return f"2 {v11:.10g} {v12:.10g} {v12:.10g} {v22:.10g}"
@@ -108,11 +115,11 @@ def deck(cfg: dict, workdir: Path) -> Path:
         lines.append(f"fix floor all wall/gran model hooke/stiffness tangential history {rolling} absolute_damping on "
                      "primitive type 2 zplane 0.0")
     lines += [
-        f"fix pts all particletemplate/sphere 15485863 atom_type 1 density constant {rho:.10g} radius constant "
+        f"fix pts all particletemplate/sphere {seed_tpl} atom_type 1 density constant {rho:.10g} radius constant "
         f"{r0:.10g}",
-        "fix pdd all particledistribution/discrete 32452843 1 pts 1.0",
+        f"fix pdd all particledistribution/discrete {seed_dist} 1 pts 1.0",
         f"region ins cylinder z 0 0 {cfg['pour.radius'] - r0:.10g} {z_ins + r0:.10g} {z_ins + hc - r0:.10g} units box",
-        f"fix ins all insert/rate/region seed 86028157 distributiontemplate pdd nparticles {n} "
+        f"fix ins all insert/rate/region seed {seed_ins} distributiontemplate pdd nparticles {n} "
         f"particlerate {cfg['pour.rate']:.10g} insert_every {every} overlapcheck yes "
         f"vel constant 0.0 0.0 {-cfg['pour.speed']:.10g} region ins ntry_mc 10000",
         "fix integr all nve/sphere",
@@ -147,17 +154,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--case", default="compare-rough")
     ap.add_argument("--mu-r", type=float, nargs="+", default=[0.0, 0.1, 0.3])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1])
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", required=True)
+    ap.add_argument("--doc", help="also write the markdown table to this file (e.g. docs/...)")
     a = ap.parse_args(argv)
     if shutil.which("liggghts") is None:
         sys.exit("liggghts is not on PATH (apt-get install liggghts)")
     out = Path(a.out)
     rows = []
-    for mu_r in a.mu_r:
-        cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + [f"rolling.mu_r={mu_r}", "output.render=false",
-                                                                    "output.frame_interval=0"])
-        d = out / f"mu_r={mu_r:g}"
+    for mu_r, seed in [(m, s) for m in a.mu_r for s in a.seeds]:
+        cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + [f"rolling.mu_r={mu_r}", f"seed={seed}",
+                                                                    "output.render=false", "output.frame_interval=0"])
+        d = out / f"mu_r={mu_r:g}-seed={seed}"
         wd = d / "liggghts"
         deck(cfg, wd)
         t_l = run_liggghts(wd)
@@ -170,7 +179,7 @@ def main(argv=None):
         summary, rep, _ = pp.simulate(cfg)
         t_r = time.perf_counter() - t0
         rows.append({
-            "mu_r": mu_r,
+            "mu_r": mu_r, "seed": seed,
             "rollsim_angle_deg": rep.angle_deg, "rollsim_quadrant_std_deg": rep.quadrant_std_deg,
             "rollsim_height_m": rep.height, "rollsim_kept": summary["n_in_pile"], "rollsim_wall_s": t_r,
             "liggghts_angle_deg": rep_l.angle_deg, "liggghts_quadrant_std_deg": rep_l.quadrant_std_deg,
@@ -183,17 +192,31 @@ def main(argv=None):
     md = [f"# Poured pile: rollsim vs LIGGGHTS 3.8 (`{' '.join(['python bench/liggghts_pile.py'] + sys.argv[1:])}`)",
           "", f"Case `{a.case}`; same particles, law, dt, pour and simulated time; both run one after the other on "
           "this machine, one core each; angles from rollsim.analysis for both.", "",
-          "| mu_r | rollsim angle [deg] | ± quadrants | LIGGGHTS angle [deg] | ± quadrants | difference | "
+          "| mu_r | seed | rollsim angle [deg] | ± quadrants | LIGGGHTS angle [deg] | ± quadrants | difference | "
           "rollsim height [mm] | LIGGGHTS height [mm] | kept (ours / LIGGGHTS) | wall time ours / LIGGGHTS [s] | "
-          "ratio |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "ratio |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        md.append(f"| {r['mu_r']:g} | {r['rollsim_angle_deg']:.1f} | {r['rollsim_quadrant_std_deg']:.1f} | "
+        md.append(f"| {r['mu_r']:g} | {r['seed']} | {r['rollsim_angle_deg']:.1f} | {r['rollsim_quadrant_std_deg']:.1f} | "
                   f"{r['liggghts_angle_deg']:.1f} | {r['liggghts_quadrant_std_deg']:.1f} | "
                   f"{r['rollsim_angle_deg'] - r['liggghts_angle_deg']:+.1f} | {r['rollsim_height_m'] * 1e3:.1f} | "
                   f"{r['liggghts_height_m'] * 1e3:.1f} | {r['rollsim_kept']} / {r['liggghts_kept']} | "
                   f"{r['rollsim_wall_s']:.0f} / {r['liggghts_wall_s']:.0f} | "
                   f"{r['rollsim_wall_s'] / r['liggghts_wall_s']:.2f} |")
+    md += ["", "Mean over seeds:", "", "| mu_r | rollsim angle [deg] | LIGGGHTS angle [deg] | difference | "
+           "rollsim height [mm] | LIGGGHTS height [mm] | total wall ours / LIGGGHTS [s] | ratio |",
+           "|---|---|---|---|---|---|---|---|"]
+    for mu_r in a.mu_r:
+        sel = [r for r in rows if r["mu_r"] == mu_r]
+        mean = lambda k: sum(r[k] for r in sel) / len(sel)  # noqa: E731
+        tw_r, tw_l = sum(r["rollsim_wall_s"] for r in sel), sum(r["liggghts_wall_s"] for r in sel)
+        md.append(f"| {mu_r:g} | {mean('rollsim_angle_deg'):.1f} | {mean('liggghts_angle_deg'):.1f} | "
+                  f"{mean('rollsim_angle_deg') - mean('liggghts_angle_deg'):+.1f} | "
+                  f"{mean('rollsim_height_m') * 1e3:.1f} | {mean('liggghts_height_m') * 1e3:.1f} | "
+                  f"{tw_r:.0f} / {tw_l:.0f} | {tw_r / tw_l:.2f} |")
     (out / "comparison.md").write_text("\n".join(md) + "\n")
+    if a.doc:
+        Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.doc).write_text("\n".join(md) + "\n")
     print("\n".join(md))
 
 

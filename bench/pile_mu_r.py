@@ -22,6 +22,7 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[1])
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", required=True)
+    ap.add_argument("--doc", help="also write the markdown table to this file (e.g. docs/...)")
     a = ap.parse_args(argv)
     rows = []
     for mu_r in a.mu_r:
@@ -47,6 +48,9 @@ def main(argv=None):
                   f"{r['pile_base_radius'] * 1e3:.1f} | {r['n_in_pile']} | {r['n_removed']} | {r['settled']} | "
                   f"{r['sim_time']:.2f} | {r['wall_time_s']:.0f} | {r['particle_steps_per_s'] / 1e6:.2f} |")
     (out / "table.md").write_text("\n".join(md) + "\n")
+    if a.doc:
+        Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.doc).write_text("\n".join(md) + "\n")
     print("\n".join(md))
 
 

@@ -85,17 +85,17 @@ PARAMS = [
 
 CASES = {
     "flat": Case("600 spheres poured onto a flat floor (low mu_r: the bottom layer rolls away, a flat mound)",
-                 {"base.kind": "flat", "base.radius": 0.1, "pour.count": 600}),
+                 {"base.kind": "flat", "base.radius": 0.1, "pour.count": 600, "settle.max_time": 1.0}),
     "rough": Case("600 spheres poured gently onto a rough base of radius 50 mm: a cone (about a minute)",
                   {"base.kind": "rough", "base.radius": 0.05, "pour.count": 600}),
     "compare-rough": Case("the LIGGGHTS comparison (bench/liggghts_pile.py): as rough, from a fixed cylinder "
-                          "(bottom 50 mm above the base) so that both codes pour alike; 1 s of settling",
+                          "(bottom 50 mm above the base) so that both codes pour alike; exactly 1 s of settling in both",
                           {"base.kind": "rough", "base.radius": 0.05, "pour.count": 600, "pour.follow": False,
-                           "pour.z": 0.05, "settle.ke": 1e-30, "settle.max_time": 1.0}),
+                           "pour.z": 0.05, "settle.ke": 1e-30, "settle.hold": 1.0, "settle.max_time": 1.0}),
     "compare-flat": Case("as compare-rough on a flat floor", {"base.kind": "flat", "base.radius": 0.1,
                                                               "pour.count": 600, "pour.follow": False,
                                                               "pour.z": 0.05, "settle.ke": 1e-30,
-                                                              "settle.max_time": 1.0}),
+                                                              "settle.hold": 1.0, "settle.max_time": 1.0}),
     "peer-rough": Case("the set-up of shared/reference/peers.md: 4000 spheres, r 2 mm, rough base of radius 60 mm, "
                        "2000/s from a cylinder kept 20 mm above the pile (slow: tens of minutes)",
                        {"base.kind": "rough", "base.radius": 0.06, "pour.count": 4000}),
@@ -148,9 +148,17 @@ def build(cfg: dict):
     grain = b.add_material(rs.Material("grain", rho))
     b.set_contact(grain, grain, _contact(cfg, m0 / 2.0))
     rb = cfg["base.radius"]
-    top = (cfg["pour.z"] if not cfg["pour.follow"] else 0.0) + cfg["pour.height"]
-    est_height = rb * math.tan(math.radians(45.0)) + cfg["pour.gap"] + cfg["pour.height"]
-    z_hi = max(top, est_height) + 0.05
+    # domain top: the insertion cylinder at its highest.  A following cylinder rises with the pile, whose
+    # height is bounded by a 60-degree cone holding every particle at a packing fraction of 0.6 (and, on
+    # a rough base, by the base radius x tan 60); the cell list covers the domain, so a tight box is a
+    # fast one.  (H of a cone of volume V and angle a: (3 V tan^2 a / pi)^(1/3).)
+    volume = n * 4.0 / 3.0 * math.pi * float(np.mean(radii**3)) / 0.6
+    cone = (3.0 * volume * 3.0 / math.pi) ** (1.0 / 3.0)
+    if cfg["pour.follow"]:
+        h_max = (min(cone, rb * math.sqrt(3.0)) if cfg["base.kind"] == "rough" else cone) + 2 * r0 + cfg["pour.gap"]
+    else:
+        h_max = cfg["pour.z"]
+    z_hi = h_max + cfg["pour.height"] + 4 * r0
     if cfg["base.kind"] == "flat":
         floor = b.add_material(rs.Material("floor", rho))
         b.set_contact(grain, floor, _contact(cfg, m0))
@@ -204,6 +212,9 @@ class Pour:
         active = (flags & 1) != 0
         zb = self.region_bottom(x, v, active & ((flags & 2) == 0))
         rc, hc = cfg["pour.radius"], cfg["pour.height"]
+        if zb + hc > float(self.solver.model.grid.hi_np[2]):
+            raise rs.SimulationError(f"the pile grew higher than expected: the insertion cylinder (top at "
+                                     f"{zb + hc:.3g} m) leaves the domain (top {self.solver.model.grid.hi_np[2]:.3g} m)")
         r_new = self.radii[self.inserted:self.inserted + want]
         rmax = float(self.radii.max())
         # candidate sites: a jittered lattice of pitch 2.05 r_max inside the cylinder (no mutual overlaps)

@@ -102,3 +102,30 @@ def test_pile_runs_are_bitwise_deterministic():
     a, b = s1.state.numpy(), s2.state.numpy()
     for k in ("particle_x", "particle_v", "particle_omega", "contact_shear", "contact_roll", "contact_id"):
         np.testing.assert_array_equal(a[k], b[k])
+
+
+def _flat_angle(mu_r, count, max_time, half_width=0.1):
+    cfg = resolve(pp.PARAMS, pp.CASES, "flat", sets=[f"rolling.mu_r={mu_r}", f"pour.count={count}",
+                                                     f"settle.max_time={max_time}", "output.frame_interval=0",
+                                                     f"base.radius={half_width}"])
+    s, rep, _ = pp.simulate(cfg)
+    return s
+
+
+def test_flat_floor_angle_rises_with_rolling_resistance_small():
+    """A 200-sphere flat-floor pile: without rolling resistance it spreads into a monolayer; the angle
+    rises strictly with mu_r (epsd, mu = 0.5).  So small a pile also spreads at mu_r = 0.1 (measured:
+    a monolayer), so this quick version uses 0, 0.2, 0.4; the preset's 0, 0.1, 0.3 run in the benchmark below."""
+    s = [_flat_angle(m, 200, 0.3, 0.06) for m in (0.0, 0.2, 0.4)]
+    a = [x["angle_of_repose_deg"] for x in s]
+    assert a[0] < a[1] < a[2], a
+    assert a[0] < 3.0 and s[0]["pile_height"] < 3 * 2 * 0.002  # spread: at most ~1-2 layers, low angle
+
+
+@pytest.mark.benchmark
+def test_flat_floor_preset_angle_rises_with_rolling_resistance():
+    """The same on the full 'flat' preset (600 spheres; minutes): pytest -m benchmark."""
+    s = [_flat_angle(m, 600, 1.0) for m in (0.0, 0.1, 0.3)]
+    a = [x["angle_of_repose_deg"] for x in s]
+    assert a[0] < a[1] < a[2], a
+    assert a[0] < 3.0
