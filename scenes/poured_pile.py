@@ -241,9 +241,11 @@ class Pour:
         vel[:, 2] = -cfg["pour.speed"]
         ft = np.float64 if self.solver.law.precision == "float64" else np.float32
         vec3 = self.solver.model.vec3
-        wp.launch(self.activate, dim=k, inputs=[self.first + self.inserted, wp.array(pick.astype(ft), dtype=vec3),
-                                               wp.array(vel.astype(ft), dtype=vec3), st.particle_flags,
-                                               st.particle_x, st.particle_v, st.particle_omega, st.particle_q])
+        dev = self.solver.model.device
+        wp.launch(self.activate, dim=k, inputs=[self.first + self.inserted, wp.array(pick.astype(ft), dtype=vec3, device=dev),
+                                               wp.array(vel.astype(ft), dtype=vec3, device=dev), st.particle_flags,
+                                               st.particle_x, st.particle_v, st.particle_omega, st.particle_q],
+                  device=dev)
         self.inserted += k
         self.due -= k
         return k
@@ -309,7 +311,8 @@ def simulate(cfg: dict, *, progress: bool = False, frame_cb=None):
         ke.zero_()
         wp.launch(kinetic_energy, dim=model.particle_count, inputs=[model.particle_inv_mass,
                                                                     model.particle_inv_inertia, state.particle_flags,
-                                                                    state.particle_v, state.particle_omega, ke])
+                                                                    state.particle_v, state.particle_omega, ke],
+                  device=model.device)
         e, cnt = ke.numpy()
         ke_per = e / max(cnt, 1.0)
         calm_for = calm_for + check if ke_per < cfg["settle.ke"] else 0

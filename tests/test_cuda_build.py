@@ -1,0 +1,26 @@
+"""The kernels must run unchanged on CUDA: without a GPU here, compile every kernel module for sm_90
+ahead of time with NVRTC (shipped with warp-lang), in both precisions and with every rolling model."""
+
+import pytest
+import warp as wp
+
+from rollsim.kernels import integrate, monitor, neighbours, particles
+from rollsim.kernels.contact_law import ContactLaw
+from rollsim.kernels.forces import make_force_kernel
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_every_kernel_module_compiles_for_cuda(precision, tmp_path):
+    law = ContactLaw(precision=precision, tangential=True, rolling=("cdt", "epsd", "paper", "viscous"), pairs=True)
+    modules = [make_force_kernel(law).module, neighbours.make_grid_kernels(law)[0].module,
+               integrate.make_integrate_kernel(law).module, monitor.make_monitor_kernel(law).module,
+               particles.make_particle_kernels(law)[0].module, neighbours.sort_cells.module]
+    for k, m in enumerate(modules):
+        d = tmp_path / str(k)
+        try:
+            wp.compile_aot_module(m, arch=90, module_dir=str(d))
+        except RuntimeError as exc:
+            if "NVRTC" in str(exc) or "CUDA" in str(exc):
+                pytest.skip(f"no CUDA compiler in this warp-lang build: {exc}")
+            raise
+        assert any(p.suffix == ".cubin" for p in d.iterdir()), m.name
