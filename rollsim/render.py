@@ -99,7 +99,7 @@ def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "spee
     pl.camera.elevation = 25
     pl.camera.azimuth = 30
     pl.reset_camera()
-    pl.camera.zoom(1.25)
+    pl.camera.zoom(1.7)
     with atomic_path(Path(path)) as tmp:
         pl.screenshot(str(tmp))
     pl.close()
