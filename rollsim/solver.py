@@ -68,12 +68,12 @@ class Solver:
         """Compile/load every kernel of this law now, so run() times only the simulation."""
         from .kernels.forces import make_force_kernel
         from .kernels.integrate import make_integrate_kernel
-        from .kernels.monitor import make_monitor_kernel
+        from .kernels.neighbours import make_grid_kernels, sort_cells
 
-        from .kernels.neighbours import clear_cells, make_grid_kernels
-
-        for k in (make_force_kernel(self.law), make_integrate_kernel(self.law), make_monitor_kernel(self.law),
-                  advance_step, clear_cells, *make_grid_kernels(self.law)):
+        kernels = [make_force_kernel(self.law), make_integrate_kernel(self.law), advance_step]
+        if self.law.pairs:  # the neighbour search only where particles can meet
+            kernels += [sort_cells, *make_grid_kernels(self.law)]
+        for k in kernels:
             wp.load_module(k.module, device=self.model.device)
 
     @property
@@ -81,6 +81,9 @@ class Solver:
         return self.steps_done * self.dt
 
     def add_monitor(self, monitor):
+        from .kernels.monitor import make_monitor_kernel
+
+        wp.load_module(make_monitor_kernel(self.law).module, device=self.model.device)
         self.monitors.append(monitor)
         self._graphs.clear()  # captured graphs do not include the new monitor
         return monitor
