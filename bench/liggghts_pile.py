@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pile_mu_r import write_markdown  # bench/ is the script's folder, so it is on sys.path
 from rollsim.analysis import angle_of_repose
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
@@ -213,11 +214,7 @@ def main(argv=None):
                   f"{mean('rollsim_angle_deg') - mean('liggghts_angle_deg'):+.1f} | "
                   f"{mean('rollsim_height_m') * 1e3:.1f} | {mean('liggghts_height_m') * 1e3:.1f} | "
                   f"{tw_r:.0f} / {tw_l:.0f} | {tw_r / tw_l:.2f} |")
-    (out / "comparison.md").write_text("\n".join(md) + "\n")
-    if a.doc:
-        Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.doc).write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    write_markdown(md, out / "comparison.md", a.doc)
 
 
 if __name__ == "__main__":

@@ -47,11 +47,16 @@ def main(argv=None):
                   f"{r['pile_height'] * 1e3:.1f} | "
                   f"{r['pile_base_radius'] * 1e3:.1f} | {r['n_in_pile']} | {r['n_removed']} | {r['settled']} | "
                   f"{r['sim_time']:.2f} | {r['wall_time_s']:.0f} | {r['particle_steps_per_s'] / 1e6:.2f} |")
-    (out / "table.md").write_text("\n".join(md) + "\n")
-    if a.doc:
-        Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.doc).write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    write_markdown(md, out / "table.md", a.doc)
+
+
+def write_markdown(lines, path: Path, doc=None):
+    """Write a markdown table to ``path`` (and to ``doc`` when given), and print it."""
+    text = "\n".join(lines) + "\n"
+    for p in [path] + ([Path(doc)] if doc else []):
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text)
+    print(text, end="")
 
 
 if __name__ == "__main__":

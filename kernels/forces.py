@@ -68,6 +68,19 @@ def make_force_kernel(law: ContactLaw):
         return slot, fresh
 
     @wp.func
+    def load_springs(contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3), i: int, slot: int,
+                     fresh: wp.bool):
+        """The shear and rolling springs of a slot (zero for a fresh contact or a law without them)."""
+        s = vec3(ft(0.0), ft(0.0), ft(0.0))
+        r = vec3(ft(0.0), ft(0.0), ft(0.0))
+        if not fresh:
+            if wp.static(law.tangential):
+                s = contact_shear[i, slot]
+            if wp.static(law.rolling_spring):
+                r = contact_roll[i, slot]
+        return s, r
+
+    @wp.func
     def rolling_inertia(inv_m: ft, inv_i: ft, rad: ft):
         # I + m R^2 of one sphere, from its inverse mass and inverse inertia
         val = ft(0.0)
@@ -144,14 +157,7 @@ def make_force_kernel(law: ContactLaw):
                 slot, fresh = take_slot(contact_id, i, key, k_max, overflow_out)
                 if slot >= 0:
                     p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
-                    s = zero
-                    r = zero
-                    if wp.static(law.tangential):
-                        if not fresh:
-                            s = contact_shear[i, slot]
-                    if wp.static(law.rolling_spring):
-                        if not fresh:
-                            r = contact_roll[i, slot]
+                    s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
                     f, f_t, m, s1, r1, ai, aj = contact_pair(
                         p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt
                     )
@@ -223,14 +229,7 @@ def make_force_kernel(law: ContactLaw):
                                             inertia_r = ihi
                                         if particle_inv_mass[hi] == ft(0.0):
                                             inertia_r = ilo
-                                    s = zero
-                                    r = zero
-                                    if wp.static(law.tangential):
-                                        if not fresh:
-                                            s = contact_shear[i, slot]
-                                    if wp.static(law.rolling_spring):
-                                        if not fresh:
-                                            r = contact_roll[i, slot]
+                                    s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
                                     f, f_t, m, s1, r1, alo, ahi = contact_pair(
                                         p, n, d, particle_radius[lo], particle_radius[hi], False,
                                         particle_v_in[lo], wlo, particle_v_in[hi], whi, inertia_r, s, r, dt,
