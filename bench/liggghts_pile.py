@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pile_mu_r import write_markdown  # bench/ is the script's folder, so it is on sys.path
+from pile_mu_r import add_sweep_args, write_markdown  # bench/ is the script's folder, so it is on sys.path
 from rollsim.analysis import angle_of_repose
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
@@ -153,12 +153,7 @@ def run_liggghts(workdir: Path) -> float:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--case", default="compare-rough")
-    ap.add_argument("--mu-r", type=float, nargs="+", default=[0.0, 0.1, 0.3])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[1])
-    ap.add_argument("--set", action="append", default=[])
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--doc", help="also write the markdown table to this file (e.g. docs/...)")
+    add_sweep_args(ap, case="compare-rough")
     a = ap.parse_args(argv)
     if shutil.which("liggghts") is None:
         sys.exit("liggghts is not on PATH (apt-get install liggghts)")

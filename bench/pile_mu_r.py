@@ -17,12 +17,7 @@ from rollsim.scenes import poured_pile as pp
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--case", required=True)
-    ap.add_argument("--mu-r", type=float, nargs="+", default=[0.0, 0.1, 0.3])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[1])
-    ap.add_argument("--set", action="append", default=[])
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--doc", help="also write the markdown table to this file (e.g. docs/...)")
+    add_sweep_args(ap, case=None)
     a = ap.parse_args(argv)
     rows = []
     for mu_r in a.mu_r:
@@ -48,6 +43,17 @@ def main(argv=None):
                   f"{r['pile_base_radius'] * 1e3:.1f} | {r['n_in_pile']} | {r['n_removed']} | {r['settled']} | "
                   f"{r['sim_time']:.2f} | {r['wall_time_s']:.0f} | {r['particle_steps_per_s'] / 1e6:.2f} |")
     write_markdown(md, out / "table.md", a.doc)
+
+
+def add_sweep_args(ap, *, case):
+    """The options both pile drivers take: a preset (required when case is None), mu_r values, seeds,
+    extra --set overrides, the output folder and an optional docs/ copy of the table."""
+    ap.add_argument("--case", required=case is None, default=case)
+    ap.add_argument("--mu-r", type=float, nargs="+", default=[0.0, 0.1, 0.3])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1])
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--doc", help="also write the markdown table to this file (e.g. docs/...)")
 
 
 def write_markdown(lines, path: Path, doc=None):

@@ -62,7 +62,6 @@ class Model:
     pair_params: wp.array
     contact_slots: int
     grid: "GridSpec"
-    fixed_np: np.ndarray = None
 
     @property
     def vec3(self):
@@ -266,13 +265,10 @@ class ModelBuilder:
 
         PairParams = make_pair_params_struct(ft)
         table = []
-        for k in range(nm * nm + nm * nm):
-            # rows 0 .. nm^2-1: particle-particle (a * nm + b); then wall material wm: nm^2 + wm * nm + a
-            if k < nm * nm:
-                key = (k // nm, k % nm)
-            else:
-                kk = k - nm * nm
-                key = (kk // nm, kk % nm)
+        for k in range(2 * nm * nm):
+            # rows 0 .. nm^2-1: particle-particle (a * nm + b); then wall material wm: nm^2 + wm * nm + a.
+            # Both halves index the same symmetric contact table.
+            key = divmod(k % (nm * nm), nm)
             table.append(self._pair_struct(PairParams, ft, self.contacts.get(key)))
         pair_params = wp.array(table, dtype=PairParams, device=dev)
 
@@ -320,7 +316,6 @@ class ModelBuilder:
             pair_params=pair_params,
             contact_slots=k_slots,
             grid=grid,
-            fixed_np=fixed,
         )
         q0 = np.zeros((n, 4), dtype=np_ft)
         q0[:, 3] = 1.0

@@ -25,6 +25,18 @@ def _plotter(size):
             from None
 
 
+def _shoot(pl, path, *, elevation, azimuth, zoom):
+    """Look along +y from the side, tilted and turned, fit the scene, and write the PNG atomically."""
+    pl.camera_position = "xz"
+    pl.camera.elevation = elevation
+    pl.camera.azimuth = azimuth
+    pl.reset_camera()
+    pl.camera.zoom(zoom)
+    with atomic_path(Path(path)) as tmp:
+        pl.screenshot(str(tmp))
+    pl.close()
+
+
 def _rotate(points, q):
     """Rotate body-frame points by the unit quaternion q = (x, y, z, w)."""
     x, y, z, w = q
@@ -60,13 +72,7 @@ def render_ball_strobe(ts: dict, radius: float, path: Path, snapshots: int = 5, 
     t = ts["t"]
     pl.add_text(f"{title}\nt = 0 .. {t[-1]:.3g} s (faint: early), centre path in red, "
                 f"max displacement {np.max(np.abs(xs)):.4g} m", font_size=10)
-    pl.camera_position = "xz"
-    pl.camera.elevation = 20
-    pl.reset_camera()
-    pl.camera.zoom(1.3)
-    with atomic_path(Path(path)) as tmp:
-        pl.screenshot(str(tmp))
-    pl.close()
+    _shoot(pl, path, elevation=20, azimuth=0, zoom=1.3)
 
 
 def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "speed", size=(1200, 800)):
@@ -95,14 +101,7 @@ def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "spee
         pl.add_mesh(base, color="#9a9a9a")
     pl.add_text(title, font_size=11)
     pl.show_axes()
-    pl.camera_position = "xz"
-    pl.camera.elevation = 25
-    pl.camera.azimuth = 30
-    pl.reset_camera()
-    pl.camera.zoom(1.7)
-    with atomic_path(Path(path)) as tmp:
-        pl.screenshot(str(tmp))
-    pl.close()
+    _shoot(pl, path, elevation=25, azimuth=30, zoom=1.7)
 
 
 def _frames(d: Path) -> list[tuple[float, Path]]:

@@ -215,7 +215,6 @@ class Pour:
         if zb + hc > float(self.solver.model.grid.hi_np[2]):
             raise rs.SimulationError(f"the pile grew higher than expected: the insertion cylinder (top at "
                                      f"{zb + hc:.3g} m) leaves the domain (top {self.solver.model.grid.hi_np[2]:.3g} m)")
-        r_new = self.radii[self.inserted:self.inserted + want]
         rmax = float(self.radii.max())
         # candidate sites: a jittered lattice of pitch 2.05 r_max inside the cylinder (no mutual overlaps)
         pitch = 2.05 * rmax
