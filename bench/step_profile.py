@@ -43,7 +43,7 @@ def main():
     m, s, law, g = solver.model, solver.state, solver.law, solver.model.grid
     remove, bin_ = make_grid_kernels(law)
     parts = {
-        "remove outside": lambda: wp.launch(remove, m.particle_count, inputs=[g.lo, g.hi, s.particle_x,
+        "remove outside": lambda: wp.launch(remove, m.particle_count, inputs=[g.lo, g.hi, g.length, s.particle_x,
                                                                             s.particle_flags, s.contact_id, s.removed]),
         "clear cells": lambda: wp.launch(clear_cells, g.cell_total, inputs=[s.cell_count]),
         "bin": lambda: (wp.launch(clear_cells, g.cell_total, inputs=[s.cell_count]),

@@ -65,12 +65,19 @@ class ContactLaw:
     rolling     sorted tuple of the rolling models the scene's pairs use, without "none"
                 (empty: no rolling resistance is compiled in)
     pairs       True when particle-particle contacts exist (more than one particle)
+    tension     False (default): the normal force is clipped at zero (no attraction while
+                the dashpot pulls during unloading); True: F_n = k_n d - c_n v_n unclipped
+    periodic    (x, y, z): periodic boundaries of the domain box along each axis
+                (minimum-image contacts, the cell list wraps); particles that leave a
+                periodic side re-enter on the other
     """
 
     precision: str = "float64"
     tangential: bool = True
     rolling: tuple[str, ...] = ()
     pairs: bool = False
+    tension: bool = False
+    periodic: tuple[bool, bool, bool] = (False, False, False)
 
     @property
     def rotation(self) -> bool:
@@ -95,7 +102,8 @@ def make_pair_params_struct(float_type):
     mu_r [-] (cdt, viscous, epsd: limit mu_r R* F_n); eta_r [-] (epsd damping ratio);
     c_r [N m s/rad] (viscous, paper: absolute rolling damping); gamma [-] (paper
     stiffness coefficient); zeta_r [-] (paper limit factor); width_rule (code) and
-    width [m] (paper contact width B when width_rule is fixed).
+    width [m] (paper contact width B when width_rule is fixed); kr_coef [-] (epsd rolling
+    stiffness k_r = kr_coef k_n R*^2: 2.25 mu_r^2 for LIGGGHTS epsd2, or k_t/k_n x a user factor).
     """
     ft = float_type
 
@@ -114,6 +122,7 @@ def make_pair_params_struct(float_type):
         zeta_r: ft
         width_rule: wp.int32
         width: ft
+        kr_coef: ft
 
     return PairParams
 
@@ -142,11 +151,15 @@ def make_contact_law(law: ContactLaw):
 
     @wp.func
     def normal_linear(d: ft, vn: ft, kn: ft, cn: ft):
-        """Linear spring-dashpot normal force without tension (Cundall & Strack 1979).
+        """Linear spring-dashpot normal force (Cundall & Strack 1979), by default without tension.
 
-        F_n = max(0, k_n d - c_n v_n); v_n < 0 while the particles approach.
+        F_n = max(0, k_n d - c_n v_n)   (law.tension: F_n = k_n d - c_n v_n, unclipped);
+        v_n < 0 while the particles approach.
         """
-        return wp.max(ft(0.0), kn * d - cn * vn)
+        fn = kn * d - cn * vn
+        if wp.static(not law.tension):
+            fn = wp.max(ft(0.0), fn)
+        return fn
 
     @wp.func
     def tangential_history(s: vec3, n: vec3, vt: vec3, dt: ft, kt: ft, ct: ft, mu: ft, fn: ft):
@@ -201,7 +214,8 @@ def make_contact_law(law: ContactLaw):
 
         r <- project(r) + w_roll dt;  M_k = -k_r r;  if |M_k| > M_max: M_k <- M_max M_k/|M_k|,
         r <- -M_k/k_r (plastic, damping off: Ai's f = 0);  else M = M_k - c_r w_roll.
-        k_r = 2.25 k_n mu_r^2 R*^2, c_r = eta_r 2 sqrt(I_r k_r), M_max = mu_r R* F_n (set by the caller).
+        k_r = kr_coef k_n R*^2 (kr_coef = 2.25 mu_r^2: LIGGGHTS epsd2; or a user k_r = f k_t R*^2),
+        c_r = eta_r 2 sqrt(I_r k_r), M_max = mu_r R* F_n (set by the caller).
         Returns (M on i, new r).
         """
         r1 = project_tangent(r, n) + w_roll * dt
@@ -274,7 +288,7 @@ def make_contact_law(law: ContactLaw):
                 m = rolling_viscous(w_roll, p.c_r, p.mu_r * rstar * fn)
         if wp.static("epsd" in models):
             if wp.static(single_model) or code == ROLL_EPSD:
-                k_r = ft(2.25) * p.kn * p.mu_r * p.mu_r * rstar * rstar
+                k_r = p.kr_coef * p.kn * rstar * rstar
                 c_r = p.eta_r * ft(2.0) * wp.sqrt(inertia_r * k_r)
                 m, r1 = rolling_epsd(r, n, w_roll, dt, k_r, c_r, p.mu_r * rstar * fn)
         if wp.static("paper" in models):

@@ -15,7 +15,9 @@ exactly and the result does not depend on thread order (no atomics).
 
 Candidates: every wall, and (when ``law.pairs``) the particles in the 27 cells of the
 cell list around the particle's cell (``neighbours.py``), in ascending cell and index
-order.
+order.  Along a periodic axis of length L the cell range wraps and the separation
+is the minimum image, delta <- delta - L round(delta / L) (round is odd, so both
+particles of a pair see exactly opposite separations).
 """
 
 
@@ -37,6 +39,27 @@ def wall_key(w: int):
 
 
 @functools.cache
+def make_geometry(law: ContactLaw):
+    """``separation(xi, xj, box_len)``: x_i - x_j, minimum image along the periodic axes of ``law``."""
+    ft = law.float_type
+    vec3 = wp.types.vector(3, ft)
+    px, py, pz = law.periodic
+
+    @wp.func
+    def separation(xi: vec3, xj: vec3, box_len: vec3):
+        d = xi - xj
+        if wp.static(px):
+            d[0] = d[0] - box_len[0] * wp.round(d[0] / box_len[0])
+        if wp.static(py):
+            d[1] = d[1] - box_len[1] * wp.round(d[1] / box_len[1])
+        if wp.static(pz):
+            d[2] = d[2] - box_len[2] * wp.round(d[2] / box_len[2])
+        return d
+
+    return separation
+
+
+@functools.cache
 def make_force_kernel(law: ContactLaw):
     """Kernel factory: the force kernel specialised for ``law`` (cached per law)."""
     ft = law.float_type
@@ -44,6 +67,8 @@ def make_force_kernel(law: ContactLaw):
     vec3 = cl["vec3"]
     PairParams = cl["PairParams"]
     contact_pair = cl["contact_pair"]
+    separation = make_geometry(law)
+    px, py, pz = law.periodic
 
     @wp.func
     def find_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int):
@@ -105,7 +130,8 @@ def make_force_kernel(law: ContactLaw):
         dt: ft,
         # Cell list (law.pairs):
         domain_lo: vec3,
-        inv_h: ft,
+        box_len: vec3,
+        inv_h: vec3,
         dims: wp.vec3i,
         cell_count: wp.array(dtype=wp.int32),
         cell_particles: wp.array2d(dtype=wp.int32),
@@ -180,25 +206,49 @@ def make_force_kernel(law: ContactLaw):
             for k in range(k_max):
                 j = contact_id[i, k]
                 if j >= 0:
-                    dj = ri + particle_radius[j] - wp.length(xi - particle_x_in[j])
+                    dj = ri + particle_radius[j] - wp.length(separation(xi, particle_x_in[j], box_len))
                     if dj <= ft(0.0) or (particle_flags[j] & FLAG_ACTIVE) == 0:
                         contact_id[i, k] = SLOT_FREE
-            cx = wp.clamp(int(wp.floor((xi[0] - domain_lo[0]) * inv_h)), 0, dims[0] - 1)
-            cy = wp.clamp(int(wp.floor((xi[1] - domain_lo[1]) * inv_h)), 0, dims[1] - 1)
-            cz = wp.clamp(int(wp.floor((xi[2] - domain_lo[2]) * inv_h)), 0, dims[2] - 1)
+            cx = wp.clamp(int(wp.floor((xi[0] - domain_lo[0]) * inv_h[0])), 0, dims[0] - 1)
+            cy = wp.clamp(int(wp.floor((xi[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1)
+            cz = wp.clamp(int(wp.floor((xi[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1)
             cap = cell_particles.shape[1]
-            # the 27 cells around i, clipped to the grid, z-major then y then x (nested clipped ranges:
-            # 1.45x faster than one loop over 27 offsets with a bounds test, measured on the rough pile)
-            for nz in range(wp.max(cz - 1, 0), wp.min(cz + 2, dims[2])):
-                for ny in range(wp.max(cy - 1, 0), wp.min(cy + 2, dims[1])):
+            # the 27 cells around i, z-major then y then x: clipped to the grid along a bounded axis
+            # (nested clipped ranges: 1.45x faster than one loop over 27 offsets with a bounds test,
+            # measured on the rough pile), wrapped along a periodic one (dims >= 3 there)
+            z0 = wp.max(cz - 1, 0)
+            z1 = wp.min(cz + 2, dims[2])
+            y0 = wp.max(cy - 1, 0)
+            y1 = wp.min(cy + 2, dims[1])
+            x0 = wp.max(cx - 1, 0)
+            x1 = wp.min(cx + 2, dims[0])
+            if wp.static(pz):
+                z0 = cz - 1
+                z1 = cz + 2
+            if wp.static(py):
+                y0 = cy - 1
+                y1 = cy + 2
+            if wp.static(px):
+                x0 = cx - 1
+                x1 = cx + 2
+            for mz in range(z0, z1):
+                nz = mz
+                if wp.static(pz):
+                    nz = (mz + dims[2]) % dims[2]
+                for my in range(y0, y1):
+                    ny = my
+                    if wp.static(py):
+                        ny = (my + dims[1]) % dims[1]
                     row = (nz * dims[1] + ny) * dims[0]
-                    for nx in range(wp.max(cx - 1, 0), wp.min(cx + 2, dims[0])):
+                    for mx in range(x0, x1):
+                        nx = mx
+                        if wp.static(px):
+                            nx = (mx + dims[0]) % dims[0]
                         cell = row + nx
                         for q in range(wp.min(cell_count[cell], cap)):
                             j = cell_particles[cell, q]
                             rj = particle_radius[j]
-                            xj = particle_x_in[j]
-                            delta = xi - xj
+                            delta = separation(xi, particle_x_in[j], box_len)
                             reach = ri + rj
                             dist2 = wp.dot(delta, delta)
                             if j == i or dist2 >= reach * reach:
@@ -211,7 +261,9 @@ def make_force_kernel(law: ContactLaw):
                                     # canonical orientation: evaluate as (lo, hi), n from hi to lo
                                     lo = wp.min(i, j)
                                     hi = wp.max(i, j)
-                                    n = (particle_x_in[lo] - particle_x_in[hi]) / dist
+                                    n = delta / dist  # x_lo - x_hi = +-delta exactly
+                                    if i != lo:
+                                        n = -n
                                     mlo = particle_material[lo]
                                     mhi = particle_material[hi]
                                     p = pair_params[mlo * material_count + mhi]
@@ -276,6 +328,7 @@ def launch_contact_forces(law: ContactLaw, model, state, dt):
             model.pair_params,
             law.float_type(dt),
             g.lo,
+            g.length,
             g.inv_h,
             g.dims,
             state.cell_count,

@@ -9,6 +9,13 @@ The orientation update is the exact rotation by |w| dt about w for the new w,
 applied on the left (world frame), which keeps q a unit quaternion up to
 rounding; it is renormalised every step.  Fixed or inactive particles are not
 moved.  Angular arrays are present only when the law has rotation.
+
+Blow-up guard (every step, a few flops per particle): a particle whose new position or
+velocity is not finite sets ``overflow[0] = FAULT_NONFINITE``; one that moves more than
+half its radius in a step (|v| dt > R/2: beyond that contacts are detected too late to
+be resolved, the mark of an unstable step or an impact too fast for dt) sets
+``FAULT_SPEED``.  Either records the particle and the step in ``fault`` (the first one
+on the CPU device) and the host stops the run (``Solver.check``).
 """
 
 
@@ -18,6 +25,10 @@ import warp as wp
 
 from .contact_law import ContactLaw
 from .forces import FLAG_ACTIVE, FLAG_FIXED
+
+FAULT_NONFINITE = 3
+FAULT_SPEED = 4
+MAX_STEP_OVER_RADIUS = 0.5  # |v| dt / R that stops a run
 
 
 @functools.cache
@@ -29,6 +40,7 @@ def make_integrate_kernel(law: ContactLaw):
     @wp.kernel(enable_backward=False, module="unique")
     def integrate(
         # Model:
+        particle_radius: wp.array(dtype=ft),
         particle_inv_mass: wp.array(dtype=ft),
         particle_inv_inertia: wp.array(dtype=ft),
         gravity: vec3,
@@ -42,6 +54,10 @@ def make_integrate_kernel(law: ContactLaw):
         particle_v: wp.array(dtype=vec3),
         particle_omega: wp.array(dtype=vec3),
         particle_q: wp.array(dtype=quat),
+        # Guard:
+        step: wp.array(dtype=wp.int64),
+        overflow: wp.array(dtype=wp.int32),
+        fault: wp.array(dtype=wp.int64),
     ):
         i = wp.tid()
         flags = particle_flags[i]
@@ -49,7 +65,18 @@ def make_integrate_kernel(law: ContactLaw):
             return
         v = particle_v[i] + dt * (particle_f_in[i] * particle_inv_mass[i] + gravity)
         particle_v[i] = v
-        particle_x[i] = particle_x[i] + dt * v
+        x = particle_x[i] + dt * v
+        particle_x[i] = x
+        reach = ft(MAX_STEP_OVER_RADIUS) * particle_radius[i]
+        if not (wp.dot(v, v) * dt * dt <= reach * reach):
+            if overflow[0] < FAULT_NONFINITE:
+                code = FAULT_SPEED
+                if not (wp.isfinite(x[0]) and wp.isfinite(x[1]) and wp.isfinite(x[2]) and wp.isfinite(v[0])
+                        and wp.isfinite(v[1]) and wp.isfinite(v[2])):
+                    code = FAULT_NONFINITE
+                overflow[0] = code
+                fault[0] = wp.int64(i)
+                fault[1] = step[0]
         if wp.static(law.rotation):
             w = particle_omega[i] + dt * particle_inv_inertia[i] * particle_t_in[i]
             particle_omega[i] = w
@@ -68,6 +95,7 @@ def launch_integrate(law: ContactLaw, model, state, gravity, dt):
         make_integrate_kernel(law),
         dim=model.particle_count,
         inputs=[
+            model.particle_radius,
             model.particle_inv_mass,
             model.particle_inv_inertia,
             gravity,
@@ -79,6 +107,9 @@ def launch_integrate(law: ContactLaw, model, state, gravity, dt):
             state.particle_v,
             state.particle_omega,
             state.particle_q,
+            state.step,
+            state.overflow,
+            state.fault,
         ],
         device=model.device,
     )

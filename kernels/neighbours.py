@@ -18,7 +18,10 @@ but its CPU build is a host call that a CPU graph does not record, and the DESIG
 measured its fixed cost growing with dim^3.
 
 Particles outside the domain box are removed (``remove_outside``: flag cleared, counted)
-before binning, so every binned particle lies inside the grid.
+before binning, so every binned particle lies inside the grid; along a periodic axis
+(``law.periodic``) they are wrapped back instead, x <- lo + (x - lo) - L floor((x - lo) / L).
+Cells may be boxes (h_x, h_y, h_z all >= 2 R_max): a periodic axis needs a whole number
+of cells, at least 3, across its length.
 """
 
 import functools
@@ -51,11 +54,25 @@ def sort_cells(cell_count: wp.array(dtype=wp.int32), cell_particles: wp.array2d(
 def make_grid_kernels(law: ContactLaw):
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
+    periodic = law.periodic
+
+    @wp.func
+    def wrap(x: ft, lo: ft, length: ft):
+        """x wrapped into [lo, lo + length) (unchanged when inside)."""
+        y = x
+        if x < lo or x >= lo + length:
+            u = x - lo
+            u = u - length * wp.floor(u / length)
+            if u >= length:  # rounding
+                u = ft(0.0)
+            y = lo + u
+        return y
 
     @wp.kernel(enable_backward=False, module="unique")
     def remove_outside(
         domain_lo: vec3,
         domain_hi: vec3,
+        box_len: vec3,
         particle_x: wp.array(dtype=vec3),
         particle_flags: wp.array(dtype=wp.int32),
         contact_id: wp.array2d(dtype=wp.int32),
@@ -66,6 +83,14 @@ def make_grid_kernels(law: ContactLaw):
         if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
             return
         x = particle_x[i]
+        if wp.static(periodic[0]):
+            x[0] = wrap(x[0], domain_lo[0], box_len[0])
+        if wp.static(periodic[1]):
+            x[1] = wrap(x[1], domain_lo[1], box_len[1])
+        if wp.static(periodic[2]):
+            x[2] = wrap(x[2], domain_lo[2], box_len[2])
+        if wp.static(periodic[0] or periodic[1] or periodic[2]):
+            particle_x[i] = x
         inside = True
         for k in range(3):
             if not (x[k] >= domain_lo[k] and x[k] <= domain_hi[k]):  # also catches NaN
@@ -79,7 +104,7 @@ def make_grid_kernels(law: ContactLaw):
     @wp.kernel(enable_backward=False, module="unique")
     def bin_particles(
         domain_lo: vec3,
-        inv_h: ft,
+        inv_h: vec3,
         dims: wp.vec3i,
         particle_x: wp.array(dtype=vec3),
         particle_flags: wp.array(dtype=wp.int32),
@@ -91,9 +116,9 @@ def make_grid_kernels(law: ContactLaw):
         if (particle_flags[i] & FLAG_ACTIVE) == 0:
             return
         x = particle_x[i]
-        cx = int(wp.floor((x[0] - domain_lo[0]) * inv_h))
-        cy = int(wp.floor((x[1] - domain_lo[1]) * inv_h))
-        cz = int(wp.floor((x[2] - domain_lo[2]) * inv_h))
+        cx = int(wp.floor((x[0] - domain_lo[0]) * inv_h[0]))
+        cy = int(wp.floor((x[1] - domain_lo[1]) * inv_h[1]))
+        cz = int(wp.floor((x[2] - domain_lo[2]) * inv_h[2]))
         cx = wp.clamp(cx, 0, dims[0] - 1)
         cy = wp.clamp(cy, 0, dims[1] - 1)
         cz = wp.clamp(cz, 0, dims[2] - 1)
@@ -112,7 +137,7 @@ def launch_neighbour_update(law: ContactLaw, model, state):
     remove_outside, bin_particles = make_grid_kernels(law)
     g = model.grid
     dev = model.device
-    wp.launch(remove_outside, dim=model.particle_count, inputs=[g.lo, g.hi, state.particle_x, state.particle_flags,
+    wp.launch(remove_outside, dim=model.particle_count, inputs=[g.lo, g.hi, g.length, state.particle_x, state.particle_flags,
                                                                   state.contact_id, state.removed], device=dev)
     wp.launch(clear_cells, dim=g.cell_total, inputs=[state.cell_count], device=dev)
     wp.launch(bin_particles, dim=model.particle_count, inputs=[g.lo, g.inv_h, g.dims, state.particle_x,

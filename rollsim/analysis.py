@@ -131,3 +131,74 @@ def synthetic_cone(angle_deg: float, height: float, radius: float, rng, n: int =
         keep = z + radius <= surf
         pts.append(np.column_stack([rr * np.cos(phi), rr * np.sin(phi), z])[keep])
     return np.concatenate(pts)[:n]
+
+
+def initial_overlaps(model, state, limit: float = 0.1) -> dict:
+    """Overlaps of the active particles with each other and with the walls (host NumPy, exact).
+
+    Overlap of a pair d = R_i + R_j - |x_i - x_j| (minimum image along periodic axes), of a
+    wall d = R_i - (x_i - p).n; reported relative to the smaller radius (the wall's: R_i).
+    A cell hash of side 2 R_max finds the candidate pairs (the 27 neighbouring cells, each
+    pair once), so the cost is O(N).  Returns count (d > 0), count_over (d > limit R_min),
+    worst (largest d / R_min) and worst_pair (a description).
+    """
+    flags = state.particle_flags.numpy()
+    act = np.nonzero(flags & 1)[0]
+    fixed = (flags & 2).astype(bool)
+    x = state.particle_x.numpy()[act].astype(float)
+    r = model.radius_np[act]
+    out = {"count": 0, "count_over": 0, "worst": 0.0, "worst_pair": "none"}
+
+    def note(rel, desc):
+        if rel.size:
+            out["count"] += int((rel > 0).sum())
+            out["count_over"] += int((rel > limit).sum())
+            k = int(np.argmax(rel))
+            if rel[k] > out["worst"]:
+                out["worst"] = float(rel[k])
+                out["worst_pair"] = desc(k)
+
+    wp_np = model.wall_point.numpy().astype(float)
+    wn_np = model.wall_normal.numpy().astype(float)
+    for w in range(model.wall_count):
+        d = r - (x - wp_np[w]) @ wn_np[w]
+        moving = ~fixed[act]
+        rel = np.where(moving, d / r, 0.0)
+        note(rel, lambda k, w=w: f"particle {act[k]} and wall {w}")
+    if not model.law.pairs or len(act) < 2:
+        return out
+    g = model.grid
+    lo, length = g.lo_np.astype(float), (g.hi_np - g.lo_np).astype(float)
+    dims = np.array([g.dims[0], g.dims[1], g.dims[2]], dtype=np.int64)
+    per = np.array(model.law.periodic)
+    cell = np.clip(np.floor((x - lo) / g.h).astype(np.int64), 0, dims - 1)
+
+    def key(c):
+        return (c[:, 2] * dims[1] + c[:, 1]) * dims[0] + c[:, 0]
+
+    order = np.argsort(key(cell), kind="stable")
+    skeys = key(cell)[order]
+    offsets = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)]
+    for off in offsets:
+        nc = cell + np.array(off)
+        nc = np.where(per, nc % dims, nc)
+        ok = np.all((nc >= 0) & (nc < dims), axis=1)
+        ii = np.nonzero(ok)[0]
+        kk = key(nc[ok])
+        start = np.searchsorted(skeys, kk, "left")
+        end = np.searchsorted(skeys, kk, "right")
+        cnt = end - start
+        if cnt.sum() == 0:
+            continue
+        i_rep = np.repeat(ii, cnt)
+        pos = np.repeat(start - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum())
+        j_rep = order[pos]
+        sel = i_rep < j_rep
+        i_rep, j_rep = i_rep[sel], j_rep[sel]
+        delta = x[i_rep] - x[j_rep]
+        delta = np.where(per, delta - length * np.round(delta / length), delta)
+        d = r[i_rep] + r[j_rep] - np.linalg.norm(delta, axis=1)
+        both_fixed = fixed[act[i_rep]] & fixed[act[j_rep]]
+        rel = np.where(both_fixed, 0.0, d / np.minimum(r[i_rep], r[j_rep]))
+        note(rel, lambda k: f"particles {act[i_rep[k]]} and {act[j_rep[k]]}")
+    return out

@@ -12,4 +12,14 @@ class ConfigError(ValueError):
 
 
 class SimulationError(RuntimeError):
-    """The simulation cannot continue (e.g. contact-slot overflow)."""
+    """The simulation cannot continue (e.g. contact-slot overflow, a blow-up).
+
+    ``last_good``: host copies of the state arrays at the start of the chunk in which a
+    blow-up was detected (None otherwise); ``step``/``particle``: where it was detected."""
+
+    def __init__(self, message: str, *, last_good: dict | None = None, step: int | None = None,
+                 particle: int | None = None):
+        super().__init__(message)
+        self.last_good = last_good
+        self.step = step
+        self.particle = particle

@@ -58,6 +58,8 @@ class Rolling:
     zeta_r  [-]         paper: limit (B zeta_r / 2) F_n; inf = no slider
     width   paper: contact width B: "chord" (overlap-lens diameter), "hertz" (2 sqrt(R* d)),
             or a length in metres (> 0)
+    kr_over_kt  epsd: None (default) k_r = 2.25 k_n mu_r^2 R*^2 (LIGGGHTS epsd2); a number f > 0:
+            k_r = f k_t R*^2 (LIGGGHTS epsd / Iwashita-Oda style stiffness)
     """
 
     model: RollingModel = RollingModel.NONE
@@ -67,6 +69,7 @@ class Rolling:
     gamma: float = 0.0
     zeta_r: float = math.inf
     width: str | float = "chord"
+    kr_over_kt: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "model", RollingModel(self.model))
@@ -83,6 +86,9 @@ class Rolling:
             _check("rolling.width", self.width, self.width in ("chord", "hertz"), "'chord', 'hertz' or a length > 0 m")
         else:
             _check("rolling.width", self.width, math.isfinite(self.width) and self.width > 0, "'chord', 'hertz' or a length > 0 m")
+        if self.kr_over_kt is not None:
+            _check("rolling.kr_over_kt", self.kr_over_kt, isinstance(self.kr_over_kt, (int, float))
+                   and math.isfinite(self.kr_over_kt) and self.kr_over_kt > 0, "> 0 (or unset: 2.25 k_n mu_r^2 R*^2)")
         if m == RollingModel.PAPER:
             _check("rolling.gamma/c_r", (self.gamma, self.c_r), self.gamma > 0 or self.c_r > 0,
                    "the paper model needs gamma > 0 or c_r > 0")
@@ -115,3 +121,13 @@ class ContactParams:
     @property
     def tangential(self) -> bool:
         return self.mu > 0 and (self.kt > 0 or self.ct > 0)
+
+    @property
+    def kr_coef(self) -> float:
+        """epsd: k_r = kr_coef k_n R*^2."""
+        ro = self.rolling
+        if ro.kr_over_kt is not None:
+            if self.kt <= 0:
+                raise ConfigError("rolling.kr_over_kt", ro.kr_over_kt, "unset when contact.kt = 0 (k_r = f k_t R*^2)")
+            return ro.kr_over_kt * self.kt / self.kn
+        return 2.25 * ro.mu_r**2

@@ -80,8 +80,9 @@ class GridSpec:
 
     lo: object  # vec3 of the law's precision
     hi: object
-    h: float
-    inv_h: object
+    length: object  # vec3: hi - lo (the period along a periodic axis)
+    h: np.ndarray  # cell sides [m] (each >= 2 R_max)
+    inv_h: object  # vec3: 1 / h
     dims: wp.vec3i
     cell_total: int
     capacity: int
@@ -102,7 +103,8 @@ class State:
     contact_shear: wp.array | None
     contact_roll: wp.array | None
     contact_count: wp.array
-    overflow: wp.array  # (1,) int32: 1 contact slots full, 2 a cell of the cell list full
+    overflow: wp.array  # (1,) int32: 1 contact slots full, 2 a cell full, 3 non-finite, 4 too fast
+    fault: wp.array  # (2,) int64: particle and step of a blow-up (overflow 3 or 4)
     step: wp.array  # (1,) int64, device-side step counter
     removed: wp.array  # (1,) int32: particles removed for leaving the domain
     cell_count: wp.array  # (cells,) int32
@@ -127,15 +129,18 @@ class ModelBuilder:
     """
 
     def __init__(self, *, precision: str = "float64", device: str = "cpu", contact_slots: int | None = None,
-                 particle_pairs: bool | None = None):
+                 particle_pairs: bool | None = None, normal_tension: bool = False):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
-        False = particles only meet walls (e.g. many independent balls, one per parameter set)."""
+        False = particles only meet walls (e.g. many independent balls, one per parameter set).
+        normal_tension: False (default) clips the normal force at zero; True lets the dashpot pull."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
         self.device = device
         self.contact_slots = contact_slots
         self.particle_pairs = particle_pairs
+        self.normal_tension = bool(normal_tension)
+        self.periodic = (False, False, False)
         self.domain = None
         self.cell_capacity = None
         self.materials: list[Material] = []
@@ -167,9 +172,15 @@ class ModelBuilder:
         self.contacts[(ib, ia)] = params
 
     # ---- geometry ----------------------------------------------------------
-    def set_domain(self, lo, hi, *, cell_capacity: int | None = None):
+    def set_domain(self, lo, hi, *, cell_capacity: int | None = None, periodic=(False, False, False)):
         """The simulation box [m]: particles that leave it are removed (and counted); the cell list of the
-        neighbour search covers it.  Default (with particle pairs): the particles' bounding box, padded."""
+        neighbour search covers it.  Default (with particle pairs): the particles' bounding box, padded.
+        periodic (x, y, z): along a periodic axis particles wrap around and contacts use the minimum
+        image (the box must span at least 3 cells of side 2 R_max there)."""
+        per = tuple(bool(p) for p in periodic)
+        if len(per) != 3:
+            raise ConfigError("domain.periodic", periodic, "three booleans (x, y, z)")
+        self.periodic = per
         lo = np.asarray(lo, dtype=float)
         hi = np.asarray(hi, dtype=float)
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(lo)) or not np.all(hi > lo):
@@ -222,6 +233,8 @@ class ModelBuilder:
             tangential=any(c.tangential for c in params),
             rolling=rolling,
             pairs=self._pairs(),
+            tension=self.normal_tension,
+            periodic=self.periodic if self._pairs() else (False, False, False),
         )
 
     def _pairs(self) -> bool:
@@ -332,6 +345,7 @@ class ModelBuilder:
             contact_roll=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None,
             contact_count=wp.zeros(n, dtype=wp.int32, device=dev),
             overflow=wp.zeros(1, dtype=wp.int32, device=dev),
+            fault=wp.zeros(2, dtype=wp.int64, device=dev),
             step=wp.zeros(1, dtype=wp.int64, device=dev),
             removed=wp.zeros(1, dtype=wp.int32, device=dev),
             cell_count=wp.zeros(grid.cell_total, dtype=wp.int32, device=dev),
@@ -351,23 +365,36 @@ class ModelBuilder:
             hi = np.full(3, np.inf) if self.domain is None else self.domain[1]
             big = np.finfo(np.float32).max
             lo, hi = np.maximum(lo, -big), np.minimum(hi, big)
-            return GridSpec(vec3(*lo), vec3(*hi), 1.0, ft(1.0), wp.vec3i(1, 1, 1), 1, 1, lo, hi)
+            one = np.ones(3)
+            return GridSpec(vec3(*lo), vec3(*hi), vec3(*np.minimum(hi - lo, big)), one, vec3(*one),
+                            wp.vec3i(1, 1, 1), 1, 1, lo, hi)
         if self.domain is None:
             pad = max(20 * r.max(), 0.5 * float(np.max(x.max(0) - x.min(0))))
             lo, hi = x.min(0) - pad, x.max(0) + pad
         else:
             lo, hi = self.domain
-        h = 2.0 * float(r.max()) * (1 + 1e-6)
-        dims = np.maximum(np.ceil((hi - lo) / h).astype(int), 1)
+        h_min = 2.0 * float(r.max()) * (1 + 1e-6)
+        span = hi - lo
+        dims = np.maximum(np.ceil(span / h_min).astype(int), 1)
+        h = np.full(3, h_min)
+        for k, per in enumerate(self.periodic):
+            if per:  # a whole number of cells across the period
+                dims[k] = int(np.floor(span[k] / h_min))
+                if dims[k] < 3:
+                    raise ConfigError(f"domain.periodic[{'xyz'[k]}]", float(span[k]),
+                                      f">= 3 cells of {h_min:.3g} m (2 R_max) across a periodic axis: "
+                                      f"a length >= {3 * h_min:.3g} m")
+                h[k] = span[k] / dims[k]
         total = int(np.prod(dims))
         if total > self.MAX_CELLS:
             raise ConfigError("domain", (tuple(lo), tuple(hi)), f"a box of at most {self.MAX_CELLS} cells of side "
-                              f"{h:.3g} m (this one needs {total}); shrink it")
+                              f"{h_min:.3g} m (this one needs {total}); shrink it")
         cap = self.cell_capacity
         if cap is None:
             # densest packing of the smallest spheres in one cell (0.74 of its volume), plus margin
-            cap = int(math.ceil(0.74 * h**3 / (4.0 / 3.0 * math.pi * float(r.min()) ** 3))) + 2
-        return GridSpec(vec3(*lo), vec3(*hi), h, ft(1.0 / h), wp.vec3i(*dims.tolist()), total, int(cap), lo, hi)
+            cap = int(math.ceil(0.74 * float(np.prod(h)) / (4.0 / 3.0 * math.pi * float(r.min()) ** 3))) + 2
+        return GridSpec(vec3(*lo), vec3(*hi), vec3(*span), h, vec3(*(1.0 / h)), wp.vec3i(*dims.tolist()), total,
+                        int(cap), lo, hi)
 
     @staticmethod
     def _pair_struct(PairParams, ft, c: ContactParams | None):
@@ -376,12 +403,14 @@ class ModelBuilder:
             p.kn = ft(0.0)
             p.rolling_model = 0
             p.width_rule = 0
+            p.kr_coef = ft(0.0)
             return p
         ro = c.rolling
         p.kn, p.kt, p.cn, p.ct, p.mu = (ft(v) for v in (c.kn, c.kt, c.cn, c.ct, c.mu))
         p.rolling_model = ROLLING_CODES[ro.model.value]
         p.mu_r, p.eta_r, p.c_r, p.gamma = (ft(v) for v in (ro.mu_r, ro.eta_r, ro.c_r, ro.gamma))
         p.zeta_r = ft(NO_LIMIT if math.isinf(ro.zeta_r) else ro.zeta_r)
+        p.kr_coef = ft(c.kr_coef)
         if isinstance(ro.width, str):
             p.width_rule = WIDTH_CODES[ro.width]
             p.width = ft(0.0)

@@ -7,11 +7,20 @@ it: measured on the ball scene, a step costs ~300 us when launched from Python
 (argument packing of four launches) and ~2.5 us when replayed.  Capturing costs
 as much as launching, so the chunk is short (250 steps) and its graph is kept.
 There is no host round trip inside a chunk.  Between chunks the host
-only advances the progress bar and checks the contact-slot overflow flag.
+only advances the progress bar, checks the flags (contact-slot or cell overflow, the
+integrator's blow-up guard) and keeps a device-side copy of the state at the chunk's
+start, so that a blow-up is reported with the last good state (at most one chunk old).
+
+Set-up checks (before any kernel runs): dt against the stability limit of the stiffest
+mode (``timestep.py``), the initial speeds (|v| dt <= ``MAX_INITIAL_STEP`` R: a faster
+particle could cross much of a contact in one step) and the initial overlaps (at most
+``max_initial_overlap`` of the smaller radius: a heavier overlap stores an energy
+k d^2 / 2 that would explode the pack; the error gives the count and the worst pair).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -20,12 +29,14 @@ import warp as wp
 
 from .errors import ConfigError, SimulationError
 from .kernels.forces import launch_contact_forces
-from .kernels.integrate import launch_integrate
+from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS, launch_integrate
 from .kernels.neighbours import launch_neighbour_update
 from .kernels.monitor import advance_step
 from .timestep import StabilityLimit, stability_limit
 
 DEFAULT_DT_FRACTION = 0.05  # default dt = 1/20 of the stability limit (t_c/dt ~ 60 for the paper ball)
+MAX_INITIAL_STEP = 0.1  # refuse initial speeds with |v| dt > 0.1 R (unless force_dt)
+MAX_INITIAL_OVERLAP = 0.1  # refuse initial overlaps deeper than 10 % of the smaller radius
 
 
 class Solver:
@@ -34,12 +45,16 @@ class Solver:
     dt           [s] time step; None: ``dt_fraction`` x the stability limit
     dt_fraction  fraction of the limit used when dt is None (0 < f <= 1)
     gravity      [m/s^2] vector
-    force_dt     accept a dt above the stability limit (at your own risk)
+    force_dt     accept a dt above the stability limit, or initial speeds above MAX_INITIAL_STEP R / dt
+                 (at your own risk: the blow-up guard still stops a run that explodes)
     graph        replay captured graphs (False: launch every kernel from Python)
+    max_initial_overlap  largest initial overlap accepted, as a fraction of the smaller radius
+    keep_last_good       keep a device copy of the state at each chunk's start (reported on a blow-up)
     """
 
     def __init__(self, model, state, *, dt: float | None = None, dt_fraction: float = DEFAULT_DT_FRACTION,
-                 gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True):
+                 gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
+                 max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True):
         self.model = model
         self.state = state
         self.law = model.law
@@ -54,6 +69,10 @@ class Solver:
             raise ConfigError("dt", dt, f"<= {self.limit.dt:.6g} s, the stability limit of the "
                               f"{self.limit.mode} mode (force it with force_dt / --force-dt)")
         self.dt = float(dt)
+        self.force_dt = force_dt
+        self.check_initial_state(max_initial_overlap)
+        self.keep_last_good = keep_last_good
+        self._good = None
         g = np.asarray(gravity, dtype=float)
         self.gravity = model.vec3(*g.tolist())
         self.gravity_np = g
@@ -129,6 +148,7 @@ class Solver:
         done = 0
         while done < steps:
             n = min(chunk, steps - done)
+            self._keep()
             if self.use_graph:
                 if n not in graphs:
                     graphs[n] = self._capture(n)
@@ -149,9 +169,56 @@ class Solver:
             bar.close()
         return dtw
 
+    def check_initial_state(self, max_overlap: float = MAX_INITIAL_OVERLAP):
+        """Refuse initial speeds too high for dt and heavy initial overlaps (ConfigError).
+
+        Checked on the active, moving particles now (host copies, once per solver)."""
+        from .analysis import initial_overlaps
+
+        m = self.model
+        st = self.state
+        flags = st.particle_flags.numpy()
+        moving = (flags & 1).astype(bool) & ~(flags & 2).astype(bool)
+        if not moving.any():
+            return
+        r = m.radius_np
+        speed = np.linalg.norm(st.particle_v.numpy().astype(float), axis=1)
+        ratio = np.where(moving, speed * self.dt / r, 0.0)
+        k = int(np.argmax(ratio))
+        if ratio[k] > MAX_INITIAL_STEP and not self.force_dt:
+            raise ConfigError("particle.v", f"{speed[k]:.4g} m/s (particle {k})",
+                              f"|v| dt <= {MAX_INITIAL_STEP:g} R = {MAX_INITIAL_STEP * r[k] / self.dt:.4g} m/s "
+                              f"at dt = {self.dt:.4g} s (it moves {ratio[k]:.3g} R per step); lower dt or the speed")
+        rep = initial_overlaps(m, st, max_overlap)
+        if rep["count_over"] and rep["worst"] > max_overlap:
+            raise ConfigError("initial overlap", f"{rep['count']} overlapping contacts, worst {rep['worst']:.0%} of "
+                              f"the smaller radius ({rep['worst_pair']})",
+                              f"overlaps <= {max_overlap:.0%} of the smaller radius; "
+                              f"{rep['count_over']} exceed it: place the particles apart")
+
+    def _keep(self):
+        if not self.keep_last_good:
+            return
+        if self._good is None:
+            self._good = {}
+            for f in dataclasses.fields(self.state):
+                a = getattr(self.state, f.name)
+                if a is not None and f.name not in ("cell_count", "cell_particles", "particle_f", "particle_t"):
+                    self._good[f.name] = wp.empty_like(a)
+        for name, a in self._good.items():
+            wp.copy(a, getattr(self.state, name))
+
+    def last_good(self) -> dict | None:
+        if self._good is None:
+            return None
+        return {k: a.numpy().copy() for k, a in self._good.items()}
+
     def check(self):
-        """Raise if a contact found no free history slot or a cell overflowed (never drop contacts silently)."""
+        """Raise if a contact found no free history slot, a cell overflowed (never drop contacts
+        silently) or the blow-up guard tripped (non-finite values, a particle faster than R/2 per step)."""
         flag = int(self.state.overflow.numpy()[0])
+        if flag == 0:
+            return
         if flag == 1:
             raise SimulationError(
                 f"contact-slot overflow: a particle has more than {self.model.contact_slots} simultaneous "
@@ -160,3 +227,19 @@ class Solver:
             raise SimulationError(
                 f"cell-list overflow: a cell holds more than {self.model.grid.capacity} particles "
                 "(overlapping particles?); raise cell_capacity")
+        part, step = (int(v) for v in self.state.fault.numpy())
+        step += 1
+        good = self.last_good()
+        t = step * self.dt
+        if flag == FAULT_NONFINITE:
+            what = "non-finite position or velocity"
+        else:
+            v = self.state.particle_v.numpy()[part].astype(float)
+            what = (f"particle moving {np.linalg.norm(v) * self.dt / self.model.radius_np[part]:.3g} R per step "
+                    f"(|v| = {np.linalg.norm(v):.4g} m/s; the guard stops at {MAX_STEP_OVER_RADIUS:g} R)")
+        hint = ("dt is above the stability limit (forced)" if self.dt > self.limit.dt else
+                "an impact too fast for dt, or an unstable configuration")
+        raise SimulationError(
+            f"blow-up at step {step} (t = {t:.6g} s), particle {part}: {what}; likely cause: {hint} "
+            f"(dt = {self.dt:.4g} s, limit {self.limit.dt:.4g} s, {self.limit.mode})",
+            last_good=good, step=step, particle=part)

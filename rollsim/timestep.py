@@ -14,8 +14,8 @@ pair that can touch, using the smallest particle of each material:
                (solid sphere on a wall: 2m/7, i.e. w_t = sqrt(3.5 k_t / m), stiffer than the
                normal mode when k_t = k_n);
 * rolling:     k_r, c_r on the rotational inertia (1/I_i + 1/I_j)^-1, the conservative
-               single-DOF bound 2 sqrt(I/k_r) (spin about the centre).  epsd: k_r = 2.25 k_n
-               mu_r^2 R*^2, c_r = eta_r 2 sqrt(I_r k_r); paper: k_r = gamma k_n d R* evaluated at
+               single-DOF bound 2 sqrt(I/k_r) (spin about the centre).  epsd: k_r = kr_coef k_n R*^2
+               (2.25 mu_r^2 by default), c_r = eta_r 2 sqrt(I_r k_r); paper: k_r = gamma k_n d R* evaluated at
                d = 0.1 R* (an upper bound for overlaps a linear DEM run accepts), c_r absolute;
                viscous: the pure damper c_r.
 """
@@ -86,7 +86,7 @@ def stability_limit(model) -> StabilityLimit:
         ro = c.rolling
         i_eff = 1.0 / (_inv(ii) + _inv(ij))
         if ro.model == RollingModel.EPSD:
-            kr = 2.25 * c.kn * ro.mu_r**2 * rstar**2
+            kr = c.kr_coef * c.kn * rstar**2
             i_r = 1.0 / (1.0 / (ii + mi * ri * ri) + (0.0 if wall else 1.0 / (ij + mj * rj * rj)))
             modes[f"{name}/rolling"] = damped_limit(kr, ro.eta_r * 2.0 * math.sqrt(i_r * kr), i_eff)
         elif ro.model == RollingModel.PAPER:

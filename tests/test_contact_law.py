@@ -221,7 +221,7 @@ def _two_particle_model(law_rolling="epsd", slots=None):
 
 def test_newton_third_law_on_a_pair_is_exact():
     model, state = _two_particle_model()
-    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0))
+    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5)
     model.wall_count = 0  # pair contact only, so forces and torques must balance exactly
     solver.step()
     f = state.particle_f.numpy()
@@ -245,7 +245,7 @@ def test_newton_third_law_on_a_pair_is_exact():
 
 def test_history_slots_open_persist_and_close():
     model, state = _two_particle_model()
-    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0))
+    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5)
     solver.run(steps=1)
     ids = state.contact_id.numpy()
     assert sorted(ids[0][ids[0] != -1].tolist()) == [-2, 1]  # the wall (key -2) and particle 1
@@ -270,7 +270,7 @@ def test_history_slots_open_persist_and_close():
 
 def test_particles_leaving_the_domain_are_removed_and_counted():
     model, state = _two_particle_model()
-    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0))
+    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5)
     solver.run(steps=1)
     x = state.particle_x.numpy()
     x[1] = (0.5, 0.0, 0.01)  # outside the domain
@@ -283,7 +283,7 @@ def test_particles_leaving_the_domain_are_removed_and_counted():
 
 def test_slot_overflow_is_reported():
     model, state = _two_particle_model(slots=1)  # each particle touches the floor and the other one
-    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0))
+    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5)
     with pytest.raises(rs.SimulationError, match="overflow"):
         solver.run(steps=1)
 

@@ -46,7 +46,11 @@ def test_cell_list_finds_exactly_the_brute_force_contacts(kind):
     v = rng.normal(scale=0.5, size=(n, 3))
     b.add_spheres(x, r, m, v=v)
     model, state = b.finalize()
-    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True)
+    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True, max_initial_overlap=float("inf"))
+    # the host-side initial-overlap check (cell hash in NumPy) counts the same contacts
+    from rollsim.analysis import initial_overlaps
+
+    assert 2 * initial_overlaps(model, state)["count"] == len(brute_force_contacts(x, r, np.ones(n, bool)))  # ordered
     total = 0
     for step in range(40):
         xs = state.particle_x.numpy().copy()  # on the CPU device .numpy() is a view
@@ -91,3 +95,37 @@ def test_resting_sphere_keeps_static_friction_through_rebuilds():
     # no creep: over 0.2 s it moves far less than one step of free sliding would allow
     assert np.linalg.norm(x2 - x1) < 1e-3 * R
     assert np.linalg.norm(state.particle_v.numpy()[top]) < 1e-4
+
+
+def test_periodic_box_finds_the_minimum_image_contacts_and_wraps():
+    """x and y periodic (L = 0.03 m, 5 cells of 6 mm): the kernel's contacts equal a brute-force
+    minimum-image search every step, particles leaving a periodic side re-enter, none is removed."""
+    rng = np.random.default_rng(7)
+    n, L = 400, 0.03
+    r = rng.uniform(0.001, 0.003, n)
+    x = rng.uniform(0, L, (n, 3)) * (1, 1, 0.5)
+    b = rs.ModelBuilder(contact_slots=64)
+    m = b.add_material(rs.Material("m", 2500.0))
+    b.set_contact(m, m, rs.ContactParams(kn=1.0, kt=0.5, cn=0.0, ct=0.0, mu=0.5))
+    b.set_domain((0, 0, -0.1), (L, L, 0.1), cell_capacity=96, periodic=(True, True, False))
+    b.add_spheres(x, r, m, v=rng.normal(scale=0.4, size=(n, 3)) * (1, 1, 0.1))
+    model, state = b.finalize()
+    assert tuple(model.law.periodic) == (True, True, False)
+    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True, max_initial_overlap=float("inf"))
+    wrapped = 0
+    for step in range(60):
+        xs = state.particle_x.numpy().copy()
+        solver.run(steps=1)
+        xn = state.particle_x.numpy()
+        wrapped += int(np.sum(np.abs(xn[:, :2] - xs[:, :2]) > L / 2))
+        # wrapped at the start of each step, so at most one step's travel outside [0, L)
+        assert np.all((xn[:, :2] >= -2e-4) & (xn[:, :2] < L + 2e-4))
+        delta = xs[:, None, :] - xs[None, :, :]
+        delta[..., :2] -= L * np.round(delta[..., :2] / L)
+        touch = (r[:, None] + r[None, :] - np.linalg.norm(delta, axis=2) > 0) & ~np.eye(n, dtype=bool)
+        expected = {(int(a), int(c)) for a, c in zip(*np.nonzero(touch))}
+        assert contacts_from_slots(state.contact_id.numpy()) == expected, step
+    assert wrapped > 10
+    assert int(state.removed.numpy()[0]) == 0
+    f = state.particle_f.numpy()
+    assert np.abs(f.sum(0)).max() < 1e-12 * np.abs(f).sum()  # third law across the periodic seam
