@@ -15,7 +15,14 @@ exactly and the result does not depend on thread order (no atomics).
 
 Candidates: every wall, and (when ``law.pairs``) the particles in the 27 cells of the
 cell list around the particle's cell (``neighbours.py``), in ascending cell and index
-order.  Along a periodic axis of length L the cell range wraps and the separation
+order.
+
+Overlap guard: a contact deeper than ``max_overlap`` (default ``MAX_OVERLAP``) of the smaller radius (of the
+particle, for a wall) means the particle has gone through much of its partner (an impact
+too fast for the stiffness, or a blow-up): it sets ``overflow[0] = FAULT_OVERLAP`` and
+records the particle and step in ``fault``, and the host stops the run.
+
+Along a periodic axis of length L the cell range wraps and the separation
 is the minimum image, delta <- delta - L round(delta / L) (round is odd, so both
 particles of a pair see exactly opposite separations).
 """
@@ -25,11 +32,13 @@ import functools
 
 import warp as wp
 
-from .contact_law import ContactLaw, make_contact_law
+from .contact_law import ROLL_EPSD, ROLL_PAPER, ContactLaw, make_contact_law
 
 FLAG_ACTIVE = 1
 FLAG_FIXED = 2
 SLOT_FREE = -1
+FAULT_OVERLAP = 5  # overflow code: an overlap deeper than MAX_OVERLAP x the smaller radius
+MAX_OVERLAP = 0.5
 
 
 @wp.func
@@ -106,6 +115,29 @@ def make_force_kernel(law: ContactLaw):
         return s, r
 
     @wp.func
+    def overlap_fault(overflow: wp.array(dtype=wp.int32), fault: wp.array(dtype=wp.int64), i: int,
+                      step: wp.array(dtype=wp.int64)):
+        if overflow[0] < 3:
+            overflow[0] = FAULT_OVERLAP
+            fault[0] = wp.int64(i)
+            fault[1] = step[0]
+
+    @wp.func
+    def stored_energy(p: PairParams, d: ft, rstar: ft, s1: vec3, r1: vec3):
+        """Elastic energy held by one contact: k_n d^2/2 + k_t |s|^2/2 + k_r |r|^2/2 (for the energy guard)."""
+        e = ft(0.5) * p.kn * d * d
+        if wp.static(law.tangential):
+            e = e + ft(0.5) * p.kt * wp.dot(s1, s1)
+        if wp.static(law.rolling_spring):
+            k_r = ft(0.0)
+            if p.rolling_model == ROLL_EPSD:
+                k_r = p.kr_coef * p.kn * rstar * rstar
+            elif p.rolling_model == ROLL_PAPER:
+                k_r = p.gamma * p.kn * d * rstar
+            e = e + ft(0.5) * k_r * wp.dot(r1, r1)
+        return e
+
+    @wp.func
     def rolling_inertia(inv_m: ft, inv_i: ft, rad: ft):
         # I + m R^2 of one sphere, from its inverse mass and inverse inertia
         val = ft(0.0)
@@ -148,12 +180,17 @@ def make_force_kernel(law: ContactLaw):
         particle_f_out: wp.array(dtype=vec3),
         particle_t_out: wp.array(dtype=vec3),
         contact_count_out: wp.array(dtype=wp.int32),
+        particle_e_out: wp.array(dtype=ft),
+        max_overlap: ft,
         overflow_out: wp.array(dtype=wp.int32),
+        step_in: wp.array(dtype=wp.int64),
+        fault_out: wp.array(dtype=wp.int64),
     ):
         i = wp.tid()
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f_sum = zero
         t_sum = zero
+        e_sum = ft(0.0)
         count = int(0)
         k_max = contact_id.shape[1]
         if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
@@ -161,6 +198,7 @@ def make_force_kernel(law: ContactLaw):
             if wp.static(law.rotation):
                 particle_t_out[i] = zero
             contact_count_out[i] = 0
+            particle_e_out[i] = ft(0.0)
             return
         xi = particle_x_in[i]
         vi = particle_v_in[i]
@@ -180,6 +218,8 @@ def make_force_kernel(law: ContactLaw):
             d = ri - wp.dot(xi - wall_point[w], nw)
             key = wall_key(w)
             if d > ft(0.0):
+                if d > max_overlap * ri:
+                    overlap_fault(overflow_out, fault_out, i, step_in)
                 slot, fresh = take_slot(contact_id, i, key, k_max, overflow_out)
                 if slot >= 0:
                     p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
@@ -194,6 +234,7 @@ def make_force_kernel(law: ContactLaw):
                         contact_shear[i, slot] = s1
                     if wp.static(law.rolling_spring):
                         contact_roll[i, slot] = r1
+                    e_sum = e_sum + stored_energy(p, d, ri, s1, r1)
                     count += 1
             else:
                 slot = find_slot(contact_id, i, key, k_max)
@@ -256,6 +297,8 @@ def make_force_kernel(law: ContactLaw):
                             dist = wp.sqrt(dist2)
                             d = reach - dist
                             if d > ft(0.0) and dist > ft(0.0):
+                                if d > max_overlap * wp.min(ri, rj):
+                                    overlap_fault(overflow_out, fault_out, i, step_in)
                                 slot, fresh = take_slot(contact_id, i, j, k_max, overflow_out)
                                 if slot >= 0:
                                     # canonical orientation: evaluate as (lo, hi), n from hi to lo
@@ -298,12 +341,15 @@ def make_force_kernel(law: ContactLaw):
                                         contact_shear[i, slot] = s1
                                     if wp.static(law.rolling_spring):
                                         contact_roll[i, slot] = r1
+                                    # each particle holds half of the pair's energy
+                                    e_sum = e_sum + ft(0.5) * stored_energy(p, d, rj * ri / (ri + rj), s1, r1)
                                     count += 1
 
         particle_f_out[i] = f_sum
         if wp.static(law.rotation):
             particle_t_out[i] = t_sum
         contact_count_out[i] = count
+        particle_e_out[i] = e_sum
 
     return contact_forces
 
@@ -343,7 +389,11 @@ def launch_contact_forces(law: ContactLaw, model, state, dt):
             state.particle_f,
             state.particle_t,
             state.contact_count,
+            state.particle_e,
+            law.float_type(model.max_overlap),
             state.overflow,
+            state.step,
+            state.fault,
         ],
         device=model.device,
     )

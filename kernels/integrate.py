@@ -45,6 +45,7 @@ def make_integrate_kernel(law: ContactLaw):
         particle_inv_inertia: wp.array(dtype=ft),
         gravity: vec3,
         dt: ft,
+        max_step: ft,
         # State in:
         particle_flags: wp.array(dtype=wp.int32),
         particle_f_in: wp.array(dtype=vec3),
@@ -67,7 +68,7 @@ def make_integrate_kernel(law: ContactLaw):
         particle_v[i] = v
         x = particle_x[i] + dt * v
         particle_x[i] = x
-        reach = ft(MAX_STEP_OVER_RADIUS) * particle_radius[i]
+        reach = max_step * particle_radius[i]
         if not (wp.dot(v, v) * dt * dt <= reach * reach):
             if overflow[0] < FAULT_NONFINITE:
                 code = FAULT_SPEED
@@ -100,6 +101,7 @@ def launch_integrate(law: ContactLaw, model, state, gravity, dt):
             model.particle_inv_inertia,
             gravity,
             law.float_type(dt),
+            law.float_type(model.max_step),
             state.particle_flags,
             state.particle_f,
             state.particle_t,

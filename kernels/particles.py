@@ -60,3 +60,39 @@ def make_particle_kernels(law: ContactLaw):
         wp.atomic_add(out, 1, wp.float64(1.0))
 
     return activate, kinetic_energy
+
+
+@functools.cache
+def make_energy_kernel(law: ContactLaw):
+    ft = law.float_type
+    vec3 = wp.types.vector(3, ft)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def mechanical_energy(
+        particle_inv_mass: wp.array(dtype=ft),
+        particle_inv_inertia: wp.array(dtype=ft),
+        particle_flags: wp.array(dtype=wp.int32),
+        particle_x: wp.array(dtype=vec3),
+        particle_v: wp.array(dtype=vec3),
+        particle_omega: wp.array(dtype=vec3),
+        particle_e: wp.array(dtype=ft),
+        gravity: vec3,
+        out: wp.array(dtype=wp.float64),
+    ):
+        """out[0] += kinetic (translation + rotation), out[1] += potential -m g.x, out[2] += elastic
+        energy of the contacts (from the last force evaluation) [J], over active, non-fixed particles."""
+        i = wp.tid()
+        f = particle_flags[i]
+        if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
+            return
+        v = particle_v[i]
+        m = ft(1.0) / particle_inv_mass[i]
+        e = wp.float64(ft(0.5) * m * wp.dot(v, v))
+        if wp.static(law.rotation):
+            w = particle_omega[i]
+            e = e + wp.float64(wp.dot(w, w) / (ft(2.0) * particle_inv_inertia[i]))
+        wp.atomic_add(out, 0, e)
+        wp.atomic_add(out, 1, -wp.float64(m) * wp.float64(wp.dot(gravity, particle_x[i])))
+        wp.atomic_add(out, 2, wp.float64(particle_e[i]))
+
+    return mechanical_energy

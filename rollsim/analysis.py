@@ -202,3 +202,64 @@ def initial_overlaps(model, state, limit: float = 0.1) -> dict:
         rel = np.where(both_fixed, 0.0, d / np.minimum(r[i_rep], r[j_rep]))
         note(rel, lambda k: f"particles {act[i_rep[k]]} and {act[j_rep[k]]}")
     return out
+
+
+def mechanical_energy(model, state, gravity=(0.0, 0.0, -9.81)) -> dict:
+    """Total mechanical energy of the moving particles [J] (host NumPy, for checks, not the hot loop).
+
+    E = sum_i (m_i |v_i|^2 / 2 + I_i |w_i|^2 / 2 - m_i g.x_i)
+      + sum_contacts (k_n d^2 / 2 + k_t |s|^2 / 2 + k_r |r|^2 / 2)
+    The stored contact energies use the contact's springs as the kernels hold them (s: the
+    shear spring, r: the rolling spring of epsd with k_r = kr_coef k_n R*^2); a pair's two
+    copies count once.  Dissipation (dashpots, sliders) can only lower E: with no input, a
+    rise of E beyond rounding is a numerical energy source.
+    """
+    flags = state.particle_flags.numpy()
+    act = (flags & 1).astype(bool)
+    moving = act & ~(flags & 2).astype(bool)
+    x = state.particle_x.numpy().astype(float)
+    v = state.particle_v.numpy().astype(float)
+    m = model.mass_np
+    r = model.radius_np
+    g = np.asarray(gravity, dtype=float)
+    kin = 0.5 * float(np.sum(m[moving] * np.einsum("ij,ij->i", v[moving], v[moving])))
+    rot = 0.0
+    if state.particle_omega is not None:
+        w = state.particle_omega.numpy().astype(float)
+        rot = 0.5 * float(np.sum(0.4 * m[moving] * r[moving] ** 2 * np.einsum("ij,ij->i", w[moving], w[moving])))
+    pot = -float(np.sum(m[moving] * (x[moving] @ g)))
+    ids = state.contact_id.numpy()
+    shear = state.contact_shear.numpy().astype(float) if state.contact_shear is not None else None
+    roll = state.contact_roll.numpy().astype(float) if state.contact_roll is not None else None
+    mat = model.material_np
+    wmat = model.wall_material_np
+    wpt = model.wall_point.numpy().astype(float)
+    wnm = model.wall_normal.numpy().astype(float)
+    per = np.array(model.law.periodic)
+    length = (model.grid.hi_np - model.grid.lo_np).astype(float)
+    elastic = 0.0
+    ii, kk = np.nonzero((ids != -1) & act[:, None])
+    for i, k in zip(ii.tolist(), kk.tolist()):
+        j = int(ids[i, k])
+        if j >= 0:
+            if not act[j]:
+                continue
+            c = model.contacts[(int(mat[i]), int(mat[j]))]
+            delta = x[i] - x[j]
+            delta = np.where(per, delta - length * np.round(delta / length), delta)
+            d = r[i] + r[j] - float(np.linalg.norm(delta))
+            rstar = r[i] * r[j] / (r[i] + r[j])
+            share = 0.5
+        else:
+            wi = -2 - j
+            c = model.contacts[(int(mat[i]), int(wmat[wi]))]
+            d = r[i] - float((x[i] - wpt[wi]) @ wnm[wi])
+            rstar = r[i]
+            share = 1.0
+        e = 0.5 * c.kn * max(d, 0.0) ** 2
+        if shear is not None:
+            e += 0.5 * c.kt * float(shear[i, k] @ shear[i, k])
+        if roll is not None and c.rolling.model.value == "epsd":
+            e += 0.5 * c.kr_coef * c.kn * rstar**2 * float(roll[i, k] @ roll[i, k])
+        elastic += share * e
+    return {"kinetic": kin + rot, "potential": pot, "elastic": elastic, "total": kin + rot + pot + elastic}

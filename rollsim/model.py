@@ -62,6 +62,10 @@ class Model:
     pair_params: wp.array
     contact_slots: int
     grid: "GridSpec"
+    origin: np.ndarray  # world position of the local (0, 0, 0) [m]; positions on the device are relative
+
+    max_overlap: float = 0.5  # overlap guard (kernels/forces.py), fraction of the smaller radius
+    max_step: float = 0.5  # speed guard (kernels/integrate.py), |v| dt / R
 
     @property
     def vec3(self):
@@ -103,6 +107,7 @@ class State:
     contact_shear: wp.array | None
     contact_roll: wp.array | None
     contact_count: wp.array
+    particle_e: wp.array  # (N,) elastic energy held in the particle's contacts (pairs: half each) [J]
     overflow: wp.array  # (1,) int32: 1 contact slots full, 2 a cell full, 3 non-finite, 4 too fast
     fault: wp.array  # (2,) int64: particle and step of a blow-up (overflow 3 or 4)
     step: wp.array  # (1,) int64, device-side step counter
@@ -129,10 +134,14 @@ class ModelBuilder:
     """
 
     def __init__(self, *, precision: str = "float64", device: str = "cpu", contact_slots: int | None = None,
-                 particle_pairs: bool | None = None, normal_tension: bool = False):
+                 particle_pairs: bool | None = None, normal_tension: bool = False, origin=None):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
         False = particles only meet walls (e.g. many independent balls, one per parameter set).
-        normal_tension: False (default) clips the normal force at zero; True lets the dashpot pull."""
+        normal_tension: False (default) clips the normal force at zero; True lets the dashpot pull.
+        origin: None (positions as given), "auto" (the centre of the particles' bounding box) or a point:
+        positions, walls and the domain are stored relative to it (``Model.origin``, float64 on the host),
+        so that float32 keeps its resolution for a scene far from (0, 0, 0); add ``Model.origin`` back
+        for world coordinates."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
@@ -140,6 +149,7 @@ class ModelBuilder:
         self.contact_slots = contact_slots
         self.particle_pairs = particle_pairs
         self.normal_tension = bool(normal_tension)
+        self.origin = origin
         self.periodic = (False, False, False)
         self.domain = None
         self.cell_capacity = None
@@ -245,6 +255,18 @@ class ModelBuilder:
         if not self._x:
             raise ConfigError("particles", 0, "at least one particle")
         x = np.concatenate(self._x)
+        if self.origin is None:
+            origin = np.zeros(3)
+        elif isinstance(self.origin, str) and self.origin == "auto":
+            origin = 0.5 * (x.min(0) + x.max(0))
+        else:
+            origin = np.asarray(self.origin, dtype=float)
+            if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+                raise ConfigError("origin", self.origin, "None, 'auto' or a finite point (x, y, z)")
+        x = x - origin
+        domain = self.domain
+        if domain is not None:
+            domain = (domain[0] - origin, domain[1] - origin)
         v = np.concatenate(self._v)
         w = np.concatenate(self._w)
         r = np.concatenate(self._r)
@@ -292,10 +314,10 @@ class ModelBuilder:
             ratio = float(r.max() / r.min())
             k_slots = len(self._walls) + (int(math.ceil(12 * ((ratio + 1) / 2) ** 2)) + 2 if self._pairs() else 0)
         k_slots = max(int(k_slots), 1)
-        grid = self._grid(x, r, ft, vec3)
+        grid = self._grid(x, r, ft, vec3, domain)
 
         if self._walls:
-            wall_point = np.array([p for p, _, _ in self._walls])
+            wall_point = np.array([p for p, _, _ in self._walls]) - origin
             wall_normal = np.array([nn for _, nn, _ in self._walls])
             wall_mat = np.array([m for _, _, m in self._walls], dtype=np.int32)
         else:
@@ -329,6 +351,7 @@ class ModelBuilder:
             pair_params=pair_params,
             contact_slots=k_slots,
             grid=grid,
+            origin=origin,
         )
         q0 = np.zeros((n, 4), dtype=np_ft)
         q0[:, 3] = 1.0
@@ -344,6 +367,7 @@ class ModelBuilder:
             contact_shear=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.tangential else None,
             contact_roll=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None,
             contact_count=wp.zeros(n, dtype=wp.int32, device=dev),
+            particle_e=wp.zeros(n, dtype=ft, device=dev),
             overflow=wp.zeros(1, dtype=wp.int32, device=dev),
             fault=wp.zeros(2, dtype=wp.int64, device=dev),
             step=wp.zeros(1, dtype=wp.int64, device=dev),
@@ -358,21 +382,21 @@ class ModelBuilder:
 
     MAX_CELLS = 1 << 25
 
-    def _grid(self, x, r, ft, vec3) -> GridSpec:
+    def _grid(self, x, r, ft, vec3, domain) -> GridSpec:
         """Cell list over the domain (cells of side 2 R_max); a single dummy cell without particle pairs."""
         if not self._pairs():
-            lo = np.full(3, -np.inf) if self.domain is None else self.domain[0]
-            hi = np.full(3, np.inf) if self.domain is None else self.domain[1]
+            lo = np.full(3, -np.inf) if domain is None else domain[0]
+            hi = np.full(3, np.inf) if domain is None else domain[1]
             big = np.finfo(np.float32).max
             lo, hi = np.maximum(lo, -big), np.minimum(hi, big)
             one = np.ones(3)
             return GridSpec(vec3(*lo), vec3(*hi), vec3(*np.minimum(hi - lo, big)), one, vec3(*one),
                             wp.vec3i(1, 1, 1), 1, 1, lo, hi)
-        if self.domain is None:
+        if domain is None:
             pad = max(20 * r.max(), 0.5 * float(np.max(x.max(0) - x.min(0))))
             lo, hi = x.min(0) - pad, x.max(0) + pad
         else:
-            lo, hi = self.domain
+            lo, hi = domain
         h_min = 2.0 * float(r.max()) * (1 + 1e-6)
         span = hi - lo
         dims = np.maximum(np.ceil(span / h_min).astype(int), 1)

@@ -11,6 +11,13 @@ only advances the progress bar, checks the flags (contact-slot or cell overflow,
 integrator's blow-up guard) and keeps a device-side copy of the state at the chunk's
 start, so that a blow-up is reported with the last good state (at most one chunk old).
 
+Energy guard: within one ``run()`` call nothing adds energy (the scene inserts particles
+between calls), so from the end of its first chunk on the mechanical energy E = kinetic + potential (-m g.x) + elastic
+(contact springs) can only fall, up to the symplectic integrator's bounded fluctuation.
+After every chunk, E(now) - E(chunk start) > ENERGY_GROWTH x (kinetic + elastic at the
+chunk start) + 1e-9 |E| stops the run: an unstable step pumping energy into bounces is
+caught even when no value is yet non-finite or fast.
+
 Set-up checks (before any kernel runs): dt against the stability limit of the stiffest
 mode (``timestep.py``), the initial speeds (|v| dt <= ``MAX_INITIAL_STEP`` R: a faster
 particle could cross much of a contact in one step) and the initial overlaps (at most
@@ -28,7 +35,7 @@ import numpy as np
 import warp as wp
 
 from .errors import ConfigError, SimulationError
-from .kernels.forces import launch_contact_forces
+from .kernels.forces import FAULT_OVERLAP, MAX_OVERLAP, launch_contact_forces
 from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS, launch_integrate
 from .kernels.neighbours import launch_neighbour_update
 from .kernels.monitor import advance_step
@@ -37,6 +44,7 @@ from .timestep import StabilityLimit, stability_limit
 DEFAULT_DT_FRACTION = 0.05  # default dt = 1/20 of the stability limit (t_c/dt ~ 60 for the paper ball)
 MAX_INITIAL_STEP = 0.1  # refuse initial speeds with |v| dt > 0.1 R (unless force_dt)
 MAX_INITIAL_OVERLAP = 0.1  # refuse initial overlaps deeper than 10 % of the smaller radius
+ENERGY_GROWTH = 1.0  # stop when E rises over a chunk by more than this x (kinetic + elastic) at its start
 
 
 class Solver:
@@ -50,11 +58,14 @@ class Solver:
     graph        replay captured graphs (False: launch every kernel from Python)
     max_initial_overlap  largest initial overlap accepted, as a fraction of the smaller radius
     keep_last_good       keep a device copy of the state at each chunk's start (reported on a blow-up)
+    guards       False switches the blow-up guards off (speed, overlap, energy: for tests of the search
+                 on deliberately overlapping clouds)
     """
 
     def __init__(self, model, state, *, dt: float | None = None, dt_fraction: float = DEFAULT_DT_FRACTION,
                  gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
-                 max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True):
+                 max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True,
+                 guards: bool = True):
         self.model = model
         self.state = state
         self.law = model.law
@@ -73,6 +84,9 @@ class Solver:
         self.check_initial_state(max_initial_overlap)
         self.keep_last_good = keep_last_good
         self._good = None
+        self.energy_guard = guards
+        model.max_overlap = MAX_OVERLAP if guards else math.inf
+        model.max_step = MAX_STEP_OVER_RADIUS if guards else math.inf
         g = np.asarray(gravity, dtype=float)
         self.gravity = model.vec3(*g.tolist())
         self.gravity_np = g
@@ -146,6 +160,7 @@ class Solver:
         t0 = time.perf_counter()
         graphs = self._graphs
         done = 0
+        e_prev = None  # the energy baseline is taken after the first chunk (the elastic part needs forces)
         while done < steps:
             n = min(chunk, steps - done)
             self._keep()
@@ -162,6 +177,11 @@ class Solver:
                 wp.synchronize_device(self.model.device)
                 bar.update(n)
             self.check()
+            if self.energy_guard:
+                e_now = self.energy()
+                if e_prev is not None:
+                    self._check_energy(e_prev, e_now, n)
+                e_prev = e_now
         wp.synchronize_device(self.model.device)
         dtw = time.perf_counter() - t0
         self.wall_time += dtw
@@ -196,6 +216,37 @@ class Solver:
                               f"overlaps <= {max_overlap:.0%} of the smaller radius; "
                               f"{rep['count_over']} exceed it: place the particles apart")
 
+    def energy(self) -> dict:
+        """Kinetic, potential and elastic energy of the moving particles [J] (a device reduction)."""
+        from .kernels.particles import make_energy_kernel
+
+        if self._energy_buf is None:
+            self._energy_buf = wp.zeros(3, dtype=wp.float64, device=self.model.device)
+        m, st, buf = self.model, self.state, self._energy_buf
+        buf.zero_()
+        wp.launch(make_energy_kernel(self.law), dim=m.particle_count,
+                  inputs=[m.particle_inv_mass, m.particle_inv_inertia, st.particle_flags, st.particle_x,
+                          st.particle_v, st.particle_omega, st.particle_e, self.gravity, buf], device=m.device)
+        kin, pot, ela = (float(v) for v in buf.numpy())
+        return {"kinetic": kin, "potential": pot, "elastic": ela, "total": kin + pot + ela}
+
+    _energy_buf = None
+
+    def _check_energy(self, e0, e1, steps):
+        active = e0["kinetic"] + e0["elastic"]
+        tol = ENERGY_GROWTH * active + 1e-9 * (abs(e0["kinetic"]) + abs(e0["potential"]) + abs(e0["elastic"]))
+        if e1["total"] - e0["total"] > tol and math.isfinite(e1["total"]):
+            v = np.linalg.norm(self.state.particle_v.numpy().astype(float), axis=1)
+            part = int(np.nanargmax(v))
+            step = self.steps_done
+            raise SimulationError(
+                f"blow-up at step {step} (t = {step * self.dt:.6g} s): the mechanical energy grew without input "
+                f"from {e0['total']:.6g} J to {e1['total']:.6g} J over {steps} steps (kinetic + elastic "
+                f"{active:.3g} J at the start; fastest particle {part}); likely cause: "
+                + ("dt is above the stability limit (forced)" if self.dt > self.limit.dt else "an unstable step")
+                + f" (dt = {self.dt:.4g} s, limit {self.limit.dt:.4g} s, {self.limit.mode})",
+                last_good=self.last_good(), step=step, particle=part)
+
     def _keep(self):
         if not self.keep_last_good:
             return
@@ -215,7 +266,8 @@ class Solver:
 
     def check(self):
         """Raise if a contact found no free history slot, a cell overflowed (never drop contacts
-        silently) or the blow-up guard tripped (non-finite values, a particle faster than R/2 per step)."""
+        silently) or the blow-up guard tripped (non-finite values, a particle faster than R/2 per step,
+        an overlap deeper than R/2)."""
         flag = int(self.state.overflow.numpy()[0])
         if flag == 0:
             return
@@ -233,6 +285,9 @@ class Solver:
         t = step * self.dt
         if flag == FAULT_NONFINITE:
             what = "non-finite position or velocity"
+        elif flag == FAULT_OVERLAP:
+            what = (f"a contact overlap deeper than {MAX_OVERLAP:.0%} of the smaller radius (the particle went "
+                    "through much of its partner: too fast for the contact stiffness, or unstable)")
         else:
             v = self.state.particle_v.numpy()[part].astype(float)
             what = (f"particle moving {np.linalg.norm(v) * self.dt / self.model.radius_np[part]:.3g} R per step "

@@ -46,7 +46,7 @@ def test_cell_list_finds_exactly_the_brute_force_contacts(kind):
     v = rng.normal(scale=0.5, size=(n, 3))
     b.add_spheres(x, r, m, v=v)
     model, state = b.finalize()
-    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True, max_initial_overlap=float("inf"))
+    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True, max_initial_overlap=float("inf"), guards=False)
     # the host-side initial-overlap check (cell hash in NumPy) counts the same contacts
     from rollsim.analysis import initial_overlaps
 
@@ -111,7 +111,7 @@ def test_periodic_box_finds_the_minimum_image_contacts_and_wraps():
     b.add_spheres(x, r, m, v=rng.normal(scale=0.4, size=(n, 3)) * (1, 1, 0.1))
     model, state = b.finalize()
     assert tuple(model.law.periodic) == (True, True, False)
-    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True, max_initial_overlap=float("inf"))
+    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True, max_initial_overlap=float("inf"), guards=False)
     wrapped = 0
     for step in range(60):
         xs = state.particle_x.numpy().copy()

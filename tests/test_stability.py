@@ -1,0 +1,30 @@
+"""The hard cases of rollsim.stability, quick versions (the full ones: `rollsim bench stability`)."""
+
+import pytest
+
+from rollsim import stability
+
+
+@pytest.mark.parametrize("name", list(stability.CASES))
+def test_hard_case(name):
+    o = stability.CASES[name](quick=True)
+    assert o.passed, o.result
+
+
+def test_blow_up_reports_step_particle_and_last_good_state():
+    """Forced dt = 1.2x the normal limit: stopped with the step, and the last good state is finite."""
+    import numpy as np
+
+    from rollsim.errors import SimulationError
+    from rollsim.stability import _ball
+
+    solver, _, _ = _ball(["contact.mu=0", "ball.v0=0", "output.samples=10"])
+    lim = solver.limit.dt
+    solver, _, _ = _ball(["contact.mu=0", "ball.v0=0", "output.samples=10", f"time.dt={1.2 * lim!r}",
+                          "time.force_dt=true", "ball.drop_height=1e-5"])
+    with pytest.raises(SimulationError, match=r"blow-up at step \d+ \(t = .*dt is above the stability limit") as ei:
+        solver.run(steps=5000, chunk=50)
+    assert ei.value.step <= 300
+    good = ei.value.last_good
+    assert good is not None and np.all(np.isfinite(good["particle_x"]))
+    assert int(good["step"][0]) < ei.value.step
