@@ -1,4 +1,4 @@
-"""Command line: ``rollsim list | show | run | compare-paper``.
+"""Command line: ``rollsim list | show | run | render | bench | compare-paper``.
 
 Bad input (unknown key, value out of range, a non-empty --out) prints one line
 ``rollsim: error: ...`` naming the parameter and exits with code 2, without a traceback.
@@ -92,6 +92,40 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    import shlex
+
+    from .output import prepare_out_dir
+
+    out = prepare_out_dir(args.out, args.overwrite)
+    command = "rollsim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "rollsim bench"
+
+    def log(msg):
+        print(msg, flush=True)
+
+    if args.what == "stability":
+        from .stability import run_cases, write_report
+
+        outcomes = run_cases(args.case or None, quick=args.quick, log=log)
+        write_report(outcomes, out, command)
+        failed = [o.name for o in outcomes if o.passed is False]
+        print(f"wrote {out / 'stability.md'}" + (f"; FAILED: {', '.join(failed)}" if failed else "; all passed"))
+        return 1 if failed else 0
+    if args.case:
+        raise ConfigError("--case", args.case, "only with 'rollsim bench stability'")
+    if args.what == "accuracy":
+        from .bench_accuracy import run
+
+        run(out, quick=args.quick, log=log)
+        print(f"wrote {out / 'accuracy.md'}, accuracy.csv, accuracy.png")
+        return 0
+    from .bench_speed import run
+
+    run(out, quick=args.quick, log=log, sizes=args.sizes, liggghts=not args.no_liggghts)
+    print(f"wrote {out / 'speed.md'}, speed.json, speed.png")
+    return 0
+
+
 def _add_run_args(p):
     p.add_argument("--case", help="a named case (see 'rollsim list')")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
@@ -119,6 +153,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--all", action="store_true", help="render every frame (and an animated GIF when imageio exists)")
     p.add_argument("--color-by", choices=("speed", "height"), default="height")
     p.set_defaults(func=cmd_render)
+    p = sub.add_parser("bench", help="benchmarks: accuracy (speed against error), speed, stability (hard cases)")
+    p.add_argument("what", choices=("accuracy", "speed", "stability"))
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (new or empty)")
+    p.add_argument("--overwrite", action="store_true", help="clear a non-empty --out first")
+    p.add_argument("--quick", action="store_true", help="a short version (under 2 minutes; the tests run it)")
+    p.add_argument("--case", action="append", metavar="NAME", help="stability: run only this case (repeatable)")
+    p.add_argument("--sizes", type=int, nargs="+", metavar="N", help="speed: particle counts (default 1k 4k 16k 64k)")
+    p.add_argument("--no-liggghts", action="store_true", help="speed: skip the LIGGGHTS side-by-side runs")
+    p.set_defaults(func=cmd_bench)
     p = sub.add_parser("compare-paper", help="run every paper case and write the comparison table")
     p.add_argument("--out", default="docs/paper-comparison.md", metavar="FILE.md")
     p.set_defaults(func=cmd_compare)
