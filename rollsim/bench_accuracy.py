@@ -263,8 +263,8 @@ def write(out: Path, rows, quick):
             r = sel.get(f)
             return "-" if r is None or r["rel_error"] is None else f"{r['rel_error']:.2e}"
 
-        order = convergence_order(rows, case, q, prec)
-        order_f = convergence_order(rows, case, q, prec, "rel_error_vs_finest")
+        order = convergence_order(rows, case, q, prec) if case != "pile" else None  # chaotic: no order
+        order_f = convergence_order(rows, case, q, prec, "rel_error_vs_finest") if case != "pile" else None
         d = sel.get(DEFAULT_DT_FRACTION)
         wall_d = "-" if d is None else f"{d['wall_s']:.3f}"
         md.append(f"| {case} | {q} | {prec} | {'-' if order is None else f'{order:.2f}'} | "

@@ -97,6 +97,10 @@ def cmd_bench(args) -> int:
 
     from .output import prepare_out_dir
 
+    if args.what == "speed":
+        from .bench_speed import check_sizes
+
+        check_sizes(args.sizes, args.quick)
     out = prepare_out_dir(args.out, args.overwrite)
     command = "rollsim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "rollsim bench"
 

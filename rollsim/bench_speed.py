@@ -1,0 +1,324 @@
+"""Speed: ``rollsim bench speed --out DIR [--quick] [--sizes N ...] [--no-liggghts]``.
+
+The workload (the one issue 6 states for LIGGGHTS): a dense, settled pack of
+monodisperse spheres (r = 2 mm, 2500 kg/m^3) on a floor z = 0 in a box periodic
+in x and y; linear spring-dashpot (k_n = 1e4 N/m, restitution 0.5), tangential
+history (k_t = 2/7 k_n, mu = 0.5) and ``epsd`` rolling resistance (mu_r = 0.1,
+eta_r = 0.3); dt = 1e-5 s.  A 1000-particle tile (0.05 m x 0.05 m) is settled once
+(cached in ``$ROLLSIM_CACHE`` or ~/.cache/rollsim, and copied to DIR/pack.npz) and
+tiled k x k (periodic, so the copies join seamlessly): N = 1k, 4k, 16k, 64k.
+
+For each N: particle-steps per second over a timed run (after a warm-up), contacts
+per particle, bytes per particle (device arrays), and the time share of each kernel
+(neighbour search, contact forces, integration, host overhead = the rest of a step),
+measured by timing each launcher alone; the same pack with rolling resistance off;
+and, when ``liggghts`` is on PATH, LIGGGHTS 3.8 (one serial process) on the same
+particles, law, dt and floor, with skin 0.4 mm, timed from its own "Loop time" of the
+same number of steps, printed as the ratio ours / LIGGGHTS, with its peak RSS.
+Also the per-step cost at N = 1 (the ball scene, graph replay).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import resource
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+R, RHO, KN, E_REST, MU, MU_R, ETA_R, DT = 0.002, 2500.0, 1e4, 0.5, 0.5, 0.1, 0.3, 1e-5
+TILE, TILE_N = 0.05, 1000
+SKIN = 0.0004
+
+
+def _contact(rolling: bool):
+    from .materials import ContactParams, Rolling
+    from .scenes.poured_pile import _damping
+
+    m = RHO * 4 / 3 * math.pi * R**3
+    ro = Rolling("epsd", mu_r=MU_R, eta_r=ETA_R) if rolling else Rolling()
+    pair = ContactParams(kn=KN, kt=2 / 7 * KN, cn=_damping(E_REST, KN, m / 2), mu=MU, rolling=ro)
+    wall = ContactParams(kn=KN, kt=2 / 7 * KN, cn=_damping(E_REST, KN, m), mu=MU, rolling=ro)
+    return pair, wall
+
+
+def _build(x, k_tiles, rolling=True, precision="float64"):
+    from .materials import Material
+    from .model import ModelBuilder
+
+    b = ModelBuilder(precision=precision)
+    g = b.add_material(Material("grain", RHO))
+    f = b.add_material(Material("floor", RHO))
+    pair, wall = _contact(rolling)
+    b.set_contact(g, g, pair)
+    b.set_contact(g, f, wall)
+    b.add_plane((0, 0, 0), (0, 0, 1), f)
+    L = TILE * k_tiles
+    b.set_domain((0, 0, -0.01), (L, L, float(x[:, 2].max()) + 0.02), periodic=(True, True, False))
+    b.add_spheres(x, R, g)
+    return b.finalize()
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("ROLLSIM_CACHE", Path.home() / ".cache" / "rollsim"))
+
+
+def settled_tile(log=print) -> np.ndarray:
+    """Positions of the settled 1000-particle periodic tile (computed once, then read from the cache)."""
+    from .solver import Solver
+
+    path = _cache_dir() / "speed-pack-v1.npz"
+    if path.exists():
+        return np.load(path)["x"]
+    rng = np.random.default_rng(1)
+    pitch = 2.1 * R
+    g = np.arange(0.5 * pitch, TILE - 0.5 * pitch + 1e-12, pitch)
+    layers = int(math.ceil(TILE_N / len(g) ** 2))
+    gz = R * 1.05 + np.arange(layers) * pitch
+    sites = np.stack(np.meshgrid(g, g, gz, indexing="ij"), -1).reshape(-1, 3)
+    sites = sites[np.lexsort((sites[:, 0], sites[:, 1], sites[:, 2]))][:TILE_N]
+    x = sites + rng.uniform(-0.02, 0.02, sites.shape) * R
+    model, state = _build(x, 1)
+    solver = Solver(model, state, dt=DT)
+    t0 = time.perf_counter()
+    ke = math.inf
+    while solver.time < 0.4 and not (solver.time > 0.1 and ke < 1e-9 * TILE_N):
+        solver.run(steps=2000)
+        v = state.particle_v.numpy()
+        ke = 0.5 * float(np.sum(model.mass_np * np.einsum("ij,ij->i", v, v)))
+    log(f"settled the {TILE_N}-particle tile: {solver.time:.2f} s simulated in {time.perf_counter() - t0:.0f} s, "
+        f"kinetic energy {ke:.2e} J")
+    x = state.particle_x.numpy().astype(float)
+    x[:, :2] %= TILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, x=x)
+    tmp.replace(path)
+    return x
+
+
+def tiled(x, k):
+    off = np.array([(i * TILE, j * TILE, 0.0) for i in range(k) for j in range(k)])
+    return (x[None, :, :] + off[:, None, :]).reshape(-1, 3)
+
+
+def _time(fn, steps, device):
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        fn()
+    wp.synchronize_device(device)
+    return (time.perf_counter() - t0) / steps
+
+
+def measure(x, k, rolling, steps, warm=200, precision="float64") -> dict:
+    from .kernels.forces import launch_contact_forces
+    from .kernels.integrate import launch_integrate
+    from .kernels.neighbours import launch_neighbour_update
+    from .solver import Solver
+
+    model, state = _build(x, k, rolling, precision)
+    solver = Solver(model, state, dt=DT)
+    solver.run(steps=warm)
+    wall = solver.run(steps=steps)
+    n = model.particle_count
+    per_step = wall / steps
+    law, dev = solver.law, model.device
+    m = max(20, min(200, steps // 5))
+    t_nb = _time(lambda: launch_neighbour_update(law, model, state), m, dev)
+    t_f = _time(lambda: launch_contact_forces(law, model, state, DT), m, dev)
+    t_i = _time(lambda: launch_integrate(law, model, state, solver.gravity, 0.0), m, dev)  # dt 0: no motion
+    t_sum = t_nb + t_f + t_i
+    shares = {"neighbour_search": t_nb / t_sum, "contact_forces": t_f / t_sum, "integration": t_i / t_sum}
+    # host overhead: what a replayed step costs beyond the kernels launched one by one (can be < 0: the
+    # launches from Python cost more than the graph replay)
+    shares = {k_: v * min(1.0, t_sum / per_step) for k_, v in shares.items()}
+    shares["host_overhead"] = max(0.0, 1.0 - t_sum / per_step)
+    cells = state.cell_particles.capacity + state.cell_count.capacity
+    return {"n_particles": n, "threads": 1, "precision": precision, "rolling": "epsd" if rolling else "none",
+            "steps": steps, "wall_s": wall, "particle_steps_per_s": n * steps / wall,
+            "contacts_per_particle": float(state.contact_count.numpy().mean()),
+            "bytes_per_particle": model.bytes_per_particle(state) + cells / n, "kernel_shares": shares}
+
+
+def liggghts_deck(x, k, steps, warm, workdir: Path, rolling=True) -> Path:
+    """An input deck for LIGGGHTS 3.8 with the same particles, law, dt and floor (skin 0.4 mm)."""
+    from .scenes.poured_pile import _damping
+
+    workdir.mkdir(parents=True, exist_ok=True)
+    L = TILE * k
+    m = RHO * 4 / 3 * math.pi * R**3
+    cn_pp, cn_w = _damping(E_REST, KN, m / 2), _damping(E_REST, KN, m)
+    zhi = float(x[:, 2].max()) + 0.02
+    data = ["LIGGGHTS data file: settled pack (rollsim bench speed)", "", f"{len(x)} atoms", "2 atom types", "",
+            f"0 {L:.10g} xlo xhi", f"0 {L:.10g} ylo yhi", f"-0.01 {zhi:.10g} zlo zhi", "", "Atoms", ""]
+    data += [f"{i + 1} 1 {2 * R:.10g} {RHO:.10g} {p[0]:.10g} {p[1]:.10g} {p[2]:.10g}" for i, p in enumerate(x)]
+    (workdir / "pack.data").write_text("\n".join(data) + "\n")
+    kt = 2 / 7 * KN
+    rf = "rolling_friction epsd2" if rolling else "rolling_friction off"
+
+    def pair(a, b, c):
+        return f"2 {a:.10g} {b:.10g} {b:.10g} {c:.10g}"
+
+    lines = [
+        "# generated by rollsim bench speed", "atom_style granular", "atom_modify map array", "boundary p p f",
+        "newton off", "communicate single vel yes", "units si", "read_data pack.data",
+        f"neighbor {SKIN:.10g} bin", "neigh_modify delay 0",
+        f"fix m1 all property/global kn peratomtypepair {pair(KN, KN, KN)}",
+        f"fix m2 all property/global kt peratomtypepair {pair(kt, kt, kt)}",
+        f"fix m3 all property/global gamman_abs peratomtypepair {pair(cn_pp, cn_w, cn_w)}",
+        f"fix m4 all property/global gammat_abs peratomtypepair {pair(0, 0, 0)}",
+        # the wall/gran parser of 3.8 takes no absolute_damping keyword: its damping is gamman x m_eff, and
+        # m_eff = m for a sphere on a wall, so gamman = c_n,wall / m gives the same c_n
+        f"fix m3w all property/global gamman peratomtypepair {pair(cn_w / m, cn_w / m, cn_w / m)}",
+        f"fix m4w all property/global gammat peratomtypepair {pair(0, 0, 0)}",
+        f"fix m5 all property/global coefficientFriction peratomtypepair {pair(MU, MU, MU)}",
+        f"fix m6 all property/global coefficientRollingFriction peratomtypepair {pair(MU_R, MU_R, MU_R)}",
+        f"fix m7 all property/global coefficientRollingViscousDamping peratomtypepair {pair(ETA_R, ETA_R, ETA_R)}",
+        f"pair_style gran model hooke/stiffness tangential history {rf} absolute_damping on", "pair_coeff * *",
+        f"timestep {DT:.10g}", "fix gravi all gravity 9.81 vector 0.0 0.0 -1.0",
+        f"fix floor all wall/gran model hooke/stiffness tangential history {rf} primitive type 2 zplane 0.0",
+        "fix integr all nve/sphere", "thermo 100000", f"run {warm}", f"run {steps}",
+    ]
+    path = workdir / "in.speed"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_liggghts(workdir: Path, procs: int = 1) -> dict:
+    cmd = ["liggghts", "-in", "in.speed", "-log", "log.liggghts"]
+    if procs > 1:
+        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(procs)] + cmd
+    with open(workdir / "screen.txt", "w") as screen:
+        subprocess.run(cmd, cwd=workdir, stdout=screen, stderr=subprocess.STDOUT, check=True)
+    text = (workdir / "log.liggghts").read_text()
+    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", text)
+    t, p, steps, atoms = loops[-1]
+    rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return {"loop_s": float(t), "steps": int(steps), "atoms": int(atoms),
+            "particle_steps_per_s": int(atoms) * int(steps) / float(t), "peak_rss_kb_children": rss_kb}
+
+
+def ball_steps_per_s() -> dict:
+    from .params import resolve
+    from .scenes import ball_on_plate as bp
+
+    cfg = resolve(bp.PARAMS, bp.CASES, "fig14", sets=["output.render=false"])
+    summary, _, solver = bp.simulate(cfg)
+    return {"case": "ball-on-plate fig14", "steps": summary["steps"], "wall_s": summary["wall_time_s"],
+            "steps_per_s": summary["steps_per_s"], "builds_hash_grid": bool(solver.law.pairs),
+            "cells": solver.model.grid.cell_total}
+
+
+def check_sizes(sizes, quick=False) -> list[int]:
+    from .errors import ConfigError
+
+    sizes = sizes or ([1000, 4000] if quick else [1000, 4000, 16000, 64000])
+    for n in sizes:
+        k = math.isqrt(max(1, n // TILE_N))
+        if n <= 0 or k * k * TILE_N != n:
+            raise ConfigError("--sizes", n, f"k^2 x {TILE_N} particles (k x k tiles): 1000, 4000, 9000, 16000, ...")
+    return sizes
+
+
+def run(out: Path, quick=False, log=print, sizes=None, liggghts=True) -> list[dict]:
+    from .output import write_json
+
+    sizes = check_sizes(sizes, quick)
+    steps = 300 if quick else 1000
+    x1 = settled_tile(log)
+    np.savez(out / "pack.npz", x=x1)
+    have_l = liggghts and shutil.which("liggghts") is not None
+    rows = []
+    for n in sizes:
+        k = math.isqrt(n // TILE_N)
+        x = tiled(x1, k)
+        for rolling in (True, False):
+            row = measure(x, k, rolling, steps)
+            row["liggghts_particle_steps_per_s"] = None
+            row["ratio_vs_liggghts"] = None
+            if have_l:
+                wd = out / "liggghts" / f"n{n}-{'epsd2' if rolling else 'norolling'}"
+                liggghts_deck(x, k, steps, 200, wd, rolling)
+                lg = run_liggghts(wd)
+                row["liggghts_particle_steps_per_s"] = lg["particle_steps_per_s"]
+                row["ratio_vs_liggghts"] = row["particle_steps_per_s"] / lg["particle_steps_per_s"]
+                row["liggghts_peak_rss_bytes_per_particle"] = lg["peak_rss_kb_children"] * 1024 / n
+            rows.append(row)
+            log(f"N={n:6d} rolling={row['rolling']:5s}: {row['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s, "
+                f"{row['contacts_per_particle']:.2f} contacts/particle, {row['bytes_per_particle']:.0f} B/particle"
+                + (f", LIGGGHTS {row['liggghts_particle_steps_per_s'] / 1e6:.3f} M, ratio "
+                   f"{row['ratio_vs_liggghts']:.2f}" if row["ratio_vs_liggghts"] else ""))
+    ball = ball_steps_per_s()
+    log(f"N=1 (ball, {ball['case']}): {ball['steps_per_s']:.0f} steps/s; hash grid built: {ball['builds_hash_grid']}")
+    write_json(out / "speed.json", rows)
+    write_json(out / "ball.json", ball)
+    _plot(out, rows)
+    _markdown(out, rows, ball, quick, have_l)
+    return rows
+
+
+def _plot(out, rows):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for roll, style in (("epsd", "-o"), ("none", "--s")):
+        sel = [r for r in rows if r["rolling"] == roll]
+        ns = [r["n_particles"] for r in sel]
+        ax.loglog(ns, [r["wall_s"] / r["steps"] for r in sel], style, label=f"rollsim, rolling {roll}")
+        lg = [(r["n_particles"], r["n_particles"] / r["liggghts_particle_steps_per_s"]) for r in sel
+              if r["liggghts_particle_steps_per_s"]]
+        if lg:
+            ax.loglog(*zip(*lg), style, color="grey", label=f"LIGGGHTS 3.8, rolling {'epsd2' if roll == 'epsd' else 'off'}")
+    ns = np.array(sorted({r["n_particles"] for r in rows}), dtype=float)
+    ref = [r for r in rows if r["rolling"] == "epsd"][0]
+    ax.loglog(ns, ref["wall_s"] / ref["steps"] * ns / ns[0], ":", color="k", lw=0.8, label="linear in N")
+    ax.set_xlabel("particles N")
+    ax.set_ylabel("wall time per step [s]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("settled pack, dt = 1e-5 s, one core")
+    fig.tight_layout()
+    tmp = out / "speed.tmp.png"
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(out / "speed.png")
+
+
+def _markdown(out, rows, ball, quick, have_l):
+    from .output import write_text
+
+    md = ["# Speed", "", f"`rollsim bench speed{' --quick' if quick else ''}` (one core; LIGGGHTS 3.8 serial, side by "
+          "side in the same run" + ("" if have_l else ": not on PATH, skipped") + ")", "",
+          "| N | rolling | rollsim [M particle-steps/s] | LIGGGHTS [M] | ratio ours/LIGGGHTS | contacts/particle | "
+          "bytes/particle (ours) | LIGGGHTS peak RSS/particle | shares: search / forces / integration / host |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        s = r["kernel_shares"]
+        lg = r["liggghts_particle_steps_per_s"]
+        lg_txt = "-" if lg is None else f"{lg / 1e6:.3f}"
+        ratio = "-" if r["ratio_vs_liggghts"] is None else f"{r['ratio_vs_liggghts']:.2f}"
+        rss = r.get("liggghts_peak_rss_bytes_per_particle")
+        rss_txt = "-" if rss is None else f"{rss:.0f}"
+        md.append(f"| {r['n_particles']} | {r['rolling']} | {r['particle_steps_per_s'] / 1e6:.3f} | {lg_txt} | "
+                  f"{ratio} | {r['contacts_per_particle']:.2f} | {r['bytes_per_particle']:.0f} | {rss_txt} | "
+                  f"{s['neighbour_search']:.0%} / {s['contact_forces']:.0%} / {s['integration']:.0%} / "
+                  f"{s['host_overhead']:.0%} |")
+    md += ["", "Cost of rolling resistance (epsd vs none, same pack): " + ", ".join(
+        f"N = {n}: {100 * (a['wall_s'] / b['wall_s'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
+        for a in rows if a["n_particles"] == n and a["rolling"] == "epsd"
+        for b in rows if b["n_particles"] == n and b["rolling"] == "none") + ".", "",
+        f"N = 1 ({ball['case']}): {ball['steps_per_s']:.0f} steps/s ({ball['steps']} steps in {ball['wall_s']:.2f} s); "
+        f"hash grid built: {'yes' if ball['builds_hash_grid'] else 'no'} ({ball['cells']} cell).", "",
+        "LIGGGHTS peak RSS is the process's whole resident set (binary, MPI and libraries included), so it "
+        "overstates the per-particle cost at small N; ours counts the device arrays only."]
+    write_text(out / "speed.md", "\n".join(md) + "\n")

@@ -1,0 +1,30 @@
+"""bench speed --quick: the settled pack, the rows of speed.json, the plot, the ball scene's path."""
+
+import json
+
+
+def test_quick_speed_bench(tmp_path):
+    from rollsim.cli import main
+
+    out = tmp_path / "speed"
+    assert main(["bench", "speed", "--quick", "--sizes", "1000", "--no-liggghts", "--out", str(out)]) == 0
+    rows = json.loads((out / "speed.json").read_text())
+    assert {r["rolling"] for r in rows} == {"epsd", "none"}
+    for r in rows:
+        assert r["n_particles"] == 1000 and r["threads"] == 1 and r["precision"] == "float64"
+        assert r["particle_steps_per_s"] > 0 and 2.0 < r["contacts_per_particle"] < 8.0  # a settled pack
+        assert r["liggghts_particle_steps_per_s"] is None and r["ratio_vs_liggghts"] is None
+        assert abs(sum(r["kernel_shares"].values()) - 1.0) < 1e-6
+    # rolling resistance costs memory (the rolling spring per contact slot)
+    by = {r["rolling"]: r for r in rows}
+    assert by["epsd"]["bytes_per_particle"] > by["none"]["bytes_per_particle"]
+    ball = json.loads((out / "ball.json").read_text())
+    assert ball["builds_hash_grid"] is False and ball["cells"] == 1
+    assert (out / "speed.png").stat().st_size > 10_000 and "ratio ours/LIGGGHTS" in (out / "speed.md").read_text()
+
+
+def test_bench_cli_rejects_bad_sizes(capsys):
+    from rollsim.cli import main
+
+    assert main(["bench", "speed", "--sizes", "1500", "--out", "/tmp/never-written-rollsim"]) == 2
+    assert "--sizes" in capsys.readouterr().err
