@@ -1,4 +1,4 @@
-"""Particle bookkeeping kernels: activation of inserted particles and kinetic-energy reduction."""
+"""Particle bookkeeping kernels: activation of inserted particles and the energy reduction."""
 
 import functools
 
@@ -35,31 +35,7 @@ def make_particle_kernels(law: ContactLaw):
             particle_q[i] = quat(ft(0.0), ft(0.0), ft(0.0), ft(1.0))
         particle_flags[i] = FLAG_ACTIVE
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def kinetic_energy(
-        particle_inv_mass: wp.array(dtype=ft),
-        particle_inv_inertia: wp.array(dtype=ft),
-        particle_flags: wp.array(dtype=wp.int32),
-        particle_v: wp.array(dtype=vec3),
-        particle_omega: wp.array(dtype=vec3),
-        out: wp.array(dtype=wp.float64),
-    ):
-        """out[0] += translational + rotational kinetic energy [J]; out[1] += 1 per moving particle.
-
-        E = |v|^2 / (2 inv_m) + |w|^2 / (2 inv_I) over active, non-fixed particles."""
-        i = wp.tid()
-        f = particle_flags[i]
-        if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
-            return
-        v = particle_v[i]
-        e = wp.float64(wp.dot(v, v) / (ft(2.0) * particle_inv_mass[i]))
-        if wp.static(law.rotation):
-            w = particle_omega[i]
-            e = e + wp.float64(wp.dot(w, w) / (ft(2.0) * particle_inv_inertia[i]))
-        wp.atomic_add(out, 0, e)
-        wp.atomic_add(out, 1, wp.float64(1.0))
-
-    return activate, kinetic_energy
+    return activate
 
 
 @functools.cache
@@ -79,20 +55,22 @@ def make_energy_kernel(law: ContactLaw):
         gravity: vec3,
         out: wp.array(dtype=wp.float64),
     ):
-        """out[0] += kinetic (translation + rotation), out[1] += potential -m g.x, out[2] += elastic
-        energy of the contacts (from the last force evaluation) [J], over active, non-fixed particles."""
+        """out[0] += kinetic energy (translation + rotation), out[1] += potential -m g.x, out[2] += elastic
+        energy of the contacts (from the last force evaluation) [J], out[3] += 1, over active, non-fixed
+        particles.  Kinetic: |v|^2 / (2 inv_m) + |w|^2 / (2 inv_I)."""
         i = wp.tid()
         f = particle_flags[i]
         if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
             return
         v = particle_v[i]
-        m = ft(1.0) / particle_inv_mass[i]
-        e = wp.float64(ft(0.5) * m * wp.dot(v, v))
+        e = wp.float64(wp.dot(v, v) / (ft(2.0) * particle_inv_mass[i]))
         if wp.static(law.rotation):
             w = particle_omega[i]
             e = e + wp.float64(wp.dot(w, w) / (ft(2.0) * particle_inv_inertia[i]))
         wp.atomic_add(out, 0, e)
-        wp.atomic_add(out, 1, -wp.float64(m) * wp.float64(wp.dot(gravity, particle_x[i])))
+        m = wp.float64(ft(1.0) / particle_inv_mass[i])
+        wp.atomic_add(out, 1, -m * wp.float64(wp.dot(gravity, particle_x[i])))
         wp.atomic_add(out, 2, wp.float64(particle_e[i]))
+        wp.atomic_add(out, 3, wp.float64(1.0))
 
     return mechanical_energy

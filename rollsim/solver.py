@@ -103,7 +103,11 @@ class Solver:
         from .kernels.integrate import make_integrate_kernel
         from .kernels.neighbours import make_grid_kernels, sort_cells
 
+        from .kernels.particles import make_energy_kernel
+
         kernels = [make_force_kernel(self.law), make_integrate_kernel(self.law), advance_step]
+        if self.energy_guard:
+            kernels.append(make_energy_kernel(self.law))
         if self.law.pairs:  # the neighbour search only where particles can meet
             kernels += [sort_cells, *make_grid_kernels(self.law)]
         for k in kernels:
@@ -217,18 +221,19 @@ class Solver:
                               f"{rep['count_over']} exceed it: place the particles apart")
 
     def energy(self) -> dict:
-        """Kinetic, potential and elastic energy of the moving particles [J] (a device reduction)."""
+        """Kinetic, potential and elastic energy of the moving particles [J], and their count (a device
+        reduction: ``kernels/particles.py``)."""
         from .kernels.particles import make_energy_kernel
 
         if self._energy_buf is None:
-            self._energy_buf = wp.zeros(3, dtype=wp.float64, device=self.model.device)
+            self._energy_buf = wp.zeros(4, dtype=wp.float64, device=self.model.device)
         m, st, buf = self.model, self.state, self._energy_buf
         buf.zero_()
         wp.launch(make_energy_kernel(self.law), dim=m.particle_count,
                   inputs=[m.particle_inv_mass, m.particle_inv_inertia, st.particle_flags, st.particle_x,
                           st.particle_v, st.particle_omega, st.particle_e, self.gravity, buf], device=m.device)
-        kin, pot, ela = (float(v) for v in buf.numpy())
-        return {"kinetic": kin, "potential": pot, "elastic": ela, "total": kin + pot + ela}
+        kin, pot, ela, count = (float(v) for v in buf.numpy())
+        return {"kinetic": kin, "potential": pot, "elastic": ela, "total": kin + pot + ela, "count": int(count)}
 
     _energy_buf = None
 
@@ -242,10 +247,13 @@ class Solver:
             raise SimulationError(
                 f"blow-up at step {step} (t = {step * self.dt:.6g} s): the mechanical energy grew without input "
                 f"from {e0['total']:.6g} J to {e1['total']:.6g} J over {steps} steps (kinetic + elastic "
-                f"{active:.3g} J at the start; fastest particle {part}); likely cause: "
-                + ("dt is above the stability limit (forced)" if self.dt > self.limit.dt else "an unstable step")
-                + f" (dt = {self.dt:.4g} s, limit {self.limit.dt:.4g} s, {self.limit.mode})",
+                f"{active:.3g} J at the start; fastest particle {part}); likely cause: {self._cause('an unstable step')}",
                 last_good=self.last_good(), step=step, particle=part)
+
+    def _cause(self, otherwise: str) -> str:
+        """The likely cause of a blow-up, with dt and the limit."""
+        cause = "dt is above the stability limit (forced)" if self.dt > self.limit.dt else otherwise
+        return f"{cause} (dt = {self.dt:.4g} s, limit {self.limit.dt:.4g} s, {self.limit.mode})"
 
     def _keep(self):
         if not self.keep_last_good:
@@ -254,7 +262,9 @@ class Solver:
             self._good = {}
             for f in dataclasses.fields(self.state):
                 a = getattr(self.state, f.name)
-                if a is not None and f.name not in ("cell_count", "cell_particles", "particle_f", "particle_t"):
+                # the evolving state only; forces, contact counts and energies are recomputed every step
+                if a is not None and f.name not in ("cell_count", "cell_particles", "particle_f", "particle_t",
+                                                    "contact_count", "particle_e", "overflow", "fault"):
                     self._good[f.name] = wp.empty_like(a)
         for name, a in self._good.items():
             wp.copy(a, getattr(self.state, name))
@@ -288,13 +298,13 @@ class Solver:
         elif flag == FAULT_OVERLAP:
             what = (f"a contact overlap deeper than {MAX_OVERLAP:.0%} of the smaller radius (the particle went "
                     "through much of its partner: too fast for the contact stiffness, or unstable)")
-        else:
+        elif flag == FAULT_SPEED:
             v = self.state.particle_v.numpy()[part].astype(float)
             what = (f"particle moving {np.linalg.norm(v) * self.dt / self.model.radius_np[part]:.3g} R per step "
                     f"(|v| = {np.linalg.norm(v):.4g} m/s; the guard stops at {MAX_STEP_OVER_RADIUS:g} R)")
-        hint = ("dt is above the stability limit (forced)" if self.dt > self.limit.dt else
-                "an impact too fast for dt, or an unstable configuration")
+        else:
+            what = f"fault code {flag}"
         raise SimulationError(
-            f"blow-up at step {step} (t = {t:.6g} s), particle {part}: {what}; likely cause: {hint} "
-            f"(dt = {self.dt:.4g} s, limit {self.limit.dt:.4g} s, {self.limit.mode})",
+            f"blow-up at step {step} (t = {t:.6g} s), particle {part}: {what}; likely cause: "
+            f"{self._cause('an impact too fast for dt, or an unstable configuration')}",
             last_good=good, step=step, particle=part)

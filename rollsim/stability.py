@@ -235,23 +235,23 @@ def _pile_cfg(quick: bool, model: str, seed: int = 1, precision="float64"):
     return resolve(pp.PARAMS, pp.CASES, "rough", sets=sets)
 
 
-def _pile_angle(solver, z0):
+def _pile_angle(solver, z0, shift=np.zeros(3)):
+    """Angle of repose of the moving particles, in world coordinates less ``shift`` (the pile axis at 0)."""
     from .analysis import angle_of_repose
 
     st = solver.state
     f = st.particle_flags.numpy()
     mv = ((f & 1) != 0) & ((f & 2) == 0)
-    x = st.particle_x.numpy().astype(float) + solver.model.origin
+    x = st.particle_x.numpy().astype(float) + solver.model.origin - shift
     return angle_of_repose(x[mv], solver.model.radius_np[mv], z0=z0).angle_deg
 
 
 def hold_pile(solver, steps, z0, chunk=2000):
-    """Run a settled pile for ``steps`` more steps; the energy, the largest speed and the angle over time."""
-    from .analysis import mechanical_energy
-
+    """Run a settled pile for ``steps`` more steps; the energy (``Solver.energy``), the largest speed and the
+    angle over time."""
     st = solver.state
     a0 = _pile_angle(solver, z0)
-    e0 = mechanical_energy(solver.model, st, solver.gravity_np)["total"]
+    e0 = solver.energy()["total"]
     e_series, v_max = [e0], 0.0
     done = 0
     while done < steps:
@@ -261,7 +261,7 @@ def hold_pile(solver, steps, z0, chunk=2000):
         f = st.particle_flags.numpy()
         mv = ((f & 1) != 0) & ((f & 2) == 0)
         v_max = max(v_max, float(np.linalg.norm(st.particle_v.numpy()[mv].astype(float), axis=1).max()))
-        e_series.append(mechanical_energy(solver.model, st, solver.gravity_np)["total"])
+        e_series.append(solver.energy()["total"])
     a1 = _pile_angle(solver, z0)
     e = np.array(e_series)
     return {"angle_start": a0, "angle_end": a1, "creep_deg": a1 - a0, "v_max": v_max,
@@ -330,14 +330,7 @@ def case_far_origin(quick: bool) -> Outcome:
         try:
             s = _rebuild(settled, prec, sh, origin)
             s.run(steps=steps)
-            st = s.state
-            f = st.particle_flags.numpy()
-            mv = ((f & 1) != 0) & ((f & 2) == 0)
-            x = st.particle_x.numpy().astype(float)[mv] + s.model.origin - sh
-            from .analysis import angle_of_repose
-
-            out[name] = {"angle": angle_of_repose(x, s.model.radius_np[mv], z0=z0).angle_deg,
-                         "removed": int(st.removed.numpy()[0]), "error": None}
+            out[name] = {"angle": _pile_angle(s, z0, sh), "removed": int(s.state.removed.numpy()[0]), "error": None}
         except (SimulationError, ConfigError) as exc:
             out[name] = {"angle": None, "removed": None, "error": str(exc)}
     ref = out["float64 at origin"]["angle"]

@@ -186,7 +186,7 @@ class Pour:
         self.cfg, self.solver, self.first, self.radii, self.rng = cfg, solver, first, radii, rng
         self.inserted = 0
         self.z_base = z_base
-        self.activate, _ = make_particle_kernels(solver.law)
+        self.activate = make_particle_kernels(solver.law)
         self.due = 0.0  # fractional particles owed by the rate
 
     def region_bottom(self, x, v, active):
@@ -256,8 +256,6 @@ def simulate(cfg: dict, *, progress: bool = False, frame_cb=None):
     model, state = solver.model, solver.state
     z_base = 0.0 if cfg["base.kind"] == "flat" else 2.0 * cfg["particles.radius"]
     pour = Pour(cfg, solver, first, radii, rng, z_base)
-    _, kinetic_energy = make_particle_kernels(solver.law)
-    ke = wp.zeros(2, dtype=wp.float64, device=model.device)
     dt = solver.dt
     batch = max(1, int(round(cfg["pour.interval"] / dt)))
     frame_every = int(round(cfg["output.frame_interval"] / dt)) if cfg["output.frame_interval"] > 0 else 0
@@ -307,12 +305,8 @@ def simulate(cfg: dict, *, progress: bool = False, frame_cb=None):
     ke_per = math.nan
     while solver.time - pour_end < cfg["settle.max_time"]:
         advance(check)
-        ke.zero_()
-        wp.launch(kinetic_energy, dim=model.particle_count, inputs=[model.particle_inv_mass,
-                                                                    model.particle_inv_inertia, state.particle_flags,
-                                                                    state.particle_v, state.particle_omega, ke],
-                  device=model.device)
-        e, cnt = ke.numpy()
+        en = solver.energy()
+        e, cnt = en["kinetic"], en["count"]
         ke_per = e / max(cnt, 1.0)
         calm_for = calm_for + check if ke_per < cfg["settle.ke"] else 0
         if calm_for >= hold_steps:

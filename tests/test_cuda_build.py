@@ -14,7 +14,7 @@ def test_every_kernel_module_compiles_for_cuda(precision, tmp_path):
     law = ContactLaw(precision=precision, tangential=True, rolling=("cdt", "epsd", "paper", "viscous"), pairs=True)
     modules = [make_force_kernel(law).module, neighbours.make_grid_kernels(law)[0].module,
                integrate.make_integrate_kernel(law).module, monitor.make_monitor_kernel(law).module,
-               particles.make_particle_kernels(law)[0].module, neighbours.sort_cells.module]
+               particles.make_particle_kernels(law).module, neighbours.sort_cells.module]
     for k, m in enumerate(modules):
         d = tmp_path / str(k)
         try:
