@@ -51,6 +51,8 @@ def _jsonable(x):
         return x if math.isfinite(x) else (None if math.isnan(x) else ("inf" if x > 0 else "-inf"))
     if isinstance(x, np.integer):
         return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
     return x
 
 

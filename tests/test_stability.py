@@ -28,3 +28,18 @@ def test_blow_up_reports_step_particle_and_last_good_state():
     good = ei.value.last_good
     assert good is not None and np.all(np.isfinite(good["particle_x"]))
     assert int(good["step"][0]) < ei.value.step
+
+
+def test_stability_cli_writes_its_report(tmp_path):
+    """`rollsim bench stability --quick --case ...`: exit 0, stability.json (numpy values serialised) and .md."""
+    import json
+
+    from rollsim.cli import main
+
+    out = tmp_path / "stab"
+    assert main(["bench", "stability", "--quick", "--case", "stiff-rolling-spring", "--case", "initial-overlap",
+                 "--out", str(out)]) == 0
+    rows = json.loads((out / "stability.json").read_text())
+    assert [r["name"] for r in rows] == ["stiff-rolling-spring", "initial-overlap"]
+    assert all(r["passed"] is True for r in rows)
+    assert "| stiff-rolling-spring |" in (out / "stability.md").read_text()
