@@ -15,7 +15,9 @@ measured by timing each launcher alone; the same pack with rolling resistance of
 and, when ``liggghts`` is on PATH, LIGGGHTS 3.8 (one serial process) on the same
 particles, law, dt and floor, with skin 0.4 mm, timed from its own "Loop time" of the
 same number of steps, printed as the ratio ours / LIGGGHTS, with its peak RSS.
-Also the per-step cost at N = 1 (the ball scene, graph replay).
+Also the per-step cost at N = 1 (the ball scene, graph replay), and what a scene without
+rolling resistance pays for unused rolling terms (``unused_terms``: the specialised law vs
+one with every rolling model compiled in, interleaved).
 """
 
 from __future__ import annotations
@@ -49,7 +51,23 @@ def _contact(rolling: bool):
     return pair, wall
 
 
-def _build(x, k_tiles, rolling=True, precision="float64"):
+UNUSED_MODELS = ("cdt", "viscous", "epsd", "paper")
+
+
+def _unused_rolling(model: str):
+    from .materials import Rolling
+
+    return {"cdt": Rolling("cdt", mu_r=MU_R), "viscous": Rolling("viscous", mu_r=MU_R, c_r=1e-6),
+            "epsd": Rolling("epsd", mu_r=MU_R, eta_r=ETA_R), "paper": Rolling("paper", gamma=MU_R, c_r=1e-6)}[model]
+
+
+def _build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False):
+    """The pack as a model.  ``all_models_compiled``: rolling off for every particle, but the law is
+    built with all four rolling models behind the runtime switch (one extra material per model, each
+    given one particle, then every particle set back to the rolling-free material): what a scene would
+    pay if the kernels were not specialised to the models its pairs use."""
+    import dataclasses
+
     from .materials import Material
     from .model import ModelBuilder
 
@@ -62,8 +80,23 @@ def _build(x, k_tiles, rolling=True, precision="float64"):
     b.add_plane((0, 0, 0), (0, 0, 1), f)
     L = TILE * k_tiles
     b.set_domain((0, 0, -0.01), (L, L, float(x[:, 2].max()) + 0.02), periodic=(True, True, False))
-    b.add_spheres(x, R, g)
-    return b.finalize()
+    if not all_models_compiled:
+        b.add_spheres(x, R, g)
+        return b.finalize()
+    extra = [b.add_material(Material(f"grain-{m}", RHO)) for m in UNUSED_MODELS]
+    mats = [g, *extra]
+    models = ["none", *UNUSED_MODELS]
+    for i, a in enumerate(mats):
+        for j, c in enumerate(mats[i:], start=i):
+            b.set_contact(a, c, dataclasses.replace(pair, rolling=_unused_rolling(models[j])) if j else pair)
+        b.set_contact(a, f, dataclasses.replace(wall, rolling=_unused_rolling(models[i])) if i else wall)
+    b.add_spheres(x[: len(x) - len(extra)], R, g)
+    for k, m in enumerate(extra):
+        b.add_spheres(x[len(x) - len(extra) + k: len(x) - len(extra) + k + 1], R, m)
+    model, state = b.finalize()
+    assert model.law.rolling == tuple(sorted(UNUSED_MODELS)), model.law.rolling
+    model.particle_material.assign(np.zeros(len(x), dtype=np.int32))  # every particle: the rolling-free grain
+    return model, state
 
 
 def _cache_dir() -> Path:
@@ -146,6 +179,49 @@ def measure(x, k, rolling, steps, warm=200, precision="float64") -> dict:
             "steps": steps, "wall_s": wall, "particle_steps_per_s": n * steps / wall,
             "contacts_per_particle": float(state.contact_count.numpy().mean()),
             "bytes_per_particle": model.bytes_per_particle(state) + cells / n, "kernel_shares": shares}
+
+
+def unused_terms(x1, k=2, steps=200, repeats=7, log=print) -> dict:
+    """Does a scene without rolling resistance pay for the rolling terms it does not use?
+
+    The same pack (rolling off for every contact) timed with two laws, interleaved in ``repeats``
+    rounds (the machine is shared and noisy): the specialised law, whose kernels contain no rolling
+    code at all (``wp.static`` removes it: the kernel a developer would write without the feature),
+    and the law with all four rolling models compiled in behind the runtime switch on the pair's
+    model code.  Reported: median time per step of each, the median over the rounds of the ratio
+    within a round (a paired comparison: slow drifts of a shared machine cancel), its range, and the
+    noise (max/min of the specialised law's own repeats).
+    """
+    import statistics
+
+    from .solver import Solver
+
+    x = tiled(x1, k)
+    runs = {}
+    for name, allc in (("specialised", False), ("all_models_compiled", True)):
+        model, state = _build(x, k, rolling=False, all_models_compiled=allc)
+        solver = Solver(model, state, dt=DT)
+        solver.run(steps=200)  # warm-up: compile, capture, contacts formed
+        runs[name] = (solver, [])
+    for _ in range(repeats):
+        for solver, times in runs.values():
+            times.append(solver.run(steps=steps) / steps)
+    spec, allc = (statistics.median(runs[n][1]) for n in ("specialised", "all_models_compiled"))
+    t_spec = runs["specialised"][1]
+    ratios = [b / a for a, b in zip(t_spec, runs["all_models_compiled"][1])]
+    out = {"n_particles": len(x), "steps": steps, "repeats": repeats,
+           "specialised_s_per_step": spec, "all_models_compiled_s_per_step": allc,
+           "ratio_all_models_compiled_vs_specialised": statistics.median(ratios),
+           "ratio_range": [min(ratios), max(ratios)],
+           "noise_max_over_min_specialised": max(t_spec) / min(t_spec),
+           # both ran the same steps: the runtime switch must not change a bit of the result
+           "same_positions": bool(np.array_equal(runs["specialised"][0].state.particle_x.numpy(),
+                                                 runs["all_models_compiled"][0].state.particle_x.numpy())),
+           "law_specialised": repr(runs["specialised"][0].law), "law_all_models": repr(runs["all_models_compiled"][0].law)}
+    log(f"unused terms (N={len(x)}, rolling off): specialised {spec * 1e3:.3f} ms/step, all four models compiled in "
+        f"{allc * 1e3:.3f} ms/step (x{out['ratio_all_models_compiled_vs_specialised']:.3f} paired median); noise of repeats "
+        f"x{out['noise_max_over_min_specialised']:.3f}")
+    return out
 
 
 def liggghts_deck(x, k, steps, warm, workdir: Path, rolling=True) -> Path:
@@ -243,12 +319,14 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True) -> list[di
                 f"{row['contacts_per_particle']:.2f} contacts/particle, {row['bytes_per_particle']:.0f} B/particle"
                 + (f", LIGGGHTS {row['liggghts_particle_steps_per_s'] / 1e6:.3f} M, ratio "
                    f"{row['ratio_vs_liggghts']:.2f}" if row["ratio_vs_liggghts"] else ""))
+    unused = unused_terms(x1, k=1 if quick else 2, steps=100 if quick else 200, repeats=3 if quick else 7, log=log)
     ball = ball_steps_per_s()
     log(f"N=1 (ball, {ball['case']}): {ball['steps_per_s']:.0f} steps/s; hash grid built: {ball['builds_hash_grid']}")
     write_json(out / "speed.json", rows)
     write_json(out / "ball.json", ball)
+    write_json(out / "unused_terms.json", unused)
     _plot(out, rows)
-    _markdown(out, rows, ball, quick, have_l)
+    _markdown(out, rows, ball, unused, quick, have_l)
     return rows
 
 
@@ -282,7 +360,7 @@ def _plot(out, rows):
     tmp.replace(out / "speed.png")
 
 
-def _markdown(out, rows, ball, quick, have_l):
+def _markdown(out, rows, ball, unused, quick, have_l):
     from .output import write_text
 
     md = ["# Speed", "", f"`rollsim bench speed{' --quick' if quick else ''}` (one core; LIGGGHTS 3.8 serial, side by "
@@ -305,6 +383,14 @@ def _markdown(out, rows, ball, quick, have_l):
         f"N = {n}: {100 * (a['wall_s'] / b['wall_s'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
         for a in rows if a["n_particles"] == n and a["rolling"] == "epsd"
         for b in rows if b["n_particles"] == n and b["rolling"] == "none") + ".", "",
+        f"Unused terms (N = {unused['n_particles']}, rolling off for every contact, {unused['repeats']} interleaved "
+        f"rounds of {unused['steps']} steps, medians): the specialised law (no rolling code compiled: the kernel "
+        f"one would write without the feature) {unused['specialised_s_per_step'] * 1e3:.3f} ms/step; the same pack "
+        f"with all four rolling models compiled in behind a runtime switch {unused['all_models_compiled_s_per_step'] * 1e3:.3f}"
+        f" ms/step (x{unused['ratio_all_models_compiled_vs_specialised']:.3f} median of the paired rounds, range "
+        f"{unused['ratio_range'][0]:.3f}-{unused['ratio_range'][1]:.3f}); noise (max/min of the specialised "
+        f"repeats) x{unused['noise_max_over_min_specialised']:.3f}; final positions bitwise equal: "
+        f"{'yes' if unused['same_positions'] else 'NO'}. A scene pays only for the models its pairs use.", "",
         f"N = 1 ({ball['case']}): {ball['steps_per_s']:.0f} steps/s ({ball['steps']} steps in {ball['wall_s']:.2f} s); "
         f"hash grid built: {'yes' if ball['builds_hash_grid'] else 'no'} ({ball['cells']} cell).", "",
         "LIGGGHTS peak RSS is the process's whole resident set (binary, MPI and libraries included), so it "

@@ -20,6 +20,12 @@ def test_quick_speed_bench(tmp_path):
     assert by["epsd"]["bytes_per_particle"] > by["none"]["bytes_per_particle"]
     ball = json.loads((out / "ball.json").read_text())
     assert ball["builds_hash_grid"] is False and ball["cells"] == 1
+    # the unused-terms check: same pack, specialised law vs all four rolling models compiled in
+    un = json.loads((out / "unused_terms.json").read_text())
+    assert "rolling=()" in un["law_specialised"] and "'epsd', 'paper', 'viscous'" in un["law_all_models"]
+    assert un["same_positions"] is True  # the runtime switch on "none" changes no bit of the result
+    assert un["specialised_s_per_step"] > 0 and un["all_models_compiled_s_per_step"] > 0
+    assert "Unused terms" in (out / "speed.md").read_text()
     assert (out / "speed.png").stat().st_size > 10_000 and "ratio ours/LIGGGHTS" in (out / "speed.md").read_text()
 
 
