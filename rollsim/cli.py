@@ -1,7 +1,10 @@
-"""Command line: ``rollsim list | show | run | render | bench | compare-paper``.
+"""Command line: ``rollsim list | show | run | status | render | bench | compare-paper``.
 
 Bad input (unknown key, value out of range, a non-empty --out) prints one line
 ``rollsim: error: ...`` naming the parameter and exits with code 2, without a traceback.
+Exit codes: 0 done, 1 ``status``: incomplete run, 2 bad input, 3 the simulation stopped
+(blow-up guard), 4 an output could not be written (disk full: the last checkpoint is kept),
+130 interrupted.
 """
 
 from __future__ import annotations
@@ -11,12 +14,17 @@ import math
 import sys
 from pathlib import Path
 
-from .errors import ConfigError, SimulationError
+from .errors import ConfigError, OutputError, SimulationError
+
+
+def _one_line(msg: str) -> str:
+    """A message as one printable line (control characters from user input escaped)."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(msg))
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's own usage errors: one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {_one_line(message)}\n")
 
 
 def _fmt(v) -> str:
@@ -50,29 +58,176 @@ def cmd_show(args) -> int:
     return 0
 
 
-def _run_scene(mod, case, config_path, sets, out, overwrite, progress=True) -> int:
-    from .output import prepare_out_dir, write_text
-    from .params import read_toml, resolve, to_toml
+OUTPUT_KEYS = "output."  # the only settings a resumed run may change
 
-    config = read_toml(config_path) if config_path else None
-    if config and config.get("scene") not in (None, mod.NAME):
-        raise ConfigError("scene", config.get("scene"), f"'{mod.NAME}' (the scene being run)")
-    cfg = resolve(mod.PARAMS, mod.CASES, case, config, sets)
-    if config and case is None:
-        case = config.get("case")
-    out_dir = prepare_out_dir(out, overwrite)
-    write_text(out_dir / "config.toml", to_toml(cfg, mod.NAME, case))
-    summary = mod.run(cfg, out_dir, case, progress=progress and sys.stderr.isatty())
+
+def _start(mod, cfg, case, out_dir: Path, interval, resume=None, resumed=None, progress=True) -> int:
+    """Run a resolved configuration into out_dir (config.toml already there), with checkpoints."""
+    import errno
+
+    from .checkpoint import Checkpointer, latest_meta
+    from .errors import OutputError
+    from .provenance import provenance
+
+    prov = provenance(cfg, "cpu", COMMAND_LINE)
+    meta = {"scene": mod.NAME, "case": case, "config": cfg, "provenance": prov, "resumed": resumed or []}
+    ckpt = Checkpointer(out_dir, interval, meta)
+    extra = {"provenance": (resume[1]["provenance"] if resume else prov), "resumed": resumed or []}
+    try:
+        summary = mod.run(cfg, out_dir, case, progress=progress and sys.stderr.isatty(), checkpoint=ckpt,
+                          resume=resume, extra=extra)
+    except OSError as exc:
+        last = latest_meta(out_dir)
+        kept = (f"the last complete checkpoint is {last[0].name} (step {last[1]['step']}): free space and run "
+                f"'rollsim run --resume {out_dir}'" if last else "no checkpoint was written yet")
+        what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else "an output could not be written"
+        raise OutputError(f"{what} ({exc.strerror or exc}: {exc.filename or out_dir}); the run stopped and "
+                          f"summary.json was not written; {kept}") from None
+    import shutil
+
+    shutil.rmtree(out_dir / "checkpoints", ignore_errors=True)  # complete (summary.json): no longer needed
     if hasattr(mod, "report"):
         print(mod.report(summary))
     print(f"outputs in {out_dir.resolve()}")
     return 0
 
 
+def _check_resources(mod, cfg, out):
+    from .resources import check_disk, check_memory
+
+    if not hasattr(mod, "resources"):
+        return
+    need = mod.resources(cfg)
+    if need["memory_bytes"]:
+        check_memory(need["memory_bytes"], need["what"])
+    check_disk(need["disk_bytes"], Path(out), need["what"])
+
+
+def _run_scene(mod, case, config_path, sets, out, overwrite, progress=True, checkpoint_every=None) -> int:
+    from .checkpoint import DEFAULT_INTERVAL, parse_interval
+    from .output import prepare_out_dir, write_text
+    from .params import configure, read_toml, to_toml
+
+    interval = parse_interval(checkpoint_every or DEFAULT_INTERVAL)
+    config = read_toml(config_path) if config_path else None
+    if config and config.get("scene") not in (None, mod.NAME):
+        raise ConfigError("scene", config.get("scene"), f"'{mod.NAME}' (the scene being run)")
+    cfg = configure(mod, case, config, sets)
+    if config and case is None:
+        case = config.get("case")
+    _check_resources(mod, cfg, out)
+    created = not Path(out).exists()
+    out_dir = prepare_out_dir(out, overwrite)
+    try:
+        write_text(out_dir / "config.toml", to_toml(cfg, mod.NAME, case))
+        return _start(mod, cfg, case, out_dir, interval, progress=progress)
+    except ConfigError:  # refused while setting up (e.g. dt above the limit): leave nothing behind
+        import shutil
+
+        if created:
+            shutil.rmtree(out_dir, ignore_errors=True)
+        else:
+            (out_dir / "config.toml").unlink(missing_ok=True)
+        raise
+
+
 def cmd_run(args) -> int:
     from .registry import get_scene
 
-    return _run_scene(get_scene(args.scene), args.case, args.config, args.set, args.out, args.overwrite)
+    if args.resume:
+        if args.scene or args.case or args.config or args.out or args.overwrite:
+            raise ConfigError("--resume", args.resume, "alone: the scene, case and configuration come from "
+                              "DIR/config.toml (only --set output.*=... and --checkpoint-every may be given)")
+        return _resume(Path(args.resume), args.set, args.checkpoint_every)
+    if not args.scene:
+        raise ConfigError("SCENE", None, "a scene name (see 'rollsim list'), or --resume DIR")
+    if not args.out:
+        raise ConfigError("--out", None, "an output directory (new or empty)")
+    return _run_scene(get_scene(args.scene), args.case, args.config, args.set, args.out, args.overwrite,
+                      checkpoint_every=args.checkpoint_every)
+
+
+def _run_dir(d: Path) -> dict:
+    """The stored configuration of a run directory (config.toml), or a ConfigError."""
+    from .params import read_toml
+
+    if not (d.is_dir() and (d / "config.toml").is_file()):
+        raise ConfigError("DIR", str(d), "a run directory of 'rollsim run' (one with config.toml)")
+    return read_toml(str(d / "config.toml"))
+
+
+def _resume(d: Path, sets, checkpoint_every) -> int:
+    from .checkpoint import DEFAULT_INTERVAL, latest, parse_interval
+    from .output import write_text
+    from .params import configure, to_toml
+    from .provenance import provenance
+    from .registry import get_scene
+
+    stored = _run_dir(d)
+    if (d / "summary.json").is_file():
+        print(f"the run in {d} is complete (summary.json): nothing to resume")
+        return 0
+    mod = get_scene(stored.get("scene"))
+    case = stored.get("case")
+    base = configure(mod, None, stored)
+    cfg = configure(mod, None, stored, sets)
+    changed = sorted(k for k in cfg if cfg[k] != base[k] and not k.startswith(OUTPUT_KEYS))
+    if changed:
+        raise ConfigError("--set " + changed[0], cfg[changed[0]], f"{base[changed[0]]!r} as stored in "
+                          f"{d / 'config.toml'}: a resumed run may change only output.* settings")
+    interval = parse_interval(checkpoint_every or DEFAULT_INTERVAL)
+    found = latest(d)
+    resume, resumed = None, []
+    if found is None:
+        print(f"rollsim: no checkpoint in {d}: starting the run from the beginning", file=sys.stderr)
+    else:
+        path, arrays, meta = found
+        ck = {k: v for k, v in meta["config"].items() if not k.startswith(OUTPUT_KEYS)}
+        now = {k: v for k, v in cfg.items() if not k.startswith(OUTPUT_KEYS)}
+        diff = sorted(k for k in now if ck.get(k) != now[k])
+        if diff:
+            raise ConfigError("checkpoint", path.name, f"a checkpoint of the configuration in config.toml (it "
+                              f"differs in {', '.join(diff[:5])}): the directory was changed by hand")
+        resume = (arrays, meta)
+        resumed = list(meta.get("resumed", [])) + [{"from_step": int(meta["step"]), "checkpoint": path.name,
+                                                    "command_line": list(COMMAND_LINE or sys.argv)}]
+        print(f"rollsim: resuming {mod.NAME} from {path.name} ({meta.get('progress', '')})", file=sys.stderr)
+    write_text(d / "config.toml", to_toml(cfg, mod.NAME, case))
+    return _start(mod, cfg, case, d, interval, resume=resume, resumed=resumed)
+
+
+def cmd_status(args) -> int:
+    """Complete (exit 0), incomplete and resumable (exit 1), or not a run directory (exit 2)."""
+    import json
+    import time as _time
+
+    from .checkpoint import latest_meta
+
+    d = Path(args.dir)
+    stored = _run_dir(d)
+    head = f"{d}: {stored.get('scene')}" + (f" --case {stored['case']}" if stored.get("case") else "")
+    if (d / "summary.json").is_file():
+        try:
+            s = json.loads((d / "summary.json").read_text())
+        except (OSError, ValueError):
+            s = None
+        if s is not None:
+            prov = s.get("provenance", {})
+            print(f"{head}: complete; {s.get('steps')} steps, {s.get('sim_time')} s simulated in "
+                  f"{s.get('wall_time_s', 0):.1f} s wall; rollsim {prov.get('rollsim_version')} "
+                  f"({prov.get('git_commit') or 'no git commit'})" +
+                  (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
+            return 0
+    last = latest_meta(d)
+    if last is None:
+        print(f"{head}: INCOMPLETE, no checkpoint yet (killed early, or still running); "
+              f"'rollsim run --resume {d}' starts it again")
+        return 1
+    path, meta = last
+    age = _time.time() - meta.get("written_unix", _time.time())
+    print(f"{head}: INCOMPLETE; last checkpoint {path.name} written {age:.0f} s ago: {meta.get('progress', '')}; "
+          f"'rollsim run --resume {d}' continues from it")
+    return 1
 
 
 def cmd_render(args) -> int:
@@ -130,12 +285,16 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def _add_run_args(p):
+def _add_run_args(p, resume=False):
     p.add_argument("--case", help="a named case (see 'rollsim list')")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
     p.add_argument("--config", metavar="FILE.toml", help="parameters from a TOML file")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (new or empty)")
+    p.add_argument("--out", required=not resume, metavar="DIR", help="output directory (new or empty)")
     p.add_argument("--overwrite", action="store_true", help="clear a non-empty --out first")
+    p.add_argument("--checkpoint-every", metavar="T", help="checkpoint interval: simulated seconds ('0.05'), "
+                   "steps ('5000steps'), wall-clock minutes ('2min') or 'off' (default 1min)")
+    if resume:
+        p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its newest checkpoint")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -146,10 +305,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene")
     p.add_argument("--case")
     p.set_defaults(func=cmd_show)
-    p = sub.add_parser("run", help="run a scene")
-    p.add_argument("scene")
-    _add_run_args(p)
+    p = sub.add_parser("run", help="run a scene (or --resume DIR)")
+    p.add_argument("scene", nargs="?")
+    _add_run_args(p, resume=True)
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("status", help="is a run directory complete, or where can it resume")
+    p.add_argument("dir")
+    p.set_defaults(func=cmd_status)
     p = sub.add_parser("render", help="render a pile output directory off-screen to PNG")
     p.add_argument("dir", help="an output directory of 'rollsim run poured-pile'")
     p.add_argument("--out", metavar="FILE.png", help="output file (default DIR/pile.png, or DIR/renders/ with --all)")
@@ -176,11 +338,14 @@ def _guard(fn, *a) -> int:
     try:
         return fn(*a)
     except ConfigError as exc:
-        print(f"rollsim: error: {exc}", file=sys.stderr)
+        print(f"rollsim: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except SimulationError as exc:
-        print(f"rollsim: simulation stopped: {exc}", file=sys.stderr)
+        print(f"rollsim: simulation stopped: {_one_line(exc)}", file=sys.stderr)
         return 3
+    except OutputError as exc:
+        print(f"rollsim: output error: {_one_line(exc)}", file=sys.stderr)
+        return 4
     except BrokenPipeError:  # e.g. 'rollsim show ... | head'
         return 0
     except KeyboardInterrupt:
@@ -188,7 +353,12 @@ def _guard(fn, *a) -> int:
         return 130
 
 
+COMMAND_LINE = None  # the command line of this invocation (provenance)
+
+
 def main(argv=None) -> int:
+    global COMMAND_LINE
+    COMMAND_LINE = ["rollsim", *argv] if argv is not None else list(sys.argv)
     args = build_parser().parse_args(argv)
     return _guard(args.func, args)
 
@@ -198,7 +368,8 @@ def scene_main(mod, argv=None) -> int:
     ap = _Parser(prog=Path(mod.__file__).name, description=mod.DESCRIPTION)
     _add_run_args(ap)
     args = ap.parse_args(argv)
-    return _guard(_run_scene, mod, args.case, args.config, args.set, args.out, args.overwrite)
+    return _guard(_run_scene, mod, args.case, args.config, args.set, args.out, args.overwrite, True,
+                  args.checkpoint_every)
 
 
 if __name__ == "__main__":

@@ -23,3 +23,8 @@ class SimulationError(RuntimeError):
         self.last_good = last_good
         self.step = step
         self.particle = particle
+
+
+class OutputError(RuntimeError):
+    """Writing an output failed mid-run (e.g. the disk is full); the message says what is kept and how to
+    resume.  The CLI exits with code 4."""

@@ -125,6 +125,17 @@ class State:
         return out
 
 
+def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: int) -> int:
+    """Device memory of a model and its state (the arrays ``finalize`` allocates) [bytes]."""
+    f = 8 if law.precision == "float64" else 4
+    rot = law.rotation
+    per = f * (1 + 1 + (1 if rot else 0)) + 4  # radius, inverse mass (and inertia), material
+    per += 4 + 3 * f * 3 + (3 * f * 2 + 4 * f if rot else 0)  # flags, x v f, omega t q
+    per += k_slots * (4 + (3 * f if law.tangential else 0) + (3 * f if law.rolling_spring else 0))
+    per += 4 + f  # contact count, elastic energy
+    return int(n * per + cells * (capacity + 1) * 4 + 4096)
+
+
 class ModelBuilder:
     """Collects particles, walls and material pairs, then allocates the device arrays.
 
@@ -315,6 +326,11 @@ class ModelBuilder:
             k_slots = len(self._walls) + (int(math.ceil(12 * ((ratio + 1) / 2) ** 2)) + 2 if self._pairs() else 0)
         k_slots = max(int(k_slots), 1)
         grid = self._grid(x, r, ft, vec3, domain)
+        from .resources import check_memory
+
+        need = estimate_bytes(law, n, k_slots, grid.cell_total, grid.capacity)
+        check_memory(need, f"{n} particles with {k_slots} contact slots each and {grid.cell_total} cells of "
+                     f"{grid.capacity} places")
 
         if self._walls:
             wall_point = np.array([p for p, _, _ in self._walls]) - origin

@@ -137,6 +137,8 @@ def read_toml(path: str) -> dict:
         raise ConfigError("--config", path, "an existing TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("--config", path, f"valid TOML ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError("--config", path, f"a readable TOML file ({exc})") from None
 
 
 def resolve(params: list[Param], cases: dict[str, Case], case: str | None = None,
@@ -146,8 +148,8 @@ def resolve(params: list[Param], cases: dict[str, Case], case: str | None = None
     cfg = {p.key: p.default for p in params}
     layers = []
     if case is not None:
-        if case not in cases:
-            close = difflib.get_close_matches(case, list(cases), n=1)
+        if not isinstance(case, str) or case not in cases:
+            close = difflib.get_close_matches(case, list(cases), n=1) if isinstance(case, str) else []
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ConfigError("--case", case, "one of " + ", ".join(cases) + hint)
         layers.append(cases[case].overrides)
@@ -190,3 +192,12 @@ def to_toml(cfg: dict, scene: str, case: str | None) -> str:
             s = repr(v)
         lines.append(f'"{k}" = {s}')
     return "\n".join(lines) + "\n"
+
+
+def configure(mod, case: str | None = None, config: dict | None = None, sets: list[str] | None = None) -> dict:
+    """Every input rule in one place: resolve a scene's configuration (each value against its
+    declaration) and then the scene's rules between parameters (``mod.check``)."""
+    cfg = resolve(mod.PARAMS, mod.CASES, case, config, sets)
+    if hasattr(mod, "check"):
+        mod.check(cfg)
+    return cfg

@@ -114,6 +114,18 @@ CASES = {
 }
 
 
+def check(cfg: dict):
+    """Rules between parameters (each parameter's own range is checked by its declaration)."""
+    from rollsim.errors import ConfigError
+
+    dt = cfg["time.dt"]
+    if dt is not None and dt > cfg["time.t_end"]:
+        raise ConfigError("time.dt", dt, f"<= time.t_end = {cfg['time.t_end']:g} s (at least one step)")
+    if cfg["rolling.model"] == "paper" and cfg["rolling.gamma"] == 0 and cfg["rolling.c_r"] == 0:
+        raise ConfigError("rolling.gamma", 0.0, "> 0, or rolling.c_r > 0: the 'paper' model with neither a rolling "
+                          "spring nor a rolling damper is no rolling resistance (use rolling.model = 'none')")
+
+
 def build(cfg: dict):
     """Build the model, the solver and the ball monitor from a resolved configuration."""
     R = cfg["ball.radius"]
@@ -143,15 +155,56 @@ def build(cfg: dict):
     steps = int(round(cfg["time.t_end"] / solver.dt))
     every = max(1, steps // cfg["output.samples"])
     mon = solver.add_monitor(rs.TrackParticle(model, state, index=0, record_every=every))
+    mon.allocate(steps)
+    mon.launch(state, solver.dt)  # row 0: the initial state
     return solver, mon, steps
 
 
-def simulate(cfg: dict, *, progress: bool = False):
-    """Run a configuration; returns (summary dict, time series dict, solver)."""
+SEGMENT = 20_000  # steps between checkpoint checks (about 0.1 s of wall time)
+
+
+def simulate(cfg: dict, *, progress: bool = False, checkpoint=None, resume=None):
+    """Run a configuration; returns (summary dict, time series dict, solver).
+
+    checkpoint: a ``rollsim.checkpoint.Checkpointer`` (written between segments of steps when due);
+    resume: (arrays, meta) of a checkpoint of this configuration: continue from it."""
+    from rollsim.checkpoint import restore_state, state_arrays
+
     solver, mon, steps = build(cfg)
+    wall_before = 0.0
+    if resume is not None:
+        arrays, meta = resume
+        restore_state(solver.state, arrays)
+        mon.stats.assign(arrays["scene/monitor_stats"])
+        mon.series.assign(arrays["scene/monitor_series"])
+        solver.steps_done = int(meta["steps_done"])
+        wall_before = float(meta["wall_time_s"])
+    seg = SEGMENT if checkpoint is None else checkpoint.segment(solver.dt, SEGMENT)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, initial=solver.steps_done, unit="step", unit_scale=True, leave=False,
+                   mininterval=0.5)
     t0 = time.perf_counter()
-    solver.run(steps=steps, progress=progress)
-    wall = time.perf_counter() - t0
+    if checkpoint is not None:
+        checkpoint.start(solver.steps_done)
+    while solver.steps_done < steps:
+        n = min(seg, steps - solver.steps_done)
+        solver.run(steps=n)
+        if bar is not None:
+            bar.update(n)
+        if checkpoint is not None and solver.steps_done < steps and checkpoint.due(solver.steps_done, solver.dt):
+            checkpoint.write(solver.steps_done,
+                             state_arrays(solver.state) | {"scene/monitor_stats": mon.stats.numpy().copy(),
+                                                           "scene/monitor_series": mon.series.numpy().copy()},
+                             {"steps_done": solver.steps_done, "dt": solver.dt, "steps_total": steps,
+                              "wall_time_s": wall_before + time.perf_counter() - t0,
+                              "progress": f"step {solver.steps_done} of {steps} "
+                                          f"({100 * solver.steps_done / steps:.0f} %)"})
+    if bar is not None:
+        bar.close()
+    wall = wall_before + time.perf_counter() - t0
     t_end = steps * solver.dt
     summary = mon.summary()
     summary.update({
@@ -168,7 +221,7 @@ def simulate(cfg: dict, *, progress: bool = False):
     return summary, mon.timeseries(), solver
 
 
-def write_outputs(out: Path, cfg: dict, summary: dict, ts: dict, case: str | None):
+def write_outputs(out: Path, cfg: dict, summary: dict, ts: dict, case: str | None, extra: dict | None = None):
     """timeseries.csv, velocity.png, displacement.png, ball.png, VTK frames + ball.pvd + plate.vtu;
     summary.json last (its presence marks a complete run)."""
     from rollsim.output import write_csv, write_json, write_pvd, write_vtu
@@ -203,13 +256,31 @@ def write_outputs(out: Path, cfg: dict, summary: dict, ts: dict, case: str | Non
     hi = max(float(np.max(ts["x"])), 0.0) + 2 * R
     quad = np.array([[lo, -2 * R, 0.0], [hi, -2 * R, 0.0], [hi, 2 * R, 0.0], [lo, 2 * R, 0.0]])
     write_vtu(out / "plate.vtu", quad, cells=[("quad", np.array([[0, 1, 2, 3]]))])
-    write_json(out / "summary.json", summary | {"scene": NAME, "case": case, "config": cfg})
+    write_json(out / "summary.json", summary | {"scene": NAME, "case": case, "config": cfg} | (extra or {}))
 
 
-def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True) -> dict:
-    summary, ts, _ = simulate(cfg, progress=progress)
-    write_outputs(Path(out), cfg, summary, ts, case)
+def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True, checkpoint=None, resume=None,
+        extra=None) -> dict:
+    """Simulate and write every output; summary.json last (extra: provenance etc., merged into it)."""
+    summary, ts, _ = simulate(cfg, progress=progress, checkpoint=checkpoint, resume=resume)
+    if checkpoint is not None:
+        extra = (extra or {}) | {"checkpoints": checkpoint.report(summary["wall_time_s"])}
+    write_outputs(Path(out), cfg, summary, ts, case, extra)
     return summary
+
+
+def resources(cfg: dict) -> dict:
+    """Host memory and disk this configuration needs (estimates, before anything is built)."""
+    steps = cfg["time.t_end"] / (cfg["time.dt"] or 1e-6)
+    rows = min(cfg["output.samples"], steps) + 1
+    from rollsim.kernels.monitor import SERIES_COLUMNS
+
+    series = rows * len(SERIES_COLUMNS) * 8
+    frames = min(cfg["output.frames"], rows)
+    # timeseries.csv (5 columns at %.10g), VTK frames (about 2.5 kB each), plots, checkpoints (two
+    # may exist for a moment, each holding the series buffer)
+    disk = rows * 90 + frames * 2600 + 600_000 + 2 * (series + 20_000)
+    return {"memory_bytes": 2 * series, "disk_bytes": disk, "what": f"{rows:.0f} time-series rows, {frames} frames"}
 
 
 def report(summary: dict) -> str:

@@ -102,6 +102,81 @@ CASES = {
 }
 
 
+def insertion_sites(cfg: dict) -> int:
+    """How many particles of the largest radius the insertion cylinder holds without overlap (the
+    lattice of ``Pour.insert``: pitch 2.05 r_max)."""
+    rmax = cfg["particles.radius"] * (1.0 + cfg["particles.radius_spread"])
+    rc, hc = cfg["pour.radius"], cfg["pour.height"]
+    pitch = 2.05 * rmax
+    if rc < rmax or hc < 2 * rmax:
+        return 0
+    nz = int((hc - 2 * rmax + 1e-12) // pitch) + 1
+    if (rc - rmax) / pitch > 2000:  # a huge cylinder: the area ratio is exact enough (and cheap)
+        return int(min(math.pi * (rc - rmax) ** 2 / pitch**2 * nz, 2**62))
+    g = np.arange(-rc + rmax, rc - rmax + 1e-12, pitch)
+    gx, gy = np.meshgrid(g, g, indexing="ij")
+    return int(np.count_nonzero(np.hypot(gx, gy) <= rc - rmax)) * nz
+
+
+def check(cfg: dict):
+    """Rules between parameters (each parameter's own range is checked by its declaration): the pour
+    must be able to place its particles and the run must be able to end."""
+    from rollsim.errors import ConfigError
+
+    rmax = cfg["particles.radius"] * (1.0 + cfg["particles.radius_spread"])
+    sites = insertion_sites(cfg)
+    if sites == 0:
+        raise ConfigError("pour.radius", cfg["pour.radius"], f"an insertion cylinder that holds a particle of radius "
+                          f"{rmax:.4g} m (pour.radius >= {rmax:.4g} m and pour.height >= {2 * rmax:.4g} m)")
+    per_batch = cfg["pour.rate"] * cfg["pour.interval"]
+    if per_batch > sites:
+        raise ConfigError("pour.rate", cfg["pour.rate"], f"<= {sites / cfg['pour.interval']:.6g} 1/s: a batch "
+                          f"(pour.rate x pour.interval = {per_batch:.4g} particles) must fit the {sites} places "
+                          f"of the insertion cylinder (or enlarge pour.radius / pour.height)")
+    if cfg["base.kind"] == "flat" and cfg["pour.radius"] + rmax > cfg["base.radius"]:
+        raise ConfigError("pour.radius", cfg["pour.radius"], f"< base.radius - r_max = "
+                          f"{cfg['base.radius'] - rmax:.4g} m (the cylinder must lie inside the domain)")
+    if cfg["base.kind"] == "rough" and cfg["base.radius"] < 2 * cfg["particles.radius"]:
+        raise ConfigError("base.radius", cfg["base.radius"], f">= 2 x particles.radius = "
+                          f"{2 * cfg['particles.radius']:.4g} m (room for one base sphere)")
+    if cfg["settle.hold"] > cfg["settle.max_time"]:
+        raise ConfigError("settle.hold", cfg["settle.hold"], f"<= settle.max_time = {cfg['settle.max_time']:g} s "
+                          "(otherwise the pile can never be found settled)")
+    fi = cfg["output.frame_interval"]
+    if fi > 0:
+        frames = (cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi
+        if frames > 100_000:
+            raise ConfigError("output.frame_interval", fi, f">= {(frames * fi) / 100_000:.3g} s (at most 100000 "
+                              f"frames; this run would write {frames:.0f})")
+
+
+def particle_count(cfg: dict) -> int:
+    """Poured particles plus the fixed base spheres (a hexagonal layer: 2 / (sqrt(3) d^2) per area)."""
+    n = cfg["pour.count"]
+    if cfg["base.kind"] == "rough":
+        r0, rb = cfg["particles.radius"], cfg["base.radius"]
+        n += int(math.pi * max(rb - r0, 0.0) ** 2 * 2.0 / (math.sqrt(3.0) * (2 * r0) ** 2) * 1.1) + 7
+    return n
+
+
+VTU_BYTES_PER_PARTICLE = 160  # measured 73 B per particle (a 172-particle final.vtu, zlib + base64): 2x margin
+CHECKPOINT_BYTES_PER_PARTICLE = 1400  # measured 950 B (epsd, float64, bench/checkpoint_cost.py): 1.5x margin
+
+
+def resources(cfg: dict) -> dict:
+    """Memory and disk this configuration needs (estimates, before anything is built: the particle
+    arrays on the device and their host copies; ModelBuilder.finalize checks the exact device size)."""
+    n = particle_count(cfg)
+    rmax = cfg["particles.radius"] * (1.0 + cfg["particles.radius_spread"])
+    side = 2 * cfg["base.radius"] + 8 * cfg["particles.radius"]
+    cells = (side / (2 * rmax)) ** 2 * max(1.0, (_domain_top(cfg) + 0.02) / (2 * rmax))
+    fi = cfg["output.frame_interval"]
+    frames = 1 + (int((cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi) + 1 if fi > 0 else 0)
+    disk = frames * n * VTU_BYTES_PER_PARTICLE + 2 * n * CHECKPOINT_BYTES_PER_PARTICLE + 1_000_000
+    return {"memory_bytes": 2 * n * CHECKPOINT_BYTES_PER_PARTICLE + 20 * cells, "disk_bytes": disk,
+            "what": f"{n} particles, {cells:.3g} cells, {frames} VTK frames"}
+
+
 def _damping(e, kn, mstar):
     """c_n giving restitution e for a linear spring-dashpot of reduced mass m* (verification.md 3.3)."""
     if e >= 1.0:
@@ -136,6 +211,20 @@ def _contact(cfg, mstar):
                             mu=cfg["contact.mu"], rolling=rolling)
 
 
+def _domain_top(cfg: dict, mean_r3: float | None = None) -> float:
+    """Top of the domain: the insertion cylinder at its highest (see build)."""
+    r0, n, rb = cfg["particles.radius"], cfg["pour.count"], cfg["base.radius"]
+    if mean_r3 is None:  # radii uniform in r0 (1 +- w): E[r^3] = r0^3 (1 + w^2)
+        mean_r3 = r0**3 * (1.0 + cfg["particles.radius_spread"] ** 2)
+    volume = n * 4.0 / 3.0 * math.pi * mean_r3 / 0.6
+    cone = (3.0 * volume * 3.0 / math.pi) ** (1.0 / 3.0)
+    if cfg["pour.follow"]:
+        h_max = (min(cone, rb * math.sqrt(3.0)) if cfg["base.kind"] == "rough" else cone) + 2 * r0 + cfg["pour.gap"]
+    else:
+        h_max = cfg["pour.z"]
+    return h_max + cfg["pour.height"] + 4 * r0
+
+
 def build(cfg: dict):
     rng = np.random.default_rng(cfg["seed"])
     r0 = cfg["particles.radius"]
@@ -152,13 +241,7 @@ def build(cfg: dict):
     # height is bounded by a 60-degree cone holding every particle at a packing fraction of 0.6 (and, on
     # a rough base, by the base radius x tan 60); the cell list covers the domain, so a tight box is a
     # fast one.  (H of a cone of volume V and angle a: (3 V tan^2 a / pi)^(1/3).)
-    volume = n * 4.0 / 3.0 * math.pi * float(np.mean(radii**3)) / 0.6
-    cone = (3.0 * volume * 3.0 / math.pi) ** (1.0 / 3.0)
-    if cfg["pour.follow"]:
-        h_max = (min(cone, rb * math.sqrt(3.0)) if cfg["base.kind"] == "rough" else cone) + 2 * r0 + cfg["pour.gap"]
-    else:
-        h_max = cfg["pour.z"]
-    z_hi = h_max + cfg["pour.height"] + 4 * r0
+    z_hi = _domain_top(cfg, float(np.mean(radii**3)))
     if cfg["base.kind"] == "flat":
         floor = b.add_material(rs.Material("floor", rho))
         b.set_contact(grain, floor, _contact(cfg, m0))
@@ -250,8 +333,21 @@ class Pour:
         return k
 
 
-def simulate(cfg: dict, *, progress: bool = False, frame_cb=None):
-    """Pour, settle, measure.  frame_cb(solver) is called every output.frame_interval."""
+def simulate(cfg: dict, *, progress: bool = False):
+    """Pour, settle, measure (no output files): (summary, angle report, solver)."""
+    return simulate_run(cfg, progress=progress)[:3]
+
+
+def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint=None, resume=None):
+    """Pour, settle, measure.  frame_cb(solver, entries) writes the next frame (entries: the (time, file
+    name) of those written so far) and returns its entry; it is called every output.frame_interval.  Returns (summary, angle report, solver, frame entries).
+
+    The loop is resumable: between insertion batches (pour) or settle checks its whole state is the
+    solver's state plus the variables in ``loop`` and ``Pour`` (with the random generator's state);
+    ``checkpoint`` (a ``rollsim.checkpoint.Checkpointer``) saves them when due, ``resume`` = (arrays,
+    meta) of such a checkpoint restores them, and the run continues with exactly the same launches."""
+    from rollsim.checkpoint import restore_state, state_arrays
+
     solver, first, n_base, radii, rng = build(cfg)
     model, state = solver.model, solver.state
     z_base = 0.0 if cfg["base.kind"] == "flat" else 2.0 * cfg["particles.radius"]
@@ -259,60 +355,84 @@ def simulate(cfg: dict, *, progress: bool = False, frame_cb=None):
     dt = solver.dt
     batch = max(1, int(round(cfg["pour.interval"] / dt)))
     frame_every = int(round(cfg["output.frame_interval"] / dt)) if cfg["output.frame_interval"] > 0 else 0
+    hold_steps = max(1, int(round(cfg["settle.hold"] / dt)))
+    check = max(1, min(batch, hold_steps))
     n = len(radii)
-    particle_steps = 0
+    # every variable of the loop below (saved in a checkpoint)
+    loop = {"phase": "start", "particle_steps": 0, "next_frame": 0, "pour_guard": 0, "pour_end": None,
+            "calm_for": 0, "settled": False, "ke_per": math.nan, "wall_time_s": 0.0, "entries": []}
+    if resume is not None:
+        arrays, meta = resume
+        restore_state(state, arrays)
+        solver.steps_done = int(meta["steps_done"])
+        loop.update(meta["loop"])
+        loop["entries"] = [tuple(e) for e in loop["entries"]]
+        pour.inserted, pour.due = int(meta["pour"]["inserted"]), float(meta["pour"]["due"])
+        rng.bit_generator.state = meta["pour"]["rng"]
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=None, unit=" sim-ms", leave=False, mininterval=0.5)
+        bar = tqdm(total=None, unit=" sim-ms", initial=solver.time * 1e3, leave=False, mininterval=0.5)
     t0 = time.perf_counter()
-    next_frame = 0
+
+    def wall():
+        return loop["wall_time_s"] + time.perf_counter() - t0
 
     def moving_count():
         f = state.particle_flags.numpy()
         return int(np.count_nonzero((f & 1) != 0) - n_base)
 
     def advance(steps):
-        nonlocal particle_steps, next_frame
         active = moving_count()
         solver.run(steps=steps)
-        particle_steps += active * steps
-        if frame_cb is not None and frame_every and solver.steps_done >= next_frame:
-            frame_cb(solver)
-            next_frame = solver.steps_done + frame_every
+        loop["particle_steps"] += active * steps
+        if frame_cb is not None and frame_every and solver.steps_done >= loop["next_frame"]:
+            loop["entries"].append(frame_cb(solver, loop["entries"]))
+            loop["next_frame"] = solver.steps_done + frame_every
         if bar is not None:
             bar.update(steps * dt * 1e3)
-            wall = time.perf_counter() - t0
             bar.set_postfix(t=f"{solver.time:.3f}s", particles=active, inserted=pour.inserted,
-                            Mps=f"{particle_steps / max(wall, 1e-9) / 1e6:.2f}")
+                            Mps=f"{loop['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f}")
 
-    pour.insert(cfg["pour.interval"])
-    pour_guard = 0
-    while pour.inserted < n:
+    def maybe_checkpoint():
+        if checkpoint is None or not checkpoint.due(solver.steps_done, dt):
+            return
+        info = {"steps_done": solver.steps_done, "dt": dt,
+                "loop": loop | {"wall_time_s": wall()},
+                "pour": {"inserted": pour.inserted, "due": pour.due, "rng": rng.bit_generator.state},
+                "progress": f"{loop['phase']}: {pour.inserted} of {n} inserted, t = {solver.time:.4g} s simulated"}
+        checkpoint.write(solver.steps_done, state_arrays(state), info)
+
+    if checkpoint is not None:
+        checkpoint.start(solver.steps_done)
+    if loop["phase"] == "start":
+        pour.insert(cfg["pour.interval"])
+        loop["phase"] = "pour"
+    while loop["phase"] == "pour" and pour.inserted < n:
         advance(batch)
         before = pour.inserted
         pour.insert(batch * dt)
-        pour_guard = 0 if pour.inserted > before else pour_guard + 1
-        if pour_guard > 1000:
+        loop["pour_guard"] = 0 if pour.inserted > before else loop["pour_guard"] + 1
+        if loop["pour_guard"] > 1000:
             raise rs.SimulationError("the insertion cylinder stays full: lower pour.rate or raise pour.speed")
-    pour_end = solver.time
+        maybe_checkpoint()
+    if loop["phase"] == "pour":
+        loop["phase"] = "settle"
+        loop["pour_end"] = solver.time
     # settle: kinetic energy per moving particle below the threshold for settle.hold seconds
-    hold_steps = max(1, int(round(cfg["settle.hold"] / dt)))
-    check = max(1, min(batch, hold_steps))
-    calm_for = 0
-    settled = False
-    ke_per = math.nan
-    while solver.time - pour_end < cfg["settle.max_time"]:
+    while loop["phase"] == "settle" and solver.time - loop["pour_end"] < cfg["settle.max_time"]:
         advance(check)
         en = solver.energy()
         e, cnt = en["kinetic"], en["count"]
-        ke_per = e / max(cnt, 1.0)
-        calm_for = calm_for + check if ke_per < cfg["settle.ke"] else 0
-        if calm_for >= hold_steps:
-            settled = True
+        loop["ke_per"] = e / max(cnt, 1.0)
+        loop["calm_for"] = loop["calm_for"] + check if loop["ke_per"] < cfg["settle.ke"] else 0
+        if loop["calm_for"] >= hold_steps:
+            loop["settled"] = True
             break
-    wall = time.perf_counter() - t0
+        maybe_checkpoint()
+    loop["phase"] = "done"
+    wall_s = wall()
     if bar is not None:
         bar.close()
     flags = state.particle_flags.numpy()
@@ -325,21 +445,21 @@ def simulate(cfg: dict, *, progress: bool = False, frame_cb=None):
         "n_in_pile": int(moving.sum()),
         "n_removed": int(state.removed.numpy()[0]),
         "n_base_particles": n_base,
-        "pour_time": pour_end,
+        "pour_time": loop["pour_end"],
         "sim_time": solver.time,
         "steps": solver.steps_done,
         "dt": dt,
         "dt_limit": solver.limit.dt,
         "dt_limit_mode": solver.limit.mode,
-        "settled": settled,
-        "final_ke_per_particle": ke_per,
-        "wall_time_s": wall,
-        "particle_steps_per_s": particle_steps / wall if wall > 0 else None,
+        "settled": loop["settled"],
+        "final_ke_per_particle": loop["ke_per"],
+        "wall_time_s": wall_s,
+        "particle_steps_per_s": loop["particle_steps"] / wall_s if wall_s > 0 else None,
         "mean_contacts_per_particle": float(counts[moving].mean()) if moving.any() else 0.0,
         "contact_law": {"precision": solver.law.precision, "tangential": solver.law.tangential,
                         "rolling": list(solver.law.rolling)},
     }
-    return summary, rep, solver
+    return summary, rep, solver, loop["entries"]
 
 
 def particle_point_data(model, state):
@@ -357,24 +477,25 @@ def particle_point_data(model, state):
     return state.particle_x.numpy()[sel].astype(float), pd
 
 
-def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True) -> dict:
+def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True, checkpoint=None, resume=None,
+        extra=None) -> dict:
+    """Simulate and write every output; summary.json last (extra: provenance etc., merged into it)."""
     from rollsim.output import write_csv, write_json, write_pvd, write_vtu
 
     out = Path(out)
-    entries = []
 
-    def frame(solver):
+    def frame(solver, entries):
         pts, pd = particle_point_data(solver.model, solver.state)
         name = f"frames/pile_{len(entries):05d}.vtu"
         write_vtu(out / name, pts, pd)
-        entries.append((solver.time, name))
-        write_pvd(out / "pile.pvd", entries)
+        write_pvd(out / "pile.pvd", [*entries, (solver.time, name)])  # an interrupted run's frames open too
+        return solver.time, name
 
-    summary, rep, solver = simulate(cfg, progress=progress, frame_cb=frame)
+    summary, rep, solver, entries = simulate_run(cfg, progress=progress, frame_cb=frame, checkpoint=checkpoint,
+                                             resume=resume)
     pts, pd = particle_point_data(solver.model, solver.state)
     write_vtu(out / "final.vtu", pts, pd)
-    entries.append((solver.time, "final.vtu"))
-    write_pvd(out / "pile.pvd", entries)
+    write_pvd(out / "pile.pvd", [*entries, (solver.time, "final.vtu")])
     write_csv(out / "profile.csv", {"r": rep.profile_r, "h": rep.profile_h, "fitted": rep.fit_mask.astype(float)})
     _plot_profile(out / "profile.png", rep, case)
     if cfg["output.render"]:
@@ -382,7 +503,9 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True)
 
         render_pile(out / "final.vtu", out / "pile.png", color_by="height", title=f"{NAME} {case or ''}: "
                     f"angle {summary['angle_of_repose_deg']:.1f} deg, height {summary['pile_height'] * 1e3:.1f} mm")
-    write_json(out / "summary.json", summary | {"scene": NAME, "case": case, "config": cfg})
+    if checkpoint is not None:
+        extra = (extra or {}) | {"checkpoints": checkpoint.report(summary["wall_time_s"])}
+    write_json(out / "summary.json", summary | {"scene": NAME, "case": case, "config": cfg} | (extra or {}))
     return summary
 
 

@@ -1,0 +1,58 @@
+"""Up-front resource checks: a run that cannot fit the machine's memory or the output disk is refused
+before anything is allocated or written (estimates; the error says what was estimated)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from .errors import ConfigError
+
+MEMORY_MARGIN = 0.8  # use at most this share of the available memory
+DISK_MARGIN = 0.9
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux MemAvailable), None where unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def free_disk(path: Path) -> int | None:
+    """Free bytes on the file system that holds ``path`` (or its nearest existing parent)."""
+    p = Path(path).resolve()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return shutil.disk_usage(p).free
+    except OSError:
+        return None
+
+
+def _gib(b: float) -> str:
+    return f"{b / 2**30:.3g} GiB"
+
+
+def check_memory(need: int, what: str, param: str = "memory"):
+    avail = available_memory()
+    if avail is not None and need > MEMORY_MARGIN * avail:
+        raise ConfigError(param, f"about {_gib(need)} for {what}",
+                          f"at most {MEMORY_MARGIN:.0%} of the {_gib(avail)} of memory available now: use fewer "
+                          "particles, a smaller domain or fewer output samples")
+
+
+def check_disk(need: int, out_dir: Path, what: str):
+    free = free_disk(out_dir)
+    if free is not None and need > DISK_MARGIN * free:
+        raise ConfigError("--out", str(out_dir), f"a disk with room for the outputs: about {_gib(need)} for {what}, "
+                          f"but only {_gib(free)} is free there (fewer frames, or another --out)")

@@ -1,0 +1,190 @@
+"""Input validation: every rule gives one line naming the parameter, the value and the allowed range,
+exit code 2, no traceback and no output directory; the config loader is fuzzed (hypothesis) so that no
+input produces anything but a resolved configuration or that one-line error."""
+
+import math
+import string
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rollsim.cli import main
+from rollsim.errors import ConfigError
+from rollsim.params import configure, read_toml
+from rollsim.registry import all_scenes
+
+SCENES = all_scenes()
+
+RULES = [
+    # (scene, arguments, words the message must contain)
+    ("poured-pile", ["--set", "pour.countt=10"], ["pour.countt", "did you mean 'pour.count'"]),
+    ("poured-pile", ["--set", "pour.count=many"], ["pour.count", "an integer"]),
+    ("poured-pile", ["--set", "pour.count=2.5"], ["pour.count", "an integer"]),
+    ("poured-pile", ["--set", "pour.follow=perhaps"], ["pour.follow", "true or false"]),
+    ("poured-pile", ["--set", "particles.radius=0"], ["particles.radius", "> 0 and <= 1 m"]),
+    ("poured-pile", ["--set", "particles.density=-2500"], ["particles.density", "> 0"]),
+    ("poured-pile", ["--set", "contact.kn=0"], ["contact.kn", "> 0"]),
+    ("ball-on-plate", ["--set", "contact.cn=-1"], ["contact.cn", ">= 0"]),
+    ("ball-on-plate", ["--set", "contact.mu=-0.1"], ["contact.mu", ">= 0"]),
+    ("poured-pile", ["--set", "rolling.mu_r=1.5"], ["rolling.mu_r", "<= 1"]),
+    ("poured-pile", ["--set", "rolling.eta_r=-0.3"], ["rolling.eta_r", ">= 0"]),
+    ("poured-pile", ["--set", "rolling.model=stiff"], ["rolling.model", "'epsd'"]),
+    ("ball-on-plate", ["--set", "rolling.model=paper", "--set", "rolling.gamma=0", "--set", "rolling.c_r=0"],
+     ["rolling.gamma", "rolling.c_r > 0"]),
+    # a size distribution that cannot be sampled (radii r (1 +- w) must stay > 0 and within 3:1)
+    ("poured-pile", ["--set", "particles.radius_spread=0.8"], ["particles.radius_spread", "<= 0.5"]),
+    # an insertion region that cannot hold the particles
+    ("poured-pile", ["--set", "pour.radius=0.001"], ["pour.radius", "holds a particle of radius"]),
+    ("poured-pile", ["--set", "pour.rate=200000"], ["pour.rate", "must fit the"]),
+    ("poured-pile", ["--case", "flat", "--set", "pour.radius=0.2"], ["pour.radius", "inside the domain"]),
+    ("poured-pile", ["--set", "settle.hold=3", "--set", "settle.max_time=2"], ["settle.hold", "settle.max_time"]),
+    ("poured-pile", ["--set", "output.frame_interval=1e-6"], ["output.frame_interval", "100000 frames"]),
+    # dt above the stability limit (unless forced), and one that leaves no step
+    ("poured-pile", ["--set", "time.dt=1e-3"], ["dt", "stability limit"]),
+    ("ball-on-plate", ["--set", "time.dt=1", "--set", "time.force_dt=true", "--set", "time.t_end=0.5"],
+     ["time.dt", "at least one step"]),
+    ("ball-on-plate", ["--case", "fig99"], ["--case", "did you mean 'fig9'"]),
+    ("ball-on-plate", ["--set", "ball.radius"], ["--set", "KEY=VALUE"]),
+    ("ball-on-plate", ["--config", "/nonexistent/config.toml"], ["--config", "an existing TOML file"]),
+]
+
+
+@pytest.mark.parametrize("scene,args,needles", RULES, ids=[" ".join(r[1])[:60] for r in RULES])
+def test_each_rule_names_the_parameter_and_exits_2(tmp_path, capsys, scene, args, needles):
+    out = tmp_path / "out"
+    assert main(["run", scene, *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rollsim: error: ") and len(err.strip().splitlines()) == 1, err
+    for n in needles:
+        assert n in err, (n, err)
+    assert not out.exists()  # refused before anything was written
+
+
+def test_wrong_types_in_a_toml_file(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    for body, key in (('scene = "poured-pile"\n[pour]\ncount = "600"\n', "pour.count"),
+                      ('scene = "poured-pile"\n[contact]\nmu = [0.5]\n', "contact.mu"),
+                      ('scene = "poured-pile"\n[rolling]\nmodl = "epsd"\n', "did you mean 'rolling.model'"),
+                      ('scene = "poured-pile"\n[pour\n', "valid TOML")):
+        cfg.write_text(body)
+        assert main(["run", "poured-pile", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+        assert key in capsys.readouterr().err
+
+
+def test_an_output_path_that_is_not_writable(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    assert main(["run", "ball-on-plate", "--out", str(tmp_path / "file" / "sub")]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_a_run_that_cannot_fit_memory_or_disk_is_refused_up_front(tmp_path, capsys, monkeypatch):
+    import rollsim.resources as res
+
+    monkeypatch.setattr(res, "available_memory", lambda: 50 * 2**20)
+    assert main(["run", "poured-pile", "--set", "pour.count=100000", "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err
+    assert "memory" in err and "GiB" in err and "100" in err and not (tmp_path / "m").exists()
+    monkeypatch.setattr(res, "available_memory", lambda: 64 * 2**30)
+    monkeypatch.setattr(res, "free_disk", lambda path: 2 * 2**20)
+    assert main(["run", "poured-pile", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "free" in err and "VTK frames" in err and not (tmp_path / "d").exists()
+
+
+def test_the_memory_estimate_matches_the_allocation():
+    from rollsim.bench_speed import _build, settled_tile
+    from rollsim.model import estimate_bytes
+
+    import dataclasses
+
+    import warp as wp
+
+    model, state = _build(settled_tile(), 1)
+    arrays = [getattr(state, f.name) for f in dataclasses.fields(state)] + [
+        model.particle_radius, model.particle_inv_mass, model.particle_inv_inertia, model.particle_material]
+    real = sum(a.capacity for a in arrays if isinstance(a, wp.array))
+    est = estimate_bytes(model.law, model.particle_count, model.contact_slots, model.grid.cell_total,
+                         model.grid.capacity)
+    assert real <= est <= 1.01 * real + 8192
+
+
+# ---- fuzzing the config loader ---------------------------------------------------------------------
+
+KEYS = sorted({p.key for m in SCENES.values() for p in m.PARAMS})
+scalars = st.one_of(st.none(), st.booleans(), st.integers(min_value=-10**30, max_value=10**30),
+                    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12),
+                    st.sampled_from(["auto", "inf", "-inf", "nan", "chord", "epsd", "none", "1e400", "0x10", ""]))
+values = st.one_of(scalars, st.lists(scalars, max_size=3), st.dictionaries(st.text(max_size=5), scalars, max_size=2))
+
+
+def _mutate(key):
+    return st.one_of(st.just(key), st.just(key.upper()), st.just(key + "x"), st.just(key[:-1]),
+                     st.just(key.replace(".", "_")))
+
+
+keys = st.sampled_from(KEYS).flatmap(_mutate) | st.text(string.ascii_lowercase + "._", min_size=1, max_size=20)
+configs = st.dictionaries(keys, values, max_size=6)
+set_items = st.one_of(st.tuples(st.sampled_from(KEYS), st.text(max_size=12)).map(lambda kv: f"{kv[0]}={kv[1]}"),
+                      st.text(max_size=20))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scene=st.sampled_from(sorted(SCENES)), case=st.one_of(st.none(), st.text(max_size=8),
+                                                              st.sampled_from(["rough", "flat", "fig6", "cdt"])),
+       config=configs, sets=st.lists(set_items, max_size=4))
+def test_fuzzed_configurations_resolve_or_give_a_config_error(scene, case, config, sets):
+    mod = SCENES[scene]
+    try:
+        cfg = configure(mod, case, config, sets)
+    except ConfigError as exc:
+        assert exc.param and str(exc)  # names a parameter
+        return
+    for p in mod.PARAMS:  # what passes is within its declaration
+        v = cfg[p.key]
+        if p.kind in (int, float) and isinstance(v, (int, float)) and not isinstance(v, bool):
+            assert not math.isnan(v)
+            assert p.lo is None or v >= p.lo
+            assert p.hi is None or v <= p.hi
+    if hasattr(mod, "resources"):
+        need = mod.resources(cfg)
+        assert need["disk_bytes"] > 0 and need["memory_bytes"] >= 0
+
+
+@settings(max_examples=150, deadline=None)
+@given(text=st.text(max_size=200) | st.binary(max_size=200).map(lambda b: b.decode("latin-1")))
+def test_fuzzed_toml_files_load_or_give_a_config_error(tmp_path_factory, text):
+    path = Path(tmp_path_factory.mktemp("toml")) / "c.toml"
+    path.write_text(text, encoding="utf-8", errors="replace")
+    try:
+        data = read_toml(str(path))
+    except ConfigError as exc:
+        assert exc.param == "--config"
+        return
+    try:
+        configure(SCENES["poured-pile"], None, data)
+    except ConfigError:
+        pass
+
+
+@settings(max_examples=60, deadline=None)
+@given(args=st.lists(st.one_of(st.sampled_from(["--set", "--case", "--config", "--checkpoint-every", "--overwrite",
+                                                "rough", "fig6", "pour.count=1", "contact.mu=x", "5000steps"]),
+                               set_items), max_size=6))
+def test_fuzzed_command_lines_never_trace_back(tmp_path_factory, args):
+    """The whole CLI path up to the output directory (here a non-empty one, so nothing runs)."""
+    import contextlib
+    import io
+
+    out = Path(tmp_path_factory.mktemp("out"))
+    (out / "keep").write_text("x")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            rc = main(["run", "poured-pile", *[a for a in args if a != "--overwrite"], "--out", str(out)])
+        except SystemExit as e:  # argparse: usage errors exit 2 with one line
+            rc = e.code
+    assert rc == 2, err.getvalue()
+    assert "Traceback" not in err.getvalue() and len(err.getvalue().strip().splitlines()) == 1
+    assert (out / "keep").exists()
