@@ -185,8 +185,9 @@ def make_force_kernel(law: ContactLaw):
         overflow_out: wp.array(dtype=wp.int32),
         step_in: wp.array(dtype=wp.int64),
         fault_out: wp.array(dtype=wp.int64),
+        first: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + first  # this launch covers particles first .. first + dim - 1
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f_sum = zero
         t_sum = zero
@@ -354,12 +355,14 @@ def make_force_kernel(law: ContactLaw):
     return contact_forces
 
 
-def launch_contact_forces(law: ContactLaw, model, state, dt):
-    """Launch the force kernel of ``law`` over all particles (``model``/``state``: rollsim containers)."""
+def launch_contact_forces(law: ContactLaw, model, state, dt, first: int = 0, count: int | None = None,
+                          record: bool = False):
+    """Launch the force kernel of ``law`` over particles first .. first + count - 1 (default: all);
+    ``record``: return a ``wp.Launch`` to replay instead of launching (``model``/``state``: rollsim containers)."""
     g = model.grid
-    wp.launch(
+    return wp.launch(
         make_force_kernel(law),
-        dim=model.particle_count,
+        dim=model.particle_count - first if count is None else count,
         inputs=[
             model.particle_count,
             model.particle_radius,
@@ -394,6 +397,8 @@ def launch_contact_forces(law: ContactLaw, model, state, dt):
             state.overflow,
             state.step,
             state.fault,
+            int(first),
         ],
         device=model.device,
+        record_cmd=record,
     )

@@ -59,8 +59,9 @@ def make_integrate_kernel(law: ContactLaw):
         step: wp.array(dtype=wp.int64),
         overflow: wp.array(dtype=wp.int32),
         fault: wp.array(dtype=wp.int64),
+        first: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + first  # this launch covers particles first .. first + dim - 1
         flags = particle_flags[i]
         if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
             return
@@ -91,10 +92,13 @@ def make_integrate_kernel(law: ContactLaw):
     return integrate
 
 
-def launch_integrate(law: ContactLaw, model, state, gravity, dt):
-    wp.launch(
+def launch_integrate(law: ContactLaw, model, state, gravity, dt, first: int = 0, count: int | None = None,
+                     record: bool = False):
+    """Launch the integrator over particles first .. first + count - 1 (default: all); ``record``: return a
+    ``wp.Launch`` to replay."""
+    return wp.launch(
         make_integrate_kernel(law),
-        dim=model.particle_count,
+        dim=model.particle_count - first if count is None else count,
         inputs=[
             model.particle_radius,
             model.particle_inv_mass,
@@ -112,6 +116,8 @@ def launch_integrate(law: ContactLaw, model, state, gravity, dt):
             state.step,
             state.overflow,
             state.fault,
+            int(first),
         ],
         device=model.device,
+        record_cmd=record,
     )

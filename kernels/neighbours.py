@@ -132,15 +132,21 @@ def make_grid_kernels(law: ContactLaw):
     return remove_outside, bin_particles
 
 
-def launch_neighbour_update(law: ContactLaw, model, state):
-    """Remove particles outside the domain, then rebuild the cell list (all launches)."""
+def launch_neighbour_update(law: ContactLaw, model, state, record: bool = False):
+    """Remove particles outside the domain, then rebuild the cell list (all launches); ``record``: return
+    the four ``wp.Launch`` objects to replay instead."""
     remove_outside, bin_particles = make_grid_kernels(law)
     g = model.grid
     dev = model.device
-    wp.launch(remove_outside, dim=model.particle_count, inputs=[g.lo, g.hi, g.length, state.particle_x, state.particle_flags,
-                                                                  state.contact_id, state.removed], device=dev)
-    wp.launch(clear_cells, dim=g.cell_total, inputs=[state.cell_count], device=dev)
-    wp.launch(bin_particles, dim=model.particle_count, inputs=[g.lo, g.inv_h, g.dims, state.particle_x,
-                                                                 state.particle_flags, state.cell_count,
-                                                                 state.cell_particles, state.overflow], device=dev)
-    wp.launch(sort_cells, dim=g.cell_total, inputs=[state.cell_count, state.cell_particles], device=dev)
+    return [
+        wp.launch(remove_outside, dim=model.particle_count, inputs=[g.lo, g.hi, g.length, state.particle_x,
+                                                                   state.particle_flags, state.contact_id,
+                                                                   state.removed], device=dev, record_cmd=record),
+        wp.launch(clear_cells, dim=g.cell_total, inputs=[state.cell_count], device=dev, record_cmd=record),
+        wp.launch(bin_particles, dim=model.particle_count, inputs=[g.lo, g.inv_h, g.dims, state.particle_x,
+                                                                  state.particle_flags, state.cell_count,
+                                                                  state.cell_particles, state.overflow], device=dev,
+                  record_cmd=record),
+        wp.launch(sort_cells, dim=g.cell_total, inputs=[state.cell_count, state.cell_particles], device=dev,
+                  record_cmd=record),
+    ]

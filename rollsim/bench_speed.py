@@ -6,7 +6,7 @@ in x and y; linear spring-dashpot (k_n = 1e4 N/m, restitution 0.5), tangential
 history (k_t = 2/7 k_n, mu = 0.5) and ``epsd`` rolling resistance (mu_r = 0.1,
 eta_r = 0.3); dt = 1e-5 s.  A 1000-particle tile (0.05 m x 0.05 m) is settled once
 (cached in ``$ROLLSIM_CACHE`` or ~/.cache/rollsim, and copied to DIR/pack.npz) and
-tiled k x k (periodic, so the copies join seamlessly): N = 1k, 4k, 16k, 64k.
+tiled kx x ky (periodic, so the copies join seamlessly): N = 1k, 4k, 16k, 64k by default (any multiple of 1000).
 
 For each N: particle-steps per second over a timed run (after a warm-up), contacts
 per particle, bytes per particle (device arrays), and the time share of each kernel
@@ -61,7 +61,18 @@ def _unused_rolling(model: str):
             "epsd": Rolling("epsd", mu_r=MU_R, eta_r=ETA_R), "paper": Rolling("paper", gamma=MU_R, c_r=1e-6)}[model]
 
 
-def _build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False):
+def tiles(n: int) -> tuple[int, int]:
+    """(kx, ky) tiles for n particles: kx ky = n / 1000, as square as possible (kx >= ky)."""
+    m = n // TILE_N
+    ky = max(d for d in range(1, math.isqrt(m) + 1) if m % d == 0)
+    return m // ky, ky
+
+
+def _k2(k):
+    return (k, k) if isinstance(k, int) else tuple(k)
+
+
+def _build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False, device=None):
     """The pack as a model.  ``all_models_compiled``: rolling off for every particle, but the law is
     built with all four rolling models behind the runtime switch (one extra material per model, each
     given one particle, then every particle set back to the rolling-free material): what a scene would
@@ -71,15 +82,15 @@ def _build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=Fa
     from .materials import Material
     from .model import ModelBuilder
 
-    b = ModelBuilder(precision=precision)
+    b = ModelBuilder(precision=precision, device=device)
     g = b.add_material(Material("grain", RHO))
     f = b.add_material(Material("floor", RHO))
     pair, wall = _contact(rolling)
     b.set_contact(g, g, pair)
     b.set_contact(g, f, wall)
     b.add_plane((0, 0, 0), (0, 0, 1), f)
-    L = TILE * k_tiles
-    b.set_domain((0, 0, -0.01), (L, L, float(x[:, 2].max()) + 0.02), periodic=(True, True, False))
+    kx, ky = _k2(k_tiles)
+    b.set_domain((0, 0, -0.01), (TILE * kx, TILE * ky, float(x[:, 2].max()) + 0.02), periodic=(True, True, False))
     if not all_models_compiled:
         b.add_spheres(x, R, g)
         return b.finalize()
@@ -138,7 +149,8 @@ def settled_tile(log=print) -> np.ndarray:
 
 
 def tiled(x, k):
-    off = np.array([(i * TILE, j * TILE, 0.0) for i in range(k) for j in range(k)])
+    kx, ky = _k2(k)
+    off = np.array([(i * TILE, j * TILE, 0.0) for i in range(kx) for j in range(ky)])
     return (x[None, :, :] + off[:, None, :]).reshape(-1, 3)
 
 
@@ -151,18 +163,25 @@ def _time(fn, steps, device):
     return (time.perf_counter() - t0) / steps
 
 
-def measure(x, k, rolling, steps, warm=200, precision="float64") -> dict:
+def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1) -> dict:
     from .kernels.forces import launch_contact_forces
     from .kernels.integrate import launch_integrate
     from .kernels.neighbours import launch_neighbour_update
     from .solver import Solver
 
-    model, state = _build(x, k, rolling, precision)
-    solver = Solver(model, state, dt=DT)
+    model, state = _build(x, k, rolling, precision, device=device)
+    solver = Solver(model, state, dt=DT, threads=threads)
     solver.run(steps=warm)
     wall = solver.run(steps=steps)
     n = model.particle_count
     per_step = wall / steps
+    base = {"n_particles": n, "threads": solver.threads, "precision": precision,
+            "rolling": "epsd" if rolling else "none", "steps": steps, "wall_s": wall,
+            "particle_steps_per_s": n * steps / wall, "contacts_per_particle": float(state.contact_count.numpy().mean()),
+            "bytes_per_particle": model.bytes_per_particle(state) + (state.cell_particles.capacity +
+                                                                     state.cell_count.capacity) / n}
+    if solver.threads > 1:
+        return base | {"kernel_shares": None}  # the shares are measured on the one-thread rows
     law, dev = solver.law, model.device
     m = max(20, min(200, steps // 5))
     t_nb = _time(lambda: launch_neighbour_update(law, model, state), m, dev)
@@ -174,11 +193,7 @@ def measure(x, k, rolling, steps, warm=200, precision="float64") -> dict:
     # launches from Python cost more than the graph replay)
     shares = {k_: v * min(1.0, t_sum / per_step) for k_, v in shares.items()}
     shares["host_overhead"] = max(0.0, 1.0 - t_sum / per_step)
-    cells = state.cell_particles.capacity + state.cell_count.capacity
-    return {"n_particles": n, "threads": 1, "precision": precision, "rolling": "epsd" if rolling else "none",
-            "steps": steps, "wall_s": wall, "particle_steps_per_s": n * steps / wall,
-            "contacts_per_particle": float(state.contact_count.numpy().mean()),
-            "bytes_per_particle": model.bytes_per_particle(state) + cells / n, "kernel_shares": shares}
+    return base | {"kernel_shares": shares}
 
 
 def unused_terms(x1, k=2, steps=200, repeats=7, log=print) -> dict:
@@ -229,12 +244,12 @@ def liggghts_deck(x, k, steps, warm, workdir: Path, rolling=True) -> Path:
     from .scenes.poured_pile import _damping
 
     workdir.mkdir(parents=True, exist_ok=True)
-    L = TILE * k
+    kx, ky = _k2(k)
     m = RHO * 4 / 3 * math.pi * R**3
     cn_pp, cn_w = _damping(E_REST, KN, m / 2), _damping(E_REST, KN, m)
     zhi = float(x[:, 2].max()) + 0.02
     data = ["LIGGGHTS data file: settled pack (rollsim bench speed)", "", f"{len(x)} atoms", "2 atom types", "",
-            f"0 {L:.10g} xlo xhi", f"0 {L:.10g} ylo yhi", f"-0.01 {zhi:.10g} zlo zhi", "", "Atoms", ""]
+            f"0 {TILE * kx:.10g} xlo xhi", f"0 {TILE * ky:.10g} ylo yhi", f"-0.01 {zhi:.10g} zlo zhi", "", "Atoms", ""]
     data += [f"{i + 1} 1 {2 * R:.10g} {RHO:.10g} {p[0]:.10g} {p[1]:.10g} {p[2]:.10g}" for i, p in enumerate(x)]
     (workdir / "pack.data").write_text("\n".join(data) + "\n")
     kt = 2 / 7 * KN
@@ -285,40 +300,56 @@ def check_sizes(sizes, quick=False) -> list[int]:
 
     sizes = sizes or ([1000, 4000] if quick else [1000, 4000, 16000, 64000])
     for n in sizes:
-        k = math.isqrt(max(1, n // TILE_N))
-        if n <= 0 or k * k * TILE_N != n:
-            raise ConfigError("--sizes", n, f"k^2 x {TILE_N} particles (k x k tiles): 1000, 4000, 9000, 16000, ...")
+        if n <= 0 or n % TILE_N:
+            raise ConfigError("--sizes", n, f"a multiple of {TILE_N} (kx x ky tiles of the settled pack): 1000, 4000, "
+                              "32000, ...")
     return sizes
 
 
-def run(out: Path, quick=False, log=print, sizes=None, liggghts=True) -> list[dict]:
+def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=None) -> list[dict]:
+    """The rows: per N, epsd and none on one thread, and epsd on ``threads`` threads (default: every core
+    of the machine) beside LIGGGHTS with ``mpirun -np threads``."""
     from .output import write_json
 
     sizes = check_sizes(sizes, quick)
+    cores = os.cpu_count() or 1
+    threads = cores if threads is None else threads
     steps = 300 if quick else 1000
     x1 = settled_tile(log)
     np.savez(out / "pack.npz", x=x1)
     have_l = liggghts and shutil.which("liggghts") is not None
     rows = []
     for n in sizes:
-        k = math.isqrt(n // TILE_N)
+        k = tiles(n)
         x = tiled(x1, k)
-        for rolling in (True, False):
-            row = measure(x, k, rolling, steps)
+        serial = {}
+        for rolling, nt in [(True, 1), (False, 1)] + ([(True, threads)] if threads > 1 else []):
+            row = measure(x, k, rolling, steps, threads=nt)
             row["liggghts_particle_steps_per_s"] = None
             row["ratio_vs_liggghts"] = None
             if have_l:
-                wd = out / "liggghts" / f"n{n}-{'epsd2' if rolling else 'norolling'}"
-                liggghts_deck(x, k, steps, 200, wd, rolling)
-                lg = run_liggghts(wd)
-                row["liggghts_particle_steps_per_s"] = lg["particle_steps_per_s"]
-                row["ratio_vs_liggghts"] = row["particle_steps_per_s"] / lg["particle_steps_per_s"]
-                row["liggghts_peak_rss_bytes_per_particle"] = lg["peak_rss_kb_children"] * 1024 / n
+                if nt == 1:
+                    wd = out / "liggghts" / f"n{n}-{'epsd2' if rolling else 'norolling'}"
+                    liggghts_deck(x, k, steps, 200, wd, rolling)
+                    lg = run_liggghts(wd)
+                    serial[rolling] = lg
+                    row["liggghts_peak_rss_bytes_per_particle"] = lg["peak_rss_kb_children"] * 1024 / n
+                else:  # the honest many-core comparison: LIGGGHTS with as many MPI processes
+                    wd = out / "liggghts" / f"n{n}-epsd2-np{nt}"
+                    liggghts_deck(x, k, steps, 200, wd, rolling)
+                    lg = run_liggghts(wd, procs=nt)
+                    row["liggghts_np_particle_steps_per_s"] = lg["particle_steps_per_s"]
+                    row["ratio_vs_liggghts_np"] = row["particle_steps_per_s"] / lg["particle_steps_per_s"]
+                row["liggghts_particle_steps_per_s"] = serial[rolling]["particle_steps_per_s"]
+                row["ratio_vs_liggghts"] = row["particle_steps_per_s"] / serial[rolling]["particle_steps_per_s"]
             rows.append(row)
-            log(f"N={n:6d} rolling={row['rolling']:5s}: {row['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s, "
+            log(f"N={n:6d} rolling={row['rolling']:5s} threads={row['threads']}: "
+                f"{row['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s, "
                 f"{row['contacts_per_particle']:.2f} contacts/particle, {row['bytes_per_particle']:.0f} B/particle"
                 + (f", LIGGGHTS {row['liggghts_particle_steps_per_s'] / 1e6:.3f} M, ratio "
-                   f"{row['ratio_vs_liggghts']:.2f}" if row["ratio_vs_liggghts"] else ""))
+                   f"{row['ratio_vs_liggghts']:.2f}" if row["ratio_vs_liggghts"] else "")
+                + (f"; LIGGGHTS -np {row['threads']} {row['liggghts_np_particle_steps_per_s'] / 1e6:.3f} M, ratio "
+                   f"{row['ratio_vs_liggghts_np']:.2f}" if row.get("ratio_vs_liggghts_np") else ""))
     unused = unused_terms(x1, k=1 if quick else 2, steps=100 if quick else 200, repeats=3 if quick else 7, log=log)
     ball = ball_steps_per_s()
     log(f"N=1 (ball, {ball['case']}): {ball['steps_per_s']:.0f} steps/s; hash grid built: {ball['builds_hash_grid']}")
@@ -338,13 +369,21 @@ def _plot(out, rows):
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for roll, style in (("epsd", "-o"), ("none", "--s")):
-        sel = [r for r in rows if r["rolling"] == roll]
+        sel = [r for r in rows if r["rolling"] == roll and r["threads"] == 1]
         ns = [r["n_particles"] for r in sel]
         ax.loglog(ns, [r["wall_s"] / r["steps"] for r in sel], style, label=f"rollsim, rolling {roll}")
         lg = [(r["n_particles"], r["n_particles"] / r["liggghts_particle_steps_per_s"]) for r in sel
               if r["liggghts_particle_steps_per_s"]]
         if lg:
             ax.loglog(*zip(*lg), style, color="grey", label=f"LIGGGHTS 3.8, rolling {'epsd2' if roll == 'epsd' else 'off'}")
+    par = [r for r in rows if r["threads"] > 1]
+    if par:
+        ax.loglog([r["n_particles"] for r in par], [r["wall_s"] / r["steps"] for r in par], "-^", color="C2",
+                  label=f"rollsim, epsd, {par[0]['threads']} threads")
+        lg = [(r["n_particles"], r["n_particles"] / r["liggghts_np_particle_steps_per_s"]) for r in par
+              if r.get("liggghts_np_particle_steps_per_s")]
+        if lg:
+            ax.loglog(*zip(*lg), "-^", color="dimgrey", label=f"LIGGGHTS 3.8, epsd2, mpirun -np {par[0]['threads']}")
     ns = np.array(sorted({r["n_particles"] for r in rows}), dtype=float)
     ref = [r for r in rows if r["rolling"] == "epsd"][0]
     ax.loglog(ns, ref["wall_s"] / ref["steps"] * ns / ns[0], ":", color="k", lw=0.8, label="linear in N")
@@ -352,7 +391,7 @@ def _plot(out, rows):
     ax.set_ylabel("wall time per step [s]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    ax.set_title("settled pack, dt = 1e-5 s, one core")
+    ax.set_title("settled pack, dt = 1e-5 s")
     fig.tight_layout()
     tmp = out / "speed.tmp.png"
     fig.savefig(tmp, dpi=110)
@@ -363,26 +402,38 @@ def _plot(out, rows):
 def _markdown(out, rows, ball, unused, quick, have_l):
     from .output import write_text
 
-    md = ["# Speed", "", f"`rollsim bench speed{' --quick' if quick else ''}` (one core; LIGGGHTS 3.8 serial, side by "
-          "side in the same run" + ("" if have_l else ": not on PATH, skipped") + ")", "",
-          "| N | rolling | rollsim [M particle-steps/s] | LIGGGHTS [M] | ratio ours/LIGGGHTS | contacts/particle | "
-          "bytes/particle (ours) | LIGGGHTS peak RSS/particle | shares: search / forces / integration / host |",
-          "|---|---|---|---|---|---|---|---|---|"]
+    md = ["# Speed", "", f"`rollsim bench speed{' --quick' if quick else ''}` (LIGGGHTS 3.8 side by side in the same "
+          "run" + ("" if have_l else ": not on PATH, skipped") + "; 'LIGGGHTS [M]' is one serial process, the "
+          "ratio is ours / LIGGGHTS serial; a threads > 1 row is also compared with LIGGGHTS under mpirun with "
+          "as many processes)", "",
+          "| N | rolling | threads | rollsim [M particle-steps/s] | LIGGGHTS [M] | ratio ours/LIGGGHTS | "
+          "LIGGGHTS -np T [M] | ratio vs -np T | contacts/particle | bytes/particle (ours) | "
+          "LIGGGHTS peak RSS/particle | shares: search / forces / integration / host |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["kernel_shares"]
+        shares = "-" if s is None else (f"{s['neighbour_search']:.0%} / {s['contact_forces']:.0%} / "
+                                        f"{s['integration']:.0%} / {s['host_overhead']:.0%}")
+        lnp = r.get("liggghts_np_particle_steps_per_s")
+        lnp_txt = "-" if lnp is None else f"{lnp / 1e6:.3f}"
+        rnp = "-" if r.get("ratio_vs_liggghts_np") is None else f"{r['ratio_vs_liggghts_np']:.2f}"
         lg = r["liggghts_particle_steps_per_s"]
         lg_txt = "-" if lg is None else f"{lg / 1e6:.3f}"
         ratio = "-" if r["ratio_vs_liggghts"] is None else f"{r['ratio_vs_liggghts']:.2f}"
         rss = r.get("liggghts_peak_rss_bytes_per_particle")
         rss_txt = "-" if rss is None else f"{rss:.0f}"
-        md.append(f"| {r['n_particles']} | {r['rolling']} | {r['particle_steps_per_s'] / 1e6:.3f} | {lg_txt} | "
-                  f"{ratio} | {r['contacts_per_particle']:.2f} | {r['bytes_per_particle']:.0f} | {rss_txt} | "
-                  f"{s['neighbour_search']:.0%} / {s['contact_forces']:.0%} / {s['integration']:.0%} / "
-                  f"{s['host_overhead']:.0%} |")
+        md.append(f"| {r['n_particles']} | {r['rolling']} | {r['threads']} | {r['particle_steps_per_s'] / 1e6:.3f} | "
+                  f"{lg_txt} | {ratio} | {lnp_txt} | {rnp} | {r['contacts_per_particle']:.2f} | "
+                  f"{r['bytes_per_particle']:.0f} | {rss_txt} | {shares} |")
     md += ["", "Cost of rolling resistance (epsd vs none, same pack): " + ", ".join(
         f"N = {n}: {100 * (a['wall_s'] / b['wall_s'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
-        for a in rows if a["n_particles"] == n and a["rolling"] == "epsd"
+        for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
         for b in rows if b["n_particles"] == n and b["rolling"] == "none") + ".", "",
+        "Threads (epsd): " + (", ".join(
+            f"N = {n}: {b['threads']} threads x{b['particle_steps_per_s'] / a['particle_steps_per_s']:.2f} over one"
+            for n in sorted({r['n_particles'] for r in rows})
+            for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
+            for b in rows if b["n_particles"] == n and b["threads"] > 1) or "one core only") + ".", "",
         f"Unused terms (N = {unused['n_particles']}, rolling off for every contact, {unused['repeats']} interleaved "
         f"rounds of {unused['steps']} steps, medians): the specialised law (no rolling code compiled: the kernel "
         f"one would write without the feature) {unused['specialised_s_per_step'] * 1e3:.3f} ms/step; the same pack "

@@ -1,4 +1,4 @@
-"""Command line: ``rollsim list | show | run | status | render | bench | compare-paper``.
+"""Command line: ``rollsim list | show | run | sweep | status | render | bench | compare-paper``.
 
 Bad input (unknown key, value out of range, a non-empty --out) prints one line
 ``rollsim: error: ...`` naming the parameter and exits with code 2, without a traceback.
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -69,7 +70,7 @@ def _start(mod, cfg, case, out_dir: Path, interval, resume=None, resumed=None, p
     from .errors import OutputError
     from .provenance import provenance
 
-    prov = provenance(cfg, "cpu", COMMAND_LINE)
+    prov = provenance(cfg, os.environ.get("ROLLSIM_DEVICE", "cpu"), COMMAND_LINE)
     meta = {"scene": mod.NAME, "case": case, "config": cfg, "provenance": prov, "resumed": resumed or []}
     ckpt = Checkpointer(out_dir, interval, meta)
     extra = {"provenance": (resume[1]["provenance"] if resume else prov), "resumed": resumed or []}
@@ -133,6 +134,11 @@ def _run_scene(mod, case, config_path, sets, out, overwrite, progress=True, chec
 
 def cmd_run(args) -> int:
     from .registry import get_scene
+
+    if args.threads is not None:
+        if args.threads < 1:
+            raise ConfigError("--threads", args.threads, "an integer >= 1")
+        os.environ["ROLLSIM_THREADS"] = str(args.threads)  # read by every Solver of this process
 
     if args.resume:
         if args.scene or args.case or args.config or args.out or args.overwrite:
@@ -256,6 +262,8 @@ def cmd_bench(args) -> int:
         from .bench_speed import check_sizes
 
         check_sizes(args.sizes, args.quick)
+        if args.threads is not None and args.threads < 1:
+            raise ConfigError("--threads", args.threads, "an integer >= 1")
     out = prepare_out_dir(args.out, args.overwrite)
     command = "rollsim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "rollsim bench"
 
@@ -280,9 +288,81 @@ def cmd_bench(args) -> int:
         return 0
     from .bench_speed import run
 
-    run(out, quick=args.quick, log=log, sizes=args.sizes, liggghts=not args.no_liggghts)
+    run(out, quick=args.quick, log=log, sizes=args.sizes, liggghts=not args.no_liggghts, threads=args.threads)
     print(f"wrote {out / 'speed.md'}, speed.json, speed.png")
     return 0
+
+
+def cmd_sweep(args) -> int:
+    """A parameter sweep on Dask (rollsim/sweep.py); exit 1 if a point failed, 130 if interrupted."""
+    from .params import specs_of
+    from .registry import get_scene
+    from .sweep import PRESETS, define, parse_lists, run
+
+    if args.preset:
+        if args.preset not in PRESETS:
+            raise ConfigError("--preset", args.preset, "one of " + ", ".join(PRESETS))
+        pr = PRESETS[args.preset]
+        if args.grid or args.zip or args.case:
+            raise ConfigError("--preset", args.preset, "without --grid, --zip or --case (the preset defines them; "
+                              "--set adds common settings)")
+        if args.scene not in (None, pr["scene"]):
+            raise ConfigError("SCENE", args.scene, f"'{pr['scene']}' (the scene of preset {args.preset})")
+        mod = get_scene(pr["scene"])
+        defn = define(pr["scene"], pr["case"], pr["grid"], pr["zip"], [*pr["sets"], *args.set], args.preset)
+    else:
+        if not args.scene:
+            raise ConfigError("SCENE", None, "a scene name (see 'rollsim list'), or --preset NAME")
+        mod = get_scene(args.scene)
+        specs = specs_of(mod)
+        grid = parse_lists(args.grid, "--grid", specs)
+        zipped = parse_lists(args.zip, "--zip", specs)
+        both = set(grid) & set(zipped)
+        if both:
+            raise ConfigError("--zip", sorted(both)[0], "a key not also in --grid")
+        if not grid and not zipped:
+            raise ConfigError("--grid", None, "at least one --grid KEY=V1,V2,... (or --zip)")
+        defn = define(mod.NAME, args.case, grid, zipped, args.set)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", args.workers, "an integer >= 1")
+    if args.checkpoint_every:
+        from .checkpoint import parse_interval
+
+        parse_interval(args.checkpoint_every)
+
+    def log(msg):
+        print(msg, flush=True)
+
+    res = run(defn, Path(args.out), workers=args.workers, scheduler=args.scheduler, overwrite=args.overwrite,
+              checkpoint_every=args.checkpoint_every, calibrate=args.calibrate, over=args.over, log=log)
+    rows = res["rows"]
+    failed = [r for r in rows if r["status"] == "failed"]
+    done = [r for r in rows if r["status"] == "done"]
+    print(f"sweep: {len(done)} of {len(rows)} points done, {len(failed)} failed, in {res['wall_time_s']:.0f} s "
+          f"(wall); table {Path(args.out) / 'sweep.csv'}" + "".join(f", {p.name}" for p in res["plots"]))
+    for r in failed:
+        print(f"  {r['id']} failed: {r['error']}")
+    cal = res.get("calibration")
+    if cal:
+        for c in cal["results"]:
+            where = ", ".join(f"{k} = {v}" for k, v in c.items() if k not in (cal["over"], "interval", "reached",
+                                                                               "swept_range", "values"))
+            if c["reached"]:
+                lo, hi = c["interval"]
+                print(f"calibration{(' (' + where + ')') if where else ''}: {cal['quantity']} = {cal['target']:g} at "
+                      f"{cal['over']} = {c[cal['over']]:.4g} (interval {_fmt_opt(lo)} … {_fmt_opt(hi)})")
+            else:
+                print(f"calibration{(' (' + where + ')') if where else ''}: {cal['quantity']} = {cal['target']:g} is "
+                      f"not reached over {cal['over']} in {c['swept_range']}")
+    if res["interrupted"]:
+        print(f"rollsim: sweep interrupted; rerun the same command to continue (finished points are kept)",
+              file=sys.stderr)
+        return 130
+    return 1 if failed else 0
+
+
+def _fmt_opt(v):
+    return "?" if v is None else f"{v:.4g}"
 
 
 def _add_run_args(p, resume=False):
@@ -291,6 +371,8 @@ def _add_run_args(p, resume=False):
     p.add_argument("--config", metavar="FILE.toml", help="parameters from a TOML file")
     p.add_argument("--out", required=not resume, metavar="DIR", help="output directory (new or empty)")
     p.add_argument("--overwrite", action="store_true", help="clear a non-empty --out first")
+    p.add_argument("--threads", type=int, metavar="T", help="CPU threads of the step (default $ROLLSIM_THREADS "
+                   "or 1; the result is bitwise the same)")
     p.add_argument("--checkpoint-every", metavar="T", help="checkpoint interval: simulated seconds ('0.05'), "
                    "steps ('5000steps'), wall-clock minutes ('2min') or 'off' (default 1min)")
     if resume:
@@ -309,6 +391,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", nargs="?")
     _add_run_args(p, resume=True)
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("sweep", help="a parameter sweep, each point a run, in parallel on Dask")
+    p.add_argument("scene", nargs="?")
+    p.add_argument("--case", help="a named case every point starts from")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="a swept key (repeatable: the points are the Cartesian product)")
+    p.add_argument("--zip", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="keys swept together (equal-length lists, one point per position)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting common to every point")
+    p.add_argument("--preset", help="a documented sweep: paper-pile-study")
+    p.add_argument("--out", required=True, metavar="DIR", help="sweep directory (rerun the command to resume)")
+    p.add_argument("--overwrite", action="store_true", help="clear DIR and start again")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--calibrate", metavar="QTY=TARGET", help="interpolate to the swept value giving QTY = TARGET")
+    p.add_argument("--over", metavar="KEY", help="the swept key to calibrate (with --calibrate)")
+    p.add_argument("--checkpoint-every", metavar="T", help="checkpoint interval of each point (default 1min)")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("status", help="is a run directory complete, or where can it resume")
     p.add_argument("dir")
     p.set_defaults(func=cmd_status)
@@ -327,6 +426,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--case", action="append", metavar="NAME", help="stability: run only this case (repeatable)")
     p.add_argument("--sizes", type=int, nargs="+", metavar="N", help="speed: particle counts (default 1k 4k 16k 64k)")
     p.add_argument("--no-liggghts", action="store_true", help="speed: skip the LIGGGHTS side-by-side runs")
+    p.add_argument("--threads", type=int, metavar="T", help="speed: threads of the parallel row (default: the "
+                   "machine's cores; 1: none)")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("compare-paper", help="run every paper case and write the comparison table")
     p.add_argument("--out", default="docs/paper-comparison.md", metavar="FILE.md")
@@ -368,6 +469,8 @@ def scene_main(mod, argv=None) -> int:
     ap = _Parser(prog=Path(mod.__file__).name, description=mod.DESCRIPTION)
     _add_run_args(ap)
     args = ap.parse_args(argv)
+    if args.threads is not None and args.threads >= 1:
+        os.environ["ROLLSIM_THREADS"] = str(args.threads)
     return _guard(_run_scene, mod, args.case, args.config, args.set, args.out, args.overwrite, True,
                   args.checkpoint_every)
 

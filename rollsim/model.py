@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 import warp as wp
@@ -144,7 +145,7 @@ class ModelBuilder:
     >>> b.set_contact(steel, steel, ContactParams(kn=1e5, kt=1e5, cn=5.0, ct=1.0, mu=0.5))
     """
 
-    def __init__(self, *, precision: str = "float64", device: str = "cpu", contact_slots: int | None = None,
+    def __init__(self, *, precision: str = "float64", device: str | None = None, contact_slots: int | None = None,
                  particle_pairs: bool | None = None, normal_tension: bool = False, origin=None):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
         False = particles only meet walls (e.g. many independent balls, one per parameter set).
@@ -156,7 +157,8 @@ class ModelBuilder:
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
-        self.device = device
+        # the device: given, else $ROLLSIM_DEVICE (e.g. cuda:0: every scene and benchmark then runs there), else cpu
+        self.device = device or os.environ.get("ROLLSIM_DEVICE", "cpu")
         self.contact_slots = contact_slots
         self.particle_pairs = particle_pairs
         self.normal_tension = bool(normal_tension)
@@ -330,7 +332,7 @@ class ModelBuilder:
 
         need = estimate_bytes(law, n, k_slots, grid.cell_total, grid.capacity)
         check_memory(need, f"{n} particles with {k_slots} contact slots each and {grid.cell_total} cells of "
-                     f"{grid.capacity} places")
+                     f"{grid.capacity} places", device=self.device)
 
         if self._walls:
             wall_point = np.array([p for p, _, _ in self._walls]) - origin

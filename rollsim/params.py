@@ -201,3 +201,8 @@ def configure(mod, case: str | None = None, config: dict | None = None, sets: li
     if hasattr(mod, "check"):
         mod.check(cfg)
     return cfg
+
+
+def specs_of(mod) -> dict:
+    """key -> Param of a scene."""
+    return {p.key: p for p in mod.PARAMS}

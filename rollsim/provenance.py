@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import platform
 import subprocess
 import sys
@@ -44,5 +45,6 @@ def provenance(cfg: dict, device: str, argv: list[str] | None = None) -> dict:
         "device": device,
         "precision": cfg.get("precision"),
         "seed": cfg.get("seed"),
+        "threads": os.environ.get("ROLLSIM_THREADS", "1"),
         "command_line": list(sys.argv if argv is None else argv),
     }

@@ -43,8 +43,20 @@ def _gib(b: float) -> str:
     return f"{b / 2**30:.3g} GiB"
 
 
-def check_memory(need: int, what: str, param: str = "memory"):
-    avail = available_memory()
+def device_memory(device: str) -> int | None:
+    """Free memory of a CUDA device (Warp), None for the CPU or where unknown."""
+    if not str(device).startswith("cuda"):
+        return None
+    try:
+        import warp as wp
+
+        return int(wp.get_device(device).free_memory)
+    except Exception:  # noqa: BLE001 - unknown: do not refuse
+        return None
+
+
+def check_memory(need: int, what: str, param: str = "memory", device: str = "cpu"):
+    avail = device_memory(device) if str(device).startswith("cuda") else available_memory()
     if avail is not None and need > MEMORY_MARGIN * avail:
         raise ConfigError(param, f"about {_gib(need)} for {what}",
                           f"at most {MEMORY_MARGIN:.0%} of the {_gib(avail)} of memory available now: use fewer "

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import threading
 import time
 
 import numpy as np
@@ -60,12 +62,18 @@ class Solver:
     keep_last_good       keep a device copy of the state at each chunk's start (reported on a blow-up)
     guards       False switches the blow-up guards off (speed, overlap, energy: for tests of the search
                  on deliberately overlapping clouds)
+    threads      CPU threads (default $ROLLSIM_THREADS or 1): with T > 1 the particles are split into T
+                 ranges of equal moving-particle count and T Python threads launch the force and
+                 integration kernels on their own range (``wp.launch`` releases the GIL, so the ranges run
+                 in parallel); the neighbour update stays on one thread, and barriers separate the phases.
+                 Every thread writes only its own particles' rows, so the result is bitwise the one thread's
+                 (``tests/test_threads.py``).  CPU device only.
     """
 
     def __init__(self, model, state, *, dt: float | None = None, dt_fraction: float = DEFAULT_DT_FRACTION,
                  gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
                  max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True,
-                 guards: bool = True):
+                 guards: bool = True, threads: int | None = None):
         self.model = model
         self.state = state
         self.law = model.law
@@ -95,6 +103,17 @@ class Solver:
         self.steps_done = 0
         self.wall_time = 0.0
         self._graphs = {}  # steps per chunk -> captured graph (kept across run() calls)
+        if threads is None:
+            try:
+                threads = int(os.environ.get("ROLLSIM_THREADS", "1"))
+            except ValueError:
+                raise ConfigError("ROLLSIM_THREADS", os.environ.get("ROLLSIM_THREADS"), "an integer >= 1") from None
+        if not (isinstance(threads, int) and threads >= 1):
+            raise ConfigError("threads", threads, "an integer >= 1")
+        if threads > 1 and not str(model.device).startswith("cpu"):
+            threads = 1  # a CUDA device runs every particle in parallel already
+        self.threads = min(threads, max(1, model.particle_count))
+        self._pool = None
         self._preload()
 
     def _preload(self):
@@ -168,7 +187,9 @@ class Solver:
         while done < steps:
             n = min(chunk, steps - done)
             self._keep()
-            if self.use_graph:
+            if self.threads > 1:
+                self._run_threaded(n)
+            elif self.use_graph:
                 if n not in graphs:
                     graphs[n] = self._capture(n)
                 wp.capture_launch(graphs[n])
@@ -192,6 +213,69 @@ class Solver:
         if bar is not None:
             bar.close()
         return dtw
+
+    def _ranges(self) -> list[tuple[int, int]]:
+        """(first, count) per thread: contiguous index ranges with equal numbers of moving particles."""
+        flags = self.state.particle_flags.numpy()
+        moving = ((flags & 1) != 0) & ((flags & 2) == 0)
+        n = len(flags)
+        cum = np.cumsum(moving)
+        total = int(cum[-1]) if n else 0
+        cuts = [0]
+        for t in range(1, self.threads):
+            cuts.append(int(np.searchsorted(cum, total * t / self.threads, side="left")) if total else n * t // self.threads)
+        cuts.append(n)
+        cuts = np.maximum.accumulate(np.clip(cuts, 0, n))
+        return [(int(a), int(b - a)) for a, b in zip(cuts[:-1], cuts[1:])]
+
+    def _run_threaded(self, steps: int):
+        """``steps`` steps with the force and integration launches split over ``self.threads`` threads."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        law, model, state, T = self.law, self.model, self.state, self.threads
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=T - 1, thread_name_prefix="rollsim")
+        ranges = self._ranges()
+        nb = launch_neighbour_update(law, model, state, record=True) if law.pairs else []
+        forces = [launch_contact_forces(law, model, state, self.dt, first=a, count=c, record=True) if c else None
+                  for a, c in ranges]
+        integ = [launch_integrate(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c
+                 else None for a, c in ranges]
+        adv = wp.launch(advance_step, dim=1, inputs=[state.step], device=model.device, record_cmd=True)
+        barrier = threading.Barrier(T)
+        monitors = self.monitors
+
+        def work(t):
+            f, g = forces[t], integ[t]
+            try:
+                for _ in range(steps):
+                    if t == 0:
+                        for c in nb:
+                            c.launch()
+                    barrier.wait()
+                    if f is not None:
+                        f.launch()
+                    barrier.wait()
+                    if g is not None:
+                        g.launch()
+                    barrier.wait()
+                    if t == 0:
+                        adv.launch()
+                        for m in monitors:
+                            m.launch(state, self.dt)
+            except BaseException:
+                barrier.abort()
+                raise
+
+        futures = [self._pool.submit(work, t) for t in range(1, T)]
+        try:
+            work(0)
+        finally:
+            for fut in futures:
+                try:
+                    fut.result()
+                except threading.BrokenBarrierError:
+                    pass  # thread 0 failed first: its exception is the one raised
 
     def check_initial_state(self, max_overlap: float = MAX_INITIAL_OVERLAP):
         """Refuse initial speeds too high for dt and heavy initial overlaps (ConfigError).

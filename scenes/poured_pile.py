@@ -120,7 +120,8 @@ def insertion_sites(cfg: dict) -> int:
 
 def check(cfg: dict):
     """Rules between parameters (each parameter's own range is checked by its declaration): the pour
-    must be able to place its particles and the run must be able to end."""
+    must be able to place its particles inside the domain, and the frames must stay countable.
+    (settle.hold > settle.max_time is allowed: a fixed-duration run reported as not settled.)"""
     from rollsim.errors import ConfigError
 
     rmax = cfg["particles.radius"] * (1.0 + cfg["particles.radius_spread"])
@@ -139,9 +140,6 @@ def check(cfg: dict):
     if cfg["base.kind"] == "rough" and cfg["base.radius"] < 2 * cfg["particles.radius"]:
         raise ConfigError("base.radius", cfg["base.radius"], f">= 2 x particles.radius = "
                           f"{2 * cfg['particles.radius']:.4g} m (room for one base sphere)")
-    if cfg["settle.hold"] > cfg["settle.max_time"]:
-        raise ConfigError("settle.hold", cfg["settle.hold"], f"<= settle.max_time = {cfg['settle.max_time']:g} s "
-                          "(otherwise the pile can never be found settled)")
     fi = cfg["output.frame_interval"]
     if fi > 0:
         frames = (cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi
@@ -268,6 +266,7 @@ class Pour:
     def __init__(self, cfg, solver, first, radii, rng, z_base):
         self.cfg, self.solver, self.first, self.radii, self.rng = cfg, solver, first, radii, rng
         self.inserted = 0
+        self.clamped = 0  # batches poured from below pour.gap because the domain top was reached
         self.z_base = z_base
         self.activate = make_particle_kernels(solver.law)
         self.due = 0.0  # fractional particles owed by the rate
@@ -295,10 +294,13 @@ class Pour:
         active = (flags & 1) != 0
         zb = self.region_bottom(x, v, active & ((flags & 2) == 0))
         rc, hc = cfg["pour.radius"], cfg["pour.height"]
-        if zb + hc > float(self.solver.model.grid.hi_np[2]):
-            raise rs.SimulationError(f"the pile grew higher than expected: the insertion cylinder (top at "
-                                     f"{zb + hc:.3g} m) leaves the domain (top {self.solver.model.grid.hi_np[2]:.3g} m)")
         rmax = float(self.radii.max())
+        top = float(self.solver.model.grid.hi_np[2])  # site centres stay r_max below the cylinder top
+        if zb + hc > top:
+            # the pile grew taller than the domain allows for (a narrow pile of few large particles): pour from
+            # as high as the domain allows instead (sites overlapping the pile are dropped below, as always)
+            zb = top - hc
+            self.clamped += 1
         # candidate sites: a jittered lattice of pitch 2.05 r_max inside the cylinder (no mutual overlaps)
         pitch = 2.05 * rmax
         g = np.arange(-rc + rmax, rc - rmax + 1e-12, pitch)
@@ -368,6 +370,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         loop.update(meta["loop"])
         loop["entries"] = [tuple(e) for e in loop["entries"]]
         pour.inserted, pour.due = int(meta["pour"]["inserted"]), float(meta["pour"]["due"])
+        pour.clamped = int(meta["pour"].get("clamped", 0))
         rng.bit_generator.state = meta["pour"]["rng"]
     bar = None
     if progress:
@@ -400,7 +403,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
             return
         info = {"steps_done": solver.steps_done, "dt": dt,
                 "loop": loop | {"wall_time_s": wall()},
-                "pour": {"inserted": pour.inserted, "due": pour.due, "rng": rng.bit_generator.state},
+                "pour": {"inserted": pour.inserted, "due": pour.due, "clamped": pour.clamped,
+                         "rng": rng.bit_generator.state},
                 "progress": f"{loop['phase']}: {pour.inserted} of {n} inserted, t = {solver.time:.4g} s simulated"}
         checkpoint.write(solver.steps_done, state_arrays(state), info)
 
@@ -445,6 +449,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         "n_in_pile": int(moving.sum()),
         "n_removed": int(state.removed.numpy()[0]),
         "n_base_particles": n_base,
+        "pour_batches_clamped": pour.clamped,
         "pour_time": loop["pour_end"],
         "sim_time": solver.time,
         "steps": solver.steps_done,

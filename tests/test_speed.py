@@ -7,16 +7,21 @@ def test_quick_speed_bench(tmp_path):
     from rollsim.cli import main
 
     out = tmp_path / "speed"
-    assert main(["bench", "speed", "--quick", "--sizes", "1000", "--no-liggghts", "--out", str(out)]) == 0
+    assert main(["bench", "speed", "--quick", "--sizes", "1000", "--threads", "2", "--no-liggghts", "--out", str(out)]) == 0
     rows = json.loads((out / "speed.json").read_text())
     assert {r["rolling"] for r in rows} == {"epsd", "none"}
+    assert sorted(r["threads"] for r in rows) == [1, 1, 2]  # --threads 2: epsd on two threads too
     for r in rows:
-        assert r["n_particles"] == 1000 and r["threads"] == 1 and r["precision"] == "float64"
+        assert r["n_particles"] == 1000 and r["precision"] == "float64"
         assert r["particle_steps_per_s"] > 0 and 2.0 < r["contacts_per_particle"] < 8.0  # a settled pack
         assert r["liggghts_particle_steps_per_s"] is None and r["ratio_vs_liggghts"] is None
-        assert abs(sum(r["kernel_shares"].values()) - 1.0) < 1e-6
+        if r["threads"] == 1:
+            assert abs(sum(r["kernel_shares"].values()) - 1.0) < 1e-6
+    # the threaded row ran the same pack: the same contacts
+    one, two = (next(r for r in rows if r["rolling"] == "epsd" and r["threads"] == t) for t in (1, 2))
+    assert one["contacts_per_particle"] == two["contacts_per_particle"]
     # rolling resistance costs memory (the rolling spring per contact slot)
-    by = {r["rolling"]: r for r in rows}
+    by = {r["rolling"]: r for r in rows if r["threads"] == 1}
     assert by["epsd"]["bytes_per_particle"] > by["none"]["bytes_per_particle"]
     ball = json.loads((out / "ball.json").read_text())
     assert ball["builds_hash_grid"] is False and ball["cells"] == 1

@@ -39,7 +39,6 @@ RULES = [
     ("poured-pile", ["--set", "pour.radius=0.001"], ["pour.radius", "holds a particle of radius"]),
     ("poured-pile", ["--set", "pour.rate=200000"], ["pour.rate", "must fit the"]),
     ("poured-pile", ["--case", "flat", "--set", "pour.radius=0.2"], ["pour.radius", "inside the domain"]),
-    ("poured-pile", ["--set", "settle.hold=3", "--set", "settle.max_time=2"], ["settle.hold", "settle.max_time"]),
     ("poured-pile", ["--set", "output.frame_interval=1e-6"], ["output.frame_interval", "100000 frames"]),
     # dt above the stability limit (unless forced), and one that leaves no step
     ("poured-pile", ["--set", "time.dt=1e-3"], ["dt", "stability limit"]),

@@ -1,0 +1,500 @@
+"""Parameter sweeps on Dask: ``rollsim sweep SCENE --grid KEY=V1,V2 ... --out DIR``.
+
+Points: the Cartesian product of the ``--grid`` lists, times the ``--zip`` lists taken together
+(all of one length: paired values such as a radius and the particle count that keeps the pile
+volume).  Each point is a normal ``rollsim run`` in ``DIR/points/<id>/`` (its own config.toml,
+checkpoints, outputs and summary.json), executed as one Dask task on a worker process with one
+thread (the Warp CPU kernels are single-threaded): a ``distributed.LocalCluster`` with one worker per
+core by default, or the cluster at ``--scheduler ADDRESS`` (its workers must see DIR: a shared file
+system).
+
+Resumable: rerunning the same command finds ``DIR/sweep.json`` (the sweep's definition and the state
+of every point) and runs only what is not finished: a point with a summary.json is never rerun, an
+interrupted point (config.toml, no summary) resumes from its newest checkpoint, a failed point runs
+again.  A failed point (bad value, blow-up) is recorded with its error and the sweep goes on.  Ctrl-C
+cancels the queued tasks, kills the local worker processes (their running points keep their last
+checkpoint), closes the cluster, writes the tables and exits 130; rerun to continue.  (With
+``--scheduler`` the remote workers finish the points they are running; the queued ones are cancelled.)
+
+Results: ``DIR/sweep.csv`` (one row per point: id, every swept key, status, wall time, the scene's
+key numbers, error), ``DIR/<quantity>_vs_<key>.png`` per swept key (one curve per value of the next
+swept key, error bars from the scene's scatter column), ``--calibrate QTY=TARGET --over KEY`` writes
+``DIR/calibration.json`` (KEY where QTY reaches TARGET, by linear interpolation, with the interval
+from QTY +- its scatter), and a preset may write ``DIR/report.md``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+
+# scene -> (key numbers for sweep.csv, (quantity, scatter column, short name) for the plots)
+SCENE_RESULTS = {
+    "poured-pile": (["angle_of_repose_deg", "quadrant_std_deg", "pile_height", "pile_base_radius", "n_in_pile",
+                     "n_removed", "settled", "sim_time", "steps"], ("angle_of_repose_deg", "quadrant_std_deg", "angle")),
+    "ball-on-plate": (["final_velocity", "time_to_pure_rolling", "max_displacement", "final_displacement",
+                       "stop_time", "steps"], ("max_displacement", None, "max_displacement")),
+}
+
+PRESETS = {
+    # the source paper's pile study: angle of repose vs rolling resistance and particle size, at a
+    # similar pile volume (pour.count ~ 1/r^3: 600 spheres of 2 mm, the rough case)
+    "paper-pile-study": {
+        "scene": "poured-pile", "case": "rough",
+        "grid": {"rolling.mu_r": ["0", "0.1", "0.2", "0.3", "0.4"]},
+        "zip": {"particles.radius": ["0.0015", "0.002", "0.003"], "pour.count": ["1422", "600", "178"]},
+        "sets": [],
+        "report": "paper_pile_report",
+        "calibrate": None,
+    },
+}
+
+
+def parse_lists(items: list[str], flag: str, specs: dict) -> dict:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(flag, item, "KEY=V1,V2,... (comma-separated values)")
+        k, text = item.split("=", 1)
+        k = k.strip()
+        if k not in specs:
+            from .params import unknown_key
+
+            raise unknown_key(k, specs)
+        if k in out:
+            raise ConfigError(flag, k, "each key once")
+        vals = [v.strip() for v in text.split(",")]
+        if not vals or any(v == "" for v in vals):
+            raise ConfigError(f"{flag} {k}", text, "one or more comma-separated values")
+        out[k] = vals
+    return out
+
+
+def make_points(grid: dict, zipped: dict) -> list[dict]:
+    """The Cartesian product of the grid lists times the zipped tuples: a list of {key: value text}."""
+    if zipped:
+        lens = {k: len(v) for k, v in zipped.items()}
+        if len(set(lens.values())) != 1:
+            raise ConfigError("--zip", lens, "lists of one length (their values are taken together)")
+    keys = list(grid)
+    combos = list(itertools.product(*[grid[k] for k in keys])) if keys else [()]
+    ztuples = list(zip(*zipped.values())) if zipped else [()]
+    points = []
+    for combo in combos:
+        for zt in ztuples:
+            points.append(dict(zip(keys, combo)) | dict(zip(zipped, zt)))
+    return points
+
+
+def swept_keys(defn: dict) -> list[str]:
+    return list(defn["grid"]) + list(defn["zip"])
+
+
+# ---- one point, on a worker ---------------------------------------------------------------------
+
+def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, checkpoint_every: str | None) -> dict:
+    """Run (or resume) one point into out_dir; never raises: returns status, error, wall time."""
+    from .cli import _resume, _run_scene
+    from .errors import OutputError, SimulationError
+    from .registry import get_scene
+
+    from . import cli
+
+    d = Path(out_dir)
+    t0 = time.perf_counter()
+    log = io.StringIO()
+    # provenance: the equivalent single command
+    cli.COMMAND_LINE = ["rollsim", "run", scene, *(["--case", case] if case else []),
+                        *[a for kv in sets for a in ("--set", kv)], "--out", str(d)]
+    status, error = "done", None
+    try:
+        with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+            if (d / "summary.json").is_file():
+                return {"status": "done", "error": None, "wall_time_s": _summary(d).get("wall_time_s"),
+                        "reused": True}
+            if (d / "config.toml").is_file():
+                _resume(d, [], checkpoint_every)
+            else:
+                _run_scene(get_scene(scene), case, None, sets, d, False, False, checkpoint_every)
+    except ConfigError as exc:
+        status, error = "failed", f"bad input: {exc}"
+    except SimulationError as exc:
+        status, error = "failed", f"simulation stopped: {exc}"
+    except OutputError as exc:
+        status, error = "failed", f"output error: {exc}"
+    except Exception as exc:  # noqa: BLE001 - a point's failure must not stop the sweep
+        status, error = "failed", f"{type(exc).__name__}: {exc}"
+    if d.is_dir():
+        from .output import write_text
+
+        write_text(d / "run.log", log.getvalue())
+    return {"status": status, "error": error, "wall_time_s": time.perf_counter() - t0, "reused": False}
+
+
+def _summary(d: Path) -> dict:
+    try:
+        return json.loads((d / "summary.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+# ---- the sweep, on the client -------------------------------------------------------------------
+
+def _cluster(workers: int | None, scheduler: str | None):
+    from distributed import Client, LocalCluster
+
+    import logging
+
+    # Dask's own log lines (connections closing when a sweep ends or is interrupted) are not the user's
+    # business; errors of a point are reported by the sweep itself
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    if scheduler:
+        return Client(scheduler, timeout="20s"), None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=50)
+    return Client(cluster), cluster
+
+
+def define(scene: str, case, grid, zipped, sets, preset=None) -> dict:
+    return {"scene": scene, "case": case, "grid": grid, "zip": zipped, "sets": list(sets), "preset": preset}
+
+
+def prepare(out: Path, defn: dict, overwrite: bool) -> dict:
+    """Create DIR, or reopen the same sweep in it (its state); refuse a different one."""
+    from .output import prepare_out_dir, write_json
+
+    state_path = out / "sweep.json"
+    if state_path.is_file() and not overwrite:
+        state = json.loads(state_path.read_text())
+        if {k: state.get(k) for k in defn} != defn:
+            raise ConfigError("--out", str(out), "a new directory, or one holding this same sweep (it holds a "
+                              "different one: another --out, or --overwrite)")
+        return state
+    prepare_out_dir(out, overwrite)
+    points = make_points(defn["grid"], defn["zip"])
+    state = defn | {"points": [{"id": f"p{k:03d}", "values": p, "status": "pending", "error": None,
+                                "wall_time_s": None} for k, p in enumerate(points)]}
+    write_json(state_path, state)
+    return state
+
+
+def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False, checkpoint_every=None,
+        calibrate=None, over=None, log=print, progress=True) -> dict:
+    from distributed import as_completed
+
+    from .output import write_json
+    from .params import configure
+    from .registry import get_scene
+
+    mod = get_scene(defn["scene"])
+    specs = {p.key: p for p in mod.PARAMS}
+    if calibrate:
+        qty, target = _parse_calibrate(calibrate, defn, over)
+    configure(mod, defn["case"], None, defn["sets"])  # the common settings must be valid before any point runs
+    make_points(defn["grid"], defn["zip"])  # (and the lists must combine) before DIR is created
+    state = prepare(out, defn, overwrite)
+    (out / "points").mkdir(exist_ok=True)
+    todo = []
+    for p in state["points"]:
+        if (out / "points" / p["id"] / "summary.json").is_file():
+            p["status"] = "done"
+        else:
+            todo.append(p)
+    reused = len(state["points"]) - len(todo)
+    log(f"sweep: {len(state['points'])} points ({reused} finished earlier, {len(todo)} to run)")
+    interrupted = False
+    t_start = time.perf_counter()
+    if todo:
+        client, cluster = _cluster(workers, scheduler)
+        nworkers = len(client.scheduler_info().get("workers", {})) or (workers or 1)
+        # the local worker processes, to stop their running points at once on Ctrl-C (a point's files are
+        # written atomically and its checkpoint survives a kill: the rerun resumes it)
+        pids = list(client.run(os.getpid).values()) if cluster is not None else []
+        futures = {}
+        bar = None
+        try:
+            for p in todo:
+                sets = [*defn["sets"], *[f"{k}={v}" for k, v in p["values"].items()]]
+                fut = client.submit(run_point, defn["scene"], defn["case"], sets, str(out / "points" / p["id"]),
+                                    checkpoint_every, key=f"rollsim-{out.name}-{p['id']}-{time.time_ns()}",
+                                    pure=False)
+                futures[fut] = p
+                p["status"] = "queued"
+            if progress:
+                from tqdm import tqdm
+
+                bar = tqdm(total=len(todo), unit="point", leave=True, file=sys.stderr, mininterval=0.5,
+                           disable=not sys.stderr.isatty())
+            done = failed = 0
+            for fut in as_completed(list(futures)):
+                p = futures[fut]
+                res = fut.result()
+                p.update(status=res["status"], error=res["error"], wall_time_s=res["wall_time_s"])
+                done += res["status"] == "done"
+                failed += res["status"] == "failed"
+                running = min(nworkers, len(todo) - done - failed)
+                write_json(out / "sweep.json", state)
+                msg = (f"{p['id']} {res['status']}" + (f" ({res['error']})" if res["error"] else "") +
+                       f" [{done} done, {running} running, {failed} failed, {len(todo) - done - failed - running} "
+                       f"queued; ETA {_eta(t_start, done + failed, len(todo), nworkers)}]")
+                if bar is not None and not bar.disable:
+                    bar.set_postfix_str(f"done {done} running {running} failed {failed}")
+                    bar.update(1)
+                else:
+                    log(msg)
+        except KeyboardInterrupt:
+            interrupted = True
+            for fut, p in futures.items():
+                if p["status"] == "queued":
+                    p["status"] = "interrupted"
+                    fut.cancel()
+            import signal
+
+            for pid in pids:
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+        finally:
+            if bar is not None:
+                bar.close()
+            with contextlib.suppress(Exception):
+                client.close(timeout=10)
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close(timeout=10)
+    wall = time.perf_counter() - t_start
+    state["wall_time_s"] = wall  # this invocation
+    state["wall_time_total_s"] = state.get("wall_time_total_s", 0.0) + wall  # every invocation of this sweep
+    write_json(out / "sweep.json", state)
+    rows = write_table(out, state, mod)
+    plots = write_plots(out, state, rows)
+    result = {"rows": rows, "plots": plots, "wall_time_s": wall, "interrupted": interrupted, "reused": reused}
+    if calibrate and not interrupted:
+        result["calibration"] = calibrate_over(rows, qty, target, over, defn, SCENE_RESULTS[defn["scene"]][1][1])
+        write_json(out / "calibration.json", result["calibration"])
+    if defn.get("preset") and PRESETS[defn["preset"]].get("report") and not interrupted:
+        from .output import write_text
+
+        write_text(out / "report.md", globals()[PRESETS[defn["preset"]]["report"]](rows, state,
+                                                                                    state["wall_time_total_s"]))
+    return result
+
+
+def _eta(t0, finished, total, nworkers):
+    if finished == 0:
+        return "?"
+    left = (time.perf_counter() - t0) / finished * (total - finished)
+    return f"{left / 60:.1f} min"
+
+
+def write_table(out: Path, state: dict, mod) -> list[dict]:
+    """DIR/sweep.csv: one row per point."""
+    from .output import write_text
+
+    keys = swept_keys(state)
+    results = SCENE_RESULTS.get(state["scene"], ([], None))[0]
+    rows = []
+    for p in state["points"]:
+        s = _summary(out / "points" / p["id"]) if p["status"] == "done" else {}
+        row = {"id": p["id"], **{k: p["values"][k] for k in keys}, "status": p["status"],
+               "wall_time_s": s.get("wall_time_s", p.get("wall_time_s"))}
+        for r in results:
+            row[r] = s.get(r)
+        row["error"] = p.get("error") or ""
+        rows.append(row)
+    cols = list(rows[0]) if rows else ["id"]
+
+    def cell(v):
+        if v is None:
+            return ""
+        if isinstance(v, float):
+            return repr(v)  # the shortest text that reads back as the same float
+        text = str(v)
+        return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\n') else text
+
+    write_text(out / "sweep.csv", "\n".join([",".join(cols)] + [",".join(cell(r[c]) for c in cols) for r in rows])
+               + "\n")
+    return rows
+
+
+def _num(v):
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return x
+
+
+def write_plots(out: Path, state: dict, rows: list[dict]) -> list[Path]:
+    """<quantity>_vs_<key>.png for each swept key: one curve per value of the next swept key."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .output import atomic_path
+
+    spec = SCENE_RESULTS.get(state["scene"])
+    if spec is None:
+        return []
+    qty, err, short = spec[1]
+    keys = swept_keys(state)
+    done = [r for r in rows if r["status"] == "done" and math.isfinite(_num(r.get(qty)))]
+    paths = []
+    for key in list(state["grid"]) + list(state["zip"])[:1]:  # zipped keys move together: plot the first
+        other = next((k for k in keys if k != key and not (k in state["zip"] and key in state["zip"])), None)
+        fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=110)
+        groups = sorted({r[other] for r in done}, key=_num) if other else [None]
+        for g in groups:
+            sel = sorted([r for r in done if other is None or r[other] == g], key=lambda r: _num(r[key]))
+            if not sel:
+                continue
+            xs = [_num(r[key]) for r in sel]
+            ys = [_num(r[qty]) for r in sel]
+            es = [_num(r.get(err)) if err else 0.0 for r in sel]
+            ax.errorbar(xs, ys, yerr=es if err else None, marker="o", capsize=3,
+                        label=f"{other} = {g}" if other else None)
+        ax.set_xlabel(key)
+        ax.set_ylabel(qty + (f" (error bars: {err})" if err else ""))
+        ax.grid(alpha=0.3)
+        if other and groups:
+            ax.legend(fontsize=8)
+        ax.set_title(f"{state['scene']} sweep: {len(done)} of {len(rows)} points done")
+        fig.tight_layout()
+        path = out / f"{short}_vs_{key}.png"
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png")
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def _parse_calibrate(text: str, defn: dict, over: str | None):
+    if "=" not in text:
+        raise ConfigError("--calibrate", text, "QUANTITY=TARGET, e.g. angle_of_repose_deg=32")
+    qty, t = text.split("=", 1)
+    try:
+        target = float(t)
+    except ValueError:
+        raise ConfigError("--calibrate", text, "a numeric target after '='") from None
+    if not math.isfinite(target):
+        raise ConfigError("--calibrate", text, "a finite target")
+    results = SCENE_RESULTS[defn["scene"]][0]
+    if qty not in results:
+        raise ConfigError("--calibrate", qty, "one of " + ", ".join(results))
+    if over is None or over not in swept_keys(defn):
+        raise ConfigError("--over", over, "one of the swept keys: " + ", ".join(swept_keys(defn)))
+    return qty, target
+
+
+def _crossing(xs, ys, target):
+    """First x where the piecewise-linear y(x) reaches target (None if it does not)."""
+    for k in range(len(xs) - 1):
+        y0, y1 = ys[k] - target, ys[k + 1] - target
+        if y0 == 0:
+            return xs[k]
+        if y0 * y1 < 0:
+            return xs[k] + (xs[k + 1] - xs[k]) * y0 / (y0 - y1)
+    if len(ys) and ys[-1] == target:
+        return xs[-1]
+    return None
+
+
+def calibrate_over(rows, qty, target, over, defn, err=None) -> dict:
+    """Interpolate qty(over) to the target, per combination of the other swept keys; the interval is
+    where qty -+ scatter reaches the target."""
+    others = [k for k in swept_keys(defn) if k != over and not (k in defn["zip"] and over in defn["zip"])]
+    done = [r for r in rows if r["status"] == "done" and math.isfinite(_num(r.get(qty)))]
+    groups = {}
+    for r in done:
+        groups.setdefault(tuple(r[k] for k in others), []).append(r)
+    out = []
+    for g, sel in sorted(groups.items()):
+        sel = sorted(sel, key=lambda r: _num(r[over]))
+        xs = [_num(r[over]) for r in sel]
+        ys = [_num(r[qty]) for r in sel]
+        es = [(_num(r.get(err)) if err and math.isfinite(_num(r.get(err))) else 0.0) for r in sel]
+        best = _crossing(xs, ys, target)
+        lo = _crossing(xs, [y + e for y, e in zip(ys, es)], target)
+        hi = _crossing(xs, [y - e for y, e in zip(ys, es)], target)
+        out.append({**dict(zip(others, g)), over: best, "interval": [lo, hi],
+                    "reached": best is not None, "swept_range": [min(xs), max(xs)] if xs else None,
+                    "values": list(zip(xs, ys, es))})
+    return {"quantity": qty, "target": target, "over": over, "results": out}
+
+
+# ---- the paper study's report -------------------------------------------------------------------
+
+def paper_pile_report(rows, state, wall) -> str:
+    """report.md of the paper-pile-study preset: do the paper's two conclusions hold, from the numbers."""
+    done = [r for r in rows if r["status"] == "done" and math.isfinite(_num(r["angle_of_repose_deg"]))]
+    mus = sorted({r["rolling.mu_r"] for r in rows}, key=_num)
+    radii = sorted({r["particles.radius"] for r in rows}, key=_num)
+    table = {(r["rolling.mu_r"], r["particles.radius"]): r for r in done}
+    md = ["# Paper pile study: angle of repose vs rolling resistance and particle size", "",
+          f"`rollsim sweep poured-pile --preset paper-pile-study` ({len(done)} of {len(rows)} points done; "
+          f"sweep wall time {wall:.0f} s over every invocation, the points' own wall times add up to "
+          f"{sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, epsd rolling resistance, pour.count ~ 1/r^3 "
+          "for a similar pile volume).", "",
+          "| mu_r | " + " | ".join(f"r = {_num(r) * 1e3:g} mm" for r in radii) + " |",
+          "|---|" + "---|" * len(radii)]
+    for m in mus:
+        cells = []
+        for rad in radii:
+            r = table.get((m, rad))
+            cells.append("failed" if r is None else f"{_num(r['angle_of_repose_deg']):.1f} ± "
+                         f"{_num(r['quadrant_std_deg']):.1f}°")
+        md.append(f"| {m} | " + " | ".join(cells) + " |")
+    # conclusion 1: rolling resistance steepens the pile (slope of angle vs mu_r per radius, and the rise)
+    rises, slopes, monotone = [], [], []
+    for rad in radii:
+        pts = [(_num(m), _num(table[(m, rad)]["angle_of_repose_deg"])) for m in mus if (m, rad) in table]
+        if len(pts) >= 2:
+            x, y = np.array(pts).T
+            slopes.append(float(np.polyfit(x, y, 1)[0]))
+            rises.append(float(y[-1] - y[0]))
+            monotone.append(bool(np.all(np.diff(y) > -2.0)))  # allowing the ~2 deg scatter of one pile
+    # conclusion 2: size effect (range over radii at fixed mu_r) vs mu_r effect (range over mu_r at fixed r)
+    size_ranges = []
+    for m in mus:
+        a = [_num(table[(m, rad)]["angle_of_repose_deg"]) for rad in radii if (m, rad) in table]
+        if len(a) >= 2:
+            size_ranges.append(max(a) - min(a))
+    mu_ranges = []
+    for rad in radii:
+        a = [_num(table[(m, rad)]["angle_of_repose_deg"]) for m in mus if (m, rad) in table]
+        if len(a) >= 2:
+            mu_ranges.append(max(a) - min(a))
+    scatter = float(np.mean([_num(r["quadrant_std_deg"]) for r in done])) if done else math.nan
+    md += ["", "## Conclusion 1: raising rolling resistance lets a pile form and steepens it", ""]
+    if slopes:
+        holds1 = all(s > 0 for s in slopes) and all(rises[k] > 2 * scatter for k in range(len(rises)))
+        md += [f"Slope of the angle against mu_r (least squares, per radius): "
+               + ", ".join(f"{s:.1f}°" for s in slopes) + " per unit mu_r; rise from mu_r = "
+               f"{mus[0]} to {mus[-1]}: " + ", ".join(f"{x:.1f}°" for x in rises) +
+               f" (mean quadrant scatter {scatter:.1f}°); rising at every step within 2°: "
+               + ", ".join("yes" if m else "no" for m in monotone) + ".", "",
+               f"**{'Holds' if holds1 else 'Does not hold'}** (criterion: a positive slope for every radius and a "
+               "rise larger than twice the scatter)."]
+    md += ["", "## Conclusion 2: particle size has limited influence on the angle", ""]
+    if size_ranges and mu_ranges:
+        s_eff, m_eff = float(np.mean(size_ranges)), float(np.mean(mu_ranges))
+        holds2 = s_eff < 0.5 * m_eff
+        md += [f"Size effect (range of the angle over r = "
+               + ", ".join(f"{_num(r) * 1e3:g}" for r in radii) + f" mm at fixed mu_r, mean over mu_r): {s_eff:.1f}°; "
+               f"mu_r effect (range over mu_r = {mus[0]} … {mus[-1]} at fixed r, mean over r): {m_eff:.1f}°; "
+               f"ratio {(s_eff / m_eff if m_eff > 0 else math.inf):.2f}.", "",
+               f"**{'Holds' if holds2 else 'Does not hold'}** (criterion: the size effect is less than half the "
+               "mu_r effect)."]
+    return "\n".join(md) + "\n"

@@ -1,0 +1,50 @@
+"""Several CPU threads give bitwise the one-thread result (each thread writes only its particles' rows)."""
+
+import numpy as np
+import pytest
+
+from rollsim.bench_speed import DT, _build, settled_tile, tiled
+from rollsim.params import resolve
+from rollsim.scenes import poured_pile as pp
+from rollsim.solver import Solver
+
+FIELDS = ("particle_x", "particle_v", "particle_omega", "particle_q", "contact_id", "contact_shear", "contact_roll")
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_threads_are_bitwise_one_thread_on_the_settled_pack(threads):
+    x = tiled(settled_tile(), (2, 1))
+    states = []
+    for t in (1, threads):
+        model, state = _build(x, (2, 1))
+        solver = Solver(model, state, dt=DT, threads=t)
+        assert solver.threads == t
+        solver.run(steps=300)
+        states.append(state.numpy())
+    for f in FIELDS:
+        np.testing.assert_array_equal(states[0][f], states[1][f], err_msg=f)
+
+
+def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch):
+    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=80", "base.radius=0.02", "settle.max_time=0.02",
+                                                      "output.frame_interval=0"])
+    out = []
+    for t in ("1", "2"):
+        monkeypatch.setenv("ROLLSIM_THREADS", t)
+        summary, _, solver = pp.simulate(cfg)
+        assert solver.threads == int(t)
+        out.append((summary, solver.state.numpy()))
+    for f in FIELDS:
+        np.testing.assert_array_equal(out[0][1][f], out[1][1][f], err_msg=f)
+    assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
+
+
+def test_bad_thread_counts_are_refused(monkeypatch):
+    from rollsim.errors import ConfigError
+
+    model, state = _build(tiled(settled_tile(), 1), 1)
+    with pytest.raises(ConfigError, match="threads"):
+        Solver(model, state, dt=DT, threads=0)
+    monkeypatch.setenv("ROLLSIM_THREADS", "many")
+    with pytest.raises(ConfigError, match="ROLLSIM_THREADS"):
+        Solver(model, state, dt=DT)
