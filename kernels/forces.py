@@ -81,10 +81,12 @@ def make_force_kernel(law: ContactLaw):
 
     @wp.func
     def find_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int):
+        """The first slot of row i holding ``key`` (-1: none); stops at the first match."""
         found = int(-1)
         for k in range(k_max):
-            if found < 0 and contact_id[i, k] == key:
+            if contact_id[i, k] == key:
                 found = k
+                break
         return found
 
     @wp.func
