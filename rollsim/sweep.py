@@ -125,8 +125,8 @@ def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, check
                         "reused": True}
             if (d / "config.toml").is_file():
                 _resume(d, [], checkpoint_every)
-            else:
-                _run_scene(get_scene(scene), case, None, sets, d, False, False, checkpoint_every)
+            else:  # new, or killed before its config.toml was written: the directory is this point's own
+                _run_scene(get_scene(scene), case, None, sets, d, d.exists(), False, checkpoint_every)
     except ConfigError as exc:
         status, error = "failed", f"bad input: {exc}"
     except SimulationError as exc:

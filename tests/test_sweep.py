@@ -30,8 +30,10 @@ def test_two_by_two_sweep_on_two_local_workers_resumes_after_ctrl_c(tmp_path):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "rollsim.cli", "sweep", "poured-pile", *GRID, *TINY, "--workers", "2",
            "--checkpoint-every", "500steps", "--out", str(out)]
+    cmd = [c if c != "settle.max_time=0.15" else "settle.max_time=0.6" for c in cmd]  # points of a few seconds
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.time()
+
     def midway():  # points that have a checkpoint but no summary yet
         return [d for d in out.glob("points/p*") if list(d.glob("checkpoints/ckpt-*")) and
                 not (d / "summary.json").exists()]
@@ -39,7 +41,8 @@ def test_two_by_two_sweep_on_two_local_workers_resumes_after_ctrl_c(tmp_path):
     while time.time() - t0 < 300:  # Ctrl-C once a point has finished and another is part-way
         if list(out.glob("points/*/summary.json")) and midway() or proc.poll() is not None:
             break
-        time.sleep(0.05)
+        time.sleep(0.02)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     so, se = proc.communicate(timeout=120)
     assert proc.returncode == 130, so + se
