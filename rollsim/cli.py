@@ -166,7 +166,6 @@ def _resume(d: Path, sets, checkpoint_every) -> int:
     from .checkpoint import DEFAULT_INTERVAL, latest, parse_interval
     from .output import write_text
     from .params import configure, to_toml
-    from .provenance import provenance
     from .registry import get_scene
 
     stored = _run_dir(d)
@@ -355,7 +354,7 @@ def cmd_sweep(args) -> int:
                 print(f"calibration{(' (' + where + ')') if where else ''}: {cal['quantity']} = {cal['target']:g} is "
                       f"not reached over {cal['over']} in {c['swept_range']}")
     if res["interrupted"]:
-        print(f"rollsim: sweep interrupted; rerun the same command to continue (finished points are kept)",
+        print("rollsim: sweep interrupted; rerun the same command to continue (finished points are kept)",
               file=sys.stderr)
         return 130
     return 1 if failed else 0

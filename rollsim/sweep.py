@@ -199,7 +199,6 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     from .registry import get_scene
 
     mod = get_scene(defn["scene"])
-    specs = {p.key: p for p in mod.PARAMS}
     if calibrate:
         qty, target = _parse_calibrate(calibrate, defn, over)
     configure(mod, defn["case"], None, defn["sets"])  # the common settings must be valid before any point runs
@@ -480,7 +479,7 @@ def paper_pile_report(rows, state, wall) -> str:
     md += ["", "## Conclusion 1: raising rolling resistance lets a pile form and steepens it", ""]
     if slopes:
         holds1 = all(s > 0 for s in slopes) and all(rises[k] > 2 * scatter for k in range(len(rises)))
-        md += [f"Slope of the angle against mu_r (least squares, per radius): "
+        md += ["Slope of the angle against mu_r (least squares, per radius): "
                + ", ".join(f"{s:.1f}°" for s in slopes) + " per unit mu_r; rise from mu_r = "
                f"{mus[0]} to {mus[-1]}: " + ", ".join(f"{x:.1f}°" for x in rises) +
                f" (mean quadrant scatter {scatter:.1f}°); rising at every step within 2°: "
@@ -491,7 +490,7 @@ def paper_pile_report(rows, state, wall) -> str:
     if size_ranges and mu_ranges:
         s_eff, m_eff = float(np.mean(size_ranges)), float(np.mean(mu_ranges))
         holds2 = s_eff < 0.5 * m_eff
-        md += [f"Size effect (range of the angle over r = "
+        md += ["Size effect (range of the angle over r = "
                + ", ".join(f"{_num(r) * 1e3:g}" for r in radii) + f" mm at fixed mu_r, mean over mu_r): {s_eff:.1f}°; "
                f"mu_r effect (range over mu_r = {mus[0]} … {mus[-1]} at fixed r, mean over r): {m_eff:.1f}°; "
                f"ratio {(s_eff / m_eff if m_eff > 0 else math.inf):.2f}.", "",
