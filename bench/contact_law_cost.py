@@ -17,8 +17,7 @@ import numpy as np
 import warp as wp
 
 import rollsim as rs
-from rollsim.kernels.forces import launch_contact_forces
-from rollsim.kernels.integrate import launch_integrate
+from rollsim.kernels.forces import launch_step
 
 R = 0.002
 
@@ -47,12 +46,11 @@ def build(rolling_by_material, n, precision="float64"):
 def time_steps(model, state, steps, dt=1e-5):
     law = model.law
     g = model.vec3(0.0, 0.0, -9.81)
-    launch_contact_forces(law, model, state, dt)  # warm-up (compile/load)
+    launch_step(law, model, state, g, dt)  # warm-up (compile/load)
     wp.synchronize()
     t = time.perf_counter()
     for _ in range(steps):
-        launch_contact_forces(law, model, state, dt)
-        launch_integrate(law, model, state, g, dt)
+        launch_step(law, model, state, g, dt)  # forces and integration: one fused kernel without pairs
     wp.synchronize()
     return time.perf_counter() - t
 

@@ -1,72 +1,60 @@
-"""Time per kernel of one step on a settled pile: where the time goes (neighbour update vs forces).
+"""Time per kernel of one step: where the time goes (neighbour search, the two force passes,
+integration), on a settled pile or on the speed benchmark's pack.
 
-    python bench/step_profile.py [--case rough] [--set KEY=VALUE ...] [--steps 200]
+    python bench/step_profile.py --pack 4000 [--threads 1] [--reps 100]
+    python bench/step_profile.py --case rough [--set KEY=VALUE ...] [--reps 100]
 
-Pours and settles the preset, then replays each launcher of the step alone from a captured
-graph (`steps` times) and prints microseconds per step and the share of each.
+``--pack N``: the settled periodic pack of ``rollsim bench speed`` (N a multiple of 1000), run 200
+steps; ``--case``: pours and settles the poured-pile preset.  Then each launch of the step is timed
+alone (``rollsim.bench_speed.kernel_profile``) and printed in ns per particle, beside the whole step.
 """
 
 import argparse
-import time
 
 import numpy as np
-import warp as wp
 
-from rollsim.kernels.forces import launch_contact_forces
-from rollsim.kernels.integrate import launch_integrate
-from rollsim.kernels.monitor import advance_step
-from rollsim.kernels.neighbours import clear_cells, make_grid_kernels, sort_cells
-from rollsim.params import resolve
-from rollsim.scenes import poured_pile as pp
-
-
-def timed(fn, steps):
-    fn()
-    wp.synchronize()
-    with wp.ScopedCapture() as cap:
-        for _ in range(steps):
-            fn()
-    t = time.perf_counter()
-    wp.capture_launch(cap.graph)
-    wp.synchronize()
-    return (time.perf_counter() - t) / steps * 1e6
+from rollsim import bench_speed as bs
 
 
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--pack", type=int, default=None)
     ap.add_argument("--case", default="rough")
     ap.add_argument("--set", action="append", default=[])
-    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--reps", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=1000)
     a = ap.parse_args()
-    cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + ["output.frame_interval=0", "output.render=false"])
-    summary, _, solver = pp.simulate(cfg)
-    m, s, law, g = solver.model, solver.state, solver.law, solver.model.grid
-    remove, bin_ = make_grid_kernels(law)
-    parts = {
-        "remove outside": lambda: wp.launch(remove, m.particle_count, inputs=[g.lo, g.hi, g.length, s.particle_x,
-                                                                            s.particle_flags, s.contact_id, s.removed]),
-        "clear cells": lambda: wp.launch(clear_cells, g.cell_total, inputs=[s.cell_count]),
-        "bin": lambda: (wp.launch(clear_cells, g.cell_total, inputs=[s.cell_count]),
-                        wp.launch(bin_, m.particle_count, inputs=[g.lo, g.inv_h, g.dims, s.particle_x,
-                                                                  s.particle_flags, s.cell_count, s.cell_particles,
-                                                                  s.overflow])),
-        "sort cells": lambda: wp.launch(sort_cells, g.cell_total, inputs=[s.cell_count, s.cell_particles]),
-        "contact forces": lambda: launch_contact_forces(law, m, s, solver.dt),
-        "integration": lambda: launch_integrate(law, m, s, solver.gravity, solver.dt),
-        "step counter": lambda: wp.launch(advance_step, 1, inputs=[s.step]),
-    }
-    us = {k: timed(f, a.steps) for k, f in parts.items()}
-    us["bin"] -= us["clear cells"]  # measured together so that the cell counts stay valid
-    full = timed(solver.step, a.steps)
-    flags = s.particle_flags.numpy()
+    from rollsim.solver import Solver
+
+    if a.pack:
+        k = bs.tiles(bs.check_sizes([a.pack])[0])
+        model, state = bs._build(bs.tiled(bs.settled_tile(), k), k)
+        solver = Solver(model, state, dt=bs.DT)
+        solver.run(steps=200)
+        label = f"pack N={a.pack}"
+    else:
+        from rollsim.params import resolve
+        from rollsim.scenes import poured_pile as pp
+
+        cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + ["output.frame_interval=0", "output.render=false"])
+        _, _, solver = pp.simulate(cfg)
+        model, state = solver.model, solver.state
+        label = f"pile {a.case}"
+    wall = solver.run(steps=a.steps)
+    n = model.particle_count
+    flags = state.particle_flags.numpy()
     moving = int(np.count_nonzero((flags & 3) == 1))
-    print(f"{a.case}: {m.particle_count} particles ({moving} moving, {summary['n_base_particles']} fixed), "
-          f"{g.cell_total} cells of {g.h * 1e3:.2f} mm (capacity {g.capacity}), {m.contact_slots} contact slots, "
-          f"{summary['mean_contacts_per_particle']:.2f} contacts per moving particle")
-    total = sum(us.values())
-    for k, v in us.items():
-        print(f"  {k:16s} {v:9.1f} us/step  {v / total:6.1%}")
-    print(f"  whole step       {full:9.1f} us/step  ({moving / full:.2f} M moving particle-steps/s)")
+    prof = bs.kernel_profile(solver, a.reps)
+    g = model.grid
+    print(f"{label}: {n} particles ({moving} moving), {g.cell_total} cells of {np.round(g.h * 1e3, 2)} mm, "
+          f"rows of {model.contact_slots}, skin {model.skin * 1e3:.2f} mm, "
+          f"{float(state.contact_count.numpy()[(flags & 3) == 1].mean()):.2f} contacts per moving particle, "
+          f"{1000 * prof.get('rebuild_rate', 0):.1f} rebuilds per 1000 steps")
+    for key, v in prof.items():
+        if key != "rebuild_rate":
+            print(f"  {key:14s} {v * 1e9 / n:8.1f} ns/particle")
+    print(f"  whole step     {wall / a.steps * 1e9 / n:8.1f} ns/particle ({n * a.steps / wall / 1e6:.3f} M particle-steps/s,"
+          f" {a.steps} steps)")
 
 
 if __name__ == "__main__":

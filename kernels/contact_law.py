@@ -140,14 +140,15 @@ def make_contact_law(law: ContactLaw):
     def project_tangent(s: vec3, n: vec3):
         """Rotate a history vector into the current tangent plane, keeping its length.
 
-        s' = (s - (s.n) n) |s| / |s - (s.n) n|   (LIGGGHTS ``tangential history``; Luding 2008).
+        s' = (s - (s.n) n) |s| / |s - (s.n) n|   (LIGGGHTS ``tangential history``; Luding 2008),
+        evaluated as st sqrt(|s|^2 / |st|^2) (one square root; zero when st is).
         """
         st = s - wp.dot(s, n) * n
-        lt = wp.length(st)
-        out = vec3(ft(0.0), ft(0.0), ft(0.0))
-        if lt > ft(0.0):
-            out = st * (wp.length(s) / lt)
-        return out
+        lt2 = wp.dot(st, st)
+        scale = ft(0.0)
+        if lt2 > ft(0.0):
+            scale = wp.sqrt(wp.dot(s, s) / lt2)
+        return st * scale
 
     @wp.func
     def normal_linear(d: ft, vn: ft, kn: ft, cn: ft):
@@ -171,17 +172,23 @@ def make_contact_law(law: ContactLaw):
         carries only the Coulomb force; the dashpot is inactive while sliding, as in
         LIGGGHTS, but unlike LIGGGHTS the stick test includes the dashpot, so
         |F_t| <= mu F_n always holds).  Returns (F_t on i, new s).
+
+        The branch sets scalar factors only (F_t <- c F_t, s <- keep s + take F_t): a vector assigned
+        under a condition costs a select per component in the generated code.
         """
         s1 = project_tangent(s, n) + vt * dt
         f = -kt * s1 - ct * vt
         fmax = mu * fn
-        mag = wp.length(f)
-        if mag > fmax:
-            if mag > ft(0.0):
-                f = f * (fmax / mag)
+        mag2 = wp.dot(f, f)
+        c = ft(1.0)
+        keep = ft(1.0)
+        take = ft(0.0)
+        if mag2 > fmax * fmax:  # |F_t| > mu F_n (the square root only for a sliding contact)
+            c = fmax / wp.sqrt(mag2)
             if kt > ft(0.0):
-                s1 = -f / kt
-        return f, s1
+                keep = ft(0.0)
+                take = -c / kt  # s = -c F_t / k_t: the spring exactly at the limit
+        return f * c, s1 * keep + f * take
 
     @wp.func
     def rolling_cdt(w_roll: vec3, m_max: ft):
@@ -190,11 +197,11 @@ def make_contact_law(law: ContactLaw):
         M = -M_max w_roll/|w_roll|,  M_max = mu_r R* F_n.  No static equilibrium:
         after the stop the torque flips with w_roll every step (a known defect).
         """
-        mag = wp.length(w_roll)
-        m = vec3(ft(0.0), ft(0.0), ft(0.0))
-        if mag > ft(0.0):
-            m = w_roll * (-m_max / mag)
-        return m
+        mag2 = wp.dot(w_roll, w_roll)
+        c = ft(0.0)
+        if mag2 > ft(0.0):
+            c = -m_max / wp.sqrt(mag2)
+        return w_roll * c
 
     @wp.func
     def rolling_viscous(w_roll: vec3, c_r: ft, m_max: ft):
@@ -203,10 +210,11 @@ def make_contact_law(law: ContactLaw):
         M = -c_r w_roll, scaled to |M| = M_max = mu_r R* F_n when larger.
         """
         m = -c_r * w_roll
-        mag = wp.length(m)
-        if mag > m_max:
-            m = m * (m_max / mag)
-        return m
+        mag2 = wp.dot(m, m)
+        c = ft(1.0)
+        if mag2 > m_max * m_max:
+            c = m_max / wp.sqrt(mag2)
+        return m * c
 
     @wp.func
     def rolling_epsd(r: vec3, n: vec3, w_roll: vec3, dt: ft, k_r: ft, c_r: ft, m_max: ft):
@@ -220,14 +228,13 @@ def make_contact_law(law: ContactLaw):
         """
         r1 = project_tangent(r, n) + w_roll * dt
         mk = -k_r * r1
-        mag = wp.length(mk)
-        m = mk
-        if mag > m_max:
-            m = mk * (m_max / mag)
-            r1 = -m / k_r
-        else:
-            m = mk - c_r * w_roll
-        return m, r1
+        mag2 = wp.dot(mk, mk)
+        c = ft(1.0)
+        damp = c_r
+        if mag2 > m_max * m_max:
+            c = m_max / wp.sqrt(mag2)  # plastic: M = c M_k, r = -M / k_r = c r
+            damp = ft(0.0)
+        return mk * c - damp * w_roll, r1 * c
 
     @wp.func
     def rolling_paper(r: vec3, n: vec3, w_roll: vec3, dt: ft, k_r: ft, c_r: ft, m_max: ft):
@@ -241,12 +248,16 @@ def make_contact_law(law: ContactLaw):
         """
         r1 = project_tangent(r, n) + w_roll * dt
         m = -k_r * r1 - c_r * w_roll
-        mag = wp.length(m)
-        if mag > m_max:
-            m = m * (m_max / mag)
+        mag2 = wp.dot(m, m)
+        c = ft(1.0)
+        keep = ft(1.0)
+        take = ft(0.0)
+        if mag2 > m_max * m_max:
+            c = m_max / wp.sqrt(mag2)
             if k_r > ft(0.0):
-                r1 = -m / k_r
-        return m, r1
+                keep = ft(0.0)
+                take = -c / k_r  # r = -c M / K_r
+        return m * c, r1 * keep + m * take
 
     @wp.func
     def contact_width(ri: ft, rj: ft, is_wall: wp.bool, d: ft, rstar: ft, rule: wp.int32, width: ft):

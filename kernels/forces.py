@@ -1,30 +1,39 @@
-"""Contact-force assembly: one thread per particle gathers all of its contacts.
+"""Contact-force assembly over the contact rows of ``neighbours.py``.
 
-Each particle owns a fixed number K of contact slots (``contact_id (N, K)``,
-``contact_shear (N, K) vec3``, ``contact_roll (N, K) vec3``).  A slot holds the
-key of the contact partner (particle index ``j >= 0``; wall ``w`` as ``-2 - w``;
-``-1`` = free) and the springs of that contact.  A contact that persists keeps
-its slot and springs, one that opens frees its slot (and a removed particle frees
-all of its slots), a new one takes the first free slot starting from zero springs.  A contact that finds no free slot sets
-``overflow[0]`` (the host reports it; nothing is dropped silently).
+Rows: particle i owns row i of K entries, ``contact_id (N, K)`` (partner keys: particle ``j >= 0``,
+wall ``w`` as ``-2 - w``; sorted ascending, ended by ``SLOT_FREE`` = -1), with per-entry history
+``contact_shear``, ``contact_roll`` (vec3) and, with particle pairs, ``contact_touch`` (int8, 1 while
+in contact).
 
-Particle-particle contacts are evaluated twice, once by each particle, always
-from the lower index's point of view (n from the higher to the lower index), so
-both copies of the springs stay bitwise identical, Newton's third law holds
-exactly and the result does not depend on thread order (no atomics).
+With particle pairs (``law.pairs``) a row is a Verlet list (every partner within the skin), and a
+step has two passes, neither with atomics:
 
-Candidates: every wall, and (when ``law.pairs``) the particles in the 27 cells of the
-cell list around the particle's cell (``neighbours.py``), in ascending cell and index
-order.
+1. ``pair_forces``: every contact is evaluated once, by the row that owns it (``owns``: the lower
+   index of two moving particles; the moving one against a fixed particle or a wall), from the
+   owner's point of view (n from j to i).  The owner writes its own entry (``entry_f``, ``entry_t``,
+   ``entry_e``: force and torque on i, half the stored energy) and the partner's mirror entry
+   (``contact_mirror[i, k]``: where i stands in row j): force -F, torque (-a_j n) x F_t - M, the
+   other half of the energy.  Each entry has exactly one writer, so pass 1 over any split of the
+   particles (threads, CUDA blocks) gives the same bits.  The springs live in the owner's entry.
+   A contact that opens zeroes its entries and springs (a new contact starts from zero springs).
+2. ``assemble``: particle i sums its row's entries in row order (an entry not in contact holds
+   zeros): F_i, T_i, the contact count and the energy.  The summation order is the key order of the
+   row, which does not depend on when the rows were rebuilt, so neither does the trajectory.
+
+Newton's third law holds exactly (the mirror is the negated force, bit for bit), and the contact
+law runs once per contact instead of twice (half the work of a gather over full lists).
+
+Without particle pairs (walls only, e.g. the ball scene) one kernel, ``contact_forces``, keeps a
+slot per wall in contact: a contact that persists keeps its slot and springs, one that opens
+frees it, a new one takes the first free slot from zero springs; no free slot sets ``overflow[0]``.
 
 Overlap guard: a contact deeper than ``max_overlap`` (default ``MAX_OVERLAP``) of the smaller radius (of the
 particle, for a wall) means the particle has gone through much of its partner (an impact
 too fast for the stiffness, or a blow-up): it sets ``overflow[0] = FAULT_OVERLAP`` and
 records the particle and step in ``fault``, and the host stops the run.
 
-Along a periodic axis of length L the cell range wraps and the separation
-is the minimum image, delta <- delta - L round(delta / L) (round is odd, so both
-particles of a pair see exactly opposite separations).
+Along a periodic axis of length L the separation is the minimum image,
+delta <- delta - L round(delta / L).
 """
 
 
@@ -70,14 +79,18 @@ def make_geometry(law: ContactLaw):
 
 @functools.cache
 def make_force_kernel(law: ContactLaw):
-    """Kernel factory: the force kernel specialised for ``law`` (cached per law)."""
+    """Kernel factory: the force kernels specialised for ``law`` (cached per law): ``(pair_forces, assemble)``
+    with particle pairs, else ``(contact_forces,)``."""
     ft = law.float_type
     cl = make_contact_law(law)
     vec3 = cl["vec3"]
     PairParams = cl["PairParams"]
     contact_pair = cl["contact_pair"]
     separation = make_geometry(law)
-    px, py, pz = law.periodic
+    quat = wp.types.quaternion(dtype=ft)
+    from .integrate import make_advance  # integrate.py imports this module's flags
+
+    advance = make_advance(law)
 
     @wp.func
     def find_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int):
@@ -140,20 +153,20 @@ def make_force_kernel(law: ContactLaw):
         return e
 
     @wp.func
-    def rolling_inertia(inv_m: ft, inv_i: ft, rad: ft):
-        # I + m R^2 of one sphere, from its inverse mass and inverse inertia
-        val = ft(0.0)
-        if inv_m > ft(0.0):
-            val = ft(1.0) / inv_i + rad * rad / inv_m
-        return val
+    def wall_contact(p: PairParams, nw: vec3, d: ft, ri: ft, vi: vec3, wi: vec3, inertia_i: ft, s: vec3, r: vec3,
+                     dt: ft):
+        """One sphere-wall contact: (force on i, torque on i, new springs s and r, stored energy)."""
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        f, f_t, m, s1, r1, ai, aj = contact_pair(p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt)
+        t = zero
+        if wp.static(law.rotation):
+            t = wp.cross(-ai * nw, f_t) + m
+        return f, t, s1, r1, stored_energy(p, d, ri, s1, r1)
 
     @wp.kernel(enable_backward=False, module="unique")
-    def contact_forces(
+    def wall_step(
         # Model:
-        particle_count: int,
-        particle_radius: wp.array(dtype=ft),
-        particle_inv_mass: wp.array(dtype=ft),
-        particle_inv_inertia: wp.array(dtype=ft),
+        particle_rolling_inertia: wp.array(dtype=ft),
         particle_material: wp.array(dtype=wp.int32),
         wall_count: int,
         wall_point: wp.array(dtype=vec3),
@@ -161,34 +174,39 @@ def make_force_kernel(law: ContactLaw):
         wall_material: wp.array(dtype=wp.int32),
         material_count: int,
         pair_params: wp.array(dtype=PairParams),
-        dt: ft,
-        # Cell list (law.pairs):
-        domain_lo: vec3,
-        box_len: vec3,
-        inv_h: vec3,
-        dims: wp.vec3i,
-        cell_count: wp.array(dtype=wp.int32),
-        cell_particles: wp.array2d(dtype=wp.int32),
-        # State in:
         particle_flags: wp.array(dtype=wp.int32),
-        particle_x_in: wp.array(dtype=vec3),
-        particle_v_in: wp.array(dtype=vec3),
-        particle_omega_in: wp.array(dtype=vec3),
-        # Contact history (in and out, row i owned by thread i):
+        # Contact slots and history (in and out, row i owned by thread i):
         contact_id: wp.array2d(dtype=wp.int32),
         contact_shear: wp.array2d(dtype=vec3),
         contact_roll: wp.array2d(dtype=vec3),
-        # State out:
+        # Out:
         particle_f_out: wp.array(dtype=vec3),
         particle_t_out: wp.array(dtype=vec3),
         contact_count_out: wp.array(dtype=wp.int32),
         particle_e_out: wp.array(dtype=ft),
         max_overlap: ft,
-        overflow_out: wp.array(dtype=wp.int32),
+        # The integration (``integrate.advance``; x, v, omega, q in and out):
+        particle_radius: wp.array(dtype=ft),
+        particle_inv_mass: wp.array(dtype=ft),
+        particle_inv_inertia: wp.array(dtype=ft),
+        gravity: vec3,
+        dt: ft,
+        max_step: ft,
+        particle_x: wp.array(dtype=vec3),
+        particle_v: wp.array(dtype=vec3),
+        particle_omega: wp.array(dtype=vec3),
+        particle_q: wp.array(dtype=quat),
         step_in: wp.array(dtype=wp.int64),
+        overflow_out: wp.array(dtype=wp.int32),
         fault_out: wp.array(dtype=wp.int64),
+        x_ref: wp.array(dtype=vec3),
+        half_skin_sq: ft,
+        box_len: vec3,
+        rebuild: wp.array(dtype=wp.int32),
         first: int,
     ):
+        """Without particle pairs the particles are independent: each one's wall contacts, then its
+        step, in one kernel."""
         i = wp.tid() + first  # this launch covers particles first .. first + dim - 1
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f_sum = zero
@@ -203,6 +221,102 @@ def make_force_kernel(law: ContactLaw):
             contact_count_out[i] = 0
             particle_e_out[i] = ft(0.0)
             return
+        xi = particle_x[i]
+        vi = particle_v[i]
+        wi = zero
+        if wp.static(law.rotation):
+            wi = particle_omega[i]
+        ri = particle_radius[i]
+        mi = particle_material[i]
+        inertia_i = ft(0.0)
+        if wp.static("epsd" in law.rolling):
+            inertia_i = particle_rolling_inertia[i]
+
+        # --- walls only (no particle pairs): a slot per wall in contact, found by its key ------
+        if wp.static(not law.pairs):
+            for w in range(wall_count):
+                nw = wall_normal[w]
+                d = ri - wp.dot(xi - wall_point[w], nw)
+                key = wall_key(w)
+                if d > ft(0.0):
+                    if d > max_overlap * ri:
+                        overlap_fault(overflow_out, fault_out, i, step_in)
+                    slot, fresh = take_slot(contact_id, i, key, k_max, overflow_out)
+                    if slot >= 0:
+                        p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
+                        s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
+                        f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+                        f_sum = f_sum + f
+                        t_sum = t_sum + t
+                        e_sum = e_sum + e
+                        if wp.static(law.tangential):
+                            contact_shear[i, slot] = s1
+                        if wp.static(law.rolling_spring):
+                            contact_roll[i, slot] = r1
+                        count += 1
+                else:
+                    slot = find_slot(contact_id, i, key, k_max)
+                    if slot >= 0:
+                        contact_id[i, slot] = SLOT_FREE
+        particle_f_out[i] = f_sum
+        if wp.static(law.rotation):
+            particle_t_out[i] = t_sum
+        contact_count_out[i] = count
+        particle_e_out[i] = e_sum
+        advance(i, f_sum, t_sum, particle_radius, particle_inv_mass, particle_inv_inertia, gravity, dt, max_step,
+                particle_x, particle_v, particle_omega, particle_q, step_in, overflow_out, fault_out, x_ref,
+                half_skin_sq, box_len, rebuild)
+
+    @wp.func
+    def owns(i: int, j: int, particle_flags: wp.array(dtype=wp.int32)):
+        """Whether row i evaluates its entry j: the lower index of two moving particles, the moving one
+        against a fixed one (a fixed particle has an empty row)."""
+        return j > i or (particle_flags[j] & FLAG_FIXED) != 0
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def pair_forces(
+        # Model:
+        particle_radius: wp.array(dtype=ft),
+        particle_rolling_inertia: wp.array(dtype=ft),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_point: wp.array(dtype=vec3),
+        wall_normal: wp.array(dtype=vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        material_count: int,
+        pair_params: wp.array(dtype=PairParams),
+        dt: ft,
+        box_len: vec3,
+        # State in:
+        particle_flags: wp.array(dtype=wp.int32),
+        particle_x_in: wp.array(dtype=vec3),
+        particle_v_in: wp.array(dtype=vec3),
+        particle_omega_in: wp.array(dtype=vec3),
+        # Rows and history (neighbours.py):
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_mirror: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        contact_shear: wp.array2d(dtype=vec3),
+        contact_roll: wp.array2d(dtype=vec3),
+        # Out, per entry (of this row and of the partner's mirror entry): force and torque on the row's
+        # particle and its share of the elastic energy; zero while not in contact
+        entry_f: wp.array2d(dtype=vec3),
+        entry_t: wp.array2d(dtype=vec3),
+        entry_e: wp.array2d(dtype=ft),
+        max_overlap: ft,
+        overflow_out: wp.array(dtype=wp.int32),
+        step_in: wp.array(dtype=wp.int64),
+        fault_out: wp.array(dtype=wp.int64),
+        first: int,
+    ):
+        """Pass 1: each contact once, by the row that owns it (``owns``).  The owner writes its own entry
+        and the partner's mirror entry (``contact_mirror``: where i stands in j's row), which no other
+        thread writes: F on j = -F on i exactly (Newton's third law), torque (-a_j n) x F_t - M, half the
+        energy each.  The springs live in the owner's entry."""
+        i = wp.tid() + first
+        if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
+            return
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        k_max = contact_id.shape[1]
         xi = particle_x_in[i]
         vi = particle_v_in[i]
         wi = zero
@@ -210,197 +324,214 @@ def make_force_kernel(law: ContactLaw):
             wi = particle_omega_in[i]
         ri = particle_radius[i]
         mi = particle_material[i]
-        inv_mi = particle_inv_mass[i]
         inertia_i = ft(0.0)
         if wp.static("epsd" in law.rolling):
-            inertia_i = rolling_inertia(inv_mi, particle_inv_inertia[i], ri)
-
-        # --- plane walls -------------------------------------------------------
-        for w in range(wall_count):
-            nw = wall_normal[w]
-            d = ri - wp.dot(xi - wall_point[w], nw)
-            key = wall_key(w)
-            if d > ft(0.0):
-                if d > max_overlap * ri:
-                    overlap_fault(overflow_out, fault_out, i, step_in)
-                slot, fresh = take_slot(contact_id, i, key, k_max, overflow_out)
-                if slot >= 0:
+            inertia_i = particle_rolling_inertia[i]
+        for k in range(k_max):
+            key = contact_id[i, k]
+            if key == SLOT_FREE:
+                break
+            touching = bool(False)
+            j = int(-1)  # the partner particle (-1: a wall)
+            if key < 0:
+                w = -2 - key
+                nw = wall_normal[w]
+                d = ri - wp.dot(xi - wall_point[w], nw)
+                if d > ft(0.0):
+                    touching = True
+                    if d > max_overlap * ri:
+                        overlap_fault(overflow_out, fault_out, i, step_in)
                     p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
-                    s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
-                    f, f_t, m, s1, r1, ai, aj = contact_pair(
-                        p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt
-                    )
-                    f_sum = f_sum + f
-                    if wp.static(law.rotation):
-                        t_sum = t_sum + wp.cross(-ai * nw, f_t) + m
+                    s = zero
+                    r = zero
                     if wp.static(law.tangential):
-                        contact_shear[i, slot] = s1
+                        s = contact_shear[i, k]  # zero for a new contact
                     if wp.static(law.rolling_spring):
-                        contact_roll[i, slot] = r1
-                    e_sum = e_sum + stored_energy(p, d, ri, s1, r1)
-                    count += 1
+                        r = contact_roll[i, k]
+                    f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+                    entry_f[i, k] = f
+                    if wp.static(law.rotation):
+                        entry_t[i, k] = t
+                    entry_e[i, k] = e
+                    if wp.static(law.tangential):
+                        contact_shear[i, k] = s1
+                    if wp.static(law.rolling_spring):
+                        contact_roll[i, k] = r1
+            elif owns(i, key, particle_flags):
+                j = key
+                rj = particle_radius[j]
+                delta = separation(xi, particle_x_in[j], box_len)
+                reach = ri + rj
+                dist2 = wp.dot(delta, delta)
+                if dist2 < reach * reach and (particle_flags[j] & FLAG_ACTIVE) != 0:
+                    dist = wp.sqrt(dist2)
+                    d = reach - dist
+                    if d > ft(0.0) and dist > ft(0.0):
+                        touching = True
+                        if d > max_overlap * wp.min(ri, rj):
+                            overlap_fault(overflow_out, fault_out, i, step_in)
+                        n = delta * (ft(1.0) / dist)  # from j to i
+                        p = pair_params[mi * material_count + particle_material[j]]
+                        wj = zero
+                        if wp.static(law.rotation):
+                            wj = particle_omega_in[j]
+                        inertia_r = ft(0.0)
+                        if wp.static("epsd" in law.rolling):
+                            # I_r = [1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2)]^-1; a fixed particle (0) adds nothing
+                            ij = particle_rolling_inertia[j]
+                            inertia_r = inertia_i
+                            if ij > ft(0.0):
+                                inertia_r = inertia_i * ij / (inertia_i + ij)
+                        s = zero
+                        r = zero
+                        if wp.static(law.tangential):
+                            s = contact_shear[i, k]  # zero for a new contact
+                        if wp.static(law.rolling_spring):
+                            r = contact_roll[i, k]
+                        f, f_t, m, s1, r1, ai, aj = contact_pair(p, n, d, ri, rj, False, vi, wi, particle_v_in[j], wj,
+                                                                 inertia_r, s, r, dt)
+                        e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
+                        entry_f[i, k] = f
+                        entry_e[i, k] = e
+                        if wp.static(law.rotation):
+                            entry_t[i, k] = wp.cross(-ai * n, f_t) + m
+                        if wp.static(law.tangential):
+                            contact_shear[i, k] = s1
+                        if wp.static(law.rolling_spring):
+                            contact_roll[i, k] = r1
+                        if (particle_flags[j] & FLAG_FIXED) == 0:
+                            q = contact_mirror[i, k]
+                            entry_f[j, q] = -f
+                            entry_e[j, q] = e
+                            if wp.static(law.rotation):
+                                entry_t[j, q] = wp.cross(-aj * n, f_t) - m
+                            contact_touch[j, q] = wp.int8(1)
             else:
-                slot = find_slot(contact_id, i, key, k_max)
-                if slot >= 0:
-                    contact_id[i, slot] = SLOT_FREE
-
-        # --- particle-particle (exact all-pairs search) -------------------------
-        if wp.static(law.pairs):
-            # free the slots of contacts that opened
-            for k in range(k_max):
-                j = contact_id[i, k]
+                continue  # evaluated by the partner's row
+            if touching:
+                contact_touch[i, k] = wp.int8(1)
+            elif contact_touch[i, k] != wp.int8(0):
+                # the contact opened: its entries back to zero, so that the next one starts from zero springs
+                contact_touch[i, k] = wp.int8(0)
+                entry_f[i, k] = zero
+                entry_e[i, k] = ft(0.0)
+                if wp.static(law.rotation):
+                    entry_t[i, k] = zero
+                if wp.static(law.tangential):
+                    contact_shear[i, k] = zero
+                if wp.static(law.rolling_spring):
+                    contact_roll[i, k] = zero
                 if j >= 0:
-                    dj = ri + particle_radius[j] - wp.length(separation(xi, particle_x_in[j], box_len))
-                    if dj <= ft(0.0) or (particle_flags[j] & FLAG_ACTIVE) == 0:
-                        contact_id[i, k] = SLOT_FREE
-            cx = wp.clamp(int(wp.floor((xi[0] - domain_lo[0]) * inv_h[0])), 0, dims[0] - 1)
-            cy = wp.clamp(int(wp.floor((xi[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1)
-            cz = wp.clamp(int(wp.floor((xi[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1)
-            cap = cell_particles.shape[1]
-            # the 27 cells around i, z-major then y then x: clipped to the grid along a bounded axis
-            # (nested clipped ranges: 1.45x faster than one loop over 27 offsets with a bounds test,
-            # measured on the rough pile), wrapped along a periodic one (dims >= 3 there)
-            z0 = wp.max(cz - 1, 0)
-            z1 = wp.min(cz + 2, dims[2])
-            y0 = wp.max(cy - 1, 0)
-            y1 = wp.min(cy + 2, dims[1])
-            x0 = wp.max(cx - 1, 0)
-            x1 = wp.min(cx + 2, dims[0])
-            if wp.static(pz):
-                z0 = cz - 1
-                z1 = cz + 2
-            if wp.static(py):
-                y0 = cy - 1
-                y1 = cy + 2
-            if wp.static(px):
-                x0 = cx - 1
-                x1 = cx + 2
-            for mz in range(z0, z1):
-                nz = mz
-                if wp.static(pz):
-                    nz = (mz + dims[2]) % dims[2]
-                for my in range(y0, y1):
-                    ny = my
-                    if wp.static(py):
-                        ny = (my + dims[1]) % dims[1]
-                    row = (nz * dims[1] + ny) * dims[0]
-                    for mx in range(x0, x1):
-                        nx = mx
-                        if wp.static(px):
-                            nx = (mx + dims[0]) % dims[0]
-                        cell = row + nx
-                        for q in range(wp.min(cell_count[cell], cap)):
-                            j = cell_particles[cell, q]
-                            rj = particle_radius[j]
-                            delta = separation(xi, particle_x_in[j], box_len)
-                            reach = ri + rj
-                            dist2 = wp.dot(delta, delta)
-                            if j == i or dist2 >= reach * reach:
-                                continue
-                            dist = wp.sqrt(dist2)
-                            d = reach - dist
-                            if d > ft(0.0) and dist > ft(0.0):
-                                if d > max_overlap * wp.min(ri, rj):
-                                    overlap_fault(overflow_out, fault_out, i, step_in)
-                                slot, fresh = take_slot(contact_id, i, j, k_max, overflow_out)
-                                if slot >= 0:
-                                    # canonical orientation: evaluate as (lo, hi), n from hi to lo
-                                    lo = wp.min(i, j)
-                                    hi = wp.max(i, j)
-                                    n = delta / dist  # x_lo - x_hi = +-delta exactly
-                                    if i != lo:
-                                        n = -n
-                                    mlo = particle_material[lo]
-                                    mhi = particle_material[hi]
-                                    p = pair_params[mlo * material_count + mhi]
-                                    wlo = zero
-                                    whi = zero
-                                    if wp.static(law.rotation):
-                                        wlo = particle_omega_in[lo]
-                                        whi = particle_omega_in[hi]
-                                    inertia_r = ft(0.0)
-                                    if wp.static("epsd" in law.rolling):
-                                        ilo = rolling_inertia(particle_inv_mass[lo], particle_inv_inertia[lo], particle_radius[lo])
-                                        ihi = rolling_inertia(particle_inv_mass[hi], particle_inv_inertia[hi], particle_radius[hi])
-                                        inertia_r = ilo * ihi / (ilo + ihi)
-                                        if particle_inv_mass[lo] == ft(0.0):
-                                            inertia_r = ihi
-                                        if particle_inv_mass[hi] == ft(0.0):
-                                            inertia_r = ilo
-                                    s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
-                                    f, f_t, m, s1, r1, alo, ahi = contact_pair(
-                                        p, n, d, particle_radius[lo], particle_radius[hi], False,
-                                        particle_v_in[lo], wlo, particle_v_in[hi], whi, inertia_r, s, r, dt,
-                                    )
-                                    if i == lo:
-                                        f_sum = f_sum + f
-                                        if wp.static(law.rotation):
-                                            t_sum = t_sum + wp.cross(-alo * n, f_t) + m
-                                    else:
-                                        f_sum = f_sum - f
-                                        if wp.static(law.rotation):
-                                            t_sum = t_sum + wp.cross(-ahi * n, f_t) - m
-                                    if wp.static(law.tangential):
-                                        contact_shear[i, slot] = s1
-                                    if wp.static(law.rolling_spring):
-                                        contact_roll[i, slot] = r1
-                                    # each particle holds half of the pair's energy
-                                    e_sum = e_sum + ft(0.5) * stored_energy(p, d, rj * ri / (ri + rj), s1, r1)
-                                    count += 1
+                    if (particle_flags[j] & FLAG_FIXED) == 0:
+                        q = contact_mirror[i, k]
+                        contact_touch[j, q] = wp.int8(0)
+                        entry_f[j, q] = zero
+                        entry_e[j, q] = ft(0.0)
+                        if wp.static(law.rotation):
+                            entry_t[j, q] = zero
 
+    @wp.kernel(enable_backward=False, module="unique")
+    def assemble_advance(
+        particle_flags: wp.array(dtype=wp.int32),
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        entry_f: wp.array2d(dtype=vec3),
+        entry_t: wp.array2d(dtype=vec3),
+        entry_e: wp.array2d(dtype=ft),
+        particle_f_out: wp.array(dtype=vec3),
+        particle_t_out: wp.array(dtype=vec3),
+        contact_count_out: wp.array(dtype=wp.int32),
+        particle_e_out: wp.array(dtype=ft),
+        # The integration (``integrate.advance``; x, v, omega, q in and out):
+        particle_radius: wp.array(dtype=ft),
+        particle_inv_mass: wp.array(dtype=ft),
+        particle_inv_inertia: wp.array(dtype=ft),
+        gravity: vec3,
+        dt: ft,
+        max_step: ft,
+        particle_x: wp.array(dtype=vec3),
+        particle_v: wp.array(dtype=vec3),
+        particle_omega: wp.array(dtype=vec3),
+        particle_q: wp.array(dtype=quat),
+        step_in: wp.array(dtype=wp.int64),
+        overflow_out: wp.array(dtype=wp.int32),
+        fault_out: wp.array(dtype=wp.int64),
+        x_ref: wp.array(dtype=vec3),
+        half_skin_sq: ft,
+        box_len: vec3,
+        rebuild: wp.array(dtype=wp.int32),
+        first: int,
+    ):
+        """Pass 2: particle i sums the entries of its row in row order (walls, then partners by index;
+        an entry not in contact holds zeros, so the sum needs no test), then takes its step."""
+        i = wp.tid() + first
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        f_sum = zero
+        t_sum = zero
+        e_sum = ft(0.0)
+        count = int(0)
+        flags = particle_flags[i]
+        moving = (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0
+        if moving:
+            for k in range(contact_id.shape[1]):
+                if contact_id[i, k] == SLOT_FREE:
+                    break
+                f_sum = f_sum + entry_f[i, k]
+                if wp.static(law.rotation):
+                    t_sum = t_sum + entry_t[i, k]
+                e_sum = e_sum + entry_e[i, k]
+                count += int(contact_touch[i, k])
         particle_f_out[i] = f_sum
         if wp.static(law.rotation):
             particle_t_out[i] = t_sum
         contact_count_out[i] = count
         particle_e_out[i] = e_sum
+        if moving:
+            advance(i, f_sum, t_sum, particle_radius, particle_inv_mass, particle_inv_inertia, gravity, dt, max_step,
+                    particle_x, particle_v, particle_omega, particle_q, step_in, overflow_out, fault_out, x_ref,
+                    half_skin_sq, box_len, rebuild)
 
-    return contact_forces
+    if law.pairs:
+        return pair_forces, assemble_advance
+    return (wall_step,)
 
 
-def launch_contact_forces(law: ContactLaw, model, state, dt, first: int = 0, count: int | None = None,
-                          record: bool = False):
-    """Launch the force kernel of ``law`` over particles first .. first + count - 1 (default: all);
-    ``record``: return a ``wp.Launch`` to replay instead of launching (``model``/``state``: rollsim containers)."""
+def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, count: int | None = None,
+                record: bool = False):
+    """Launch the force kernels of ``law``, with the integration fused into the last one, over particles
+    first .. first + count - 1 (default: all).  With particle pairs: pass 1 (``pair_forces``), then pass
+    2 (``assemble_advance``), which reads entries that other rows' pass 1 wrote, so split launches need a
+    barrier between the two; without: ``wall_step``.  ``record``: return the list of ``wp.Launch`` to
+    replay instead (``model``/``state``: rollsim containers).  dt = 0 computes the forces and moves
+    nothing (profiling)."""
+    from .integrate import advance_inputs
+
     g = model.grid
-    return wp.launch(
-        make_force_kernel(law),
-        dim=model.particle_count - first if count is None else count,
-        inputs=[
-            model.particle_count,
-            model.particle_radius,
-            model.particle_inv_mass,
-            model.particle_inv_inertia,
-            model.particle_material,
-            model.wall_count,
-            model.wall_point,
-            model.wall_normal,
-            model.wall_material,
-            model.material_count,
-            model.pair_params,
-            law.float_type(dt),
-            g.lo,
-            g.length,
-            g.inv_h,
-            g.dims,
-            state.cell_count,
-            state.cell_particles,
-            state.particle_flags,
-            state.particle_x,
-            state.particle_v,
-            state.particle_omega,
-            state.contact_id,
-            state.contact_shear,
-            state.contact_roll,
-            state.particle_f,
-            state.particle_t,
-            state.contact_count,
-            state.particle_e,
-            law.float_type(model.max_overlap),
-            state.overflow,
-            state.step,
-            state.fault,
-            int(first),
-        ],
-        device=model.device,
-        record_cmd=record,
-    )
+    dim = model.particle_count - first if count is None else count
+    ft = law.float_type
+    dev = model.device
+    adv = advance_inputs(law, model, state, gravity, dt)
+    if not law.pairs:
+        return [wp.launch(
+            make_force_kernel(law)[0], dim=dim,
+            inputs=[model.particle_rolling_inertia, model.particle_material, model.wall_count, model.wall_point,
+                    model.wall_normal, model.wall_material, model.material_count, model.pair_params,
+                    state.particle_flags, state.contact_id, state.contact_shear, state.contact_roll, state.particle_f,
+                    state.particle_t, state.contact_count, state.particle_e, ft(model.max_overlap), *adv, int(first)],
+            device=dev, record_cmd=record)]
+    pair_forces, assemble_advance = make_force_kernel(law)
+    return [
+        wp.launch(pair_forces, dim=dim,
+                  inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
+                          model.wall_point, model.wall_normal, model.wall_material, model.material_count,
+                          model.pair_params, ft(dt), g.length, state.particle_flags, state.particle_x,
+                          state.particle_v, state.particle_omega, state.contact_id, state.contact_mirror,
+                          state.contact_touch, state.contact_shear, state.contact_roll, state.entry_f, state.entry_t,
+                          state.entry_e, ft(model.max_overlap), state.overflow, state.step, state.fault, int(first)],
+                  device=dev, record_cmd=record),
+        wp.launch(assemble_advance, dim=dim,
+                  inputs=[state.particle_flags, state.contact_id, state.contact_touch, state.entry_f, state.entry_t,
+                          state.entry_e, state.particle_f, state.particle_t, state.contact_count, state.particle_e,
+                          *adv, int(first)],
+                  device=dev, record_cmd=record),
+    ]

@@ -10,6 +10,12 @@ applied on the left (world frame), which keeps q a unit quaternion up to
 rounding; it is renormalised every step.  Fixed or inactive particles are not
 moved.  Angular arrays are present only when the law has rotation.
 
+Verlet trigger (with particle pairs): a particle more than skin/2 from its position at the last
+list rebuild (minimum image) requests a rebuild for the next step (``neighbours.py``).
+
+The update runs inside the last force kernel of the step (``forces.py``, ``advance``), right
+after the particle's force and torque are summed.
+
 Blow-up guard (every step, a few flops per particle): a particle whose new position or
 velocity is not finite sets ``overflow[0] = FAULT_NONFINITE``; one that moves more than
 half its radius in a step (|v| dt > R/2: beyond that contacts are detected too late to
@@ -24,7 +30,7 @@ import functools
 import warp as wp
 
 from .contact_law import ContactLaw
-from .forces import FLAG_ACTIVE, FLAG_FIXED
+from .forces import FLAG_ACTIVE, FLAG_FIXED, make_geometry
 
 FAULT_NONFINITE = 3
 FAULT_SPEED = 4
@@ -32,43 +38,46 @@ MAX_STEP_OVER_RADIUS = 0.5  # |v| dt / R that stops a run
 
 
 @functools.cache
-def make_integrate_kernel(law: ContactLaw):
+def make_advance(law: ContactLaw):
+    """``advance(i, f, t, ...)``: one step of particle i under force f and torque t (the equations
+    above).  Called at the end of the last force kernel of a step (``forces.py``): the forces go
+    from registers to the update, with no extra launch and no second pass over the particles."""
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     quat = wp.types.quaternion(dtype=ft)
+    separation = make_geometry(law)
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def integrate(
-        # Model:
+    @wp.func
+    def advance(
+        i: int,
+        f: vec3,
+        t: vec3,
         particle_radius: wp.array(dtype=ft),
         particle_inv_mass: wp.array(dtype=ft),
         particle_inv_inertia: wp.array(dtype=ft),
         gravity: vec3,
         dt: ft,
         max_step: ft,
-        # State in:
-        particle_flags: wp.array(dtype=wp.int32),
-        particle_f_in: wp.array(dtype=vec3),
-        particle_t_in: wp.array(dtype=vec3),
-        # State in/out:
         particle_x: wp.array(dtype=vec3),
         particle_v: wp.array(dtype=vec3),
         particle_omega: wp.array(dtype=vec3),
         particle_q: wp.array(dtype=quat),
-        # Guard:
         step: wp.array(dtype=wp.int64),
         overflow: wp.array(dtype=wp.int32),
         fault: wp.array(dtype=wp.int64),
-        first: int,
+        x_ref: wp.array(dtype=vec3),
+        half_skin_sq: ft,
+        box_len: vec3,
+        rebuild: wp.array(dtype=wp.int32),
     ):
-        i = wp.tid() + first  # this launch covers particles first .. first + dim - 1
-        flags = particle_flags[i]
-        if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
-            return
-        v = particle_v[i] + dt * (particle_f_in[i] * particle_inv_mass[i] + gravity)
+        v = particle_v[i] + dt * (f * particle_inv_mass[i] + gravity)
         particle_v[i] = v
         x = particle_x[i] + dt * v
         particle_x[i] = x
+        if wp.static(law.pairs):
+            u = separation(x, x_ref[i], box_len)
+            if wp.dot(u, u) > half_skin_sq:
+                rebuild[1] = 1  # moved more than skin/2 since the lists were built: rebuild next step
         reach = max_step * particle_radius[i]
         if not (wp.dot(v, v) * dt * dt <= reach * reach):
             if overflow[0] < FAULT_NONFINITE:
@@ -80,7 +89,7 @@ def make_integrate_kernel(law: ContactLaw):
                 fault[0] = wp.int64(i)
                 fault[1] = step[0]
         if wp.static(law.rotation):
-            w = particle_omega[i] + dt * particle_inv_inertia[i] * particle_t_in[i]
+            w = particle_omega[i] + dt * particle_inv_inertia[i] * t
             particle_omega[i] = w
             angle = wp.length(w) * dt
             q = particle_q[i]
@@ -89,35 +98,12 @@ def make_integrate_kernel(law: ContactLaw):
                 q = wp.normalize(dq * q)
             particle_q[i] = q
 
-    return integrate
+    return advance
 
 
-def launch_integrate(law: ContactLaw, model, state, gravity, dt, first: int = 0, count: int | None = None,
-                     record: bool = False):
-    """Launch the integrator over particles first .. first + count - 1 (default: all); ``record``: return a
-    ``wp.Launch`` to replay."""
-    return wp.launch(
-        make_integrate_kernel(law),
-        dim=model.particle_count - first if count is None else count,
-        inputs=[
-            model.particle_radius,
-            model.particle_inv_mass,
-            model.particle_inv_inertia,
-            gravity,
-            law.float_type(dt),
-            law.float_type(model.max_step),
-            state.particle_flags,
-            state.particle_f,
-            state.particle_t,
-            state.particle_x,
-            state.particle_v,
-            state.particle_omega,
-            state.particle_q,
-            state.step,
-            state.overflow,
-            state.fault,
-            int(first),
-        ],
-        device=model.device,
-        record_cmd=record,
-    )
+def advance_inputs(law: ContactLaw, model, state, gravity, dt) -> list:
+    """The arguments of ``advance`` after f and t, in order (appended to the fused kernels' inputs)."""
+    return [model.particle_radius, model.particle_inv_mass, model.particle_inv_inertia, gravity, law.float_type(dt),
+            law.float_type(model.max_step), state.particle_x, state.particle_v, state.particle_omega,
+            state.particle_q, state.step, state.overflow, state.fault, state.x_ref,
+            law.float_type((0.5 * model.skin) ** 2), model.grid.length, state.rebuild]

@@ -34,7 +34,9 @@ def advance_step(step: wp.array(dtype=wp.int64)):
 
 
 @functools.cache
-def make_monitor_kernel(law: ContactLaw):
+def make_monitor_kernel(law: ContactLaw, advance: bool = False):
+    """The monitor kernel; ``advance``: it also does ``advance_step`` first (one launch fewer per step,
+    for a scene whose step is otherwise a single kernel: the ball on the plate)."""
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     quat = wp.types.quaternion(dtype=ft)
@@ -61,6 +63,8 @@ def make_monitor_kernel(law: ContactLaw):
         stats: wp.array(dtype=wp.float64),
         series: wp.array2d(dtype=wp.float64),
     ):
+        if wp.static(advance):
+            step[0] = step[0] + wp.int64(1)
         n = step[0]
         t = wp.float64(n) * dt
         xf = particle_x[index]

@@ -1,27 +1,48 @@
-"""Neighbour search: a dense cell list over the domain box, rebuilt every step by kernels only.
+"""Neighbour search: Verlet lists with a skin, rebuilt on a displacement trigger, by kernels only.
 
-Cells are cubes of side h >= 2 R_max (R_max: the largest radius), so every particle
-touching particle i has its centre in one of the 27 cells around i's cell.  Each
-cell holds up to ``cell_capacity`` particle indices.  Building the list:
+Each particle i owns one row of K entries (``contact_id (N, K)``): the keys of every partner
+that can touch it before the next rebuild, sorted ascending and ended by ``SLOT_FREE`` (-1)
+when the row is not full.  A key is a particle index ``j >= 0`` or a wall ``w`` as ``-2 - w``.
+The contact history lives in the entries (``contact_shear``, ``contact_roll``,
+``contact_touch``: 1 while the pair is in contact), so the force kernel reads a contact's
+springs where it reads the partner, without searching.
 
-1. ``clear_cells``      count[c] = 0 for every cell;
+Cut-off and trigger (Verlet 1967; Allen & Tildesley 1987, sec. 5.3; LIGGGHTS ``neighbor
+skin bin`` with ``neigh_modify delay 0``).  A row lists partner j when
+
+    |x_i - x_j| < R_i + R_j + s          (s: the skin; wall w: R_i - (x_i - p_w).n_w > -s)
+
+at the rebuild.  The integrator flags a rebuild as soon as any particle has moved more than
+s/2 from its position at the last rebuild (``x_ref``, minimum image along periodic axes), so
+no pair can close a gap of s between two rebuilds: every contact is in the lists.
+
+The rebuild (flagged steps only; every kernel reads ``rebuild[0]`` and returns at once
+otherwise, so a captured step contains the same launches on every step):
+
+1. ``clear_cells``      count[c] = 0 for every cell (cells: side h >= 2 R_max + s);
 2. ``bin_particles``    each active particle takes a place in its cell with an atomic
                         counter (an overfull cell sets ``overflow[0] = 2``: never silent);
-3. ``sort_cells``       each cell sorts its indices ascending (insertion sort), so the
-                        candidate order, and with it the force summation order, does not
-                        depend on the order the atomics ran in: results are the same on
-                        every run and on the CPU and CUDA devices.
+3. ``build_rows``       row i is copied aside (``scratch_*``), rebuilt from the walls and the
+                        27 cells around i's cell by insertion in key order, and each entry takes
+                        the history of the same key in the old row (a merge of two sorted rows),
+                        or none (a new entry: not in contact).  A row with more than K partners
+                        sets ``overflow[0] = 1``.  ``x_ref[i] <- x_i``.  A fixed particle gets an
+                        empty row (its moving partners own their contacts with it);
+4. ``link_rows``        after every row is built: for each entry j > i of row i (a pair that
+                        row i evaluates, ``forces.py``), ``contact_mirror[i, k]`` = the position of
+                        i in row j, where the force pass writes the partner's share.  Rows are
+                        symmetric (the same cut-off test on the same positions), so i is there.
 
-Everything is a kernel launch, so the whole step (binning included) can be captured in
-a graph and replayed without a host round trip.  wp.HashGrid would do the binning too,
-but its CPU build is a host call that a CPU graph does not record, and the DESIGN notes
-measured its fixed cost growing with dim^3.
+Because a row is sorted by key and holds every partner in reach, the forces, their summation
+order and the history do not depend on when the rebuilds happen: a run that rebuilds every
+step (s = 0) is bitwise the same as one with a skin (``tests/test_neighbours.py``), the order of
+the atomics in the binning does not matter (CPU threads, CUDA), and a checkpoint needs no list.
 
-Particles outside the domain box are removed (``remove_outside``: flag cleared, counted)
-before binning, so every binned particle lies inside the grid; along a periodic axis
-(``law.periodic``) they are wrapped back instead, x <- lo + (x - lo) - L floor((x - lo) / L).
-Cells may be boxes (h_x, h_y, h_z all >= 2 R_max): a periodic axis needs a whole number
-of cells, at least 3, across its length.
+Particles outside the domain box are removed every step (``remove_outside``: flag cleared,
+the partners' mirror entries of the contacts it owned zeroed, row emptied, counted); along a periodic axis (``law.periodic``) they are wrapped back instead,
+x <- lo + (x - lo) - L floor((x - lo) / L).  Cells may be boxes: a periodic axis needs a whole
+number of cells, at least 3, across its length.  wp.HashGrid would do the binning too, but
+its CPU build is a host call that a CPU graph does not record.
 """
 
 import functools
@@ -29,25 +50,34 @@ import functools
 import warp as wp
 
 from .contact_law import ContactLaw
-from .forces import FLAG_ACTIVE, FLAG_FIXED
+from .forces import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, make_geometry
+
+# rebuild flags (an int32 array of 3): [0] rebuild in this step, [1] requested for the next step
+# (set by the integrator), [2] rebuilds done so far
+REBUILD_NOW, REBUILD_NEXT, REBUILD_COUNT = 0, 1, 2
 
 
 @wp.kernel(enable_backward=False)
-def clear_cells(cell_count: wp.array(dtype=wp.int32)):
+def clear_cells(rebuild: wp.array(dtype=wp.int32), cell_count: wp.array(dtype=wp.int32)):
+    if rebuild[REBUILD_NOW] == 0:
+        return
     cell_count[wp.tid()] = 0
 
 
 @wp.kernel(enable_backward=False)
-def sort_cells(cell_count: wp.array(dtype=wp.int32), cell_particles: wp.array2d(dtype=wp.int32)):
-    c = wp.tid()
-    n = wp.min(cell_count[c], cell_particles.shape[1])
-    for a in range(1, n):
-        key = cell_particles[c, a]
-        b = a - 1
-        while b >= 0 and cell_particles[c, b] > key:
-            cell_particles[c, b + 1] = cell_particles[c, b]
-            b -= 1
-        cell_particles[c, b + 1] = key
+def end_step(rebuild: wp.array(dtype=wp.int32), step: wp.array(dtype=wp.int64)):
+    """End of a step: count the rebuild done, pass the integrator's request on to the next step,
+    advance the device-side step counter."""
+    rebuild[REBUILD_COUNT] = rebuild[REBUILD_COUNT] + rebuild[REBUILD_NOW]
+    rebuild[REBUILD_NOW] = rebuild[REBUILD_NEXT]
+    rebuild[REBUILD_NEXT] = 0
+    step[0] = step[0] + wp.int64(1)
+
+
+@wp.kernel(enable_backward=False)
+def request_rebuild(rebuild: wp.array(dtype=wp.int32)):
+    """Rebuild the lists in the next step (after the host changed particles: insertion, a restore)."""
+    rebuild[REBUILD_NOW] = 1
 
 
 @functools.cache
@@ -55,6 +85,8 @@ def make_grid_kernels(law: ContactLaw):
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     periodic = law.periodic
+    px, py, pz = periodic
+    separation = make_geometry(law)
 
     @wp.func
     def wrap(x: ft, lo: ft, length: ft):
@@ -76,6 +108,11 @@ def make_grid_kernels(law: ContactLaw):
         particle_x: wp.array(dtype=vec3),
         particle_flags: wp.array(dtype=wp.int32),
         contact_id: wp.array2d(dtype=wp.int32),
+        contact_mirror: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        entry_f: wp.array2d(dtype=vec3),
+        entry_t: wp.array2d(dtype=vec3),
+        entry_e: wp.array2d(dtype=ft),
         removed_out: wp.array(dtype=wp.int32),
     ):
         i = wp.tid()
@@ -97,12 +134,27 @@ def make_grid_kernels(law: ContactLaw):
                 inside = False
         if not inside:
             particle_flags[i] = 0
+            # the contacts this row evaluated leave the partners' mirror entries (the others are let go
+            # by their owners, which see the flag); then an empty row
+            zero = vec3(ft(0.0), ft(0.0), ft(0.0))
             for k in range(contact_id.shape[1]):
-                contact_id[i, k] = -1
+                j = contact_id[i, k]
+                if j == SLOT_FREE:
+                    break
+                if j > i and contact_touch[i, k] != wp.int8(0):
+                    if (particle_flags[j] & FLAG_FIXED) == 0:
+                        q = contact_mirror[i, k]
+                        contact_touch[j, q] = wp.int8(0)
+                        entry_f[j, q] = zero
+                        entry_e[j, q] = ft(0.0)
+                        if wp.static(law.rotation):
+                            entry_t[j, q] = zero
+            contact_id[i, 0] = SLOT_FREE
             wp.atomic_add(removed_out, 0, 1)
 
     @wp.kernel(enable_backward=False, module="unique")
     def bin_particles(
+        rebuild: wp.array(dtype=wp.int32),
         domain_lo: vec3,
         inv_h: vec3,
         dims: wp.vec3i,
@@ -112,16 +164,15 @@ def make_grid_kernels(law: ContactLaw):
         cell_particles: wp.array2d(dtype=wp.int32),
         overflow_out: wp.array(dtype=wp.int32),
     ):
+        if rebuild[REBUILD_NOW] == 0:
+            return
         i = wp.tid()
         if (particle_flags[i] & FLAG_ACTIVE) == 0:
             return
         x = particle_x[i]
-        cx = int(wp.floor((x[0] - domain_lo[0]) * inv_h[0]))
-        cy = int(wp.floor((x[1] - domain_lo[1]) * inv_h[1]))
-        cz = int(wp.floor((x[2] - domain_lo[2]) * inv_h[2]))
-        cx = wp.clamp(cx, 0, dims[0] - 1)
-        cy = wp.clamp(cy, 0, dims[1] - 1)
-        cz = wp.clamp(cz, 0, dims[2] - 1)
+        cx = wp.clamp(int(wp.floor((x[0] - domain_lo[0]) * inv_h[0])), 0, dims[0] - 1)
+        cy = wp.clamp(int(wp.floor((x[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1)
+        cz = wp.clamp(int(wp.floor((x[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1)
         c = (cz * dims[1] + cy) * dims[0] + cx
         slot = wp.atomic_add(cell_count, c, 1)
         if slot < cell_particles.shape[1]:
@@ -129,24 +180,242 @@ def make_grid_kernels(law: ContactLaw):
         else:
             overflow_out[0] = 2
 
-    return remove_outside, bin_particles
+    @wp.func
+    def insert_key(contact_id: wp.array2d(dtype=wp.int32), i: int, n: int, key: int,
+                   overflow: wp.array(dtype=wp.int32)):
+        """Insert ``key`` into the sorted first n entries of row i; returns the new length."""
+        out = n
+        if n >= contact_id.shape[1]:
+            overflow[0] = 1
+        else:
+            b = n - 1
+            while b >= 0:
+                if contact_id[i, b] <= key:
+                    break
+                contact_id[i, b + 1] = contact_id[i, b]
+                b -= 1
+            contact_id[i, b + 1] = key
+            out = n + 1
+        return out
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def build_rows(
+        rebuild: wp.array(dtype=wp.int32),
+        skin: ft,
+        particle_radius: wp.array(dtype=ft),
+        wall_count: int,
+        wall_point: wp.array(dtype=vec3),
+        wall_normal: wp.array(dtype=vec3),
+        domain_lo: vec3,
+        box_len: vec3,
+        inv_h: vec3,
+        dims: wp.vec3i,
+        cell_count: wp.array(dtype=wp.int32),
+        cell_particles: wp.array2d(dtype=wp.int32),
+        particle_flags: wp.array(dtype=wp.int32),
+        particle_x: wp.array(dtype=vec3),
+        x_ref: wp.array(dtype=vec3),
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        contact_shear: wp.array2d(dtype=vec3),
+        contact_roll: wp.array2d(dtype=vec3),
+        scratch_id: wp.array2d(dtype=wp.int32),
+        scratch_touch: wp.array2d(dtype=wp.int8),
+        scratch_shear: wp.array2d(dtype=vec3),
+        scratch_roll: wp.array2d(dtype=vec3),
+        entry_f: wp.array2d(dtype=vec3),
+        entry_t: wp.array2d(dtype=vec3),
+        entry_e: wp.array2d(dtype=ft),
+        overflow_out: wp.array(dtype=wp.int32),
+        first: int,
+    ):
+        if rebuild[REBUILD_NOW] == 0:
+            return
+        i = wp.tid() + first
+        k_max = contact_id.shape[1]
+        f = particle_flags[i]
+        if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
+            contact_id[i, 0] = SLOT_FREE  # a fixed particle's contacts live in its moving partners' rows
+            return
+        # the old row aside (its history only where in contact)
+        for k in range(k_max):
+            key = contact_id[i, k]
+            scratch_id[i, k] = key
+            if key == SLOT_FREE:
+                break
+            t = contact_touch[i, k]
+            scratch_touch[i, k] = t
+            if t != wp.int8(0):
+                if wp.static(law.tangential):
+                    scratch_shear[i, k] = contact_shear[i, k]
+                if wp.static(law.rolling_spring):
+                    scratch_roll[i, k] = contact_roll[i, k]
+        xi = particle_x[i]
+        ri = particle_radius[i]
+        x_ref[i] = xi
+        n = int(0)
+        for w in range(wall_count):
+            if ri - wp.dot(xi - wall_point[w], wall_normal[w]) > -skin:
+                n = insert_key(contact_id, i, n, -2 - w, overflow_out)
+        cx = wp.clamp(int(wp.floor((xi[0] - domain_lo[0]) * inv_h[0])), 0, dims[0] - 1)
+        cy = wp.clamp(int(wp.floor((xi[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1)
+        cz = wp.clamp(int(wp.floor((xi[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1)
+        cap = cell_particles.shape[1]
+        # the 27 cells around i: clipped to the grid along a bounded axis, wrapped along a periodic one
+        z0 = wp.max(cz - 1, 0)
+        z1 = wp.min(cz + 2, dims[2])
+        y0 = wp.max(cy - 1, 0)
+        y1 = wp.min(cy + 2, dims[1])
+        x0 = wp.max(cx - 1, 0)
+        x1 = wp.min(cx + 2, dims[0])
+        if wp.static(pz):
+            z0 = cz - 1
+            z1 = cz + 2
+        if wp.static(py):
+            y0 = cy - 1
+            y1 = cy + 2
+        if wp.static(px):
+            x0 = cx - 1
+            x1 = cx + 2
+        for mz in range(z0, z1):
+            nz = mz
+            if wp.static(pz):
+                nz = (mz + dims[2]) % dims[2]
+            for my in range(y0, y1):
+                ny = my
+                if wp.static(py):
+                    ny = (my + dims[1]) % dims[1]
+                row = (nz * dims[1] + ny) * dims[0]
+                for mx in range(x0, x1):
+                    nx = mx
+                    if wp.static(px):
+                        nx = (mx + dims[0]) % dims[0]
+                    cell = row + nx
+                    for q in range(wp.min(cell_count[cell], cap)):
+                        j = cell_particles[cell, q]
+                        if j != i:
+                            delta = separation(xi, particle_x[j], box_len)
+                            reach = ri + particle_radius[j] + skin
+                            if wp.dot(delta, delta) < reach * reach:
+                                n = insert_key(contact_id, i, n, j, overflow_out)
+        if n < k_max:
+            contact_id[i, n] = SLOT_FREE
+        # history: each new entry takes the old entry of the same key (both rows sorted); the force
+        # entries start at zero (pass 1 of the force kernels fills those in contact)
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        o = int(0)
+        for e in range(n):
+            key = contact_id[i, e]
+            found = bool(False)
+            while o < k_max:
+                old = scratch_id[i, o]
+                if old == SLOT_FREE or old > key:
+                    break
+                if old == key:
+                    found = True
+                    break
+                o += 1
+            t = wp.int8(0)
+            if found:
+                t = scratch_touch[i, o]
+            contact_touch[i, e] = t
+            s = zero
+            r = zero
+            if t != wp.int8(0):
+                if wp.static(law.tangential):
+                    s = scratch_shear[i, o]
+                if wp.static(law.rolling_spring):
+                    r = scratch_roll[i, o]
+            if wp.static(law.tangential):
+                contact_shear[i, e] = s
+            if wp.static(law.rolling_spring):
+                contact_roll[i, e] = r
+            entry_f[i, e] = zero
+            if wp.static(law.rotation):
+                entry_t[i, e] = zero
+            entry_e[i, e] = ft(0.0)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def link_rows(
+        rebuild: wp.array(dtype=wp.int32),
+        particle_flags: wp.array(dtype=wp.int32),
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_mirror: wp.array2d(dtype=wp.int32),
+        overflow_out: wp.array(dtype=wp.int32),
+        first: int,
+    ):
+        """After the rows: for each entry j > i of row i (a pair i evaluates, between moving particles),
+        the position of i in row j (rows are symmetric: the same cut-off test on the same positions)."""
+        if rebuild[REBUILD_NOW] == 0:
+            return
+        i = wp.tid() + first
+        k_max = contact_id.shape[1]
+        for k in range(k_max):
+            j = contact_id[i, k]
+            if j == SLOT_FREE:
+                break
+            if j > i:
+                if (particle_flags[j] & FLAG_FIXED) == 0:
+                    q = int(-1)
+                    for m in range(k_max):
+                        key = contact_id[j, m]
+                        if key == i:
+                            q = m
+                            break
+                        if key == SLOT_FREE or key > i:
+                            break
+                    if q < 0:
+                        overflow_out[0] = 1  # j's row is full (its overflow is flagged too)
+                        q = 0
+                    contact_mirror[i, k] = q
+
+    return remove_outside, bin_particles, build_rows, link_rows
 
 
-def launch_neighbour_update(law: ContactLaw, model, state, record: bool = False):
-    """Remove particles outside the domain, then rebuild the cell list (all launches); ``record``: return
-    the four ``wp.Launch`` objects to replay instead."""
-    remove_outside, bin_particles = make_grid_kernels(law)
+def launch_neighbour_update(law: ContactLaw, model, state, record: bool = False, build: bool = True):
+    """Remove particles outside the domain, then (on a flagged step) rebuild the cell list and the rows;
+    ``record``: return the ``wp.Launch`` objects to replay instead; ``build=False`` leaves the row
+    building out (launched per thread range by ``launch_build_rows``)."""
+    remove_outside, bin_particles, _, _ = make_grid_kernels(law)
     g = model.grid
     dev = model.device
-    return [
-        wp.launch(remove_outside, dim=model.particle_count, inputs=[g.lo, g.hi, g.length, state.particle_x,
-                                                                   state.particle_flags, state.contact_id,
-                                                                   state.removed], device=dev, record_cmd=record),
-        wp.launch(clear_cells, dim=g.cell_total, inputs=[state.cell_count], device=dev, record_cmd=record),
-        wp.launch(bin_particles, dim=model.particle_count, inputs=[g.lo, g.inv_h, g.dims, state.particle_x,
-                                                                  state.particle_flags, state.cell_count,
-                                                                  state.cell_particles, state.overflow], device=dev,
+    out = [
+        wp.launch(remove_outside, dim=model.particle_count,
+                  inputs=[g.lo, g.hi, g.length, state.particle_x, state.particle_flags, state.contact_id,
+                          state.contact_mirror, state.contact_touch, state.entry_f, state.entry_t, state.entry_e,
+                          state.removed], device=dev, record_cmd=record),
+        wp.launch(clear_cells, dim=g.cell_total, inputs=[state.rebuild, state.cell_count], device=dev,
                   record_cmd=record),
-        wp.launch(sort_cells, dim=g.cell_total, inputs=[state.cell_count, state.cell_particles], device=dev,
-                  record_cmd=record),
+        wp.launch(bin_particles, dim=model.particle_count, inputs=[state.rebuild, g.lo, g.inv_h, g.dims,
+                                                                  state.particle_x, state.particle_flags,
+                                                                  state.cell_count, state.cell_particles,
+                                                                  state.overflow], device=dev, record_cmd=record),
     ]
+    if build:
+        out.append(launch_build_rows(law, model, state, record=record))
+        out.append(launch_link_rows(law, model, state, record=record))
+    return out
+
+
+def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int | None = None, record: bool = False):
+    """The row rebuild (flagged steps) of particles first .. first + count - 1."""
+    _, _, build_rows, _ = make_grid_kernels(law)
+    g = model.grid
+    return wp.launch(
+        build_rows, dim=model.particle_count - first if count is None else count,
+        inputs=[state.rebuild, law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point,
+                model.wall_normal, g.lo, g.length, g.inv_h, g.dims, state.cell_count, state.cell_particles,
+                state.particle_flags, state.particle_x, state.x_ref, state.contact_id, state.contact_touch,
+                state.contact_shear, state.contact_roll, state.scratch_id, state.scratch_touch,
+                state.scratch_shear, state.scratch_roll, state.entry_f, state.entry_t, state.entry_e, state.overflow,
+                int(first)],
+        device=model.device, record_cmd=record)
+
+
+def launch_link_rows(law: ContactLaw, model, state, first: int = 0, count: int | None = None, record: bool = False):
+    """The mirror positions (flagged steps) of rows first .. first + count - 1: after every row is built."""
+    _, _, _, link_rows = make_grid_kernels(law)
+    return wp.launch(link_rows, dim=model.particle_count - first if count is None else count,
+                     inputs=[state.rebuild, state.particle_flags, state.contact_id, state.contact_mirror, state.overflow,
+                             int(first)],
+                     device=model.device, record_cmd=record)

@@ -203,3 +203,26 @@ def initial_overlaps(model, state, limit: float = 0.1) -> dict:
         note(rel, lambda k: f"particles {act[i_rep[k]]} and {act[j_rep[k]]}")
     return out
 
+
+
+def touching_pairs(state, walls: bool = False) -> set[tuple[int, int]]:
+    """The contacts in force at the last step, read from the contact rows: ordered pairs (i, j), both
+    (i, j) and (j, i) for two particles in contact; with ``walls``, also (i, -2 - w) for particle i on
+    wall w.
+
+    With particle pairs the rows are Verlet lists (every partner within the skin): an entry is in
+    contact while its ``contact_touch`` flag is set (a fixed particle has an empty row, so its contacts
+    are read from its moving partners' rows).  Without, a row holds only the contacts in force.  A row
+    ends at its first -1; what follows is left over from earlier rows."""
+    ids = state.contact_id.numpy()
+    live = np.cumprod(ids != -1, axis=1).astype(bool)  # a row ends at its first -1 (the rest is stale)
+    on = live if state.contact_touch is None else live & (state.contact_touch.numpy() != 0)
+    out = set()
+    for i, k in zip(*np.nonzero(on)):
+        j = int(ids[i, k])
+        if j >= 0:
+            out.add((int(i), j))
+            out.add((j, int(i)))
+        elif walls:
+            out.add((int(i), j))
+    return out

@@ -163,10 +163,41 @@ def _time(fn, steps, device):
     return (time.perf_counter() - t0) / steps
 
 
+def kernel_profile(solver, reps: int = 100) -> dict:
+    """Seconds per call of each launch of a step, each timed alone ``reps`` times on the solver's state
+    (the force launches advance it, as steps do): ``remove`` (removal/wrap, every step), ``rebuild``
+    (cells + rows + links on a flagged step), ``rebuild_check`` (the same launches on an unflagged step:
+    early returns), ``pair_forces`` (pass 1) and ``assemble_advance`` (pass 2 + integration) with
+    particle pairs, ``wall_step`` without, ``end_step``; plus ``rebuild_rate`` (rebuilds per step so far)
+    and ``search`` (removal + check + rebuild x rate: the neighbour search per step, amortised)."""
+    from .kernels import neighbours as nb
+    from .kernels.forces import launch_step
+
+    law, model, state, dev = solver.law, solver.model, solver.state, solver.model.device
+    out = {}
+    forces = launch_step(law, model, state, solver.gravity, solver.dt, record=True)
+    names = ["pair_forces", "assemble_advance"] if law.pairs else ["wall_step"]
+    for name, c in zip(names, forces):
+        out[name] = _time(c.launch, reps, dev)
+    out["end_step"] = _time(lambda: solver._end_step(), reps, dev)
+    if law.pairs:
+        rebuilds, steps = solver.rebuilds, max(1, int(state.step.numpy()[0]))
+        launches = nb.launch_neighbour_update(law, model, state, record=True)
+        out["remove"] = _time(lambda: launches[0].launch(), reps, dev)
+        flags = state.rebuild.numpy().copy()
+        try:
+            state.rebuild.assign(np.array([0, 0, flags[2]], dtype=np.int32))
+            out["rebuild_check"] = _time(lambda: [c.launch() for c in launches[1:]], reps, dev)
+            state.rebuild.assign(np.array([1, 0, flags[2]], dtype=np.int32))
+            out["rebuild"] = _time(lambda: [c.launch() for c in launches[1:]], max(5, reps // 10), dev)
+        finally:
+            state.rebuild.assign(np.array([0, 0, flags[2]], dtype=np.int32))
+        out["rebuild_rate"] = rebuilds / steps
+        out["search"] = out["remove"] + out["rebuild_check"] + out["rebuild"] * out["rebuild_rate"]
+    return out
+
+
 def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1) -> dict:
-    from .kernels.forces import launch_contact_forces
-    from .kernels.integrate import launch_integrate
-    from .kernels.neighbours import launch_neighbour_update
     from .solver import Solver
 
     model, state = _build(x, k, rolling, precision, device=device)
@@ -178,22 +209,23 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
     base = {"n_particles": n, "threads": solver.threads, "precision": precision,
             "rolling": "epsd" if rolling else "none", "steps": steps, "wall_s": wall,
             "particle_steps_per_s": n * steps / wall, "contacts_per_particle": float(state.contact_count.numpy().mean()),
+            "rebuilds_per_1000_steps": 1000 * solver.rebuilds / int(state.step.numpy()[0]),
             "bytes_per_particle": model.bytes_per_particle(state) + (state.cell_particles.capacity +
                                                                      state.cell_count.capacity) / n}
     if solver.threads > 1:
         return base | {"kernel_shares": None}  # the shares are measured on the one-thread rows
-    law, dev = solver.law, model.device
-    m = max(20, min(200, steps // 5))
-    t_nb = _time(lambda: launch_neighbour_update(law, model, state), m, dev)
-    t_f = _time(lambda: launch_contact_forces(law, model, state, DT), m, dev)
-    t_i = _time(lambda: launch_integrate(law, model, state, solver.gravity, 0.0), m, dev)  # dt 0: no motion
+    prof = kernel_profile(solver, max(20, min(200, steps // 5)))
+    t_nb = prof["search"]
+    t_f = prof["pair_forces"] + prof["assemble_advance"]  # pass 2 holds the integration (a few % of it)
+    t_i = prof["end_step"]
     t_sum = t_nb + t_f + t_i
     shares = {"neighbour_search": t_nb / t_sum, "contact_forces": t_f / t_sum, "integration": t_i / t_sum}
     # host overhead: what a replayed step costs beyond the kernels launched one by one (can be < 0: the
     # launches from Python cost more than the graph replay)
     shares = {k_: v * min(1.0, t_sum / per_step) for k_, v in shares.items()}
     shares["host_overhead"] = max(0.0, 1.0 - t_sum / per_step)
-    return base | {"kernel_shares": shares}
+    return base | {"kernel_shares": shares, "kernel_ns_per_particle": {k_: v * 1e9 / n for k_, v in prof.items()
+                                                                       if k_ != "rebuild_rate"}}
 
 
 def unused_terms(x1, k=2, steps=200, repeats=7, log=print) -> dict:

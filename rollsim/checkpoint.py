@@ -39,7 +39,9 @@ from .errors import ConfigError
 
 FORMAT = 1
 DEFAULT_INTERVAL = "1min"
-NOT_SAVED = ("cell_count", "cell_particles")  # rebuilt from the positions at the start of every step
+# rebuilt from the positions (the lists' old rows during a rebuild: transient)
+NOT_SAVED = ("cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
+             "entry_f", "entry_t", "entry_e")
 
 
 @dataclasses.dataclass(frozen=True)

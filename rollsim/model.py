@@ -9,6 +9,8 @@ Struct of arrays, subject first, SI units:
     particle_material (N,) int32     particle_flags (N,) int32 (1 active, 2 fixed)
     wall_point [m], wall_normal (W,) vec3, wall_material (W,) int32
     contact_id (N, K) int32, contact_shear [m] (N, K) vec3, contact_roll [rad] (N, K) vec3
+    (with particle pairs the rows are Verlet lists: every partner within R_i + R_j + skin at the last
+    rebuild, key order, ``contact_touch`` (N, K) int8 = 1 while in contact; ``kernels/neighbours.py``)
 
 Arrays the contact law does not need are not allocated (``None``): no angular
 state without rotation, no shear springs without a tangential force, no rolling
@@ -36,6 +38,7 @@ from .kernels.forces import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
 from .materials import ContactParams, Material, RollingModel
 
 PRECISIONS = ("float32", "float64")
+SKIN_FRACTION = 0.2  # default Verlet skin: 0.2 R_min (0.4 mm for 2 mm spheres, LIGGGHTS' usual 0.1 d)
 
 
 @dataclasses.dataclass
@@ -56,6 +59,7 @@ class Model:
     particle_radius: wp.array
     particle_inv_mass: wp.array
     particle_inv_inertia: wp.array | None
+    particle_rolling_inertia: wp.array | None  # I + m R^2 [kg m^2] (0 for a fixed particle), epsd damping only
     particle_material: wp.array
     wall_point: wp.array
     wall_normal: wp.array
@@ -63,6 +67,7 @@ class Model:
     pair_params: wp.array
     contact_slots: int
     grid: "GridSpec"
+    skin: float  # [m] Verlet skin (0 without particle pairs)
     origin: np.ndarray  # world position of the local (0, 0, 0) [m]; positions on the device are relative
 
     max_overlap: float = 0.5  # overlap guard (kernels/forces.py), fraction of the smaller radius
@@ -73,7 +78,8 @@ class Model:
         return wp.types.vector(3, self.law.float_type)
 
     def bytes_per_particle(self, state: "State") -> float:
-        arrays = [self.particle_radius, self.particle_inv_mass, self.particle_inv_inertia, self.particle_material] + [
+        arrays = [self.particle_radius, self.particle_inv_mass, self.particle_inv_inertia, self.particle_rolling_inertia,
+                  self.particle_material] + [
             getattr(state, f.name) for f in dataclasses.fields(State)]
         total = sum(a.capacity for a in arrays if isinstance(a, wp.array) and a.shape and a.shape[0] == self.particle_count)
         return total / self.particle_count
@@ -81,12 +87,12 @@ class Model:
 
 @dataclasses.dataclass
 class GridSpec:
-    """The cell list over the domain box [lo, hi] (cells of side h >= 2 R_max); removal outside it."""
+    """The cell list over the domain box [lo, hi] (cells of side h >= 2 R_max + skin); removal outside it."""
 
     lo: object  # vec3 of the law's precision
     hi: object
     length: object  # vec3: hi - lo (the period along a periodic axis)
-    h: np.ndarray  # cell sides [m] (each >= 2 R_max)
+    h: np.ndarray  # cell sides [m] (each >= 2 R_max + skin)
     inv_h: object  # vec3: 1 / h
     dims: wp.vec3i
     cell_total: int
@@ -107,6 +113,10 @@ class State:
     contact_id: wp.array
     contact_shear: wp.array | None
     contact_roll: wp.array | None
+    contact_touch: wp.array | None  # (N, K) int8, with particle pairs: 1 while the entry is in contact
+    contact_mirror: wp.array | None  # (N, K) int32: for an entry j > i, the position of i in row j
+    x_ref: wp.array | None  # (N,) positions at the last list rebuild (particle pairs)
+    rebuild: wp.array | None  # (3,) int32: rebuild now, rebuild next step, rebuilds so far
     contact_count: wp.array
     particle_e: wp.array  # (N,) elastic energy held in the particle's contacts (pairs: half each) [J]
     overflow: wp.array  # (1,) int32: 1 contact slots full, 2 a cell full, 3 non-finite, 4 too fast
@@ -115,6 +125,15 @@ class State:
     removed: wp.array  # (1,) int32: particles removed for leaving the domain
     cell_count: wp.array  # (cells,) int32
     cell_particles: wp.array  # (cells, capacity) int32
+    # the old rows during a rebuild (particle pairs; transient, not saved)
+    scratch_id: wp.array | None = None
+    scratch_touch: wp.array | None = None
+    scratch_shear: wp.array | None = None
+    scratch_roll: wp.array | None = None
+    # per-entry results of the force pass 1 (particle pairs; recomputed every step, not saved)
+    entry_f: wp.array | None = None
+    entry_t: wp.array | None = None
+    entry_e: wp.array | None = None
 
     def numpy(self) -> dict:
         """Host copies of the state arrays (one transfer each; not for the hot loop)."""
@@ -130,9 +149,12 @@ def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: 
     """Device memory of a model and its state (the arrays ``finalize`` allocates) [bytes]."""
     f = 8 if law.precision == "float64" else 4
     rot = law.rotation
-    per = f * (1 + 1 + (1 if rot else 0)) + 4  # radius, inverse mass (and inertia), material
+    per = f * (1 + 1 + (1 if rot else 0) + (1 if "epsd" in law.rolling else 0)) + 4  # radius, 1/m, 1/I, I_r, material
     per += 4 + 3 * f * 3 + (3 * f * 2 + 4 * f if rot else 0)  # flags, x v f, omega t q
-    per += k_slots * (4 + (3 * f if law.tangential else 0) + (3 * f if law.rolling_spring else 0))
+    entry = 4 + (3 * f if law.tangential else 0) + (3 * f if law.rolling_spring else 0)
+    per += k_slots * entry
+    if law.pairs:  # touch flags, mirrors, reference positions, the scratch rows, the per-entry results
+        per += k_slots * (1 + 4) + 3 * f + k_slots * (entry + 1) + k_slots * (3 * f * (2 if rot else 1) + f)
     per += 4 + f  # contact count, elastic energy
     return int(n * per + cells * (capacity + 1) * 4 + 4096)
 
@@ -146,20 +168,26 @@ class ModelBuilder:
     """
 
     def __init__(self, *, precision: str = "float64", device: str | None = None, contact_slots: int | None = None,
-                 particle_pairs: bool | None = None, normal_tension: bool = False, origin=None):
+                 particle_pairs: bool | None = None, normal_tension: bool = False, origin=None,
+                 skin: float | None = None):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
         False = particles only meet walls (e.g. many independent balls, one per parameter set).
         normal_tension: False (default) clips the normal force at zero; True lets the dashpot pull.
         origin: None (positions as given), "auto" (the centre of the particles' bounding box) or a point:
         positions, walls and the domain are stored relative to it (``Model.origin``, float64 on the host),
         so that float32 keeps its resolution for a scene far from (0, 0, 0); add ``Model.origin`` back
-        for world coordinates."""
+        for world coordinates.
+        skin: the Verlet skin [m] of the neighbour lists (default ``SKIN_FRACTION`` x the smallest radius; 0
+        rebuilds the lists every step); contact_slots: entries per row (default: from the size ratio and skin)."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
         # the device: given, else $ROLLSIM_DEVICE (e.g. cuda:0: every scene and benchmark then runs there), else cpu
         self.device = device or os.environ.get("ROLLSIM_DEVICE", "cpu")
         self.contact_slots = contact_slots
+        if skin is not None and not (isinstance(skin, (int, float)) and math.isfinite(skin) and skin >= 0):
+            raise ConfigError("skin", skin, "a finite length >= 0 m")
+        self.skin = skin
         self.particle_pairs = particle_pairs
         self.normal_tension = bool(normal_tension)
         self.origin = origin
@@ -199,7 +227,7 @@ class ModelBuilder:
         """The simulation box [m]: particles that leave it are removed (and counted); the cell list of the
         neighbour search covers it.  Default (with particle pairs): the particles' bounding box, padded.
         periodic (x, y, z): along a periodic axis particles wrap around and contacts use the minimum
-        image (the box must span at least 3 cells of side 2 R_max there)."""
+        image (the box must span at least 3 cells of side 2 R_max + skin there)."""
         per = tuple(bool(p) for p in periodic)
         if len(per) != 3:
             raise ConfigError("domain.periodic", periodic, "three booleans (x, y, z)")
@@ -320,14 +348,18 @@ class ModelBuilder:
             table.append(self._pair_struct(PairParams, ft, self.contacts.get(key)))
         pair_params = wp.array(table, dtype=PairParams, device=dev)
 
+        skin = 0.0
+        if self._pairs():
+            skin = SKIN_FRACTION * float(r.min()) if self.skin is None else float(self.skin)
         k_slots = self.contact_slots
         if k_slots is None:
             # kissing number 12 for equal spheres; a large sphere among small ones touches about
-            # 12 ((R_max/R_min + 1)/2)^2 of them (surface-area ratio)
-            ratio = float(r.max() / r.min())
-            k_slots = len(self._walls) + (int(math.ceil(12 * ((ratio + 1) / 2) ** 2)) + 2 if self._pairs() else 0)
+            # 12 ((R_max/R_min + 1)/2)^2 of them (surface-area ratio); within the skin the sphere of
+            # reach grows from R_max + R_min to R_max + R_min + skin
+            reach = (float(r.max()) + float(r.min()) + skin) / (2 * float(r.min()))
+            k_slots = len(self._walls) + (int(math.ceil(12 * reach**2)) + 4 if self._pairs() else 0)
         k_slots = max(int(k_slots), 1)
-        grid = self._grid(x, r, ft, vec3, domain)
+        grid = self._grid(x, r, ft, vec3, domain, skin)
         from .resources import check_memory
 
         need = estimate_bytes(law, n, k_slots, grid.cell_total, grid.capacity)
@@ -362,6 +394,8 @@ class ModelBuilder:
             particle_radius=arr(r, ft),
             particle_inv_mass=arr(inv_mass, ft),
             particle_inv_inertia=arr(inv_inertia, ft) if rot else None,
+            particle_rolling_inertia=arr(np.where(fixed, 0.0, 0.4 * mass * r**2 + mass * r**2), ft)
+            if "epsd" in law.rolling else None,
             particle_material=wp.array(mat, dtype=wp.int32, device=dev),
             wall_point=arr(wall_point, vec3),
             wall_normal=arr(wall_normal, vec3),
@@ -369,6 +403,7 @@ class ModelBuilder:
             pair_params=pair_params,
             contact_slots=k_slots,
             grid=grid,
+            skin=skin,
             origin=origin,
         )
         q0 = np.zeros((n, 4), dtype=np_ft)
@@ -384,6 +419,10 @@ class ModelBuilder:
             contact_id=wp.array(np.full((n, k_slots), SLOT_FREE, dtype=np.int32), dtype=wp.int32, device=dev),
             contact_shear=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.tangential else None,
             contact_roll=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None,
+            contact_touch=wp.zeros((n, k_slots), dtype=wp.int8, device=dev) if law.pairs else None,
+            contact_mirror=wp.zeros((n, k_slots), dtype=wp.int32, device=dev) if law.pairs else None,
+            x_ref=arr(x, vec3) if law.pairs else None,
+            rebuild=wp.array([1, 0, 0], dtype=wp.int32, device=dev) if law.pairs else None,
             contact_count=wp.zeros(n, dtype=wp.int32, device=dev),
             particle_e=wp.zeros(n, dtype=ft, device=dev),
             overflow=wp.zeros(1, dtype=wp.int32, device=dev),
@@ -393,6 +432,14 @@ class ModelBuilder:
             cell_count=wp.zeros(grid.cell_total, dtype=wp.int32, device=dev),
             cell_particles=wp.zeros((grid.cell_total, grid.capacity), dtype=wp.int32, device=dev),
         )
+        if law.pairs:
+            state.scratch_id = wp.empty((n, k_slots), dtype=wp.int32, device=dev)
+            state.scratch_touch = wp.empty((n, k_slots), dtype=wp.int8, device=dev)
+            state.scratch_shear = wp.empty((n, k_slots), dtype=vec3, device=dev) if law.tangential else None
+            state.scratch_roll = wp.empty((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None
+            state.entry_f = wp.zeros((n, k_slots), dtype=vec3, device=dev)
+            state.entry_t = wp.zeros((n, k_slots), dtype=vec3, device=dev) if rot else None
+            state.entry_e = wp.zeros((n, k_slots), dtype=ft, device=dev)
         if not rot and np.any(w != 0):
             raise ConfigError("particle.omega", "non-zero", "zero when the contact law has no rotation "
                               "(no tangential force and no rolling resistance)")
@@ -400,8 +447,8 @@ class ModelBuilder:
 
     MAX_CELLS = 1 << 25
 
-    def _grid(self, x, r, ft, vec3, domain) -> GridSpec:
-        """Cell list over the domain (cells of side 2 R_max); a single dummy cell without particle pairs."""
+    def _grid(self, x, r, ft, vec3, domain, skin: float = 0.0) -> GridSpec:
+        """Cell list over the domain (cells of side 2 R_max + skin); a single dummy cell without particle pairs."""
         if not self._pairs():
             lo = np.full(3, -np.inf) if domain is None else domain[0]
             hi = np.full(3, np.inf) if domain is None else domain[1]
@@ -415,7 +462,7 @@ class ModelBuilder:
             lo, hi = x.min(0) - pad, x.max(0) + pad
         else:
             lo, hi = domain
-        h_min = 2.0 * float(r.max()) * (1 + 1e-6)
+        h_min = (2.0 * float(r.max()) + skin) * (1 + 1e-6)
         span = hi - lo
         dims = np.maximum(np.ceil(span / h_min).astype(int), 1)
         h = np.full(3, h_min)
@@ -424,7 +471,7 @@ class ModelBuilder:
                 dims[k] = int(np.floor(span[k] / h_min))
                 if dims[k] < 3:
                     raise ConfigError(f"domain.periodic[{'xyz'[k]}]", float(span[k]),
-                                      f">= 3 cells of {h_min:.3g} m (2 R_max) across a periodic axis: "
+                                      f">= 3 cells of {h_min:.3g} m (2 R_max + skin) across a periodic axis: "
                                       f"a length >= {3 * h_min:.3g} m")
                 h[k] = span[k] / dims[k]
         total = int(np.prod(dims))
@@ -433,8 +480,10 @@ class ModelBuilder:
                               f"{h_min:.3g} m (this one needs {total}); shrink it")
         cap = self.cell_capacity
         if cap is None:
-            # densest packing of the smallest spheres in one cell (0.74 of its volume), plus margin
-            cap = int(math.ceil(0.74 * float(np.prod(h)) / (4.0 / 3.0 * math.pi * float(r.min()) ** 3))) + 2
+            # centres in one cell: at most the smallest spheres densely packed (0.74) in the cell grown by
+            # R_min on every side (each centre's sphere lies in it), plus margin for overlaps
+            rm = float(r.min())
+            cap = int(math.ceil(0.74 * float(np.prod(h + 2 * rm)) / (4.0 / 3.0 * math.pi * rm**3))) + 2
         return GridSpec(vec3(*lo), vec3(*hi), vec3(*span), h, vec3(*(1.0 / h)), wp.vec3i(*dims.tolist()), total,
                         int(cap), lo, hi)
 

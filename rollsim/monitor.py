@@ -55,10 +55,12 @@ class TrackParticle:
         self.series = wp.zeros((rows, len(kmon.SERIES_COLUMNS)), dtype=wp.float64, device=dev)
         self.total_steps = total_steps
 
-    def launch(self, state, dt):
+    advances = True  # launch(advance=True) also advances the step counter (the solver's choice)
+
+    def launch(self, state, dt, advance: bool = False):
         self.dt = float(dt)
         wp.launch(
-            kmon.make_monitor_kernel(self.model.law),
+            kmon.make_monitor_kernel(self.model.law, advance),
             dim=1,
             inputs=[self.index, self.radius, wp.vec3d(*self.x0), wp.vec3d(*self.e), wp.vec3d(*self.axis), float(dt),
                     self.slip_tol, self.stop_tol, self.record_every, state.step, state.particle_x, state.particle_v,

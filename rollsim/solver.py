@@ -37,9 +37,10 @@ import numpy as np
 import warp as wp
 
 from .errors import ConfigError, SimulationError
-from .kernels.forces import FAULT_OVERLAP, MAX_OVERLAP, launch_contact_forces
-from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS, launch_integrate
-from .kernels.neighbours import launch_neighbour_update
+from .kernels.forces import FAULT_OVERLAP, MAX_OVERLAP, launch_step
+from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS
+from .kernels.neighbours import (end_step, launch_build_rows, launch_link_rows, launch_neighbour_update,
+                                 request_rebuild)
 from .kernels.monitor import advance_step
 from .timestep import StabilityLimit, stability_limit
 
@@ -119,16 +120,15 @@ class Solver:
     def _preload(self):
         """Compile/load every kernel of this law now, so run() times only the simulation."""
         from .kernels.forces import make_force_kernel
-        from .kernels.integrate import make_integrate_kernel
-        from .kernels.neighbours import make_grid_kernels, sort_cells
+        from .kernels.neighbours import clear_cells, make_grid_kernels
 
         from .kernels.particles import make_energy_kernel
 
-        kernels = [make_force_kernel(self.law), make_integrate_kernel(self.law), advance_step]
+        kernels = [*make_force_kernel(self.law), advance_step]
         if self.energy_guard:
             kernels.append(make_energy_kernel(self.law))
         if self.law.pairs:  # the neighbour search only where particles can meet
-            kernels += [sort_cells, *make_grid_kernels(self.law)]
+            kernels += [clear_cells, end_step, request_rebuild, *make_grid_kernels(self.law)]
         for k in kernels:
             wp.load_module(k.module, device=self.model.device)
 
@@ -145,15 +145,41 @@ class Solver:
         return monitor
 
     def step(self):
-        """One time step: neighbour update (with particle pairs), forces, integration, bookkeeping
-        (launches only, no host sync)."""
+        """One time step: neighbour update (with particle pairs: removal, and the list rebuild when
+        flagged), forces, integration, bookkeeping (launches only, no host sync)."""
         if self.law.pairs:
             launch_neighbour_update(self.law, self.model, self.state)
-        launch_contact_forces(self.law, self.model, self.state, self.dt)
-        launch_integrate(self.law, self.model, self.state, self.gravity, self.dt)
-        wp.launch(advance_step, dim=1, inputs=[self.state.step], device=self.model.device)
-        for m in self.monitors:
+        launch_step(self.law, self.model, self.state, self.gravity, self.dt)
+        self._bookkeeping()
+
+    def _bookkeeping(self):
+        """The end of a step: the step counter (and the rebuild flags), then the monitors.  Without
+        particle pairs a monitor that can (``advances``) advances the counter itself: one launch less."""
+        mons = self.monitors
+        if not self.law.pairs and mons and getattr(mons[0], "advances", False):
+            mons[0].launch(self.state, self.dt, advance=True)
+            mons = mons[1:]
+        else:
+            self._end_step()
+        for m in mons:
             m.launch(self.state, self.dt)
+
+    def _end_step(self, record: bool = False):
+        if self.law.pairs:
+            return wp.launch(end_step, dim=1, inputs=[self.state.rebuild, self.state.step], device=self.model.device,
+                             record_cmd=record)
+        return wp.launch(advance_step, dim=1, inputs=[self.state.step], device=self.model.device, record_cmd=record)
+
+    def request_rebuild(self):
+        """Rebuild the neighbour lists at the next step (``run`` does it at its start, after whatever the
+        host changed between calls: insertion, restored or edited positions)."""
+        if self.law.pairs:
+            wp.launch(request_rebuild, dim=1, inputs=[self.state.rebuild], device=self.model.device)
+
+    @property
+    def rebuilds(self) -> int:
+        """Neighbour-list rebuilds so far (0 without particle pairs)."""
+        return int(self.state.rebuild.numpy()[2]) if self.law.pairs else 0
 
     def _capture(self, steps: int):
         with wp.ScopedCapture(device=self.model.device) as cap:
@@ -180,6 +206,7 @@ class Solver:
 
             bar = tqdm(total=steps, unit="step", unit_scale=True, leave=False, mininterval=0.5)
         chunk = max(1, min(int(chunk), steps)) if steps else 1
+        self.request_rebuild()
         t0 = time.perf_counter()
         graphs = self._graphs
         done = 0
@@ -236,33 +263,39 @@ class Solver:
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=T - 1, thread_name_prefix="rollsim")
         ranges = self._ranges()
-        nb = launch_neighbour_update(law, model, state, record=True) if law.pairs else []
-        forces = [launch_contact_forces(law, model, state, self.dt, first=a, count=c, record=True) if c else None
+        nb = launch_neighbour_update(law, model, state, record=True, build=False) if law.pairs else []
+        build = [launch_build_rows(law, model, state, first=a, count=c, record=True) if c and law.pairs else None
+                 for a, c in ranges]
+        link = [launch_link_rows(law, model, state, first=a, count=c, record=True) if c and law.pairs else None
+                for a, c in ranges]
+        forces = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c else None
                   for a, c in ranges]
-        integ = [launch_integrate(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c
-                 else None for a, c in ranges]
-        adv = wp.launch(advance_step, dim=1, inputs=[state.step], device=model.device, record_cmd=True)
         barrier = threading.Barrier(T)
-        monitors = self.monitors
+        pairs = law.pairs
 
         def work(t):
-            f, g = forces[t], integ[t]
+            b, k, f = build[t], link[t], forces[t]
             try:
                 for _ in range(steps):
                     if t == 0:
                         for c in nb:
                             c.launch()
                     barrier.wait()
-                    if f is not None:
-                        f.launch()
-                    barrier.wait()
-                    if g is not None:
-                        g.launch()
+                    if pairs:  # its own rows (flagged steps only; a no-op launch otherwise)
+                        if b is not None:
+                            b.launch()
+                        barrier.wait()  # the links read the partners' rows, built by the other threads
+                        if k is not None:
+                            k.launch()
+                    if f is not None:  # pass 1 (its own contacts: its entries and the partners' mirrors); without
+                        f[0].launch()  # particle pairs the whole step of its particles
+                    if pairs:
+                        barrier.wait()
+                        if f is not None:  # pass 2 + integration (reads entries other threads wrote: after the barrier)
+                            f[1].launch()
                     barrier.wait()
                     if t == 0:
-                        adv.launch()
-                        for m in monitors:
-                            m.launch(state, self.dt)
+                        self._bookkeeping()
             except BaseException:
                 barrier.abort()
                 raise
@@ -348,7 +381,9 @@ class Solver:
                 a = getattr(self.state, f.name)
                 # the evolving state only; forces, contact counts and energies are recomputed every step
                 if a is not None and f.name not in ("cell_count", "cell_particles", "particle_f", "particle_t",
-                                                    "contact_count", "particle_e", "overflow", "fault"):
+                                                    "contact_count", "particle_e", "overflow", "fault",
+                                                    "scratch_id", "scratch_touch", "scratch_shear",
+                                                    "scratch_roll", "entry_f", "entry_t", "entry_e"):
                     self._good[f.name] = wp.empty_like(a)
         for name, a in self._good.items():
             wp.copy(a, getattr(self.state, name))

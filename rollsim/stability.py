@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import ConfigError, SimulationError
 from .materials import ContactParams, Material, Rolling
+from .analysis import touching_pairs
 from .model import ModelBuilder
 from .solver import MAX_INITIAL_OVERLAP, MAX_INITIAL_STEP, Solver
 from .timestep import stability_limit
@@ -385,19 +386,19 @@ def case_polydisperse(quick: bool) -> Outcome:
         for _ in range(samples):
             solver.run(steps=steps // samples - 1)
             xs = state.particle_x.numpy().astype(float).copy()
-            solver.run(steps=1)
+            solver.step()  # on the Verlet rows as they stand (no rebuild forced, unlike run())
             delta = xs[:, None, :] - xs[None, :, :]
             delta[..., :2] -= L * np.round(delta[..., :2] / L)
             touch = (r[:, None] + r[None, :] - np.linalg.norm(delta, axis=2) > 0) & ~np.eye(n, dtype=bool)
             expected = {(int(a), int(c_)) for a, c_ in zip(*np.nonzero(touch))}
-            ids = state.contact_id.numpy()
-            found = {(i, int(j)) for i in range(n) for j in ids[i] if j >= 0}
+            found = touching_pairs(state)
             mismatches += len(found ^ expected)
             v = state.particle_v.numpy().astype(float)
             ke.append(float(0.5 * np.sum(model.mass_np * np.einsum("ij,ij->i", v, v))))
     except SimulationError as exc:
         err = str(exc)
-    ok = err is None and mismatches == 0 and len(ke) == samples and ke[-1] < ke[0]
+    faults = int(state.overflow.numpy()[0])  # the last sampled step() is checked by no run()
+    ok = err is None and faults == 0 and mismatches == 0 and len(ke) == samples and ke[-1] < ke[0]
     return Outcome("polydisperse-5to1", "size ratio 5:1 (0.4-2 mm) settling in a periodic box at the automatic dt: the "
                    "kernel's contacts equal a brute-force search at every sample, no blow-up, kinetic energy decays", ok,
                    f"{n} particles, dt {solver.dt:.3g} s (limit {solver.limit.dt:.3g} s, {solver.limit.mode}); "

@@ -233,14 +233,19 @@ def test_newton_third_law_on_a_pair_is_exact():
     xprev = x - 1e-6 * state.particle_v.numpy()  # forces were computed at the previous positions
     total = np.cross(xprev[0], f[0]) + np.cross(xprev[1], f[1]) + t[0] + t[1]
     assert np.linalg.norm(total) <= 1e-12 * np.linalg.norm(f[0]) * 0.01 + 1e-18
-    # both particles hold bitwise identical copies of the pair's springs
+    # the pair is evaluated once, by its owner (the lower index): the springs live in its entry only,
+    # and the partner's mirror entry holds exactly the opposite force
     ids = state.contact_id.numpy()
     s = state.contact_shear.numpy()
     r = state.contact_roll.numpy()
     k0 = list(ids[0]).index(1)
     k1 = list(ids[1]).index(0)
-    np.testing.assert_array_equal(s[0, k0], s[1, k1])
-    np.testing.assert_array_equal(r[0, k0], r[1, k1])
+    assert state.contact_mirror.numpy()[0, k0] == k1
+    assert np.linalg.norm(s[0, k0]) > 0 and np.linalg.norm(r[0, k0]) > 0
+    assert not s[1, k1].any() and not r[1, k1].any()
+    ef = state.entry_f.numpy()
+    np.testing.assert_array_equal(ef[1, k1], -ef[0, k0])
+    assert state.contact_touch.numpy()[0, k0] == 1 and state.contact_touch.numpy()[1, k1] == 1
 
 
 def test_history_slots_open_persist_and_close():
@@ -258,7 +263,7 @@ def test_history_slots_open_persist_and_close():
     x[0] += (0, 0, 0.05)
     state.particle_x.assign(x)
     solver.run(steps=1)
-    assert np.all(state.contact_id.numpy() == -1)
+    assert np.all(state.contact_id.numpy()[:, 0] == -1)  # empty rows (a row ends at its first -1)
     # a new contact starts from zero springs even though the freed slot still holds old values
     state.particle_x.assign(x - (0, 0, 0.05) - np.array([[0, 0, 0], [0.05, 0, 0]]))
     solver.run(steps=1)
@@ -278,7 +283,8 @@ def test_particles_leaving_the_domain_are_removed_and_counted():
     solver.run(steps=2)
     assert state.particle_flags.numpy().tolist() == [1, 0]
     assert int(state.removed.numpy()[0]) == 1
-    assert 1 not in state.contact_id.numpy()[0] and np.all(state.contact_id.numpy()[1] == -1)
+    ids = state.contact_id.numpy()
+    assert ids[0].tolist()[:2] == [-2, -1] and ids[1, 0] == -1  # only the floor left in row 0; row 1 empty
 
 
 def test_slot_overflow_is_reported():

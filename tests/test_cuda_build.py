@@ -4,7 +4,7 @@ ahead of time with NVRTC (shipped with warp-lang), in both precisions and with e
 import pytest
 import warp as wp
 
-from rollsim.kernels import integrate, monitor, neighbours, particles
+from rollsim.kernels import monitor, neighbours, particles
 from rollsim.kernels.contact_law import ContactLaw
 from rollsim.kernels.forces import make_force_kernel
 
@@ -12,9 +12,11 @@ from rollsim.kernels.forces import make_force_kernel
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 def test_every_kernel_module_compiles_for_cuda(precision, tmp_path):
     law = ContactLaw(precision=precision, tangential=True, rolling=("cdt", "epsd", "paper", "viscous"), pairs=True)
-    modules = [make_force_kernel(law).module, neighbours.make_grid_kernels(law)[0].module,
-               integrate.make_integrate_kernel(law).module, monitor.make_monitor_kernel(law).module,
-               particles.make_particle_kernels(law).module, neighbours.sort_cells.module]
+    walls_only = ContactLaw(precision=precision, tangential=True, rolling=("cdt", "epsd", "paper", "viscous"))
+    modules = [*(k.module for k in make_force_kernel(law)), make_force_kernel(walls_only)[0].module,
+               *(k.module for k in neighbours.make_grid_kernels(law)),
+               monitor.make_monitor_kernel(law).module, monitor.make_monitor_kernel(walls_only, True).module,
+               particles.make_particle_kernels(law).module, neighbours.clear_cells.module]
     for k, m in enumerate(modules):
         d = tmp_path / str(k)
         try:

@@ -15,8 +15,10 @@ def brute_force_contacts(x, r, active):
     return {(int(idx[a]), int(idx[b])) for a, b in zip(*np.nonzero(touch))}
 
 
-def contacts_from_slots(ids):
-    return {(i, int(j)) for i in range(ids.shape[0]) for j in ids[i] if j >= 0}
+def contacts_from_slots(state):
+    from rollsim.analysis import touching_pairs
+
+    return touching_pairs(state)
 
 
 def make_cloud(kind, n, rng):
@@ -55,7 +57,7 @@ def test_cell_list_finds_exactly_the_brute_force_contacts(kind):
     for step in range(40):
         xs = state.particle_x.numpy().copy()  # on the CPU device .numpy() is a view
         solver.run(steps=1)
-        found = contacts_from_slots(state.contact_id.numpy())
+        found = contacts_from_slots(state)
         expected = brute_force_contacts(xs, r, state.particle_flags.numpy() > 0)
         assert found == expected, (step, len(found ^ expected))
         counts = state.contact_count.numpy()
@@ -124,8 +126,68 @@ def test_periodic_box_finds_the_minimum_image_contacts_and_wraps():
         delta[..., :2] -= L * np.round(delta[..., :2] / L)
         touch = (r[:, None] + r[None, :] - np.linalg.norm(delta, axis=2) > 0) & ~np.eye(n, dtype=bool)
         expected = {(int(a), int(c)) for a, c in zip(*np.nonzero(touch))}
-        assert contacts_from_slots(state.contact_id.numpy()) == expected, step
+        assert contacts_from_slots(state) == expected, step
     assert wrapped > 10
     assert int(state.removed.numpy()[0]) == 0
     f = state.particle_f.numpy()
     assert np.abs(f.sum(0)).max() < 1e-12 * np.abs(f).sum()  # third law across the periodic seam
+
+
+def _verlet_cloud(skin, kind="dense", n=500, seed=11):
+    rng = np.random.default_rng(seed)
+    x, r = make_cloud(kind, n, rng)
+    b = rs.ModelBuilder(contact_slots=96, skin=skin)
+    m = b.add_material(rs.Material("m", 2500.0))
+    b.set_contact(m, m, rs.ContactParams(kn=20.0, kt=6.0, cn=0.0, ct=0.0, mu=0.5,
+                                         rolling=rs.Rolling("epsd", mu_r=0.1, eta_r=0.3)))
+    b.add_plane((0, 0, -0.04), (0, 0, 1), m)
+    b.set_domain((-0.2, -0.2, -0.2), (0.2, 0.2, 0.2), cell_capacity=128)
+    b.add_spheres(x, r, m, v=rng.normal(scale=0.05, size=(n, 3)))
+    model, state = b.finalize()
+    solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, -9.81), force_dt=True,
+                       max_initial_overlap=float("inf"), guards=False)
+    return model, state, solver, r
+
+
+@pytest.mark.parametrize("skin", [0.0, 2e-4, 1e-3])
+def test_verlet_rows_hold_every_contact_between_rebuilds(skin):
+    """Stepping without forced rebuilds (``Solver.step``): the rows flagged in contact are exactly the
+    brute-force contacts at every step, and a row lists every partner within R_i + R_j + skin of the
+    positions at its last rebuild (``x_ref``)."""
+    model, state, solver, r = _verlet_cloud(skin)
+    solver.run(steps=1)  # the first (forced) rebuild
+    for step in range(60):
+        xs = state.particle_x.numpy().copy()
+        solver.step()
+        expected = brute_force_contacts(xs, r, state.particle_flags.numpy() > 0)
+        assert contacts_from_slots(state) == expected, step
+    xr = state.x_ref.numpy()
+    ids = state.contact_id.numpy()
+    d = np.linalg.norm(xr[:, None] - xr[None], axis=2)
+    within = (d < r[:, None] + r[None] + skin) & ~np.eye(len(r), dtype=bool)
+    for i in range(len(r)):
+        row = ids[i].tolist()
+        row = row[: row.index(-1)] if -1 in row else row
+        assert sorted(j for j in row if j >= 0) == np.flatnonzero(within[i]).tolist(), i
+    rebuilds = solver.rebuilds
+    if skin == 0.0:
+        assert rebuilds == 61  # every step
+    else:
+        assert 1 <= rebuilds < 61
+    assert int(state.overflow.numpy()[0]) == 0
+
+
+def test_trajectory_does_not_depend_on_the_rebuild_schedule():
+    """Rows sorted by key and holding every partner in reach: a skin of 0 (a rebuild every step) and a
+    skin of 1 mm (a few rebuilds) give bitwise the same positions, velocities and springs."""
+    out = []
+    for skin in (0.0, 1e-3):
+        model, state, solver, r = _verlet_cloud(skin)
+        solver.run(steps=150)
+        out.append((solver.rebuilds, state.particle_x.numpy().copy(), state.particle_v.numpy().copy(),
+                    state.particle_omega.numpy().copy(), sorted(contacts_from_slots(state))))
+    (n0, *a), (n1, *b) = out
+    assert n0 == 150 and n1 < n0 // 2, (n0, n1)
+    for u, w in zip(a[:3], b[:3]):
+        np.testing.assert_array_equal(u, w)
+    assert a[3] == b[3] and len(a[3]) > 50
