@@ -88,9 +88,11 @@ def make_force_kernel(law: ContactLaw):
     contact_pair = cl["contact_pair"]
     separation = make_geometry(law)
     quat = wp.types.quaternion(dtype=ft)
-    from .integrate import make_advance  # integrate.py imports this module's flags
+    from .integrate import make_advance  # integrate.py and neighbours.py import this module's flags
+    from .neighbours import make_domain_keeper
 
     advance = make_advance(law)
+    keep_in_domain = make_domain_keeper(law)
 
     @wp.func
     def find_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int):
@@ -406,8 +408,15 @@ def make_force_kernel(law: ContactLaw):
                             if wp.static(law.rotation):
                                 entry_t[j, q] = wp.cross(-aj * n, f_t) - m
                             contact_touch[j, q] = wp.int8(1)
-            else:
-                continue  # evaluated by the partner's row
+            else:  # evaluated by the partner's row, which writes this entry
+                if (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
+                    # the partner left the domain after the last step: its last share goes
+                    contact_touch[i, k] = wp.int8(0)
+                    entry_f[i, k] = zero
+                    entry_e[i, k] = ft(0.0)
+                    if wp.static(law.rotation):
+                        entry_t[i, k] = zero
+                continue
             if touching:
                 contact_touch[i, k] = wp.int8(1)
             elif contact_touch[i, k] != wp.int8(0):
@@ -460,10 +469,15 @@ def make_force_kernel(law: ContactLaw):
         half_skin_sq: ft,
         box_len: vec3,
         rebuild: wp.array(dtype=wp.int32),
+        # then the domain (``neighbours.keep_in_domain``):
+        domain_lo: vec3,
+        domain_hi: vec3,
+        removed_out: wp.array(dtype=wp.int32),
         first: int,
     ):
         """Pass 2: particle i sums the entries of its row in row order (walls, then partners by index;
-        an entry not in contact holds zeros, so the sum needs no test), then takes its step."""
+        an entry not in contact holds zeros, so the sum needs no test), then takes its step and is wrapped
+        into the periodic box or removed outside the domain."""
         i = wp.tid() + first
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f_sum = zero
@@ -490,6 +504,7 @@ def make_force_kernel(law: ContactLaw):
             advance(i, f_sum, t_sum, particle_radius, particle_inv_mass, particle_inv_inertia, gravity, dt, max_step,
                     particle_x, particle_v, particle_omega, particle_q, step_in, overflow_out, fault_out, x_ref,
                     half_skin_sq, box_len, rebuild)
+            keep_in_domain(i, domain_lo, domain_hi, box_len, particle_x, particle_flags, contact_id, removed_out)
 
     if law.pairs:
         return pair_forces, assemble_advance
@@ -532,6 +547,6 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
         wp.launch(assemble_advance, dim=dim,
                   inputs=[state.particle_flags, state.contact_id, state.contact_touch, state.entry_f, state.entry_t,
                           state.entry_e, state.particle_f, state.particle_t, state.contact_count, state.particle_e,
-                          *adv, int(first)],
+                          *adv, g.lo, g.hi, state.removed, int(first)],
                   device=dev, record_cmd=record),
     ]

@@ -38,8 +38,10 @@ order and the history do not depend on when the rebuilds happen: a run that rebu
 step (s = 0) is bitwise the same as one with a skin (``tests/test_neighbours.py``), the order of
 the atomics in the binning does not matter (CPU threads, CUDA), and a checkpoint needs no list.
 
-Particles outside the domain box are removed every step (``remove_outside``: flag cleared,
-the partners' mirror entries of the contacts it owned zeroed, row emptied, counted); along a periodic axis (``law.periodic``) they are wrapped back instead,
+Particles outside the domain box are removed after each step, by the last force pass
+(``keep_in_domain``: flag cleared, row emptied, counted; the partners let their entries go at
+their next pass), and by ``remove_outside`` at the start of each ``run()``; along a periodic axis
+(``law.periodic``) they are wrapped back instead,
 x <- lo + (x - lo) - L floor((x - lo) / L).  Cells may be boxes: a periodic axis needs a whole
 number of cells, at least 3, across its length.  wp.HashGrid would do the binning too, but
 its CPU build is a host call that a CPU graph does not record.
@@ -81,12 +83,14 @@ def request_rebuild(rebuild: wp.array(dtype=wp.int32)):
 
 
 @functools.cache
-def make_grid_kernels(law: ContactLaw):
+def make_domain_keeper(law: ContactLaw):
+    """``keep_in_domain(i, ...)``: wrap moving particle i back into the box along the periodic axes,
+    x <- lo + (x - lo) - L floor((x - lo) / L); remove it when outside the box (also a NaN): flag
+    cleared, row emptied, counted.  Its partners let go of its entries at their next force pass
+    (``forces.py``: an inactive partner is not in contact), so nothing here writes another row."""
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     periodic = law.periodic
-    px, py, pz = periodic
-    separation = make_geometry(law)
 
     @wp.func
     def wrap(x: ft, lo: ft, length: ft):
@@ -100,25 +104,17 @@ def make_grid_kernels(law: ContactLaw):
             y = lo + u
         return y
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def remove_outside(
+    @wp.func
+    def keep_in_domain(
+        i: int,
         domain_lo: vec3,
         domain_hi: vec3,
         box_len: vec3,
         particle_x: wp.array(dtype=vec3),
         particle_flags: wp.array(dtype=wp.int32),
         contact_id: wp.array2d(dtype=wp.int32),
-        contact_mirror: wp.array2d(dtype=wp.int32),
-        contact_touch: wp.array2d(dtype=wp.int8),
-        entry_f: wp.array2d(dtype=vec3),
-        entry_t: wp.array2d(dtype=vec3),
-        entry_e: wp.array2d(dtype=ft),
         removed_out: wp.array(dtype=wp.int32),
     ):
-        i = wp.tid()
-        f = particle_flags[i]
-        if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
-            return
         x = particle_x[i]
         if wp.static(periodic[0]):
             x[0] = wrap(x[0], domain_lo[0], box_len[0])
@@ -134,23 +130,38 @@ def make_grid_kernels(law: ContactLaw):
                 inside = False
         if not inside:
             particle_flags[i] = 0
-            # the contacts this row evaluated leave the partners' mirror entries (the others are let go
-            # by their owners, which see the flag); then an empty row
-            zero = vec3(ft(0.0), ft(0.0), ft(0.0))
-            for k in range(contact_id.shape[1]):
-                j = contact_id[i, k]
-                if j == SLOT_FREE:
-                    break
-                if j > i and contact_touch[i, k] != wp.int8(0):
-                    if (particle_flags[j] & FLAG_FIXED) == 0:
-                        q = contact_mirror[i, k]
-                        contact_touch[j, q] = wp.int8(0)
-                        entry_f[j, q] = zero
-                        entry_e[j, q] = ft(0.0)
-                        if wp.static(law.rotation):
-                            entry_t[j, q] = zero
             contact_id[i, 0] = SLOT_FREE
             wp.atomic_add(removed_out, 0, 1)
+
+    return keep_in_domain
+
+
+@functools.cache
+def make_grid_kernels(law: ContactLaw):
+    ft = law.float_type
+    vec3 = wp.types.vector(3, ft)
+    periodic = law.periodic
+    px, py, pz = periodic
+    separation = make_geometry(law)
+
+    keep_in_domain = make_domain_keeper(law)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def remove_outside(
+        domain_lo: vec3,
+        domain_hi: vec3,
+        box_len: vec3,
+        particle_x: wp.array(dtype=vec3),
+        particle_flags: wp.array(dtype=wp.int32),
+        contact_id: wp.array2d(dtype=wp.int32),
+        removed_out: wp.array(dtype=wp.int32),
+    ):
+        """``keep_in_domain`` for every moving particle: at the start of each ``run()`` (positions the host
+        set); within a run the last force pass applies it after each particle's step."""
+        i = wp.tid()
+        f = particle_flags[i]
+        if (f & FLAG_ACTIVE) != 0 and (f & FLAG_FIXED) == 0:
+            keep_in_domain(i, domain_lo, domain_hi, box_len, particle_x, particle_flags, contact_id, removed_out)
 
     @wp.kernel(enable_backward=False, module="unique")
     def bin_particles(
@@ -372,18 +383,23 @@ def make_grid_kernels(law: ContactLaw):
     return remove_outside, bin_particles, build_rows, link_rows
 
 
-def launch_neighbour_update(law: ContactLaw, model, state, record: bool = False, build: bool = True):
-    """Remove particles outside the domain, then (on a flagged step) rebuild the cell list and the rows;
-    ``record``: return the ``wp.Launch`` objects to replay instead; ``build=False`` leaves the row
-    building out (launched per thread range by ``launch_build_rows``)."""
-    remove_outside, bin_particles, _, _ = make_grid_kernels(law)
+def launch_remove_outside(law: ContactLaw, model, state, record: bool = False):
+    """Wrap/remove every moving particle (``keep_in_domain``): once at the start of a run."""
+    g = model.grid
+    return wp.launch(make_grid_kernels(law)[0], dim=model.particle_count,
+                     inputs=[g.lo, g.hi, g.length, state.particle_x, state.particle_flags, state.contact_id,
+                             state.removed], device=model.device, record_cmd=record)
+
+
+def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bool = True):
+    """The rebuild launches of a step (each returns at once unless ``rebuild[0]`` is set): cells, binning,
+    and with ``rows`` the rows and their links (the threaded solver launches those per range with
+    ``launch_build_rows`` / ``launch_link_rows``, a barrier between).  ``record``: return the
+    ``wp.Launch`` objects to replay instead."""
+    _, bin_particles, _, _ = make_grid_kernels(law)
     g = model.grid
     dev = model.device
     out = [
-        wp.launch(remove_outside, dim=model.particle_count,
-                  inputs=[g.lo, g.hi, g.length, state.particle_x, state.particle_flags, state.contact_id,
-                          state.contact_mirror, state.contact_touch, state.entry_f, state.entry_t, state.entry_e,
-                          state.removed], device=dev, record_cmd=record),
         wp.launch(clear_cells, dim=g.cell_total, inputs=[state.rebuild, state.cell_count], device=dev,
                   record_cmd=record),
         wp.launch(bin_particles, dim=model.particle_count, inputs=[state.rebuild, g.lo, g.inv_h, g.dims,
@@ -391,7 +407,7 @@ def launch_neighbour_update(law: ContactLaw, model, state, record: bool = False,
                                                                   state.cell_count, state.cell_particles,
                                                                   state.overflow], device=dev, record_cmd=record),
     ]
-    if build:
+    if rows:
         out.append(launch_build_rows(law, model, state, record=record))
         out.append(launch_link_rows(law, model, state, record=record))
     return out

@@ -165,11 +165,11 @@ def _time(fn, steps, device):
 
 def kernel_profile(solver, reps: int = 100) -> dict:
     """Seconds per call of each launch of a step, each timed alone ``reps`` times on the solver's state
-    (the force launches advance it, as steps do): ``remove`` (removal/wrap, every step), ``rebuild``
+    (the force launches advance it, as steps do): ``rebuild``
     (cells + rows + links on a flagged step), ``rebuild_check`` (the same launches on an unflagged step:
-    early returns), ``pair_forces`` (pass 1) and ``assemble_advance`` (pass 2 + integration) with
+    early returns), ``pair_forces`` (pass 1) and ``assemble_advance`` (pass 2 + integration + domain) with
     particle pairs, ``wall_step`` without, ``end_step``; plus ``rebuild_rate`` (rebuilds per step so far)
-    and ``search`` (removal + check + rebuild x rate: the neighbour search per step, amortised)."""
+    and ``search`` (check + rebuild x rate: the neighbour search per step, amortised)."""
     from .kernels import neighbours as nb
     from .kernels.forces import launch_step
 
@@ -182,18 +182,17 @@ def kernel_profile(solver, reps: int = 100) -> dict:
     out["end_step"] = _time(lambda: solver._end_step(), reps, dev)
     if law.pairs:
         rebuilds, steps = solver.rebuilds, max(1, int(state.step.numpy()[0]))
-        launches = nb.launch_neighbour_update(law, model, state, record=True)
-        out["remove"] = _time(lambda: launches[0].launch(), reps, dev)
+        launches = nb.launch_rebuild(law, model, state, record=True)
         flags = state.rebuild.numpy().copy()
         try:
             state.rebuild.assign(np.array([0, 0, flags[2]], dtype=np.int32))
-            out["rebuild_check"] = _time(lambda: [c.launch() for c in launches[1:]], reps, dev)
+            out["rebuild_check"] = _time(lambda: [c.launch() for c in launches], reps, dev)
             state.rebuild.assign(np.array([1, 0, flags[2]], dtype=np.int32))
-            out["rebuild"] = _time(lambda: [c.launch() for c in launches[1:]], max(5, reps // 10), dev)
+            out["rebuild"] = _time(lambda: [c.launch() for c in launches], max(5, reps // 10), dev)
         finally:
             state.rebuild.assign(np.array([0, 0, flags[2]], dtype=np.int32))
         out["rebuild_rate"] = rebuilds / steps
-        out["search"] = out["remove"] + out["rebuild_check"] + out["rebuild"] * out["rebuild_rate"]
+        out["search"] = out["rebuild_check"] + out["rebuild"] * out["rebuild_rate"]
     return out
 
 

@@ -1,6 +1,7 @@
 """The step loop: a short list of launcher calls, replayed from a captured graph.
 
-    step():  contact forces  ->  integration  ->  bookkeeping (step counter, monitors)
+    step():  [list rebuild, on a flagged step]  ->  contact forces (pass 1)  ->  row sums + integration
+             + domain wrap/removal (pass 2)  ->  bookkeeping (step counter, rebuild flags, monitors)
 
 ``run()`` captures a chunk of steps once with ``wp.ScopedCapture`` and replays
 it: measured on the ball scene, a step costs ~300 us when launched from Python
@@ -39,8 +40,8 @@ import warp as wp
 from .errors import ConfigError, SimulationError
 from .kernels.forces import FAULT_OVERLAP, MAX_OVERLAP, launch_step
 from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS
-from .kernels.neighbours import (end_step, launch_build_rows, launch_link_rows, launch_neighbour_update,
-                                 request_rebuild)
+from .kernels.neighbours import (end_step, launch_build_rows, launch_link_rows, launch_rebuild,
+                                 launch_remove_outside, request_rebuild)
 from .kernels.monitor import advance_step
 from .timestep import StabilityLimit, stability_limit
 
@@ -66,8 +67,9 @@ class Solver:
     threads      CPU threads (default $ROLLSIM_THREADS or 1): with T > 1 the particles are split into T
                  ranges of equal moving-particle count and T Python threads launch the force and
                  integration kernels on their own range (``wp.launch`` releases the GIL, so the ranges run
-                 in parallel); the neighbour update stays on one thread, and barriers separate the phases.
-                 Every thread writes only its own particles' rows, so the result is bitwise the one thread's
+                 in parallel); barriers separate pass 1 from pass 2 and one step from the next (the
+                 bookkeeping and, on a flagged step, the cell binning run as the barrier's action, on one
+                 thread).  Every entry has one writer, so the result is bitwise the one thread's
                  (``tests/test_threads.py``).  CPU device only.
     """
 
@@ -148,7 +150,7 @@ class Solver:
         """One time step: neighbour update (with particle pairs: removal, and the list rebuild when
         flagged), forces, integration, bookkeeping (launches only, no host sync)."""
         if self.law.pairs:
-            launch_neighbour_update(self.law, self.model, self.state)
+            launch_rebuild(self.law, self.model, self.state)
         launch_step(self.law, self.model, self.state, self.gravity, self.dt)
         self._bookkeeping()
 
@@ -171,9 +173,10 @@ class Solver:
         return wp.launch(advance_step, dim=1, inputs=[self.state.step], device=self.model.device, record_cmd=record)
 
     def request_rebuild(self):
-        """Rebuild the neighbour lists at the next step (``run`` does it at its start, after whatever the
-        host changed between calls: insertion, restored or edited positions)."""
+        """Wrap/remove the particles and rebuild the neighbour lists at the next step (``run`` does it at
+        its start, after whatever the host changed between calls: insertion, restored or edited positions)."""
         if self.law.pairs:
+            launch_remove_outside(self.law, self.model, self.state)
             wp.launch(request_rebuild, dim=1, inputs=[self.state.rebuild], device=self.model.device)
 
     @property
@@ -263,41 +266,56 @@ class Solver:
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=T - 1, thread_name_prefix="rollsim")
         ranges = self._ranges()
-        nb = launch_neighbour_update(law, model, state, record=True, build=False) if law.pairs else []
-        build = [launch_build_rows(law, model, state, first=a, count=c, record=True) if c and law.pairs else None
+        pairs = law.pairs
+        cells = launch_rebuild(law, model, state, record=True, rows=False) if pairs else []
+        build = [launch_build_rows(law, model, state, first=a, count=c, record=True) if c and pairs else None
                  for a, c in ranges]
-        link = [launch_link_rows(law, model, state, first=a, count=c, record=True) if c and law.pairs else None
+        link = [launch_link_rows(law, model, state, first=a, count=c, record=True) if c and pairs else None
                 for a, c in ranges]
         forces = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c else None
                   for a, c in ranges]
-        barrier = threading.Barrier(T)
-        pairs = law.pairs
+        # On the CPU device a kernel has finished when its launch returns and an array's numpy() is a
+        # view: the host reads the rebuild flag with no copy, and only a flagged step launches the
+        # rebuild phase (its barrier included).
+        flags = state.rebuild.numpy() if pairs else None
+        shared = {"rebuild": False, "left": steps}
+
+        def rebuild_phase():  # on one thread, between two barriers
+            shared["rebuild"] = bool(pairs and flags[0])
+            if shared["rebuild"]:
+                for c in cells:
+                    c.launch()
+
+        def end_of_step():  # the barrier's action: once every thread has finished the step, before any goes on
+            self._bookkeeping()
+            shared["left"] -= 1
+            if shared["left"] > 0:
+                rebuild_phase()
+
+        mid = threading.Barrier(T)
+        end = threading.Barrier(T, action=end_of_step)
+        rebuild_phase()
 
         def work(t):
             b, k, f = build[t], link[t], forces[t]
             try:
                 for _ in range(steps):
-                    if t == 0:
-                        for c in nb:
-                            c.launch()
-                    barrier.wait()
-                    if pairs:  # its own rows (flagged steps only; a no-op launch otherwise)
+                    if shared["rebuild"]:  # its own rows, then (after every row is built) their links
                         if b is not None:
                             b.launch()
-                        barrier.wait()  # the links read the partners' rows, built by the other threads
+                        mid.wait()
                         if k is not None:
                             k.launch()
                     if f is not None:  # pass 1 (its own contacts: its entries and the partners' mirrors); without
                         f[0].launch()  # particle pairs the whole step of its particles
                     if pairs:
-                        barrier.wait()
+                        mid.wait()
                         if f is not None:  # pass 2 + integration (reads entries other threads wrote: after the barrier)
                             f[1].launch()
-                    barrier.wait()
-                    if t == 0:
-                        self._bookkeeping()
+                    end.wait()
             except BaseException:
-                barrier.abort()
+                mid.abort()
+                end.abort()
                 raise
 
         futures = [self._pool.submit(work, t) for t in range(1, T)]
