@@ -168,10 +168,24 @@ def initial_overlaps(model, state, limit: float = 0.1) -> dict:
     if not model.law.pairs or len(act) < 2:
         return out
     g = model.grid
-    lo, length = g.lo_np.astype(float), (g.hi_np - g.lo_np).astype(float)
-    dims = np.array([g.dims[0], g.dims[1], g.dims[2]], dtype=np.int64)
-    per = np.array(model.law.periodic)
-    cell = np.clip(np.floor((x - lo) / g.h).astype(np.int64), 0, dims - 1)
+    for i_rep, j_rep, dist in near_pairs(x, g.lo_np, g.hi_np, g.h, g.dims, model.law.periodic):
+        d = r[i_rep] + r[j_rep] - dist
+        both_fixed = fixed[act[i_rep]] & fixed[act[j_rep]]
+        rel = np.where(both_fixed, 0.0, d / np.minimum(r[i_rep], r[j_rep]))
+        note(rel, lambda k: f"particles {act[i_rep[k]]} and {act[j_rep[k]]}")
+    return out
+
+
+def near_pairs(x, lo, hi, h, dims, periodic):
+    """The candidate pairs of a cell hash of side h over [lo, hi] (27 neighbouring cells, each pair once,
+    i < j), by blocks of one neighbour offset: yields (i, j, |x_i - x_j|) arrays, minimum image along
+    the periodic axes.  Host NumPy, O(N)."""
+    x = np.asarray(x, dtype=float)
+    lo = np.asarray(lo, dtype=float)
+    length = np.asarray(hi, dtype=float) - lo
+    dims = np.array([dims[0], dims[1], dims[2]], dtype=np.int64)
+    per = np.array(periodic)
+    cell = np.clip(np.floor((x - lo) / np.asarray(h, dtype=float)).astype(np.int64), 0, dims - 1)
 
     def key(c):
         return (c[:, 2] * dims[1] + c[:, 1]) * dims[0] + c[:, 0]
@@ -179,7 +193,7 @@ def initial_overlaps(model, state, limit: float = 0.1) -> dict:
     order = np.argsort(key(cell), kind="stable")
     skeys = key(cell)[order]
     offsets = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)]
-    for off in offsets:
+    for off in offsets:  # a periodic axis has >= 3 cells, so the 27 cells are distinct
         nc = cell + np.array(off)
         nc = np.where(per, nc % dims, nc)
         ok = np.all((nc >= 0) & (nc < dims), axis=1)
@@ -197,12 +211,26 @@ def initial_overlaps(model, state, limit: float = 0.1) -> dict:
         i_rep, j_rep = i_rep[sel], j_rep[sel]
         delta = x[i_rep] - x[j_rep]
         delta = np.where(per, delta - length * np.round(delta / length), delta)
-        d = r[i_rep] + r[j_rep] - np.linalg.norm(delta, axis=1)
-        both_fixed = fixed[act[i_rep]] & fixed[act[j_rep]]
-        rel = np.where(both_fixed, 0.0, d / np.minimum(r[i_rep], r[j_rep]))
-        note(rel, lambda k: f"particles {act[i_rep[k]]} and {act[j_rep[k]]}")
-    return out
+        yield i_rep, j_rep, np.linalg.norm(delta, axis=1)
 
+
+def verlet_row_fill(x, r, flags, walls, skin, grid, periodic) -> int:
+    """The longest Verlet row these positions give (``kernels/neighbours.py``): per moving particle, the
+    walls with R_i - (x_i - p).n > -skin plus the active partners within R_i + R_j + skin (a fixed
+    particle's row is empty).  ``walls``: (points, normals); host NumPy over ``near_pairs``."""
+    act = np.nonzero(flags & 1)[0]
+    if len(act) == 0:
+        return 0
+    moving = (flags[act] & 2) == 0
+    xa, ra = np.asarray(x, dtype=float)[act], np.asarray(r, dtype=float)[act]
+    fill = np.zeros(len(act), dtype=np.int64)
+    for p, nrm in zip(*walls):
+        fill += (ra - (xa - p) @ nrm > -skin).astype(np.int64)
+    for i_rep, j_rep, dist in near_pairs(xa, grid.lo_np, grid.hi_np, grid.h, grid.dims, periodic):
+        near = dist < ra[i_rep] + ra[j_rep] + skin
+        np.add.at(fill, i_rep[near], 1)
+        np.add.at(fill, j_rep[near], 1)
+    return int(fill[moving].max()) if moving.any() else 0
 
 
 def touching_pairs(state, walls: bool = False) -> set[tuple[int, int]]:

@@ -86,8 +86,14 @@ def state_arrays(state) -> dict:
     return out
 
 
-def restore_state(state, arrays: dict):
-    """Copy ``state/<name>`` arrays back into the (freshly built) state; shapes and dtypes must match."""
+def restore_state(state, arrays: dict, model=None):
+    """Copy ``state/<name>`` arrays back into the (freshly built) state; shapes and dtypes must match,
+    except the row length of an automatic-length model (``model.auto_slots``: the run had widened its
+    rows), which is taken from the checkpoint."""
+    k = arrays.get("state/contact_id", np.zeros((0, 0))).shape[1:2]
+    if model is not None and model.auto_slots and k and k[0] != state.contact_id.shape[1]:
+        state.resize_rows(k[0])
+        model.contact_slots = k[0]
     for f in dataclasses.fields(state):
         a = getattr(state, f.name)
         key = f"state/{f.name}"

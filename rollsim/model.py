@@ -38,6 +38,7 @@ from .kernels.forces import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
 from .materials import ContactParams, Material, RollingModel
 
 PRECISIONS = ("float32", "float64")
+ROW_MARGIN = 4  # automatic row length: the longest initial Verlet row + this many
 SKIN_FRACTION = 0.2  # default Verlet skin: 0.2 R_min (0.4 mm for 2 mm spheres, LIGGGHTS' usual 0.1 d)
 
 
@@ -65,7 +66,8 @@ class Model:
     wall_normal: wp.array
     wall_material: wp.array
     pair_params: wp.array
-    contact_slots: int
+    contact_slots: int  # K, the row length (grows in the solver when auto_slots)
+    auto_slots: bool  # K from the initial rows (no contact_slots given): widened on demand
     grid: "GridSpec"
     skin: float  # [m] Verlet skin (0 without particle pairs)
     origin: np.ndarray  # world position of the local (0, 0, 0) [m]; positions on the device are relative
@@ -135,6 +137,23 @@ class State:
     entry_t: wp.array | None = None
     entry_e: wp.array | None = None
 
+    ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
+                  "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e")
+
+    def resize_rows(self, k: int):
+        """Rows of k entries (k >= the longest row in use): each (N, K) array is reallocated, its rows
+        copied into the first columns, the rest free (-1) and zero.  Host side, between steps."""
+        for name in self.ROW_FIELDS:
+            a = getattr(self, name)
+            if a is None or a.shape[1] == k:
+                continue
+            old = a.numpy()
+            new = np.full((old.shape[0], k) + old.shape[2:], SLOT_FREE if name.endswith("_id") else 0,
+                          dtype=old.dtype)
+            m = min(k, old.shape[1])
+            new[:, :m] = old[:, :m]
+            setattr(self, name, wp.array(new, dtype=a.dtype, device=a.device))
+
     def numpy(self) -> dict:
         """Host copies of the state arrays (one transfer each; not for the hot loop)."""
         out = {}
@@ -178,7 +197,9 @@ class ModelBuilder:
         so that float32 keeps its resolution for a scene far from (0, 0, 0); add ``Model.origin`` back
         for world coordinates.
         skin: the Verlet skin [m] of the neighbour lists (default ``SKIN_FRACTION`` x the smallest radius; 0
-        rebuilds the lists every step); contact_slots: entries per row (default: from the size ratio and skin)."""
+        rebuilds the lists every step); contact_slots: entries per row (default: the longest Verlet row of the
+        initial positions + ``ROW_MARGIN``, widened by the solver whenever a rebuild needs more; a value
+        given here is fixed, and a longer row stops the run with a slot-overflow error)."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
@@ -351,21 +372,7 @@ class ModelBuilder:
         skin = 0.0
         if self._pairs():
             skin = SKIN_FRACTION * float(r.min()) if self.skin is None else float(self.skin)
-        k_slots = self.contact_slots
-        if k_slots is None:
-            # kissing number 12 for equal spheres; a large sphere among small ones touches about
-            # 12 ((R_max/R_min + 1)/2)^2 of them (surface-area ratio); within the skin the sphere of
-            # reach grows from R_max + R_min to R_max + R_min + skin
-            reach = (float(r.max()) + float(r.min()) + skin) / (2 * float(r.min()))
-            k_slots = len(self._walls) + (int(math.ceil(12 * reach**2)) + 4 if self._pairs() else 0)
-        k_slots = max(int(k_slots), 1)
         grid = self._grid(x, r, ft, vec3, domain, skin)
-        from .resources import check_memory
-
-        need = estimate_bytes(law, n, k_slots, grid.cell_total, grid.capacity)
-        check_memory(need, f"{n} particles with {k_slots} contact slots each and {grid.cell_total} cells of "
-                     f"{grid.capacity} places", device=self.device)
-
         if self._walls:
             wall_point = np.array([p for p, _, _ in self._walls]) - origin
             wall_normal = np.array([nn for _, nn, _ in self._walls])
@@ -374,6 +381,24 @@ class ModelBuilder:
             wall_point = np.zeros((0, 3))
             wall_normal = np.zeros((0, 3))
             wall_mat = np.zeros(0, dtype=np.int32)
+        k_slots = self.contact_slots
+        auto_slots = k_slots is None
+        if auto_slots:
+            if self._pairs():
+                # as long as the longest Verlet row of the initial positions, plus a margin; the solver
+                # widens the rows when a rebuild finds a longer one (Solver: slot overflow)
+                from .analysis import verlet_row_fill
+
+                k_slots = verlet_row_fill(x, r, flags, (wall_point, wall_normal), skin, grid, self.periodic)
+                k_slots += ROW_MARGIN
+            else:
+                k_slots = len(self._walls)
+        k_slots = max(int(k_slots), 1)
+        from .resources import check_memory
+
+        need = estimate_bytes(law, n, k_slots, grid.cell_total, grid.capacity)
+        check_memory(need, f"{n} particles with {k_slots} contact slots each and {grid.cell_total} cells of "
+                     f"{grid.capacity} places", device=self.device)
 
         def arr(a, dtype):
             return wp.array(np.ascontiguousarray(a, dtype=np_ft if dtype in (ft, vec3) else None), dtype=dtype, device=dev)
@@ -402,6 +427,7 @@ class ModelBuilder:
             wall_material=wp.array(wall_mat, dtype=wp.int32, device=dev),
             pair_params=pair_params,
             contact_slots=k_slots,
+            auto_slots=auto_slots,
             grid=grid,
             skin=skin,
             origin=origin,

@@ -43,6 +43,7 @@ from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIU
 from .kernels.neighbours import (end_step, launch_build_rows, launch_link_rows, launch_rebuild,
                                  launch_remove_outside, request_rebuild)
 from .kernels.monitor import advance_step
+from .model import estimate_bytes
 from .timestep import StabilityLimit, stability_limit
 
 DEFAULT_DT_FRACTION = 0.05  # default dt = 1/20 of the stability limit (t_c/dt ~ 60 for the paper ball)
@@ -106,6 +107,7 @@ class Solver:
         self.steps_done = 0
         self.wall_time = 0.0
         self._graphs = {}  # steps per chunk -> captured graph (kept across run() calls)
+        self.row_widenings = 0  # times the rows were widened (automatic row length)
         if threads is None:
             try:
                 threads = int(os.environ.get("ROLLSIM_THREADS", "1"))
@@ -226,6 +228,8 @@ class Solver:
             else:
                 for _ in range(n):
                     self.step()
+            if self._widen_rows():
+                continue  # the chunk again, from its start, with longer rows
             done += n
             self.steps_done += n
             if bar is not None:
@@ -406,6 +410,33 @@ class Solver:
         for name, a in self._good.items():
             wp.copy(a, getattr(self.state, name))
 
+    def _widen_rows(self) -> bool:
+        """On a slot overflow with automatic row length (``Model.auto_slots``): put the state back to the
+        chunk's start, widen every row to max(K + 4, 1.5 K) entries and return True (the chunk is run
+        again; rows hold keys in order, so the trajectory is the one longer rows would have given)."""
+        m, st = self.model, self.state
+        if not (m.auto_slots and self._good is not None and not self.monitors
+                and int(st.overflow.numpy()[0]) == 1):
+            return False
+        from .resources import check_memory
+
+        k0 = st.contact_id.shape[1]
+        k = max(k0 + 4, int(math.ceil(1.5 * k0)))
+        grid = m.grid
+        check_memory(estimate_bytes(m.law, m.particle_count, k, grid.cell_total, grid.capacity),
+                     f"{m.particle_count} particles with {k} contact slots each", device=m.device)
+        for name, a in self._good.items():
+            wp.copy(getattr(st, name), a)
+        st.resize_rows(k)
+        st.overflow.zero_()
+        st.fault.zero_()
+        m.contact_slots = k
+        self._good = None
+        self._graphs.clear()
+        self.request_rebuild()
+        self.row_widenings += 1
+        return True
+
     def last_good(self) -> dict | None:
         if self._good is None:
             return None
@@ -420,8 +451,8 @@ class Solver:
             return
         if flag == 1:
             raise SimulationError(
-                f"contact-slot overflow: a particle has more than {self.model.contact_slots} simultaneous "
-                "contacts; raise contact_slots")
+                f"contact-slot overflow: a particle has more than {self.model.contact_slots} partners within "
+                "the Verlet skin; raise contact_slots (or leave it unset: the rows then grow as needed)")
         if flag == 2:
             raise SimulationError(
                 f"cell-list overflow: a cell holds more than {self.model.grid.capacity} particles "

@@ -365,7 +365,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
             "calm_for": 0, "settled": False, "ke_per": math.nan, "wall_time_s": 0.0, "entries": []}
     if resume is not None:
         arrays, meta = resume
-        restore_state(state, arrays)
+        restore_state(state, arrays, solver.model)
         solver.steps_done = int(meta["steps_done"])
         loop.update(meta["loop"])
         loop["entries"] = [tuple(e) for e in loop["entries"]]

@@ -191,3 +191,34 @@ def test_trajectory_does_not_depend_on_the_rebuild_schedule():
     for u, w in zip(a[:3], b[:3]):
         np.testing.assert_array_equal(u, w)
     assert a[3] == b[3] and len(a[3]) > 50
+
+
+def test_rows_widen_on_demand_and_the_trajectory_is_that_of_long_rows():
+    """Automatic row length: a sparse cloud (short initial rows) falls onto a floor and packs; each
+    rebuild that needs longer rows widens them and reruns the chunk, and the result is bitwise the
+    run with long fixed rows (rows hold their keys in order, whatever their length)."""
+    rng = np.random.default_rng(5)
+    n = 240
+    r = rng.uniform(0.001, 0.0015, n)
+    g = np.stack(np.meshgrid(np.arange(6), np.arange(6), np.arange(7), indexing="ij"), -1).reshape(-1, 3)[:n]
+    x = g * 0.0045 + rng.uniform(-0.0005, 0.0005, (n, 3)) + (0.0, 0.0, 0.002)
+    out = []
+    for slots in (None, 64):
+        b = rs.ModelBuilder(contact_slots=slots)
+        m = b.add_material(rs.Material("m", 2500.0))
+        b.set_contact(m, m, rs.ContactParams(kn=2e3, kt=600.0, cn=0.02, ct=0.0, mu=0.5,
+                                             rolling=rs.Rolling("epsd", mu_r=0.1, eta_r=0.3)))
+        b.add_plane((0, 0, 0), (0, 0, 1), m)
+        b.set_domain((-0.005, -0.005, -0.01), (0.03, 0.03, 0.05), periodic=(True, True, False))
+        b.add_spheres(x, r, m)
+        model, state = b.finalize()
+        solver = rs.Solver(model, state)
+        k0 = model.contact_slots
+        solver.run(0.15)
+        out.append((k0, model.contact_slots, solver.row_widenings, state.particle_x.numpy().copy(),
+                    state.particle_omega.numpy().copy(), sorted(contacts_from_slots(state))))
+    (k0, k1, wid, *a), (_, k_fixed, wid_fixed, *b) = out
+    assert k0 < 8 and wid >= 1 and k1 > k0 and k_fixed == 64 and wid_fixed == 0, (k0, k1, wid)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert a[2] == b[2] and len(a[2]) > 0
