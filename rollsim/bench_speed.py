@@ -329,7 +329,7 @@ def ball_steps_per_s() -> dict:
 def check_sizes(sizes, quick=False) -> list[int]:
     from .errors import ConfigError
 
-    sizes = sizes or ([1000, 4000] if quick else [1000, 4000, 16000, 64000])
+    sizes = sizes or ([1000, 4000] if quick else [1000, 4000, 32000, 64000])
     for n in sizes:
         if n <= 0 or n % TILE_N:
             raise ConfigError("--sizes", n, f"a multiple of {TILE_N} (kx x ky tiles of the settled pack): 1000, 4000, "
@@ -354,12 +354,16 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
         k = tiles(n)
         x = tiled(x1, k)
         serial = {}
-        for rolling, nt in [(True, 1), (False, 1)] + ([(True, threads)] if threads > 1 else []):
-            row = measure(x, k, rolling, steps, threads=nt)
+        configs = [(True, 1, "float64"), (False, 1, "float64")] + (
+            [(True, threads, "float64")] if threads > 1 else []) + ([] if quick else [(True, 1, "float32")])
+        for rolling, nt, prec in configs:
+            row = measure(x, k, rolling, steps, threads=nt, precision=prec)
             row["liggghts_particle_steps_per_s"] = None
             row["ratio_vs_liggghts"] = None
             if have_l:
-                if nt == 1:
+                if prec != "float64":  # an extra row beside the same serial LIGGGHTS run (double precision)
+                    pass
+                elif nt == 1:
                     wd = out / "liggghts" / f"n{n}-{'epsd2' if rolling else 'norolling'}"
                     liggghts_deck(x, k, steps, 200, wd, rolling)
                     lg = run_liggghts(wd)
@@ -374,7 +378,7 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
                 row["liggghts_particle_steps_per_s"] = serial[rolling]["particle_steps_per_s"]
                 row["ratio_vs_liggghts"] = row["particle_steps_per_s"] / serial[rolling]["particle_steps_per_s"]
             rows.append(row)
-            log(f"N={n:6d} rolling={row['rolling']:5s} threads={row['threads']}: "
+            log(f"N={n:6d} rolling={row['rolling']:5s} threads={row['threads']} {prec}: "
                 f"{row['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s, "
                 f"{row['contacts_per_particle']:.2f} contacts/particle, {row['bytes_per_particle']:.0f} B/particle"
                 + (f", LIGGGHTS {row['liggghts_particle_steps_per_s'] / 1e6:.3f} M, ratio "
@@ -400,7 +404,7 @@ def _plot(out, rows):
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for roll, style in (("epsd", "-o"), ("none", "--s")):
-        sel = [r for r in rows if r["rolling"] == roll and r["threads"] == 1]
+        sel = [r for r in rows if r["rolling"] == roll and r["threads"] == 1 and r["precision"] == "float64"]
         ns = [r["n_particles"] for r in sel]
         ax.loglog(ns, [r["wall_s"] / r["steps"] for r in sel], style, label=f"rollsim, rolling {roll}")
         lg = [(r["n_particles"], r["n_particles"] / r["liggghts_particle_steps_per_s"]) for r in sel
@@ -437,10 +441,10 @@ def _markdown(out, rows, ball, unused, quick, have_l):
           "run" + ("" if have_l else ": not on PATH, skipped") + "; 'LIGGGHTS [M]' is one serial process, the "
           "ratio is ours / LIGGGHTS serial; a threads > 1 row is also compared with LIGGGHTS under mpirun with "
           "as many processes)", "",
-          "| N | rolling | threads | rollsim [M particle-steps/s] | LIGGGHTS [M] | ratio ours/LIGGGHTS | "
-          "LIGGGHTS -np T [M] | ratio vs -np T | contacts/particle | bytes/particle (ours) | "
-          "LIGGGHTS peak RSS/particle | shares: search / forces / integration / host |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| N | rolling | threads | precision | rollsim [M particle-steps/s] | LIGGGHTS [M] | ratio ours/LIGGGHTS | "
+          "LIGGGHTS -np T [M] | ratio vs -np T | contacts/particle | rebuilds/1000 steps | bytes/particle (ours) | "
+          "LIGGGHTS peak RSS/particle | shares: search / forces / step counter / host |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["kernel_shares"]
         shares = "-" if s is None else (f"{s['neighbour_search']:.0%} / {s['contact_forces']:.0%} / "
@@ -453,18 +457,28 @@ def _markdown(out, rows, ball, unused, quick, have_l):
         ratio = "-" if r["ratio_vs_liggghts"] is None else f"{r['ratio_vs_liggghts']:.2f}"
         rss = r.get("liggghts_peak_rss_bytes_per_particle")
         rss_txt = "-" if rss is None else f"{rss:.0f}"
-        md.append(f"| {r['n_particles']} | {r['rolling']} | {r['threads']} | {r['particle_steps_per_s'] / 1e6:.3f} | "
-                  f"{lg_txt} | {ratio} | {lnp_txt} | {rnp} | {r['contacts_per_particle']:.2f} | "
+        md.append(f"| {r['n_particles']} | {r['rolling']} | {r['threads']} | {r['precision']} | "
+                  f"{r['particle_steps_per_s'] / 1e6:.3f} | {lg_txt} | {ratio} | {lnp_txt} | {rnp} | "
+                  f"{r['contacts_per_particle']:.2f} | {r['rebuilds_per_1000_steps']:.1f} | "
                   f"{r['bytes_per_particle']:.0f} | {rss_txt} | {shares} |")
     md += ["", "Cost of rolling resistance (epsd vs none, same pack): " + ", ".join(
         f"N = {n}: {100 * (a['wall_s'] / b['wall_s'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
         for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
+        and a["precision"] == "float64"
         for b in rows if b["n_particles"] == n and b["rolling"] == "none") + ".", "",
         "Threads (epsd): " + (", ".join(
             f"N = {n}: {b['threads']} threads x{b['particle_steps_per_s'] / a['particle_steps_per_s']:.2f} over one"
             for n in sorted({r['n_particles'] for r in rows})
             for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
+            and a["precision"] == "float64"
             for b in rows if b["n_particles"] == n and b["threads"] > 1) or "one core only") + ".", "",
+        "float32 (epsd, one thread): " + (", ".join(
+            f"N = {n}: x{b['particle_steps_per_s'] / a['particle_steps_per_s']:.2f} over float64"
+            for n in sorted({r['n_particles'] for r in rows})
+            for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
+            and a["precision"] == "float64"
+            for b in rows if b["n_particles"] == n and b["precision"] == "float32") or "not measured (--quick)")
+        + "; its errors against the references are in `rollsim bench accuracy` (float32 rows).", "",
         f"Unused terms (N = {unused['n_particles']}, rolling off for every contact, {unused['repeats']} interleaved "
         f"rounds of {unused['steps']} steps, medians): the specialised law (no rolling code compiled: the kernel "
         f"one would write without the feature) {unused['specialised_s_per_step'] * 1e3:.3f} ms/step; the same pack "

@@ -423,7 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="clear a non-empty --out first")
     p.add_argument("--quick", action="store_true", help="a short version (under 2 minutes; the tests run it)")
     p.add_argument("--case", action="append", metavar="NAME", help="stability: run only this case (repeatable)")
-    p.add_argument("--sizes", type=int, nargs="+", metavar="N", help="speed: particle counts (default 1k 4k 16k 64k)")
+    p.add_argument("--sizes", type=int, nargs="+", metavar="N", help="speed: particle counts (default 1k 4k 32k 64k)")
     p.add_argument("--no-liggghts", action="store_true", help="speed: skip the LIGGGHTS side-by-side runs")
     p.add_argument("--threads", type=int, metavar="T", help="speed: threads of the parallel row (default: the "
                    "machine's cores; 1: none)")
