@@ -164,7 +164,7 @@ def _run_dir(d: Path) -> dict:
 
 def _resume(d: Path, sets, checkpoint_every) -> int:
     from .checkpoint import DEFAULT_INTERVAL, latest, parse_interval
-    from .output import write_text
+    from .output import remove_partial_writes, write_text
     from .params import configure, to_toml
     from .registry import get_scene
 
@@ -172,6 +172,9 @@ def _resume(d: Path, sets, checkpoint_every) -> int:
     if (d / "summary.json").is_file():
         print(f"the run in {d} is complete (summary.json): nothing to resume")
         return 0
+    partial = remove_partial_writes(d)  # files the killed run was writing (frames, checkpoints)
+    if partial:
+        print(f"rollsim: removed {partial} partly written file(s) the interrupted run left", file=sys.stderr)
     mod = get_scene(stored.get("scene"))
     case = stored.get("case")
     base = configure(mod, None, stored)

@@ -18,12 +18,27 @@ import numpy as np
 from .errors import ConfigError
 
 
+PARTIAL = ".partial."  # in the name of a file being written (``atomic_path``)
+
+
+def remove_partial_writes(d: Path) -> int:
+    """Delete the temporary files that a run killed mid-write left under ``d`` (never a finished
+    output: those are renamed into place whole); returns how many."""
+    gone = 0
+    for p in Path(d).rglob(f".*{PARTIAL}*"):
+        if p.is_file():
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+                gone += 1
+    return gone
+
+
 @contextlib.contextmanager
 def atomic_path(path: Path, suffix: str | None = None):
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{PARTIAL}", suffix=suffix or path.suffix, dir=path.parent)
     os.close(fd)
     try:
         yield Path(tmp)

@@ -197,3 +197,24 @@ def test_checkpoint_interval_syntax(capsys):
         assert "--checkpoint-every" in str(e.value)
     assert main(["run", *BALL, "--checkpoint-every", "often", "--out", "/tmp/never-written-rollsim-ck"]) == 2
     assert "--checkpoint-every" in capsys.readouterr().err and not Path("/tmp/never-written-rollsim-ck").exists()
+
+
+def test_a_write_killed_midway_leaves_a_partial_file_that_resume_removes(tmp_path):
+    """A process killed inside atomic_path leaves its temporary file (never the target); the name marks
+    it, and remove_partial_writes (run by ``rollsim run --resume``) deletes exactly those files."""
+    import subprocess
+    import sys
+
+    from rollsim.output import remove_partial_writes, write_text
+
+    frames = tmp_path / "frames"
+    write_text(frames / "pile_00000.vtu", "complete")
+    code = ("import os, sys; from pathlib import Path; from rollsim.output import atomic_path\n"
+            "with atomic_path(Path(sys.argv[1])) as t:\n    t.write_text('half'); os._exit(9)\n")
+    p = subprocess.run([sys.executable, "-c", code, str(frames / "pile_00001.vtu")])
+    assert p.returncode == 9
+    left = sorted(f.name for f in frames.iterdir())
+    assert len(left) == 2 and "pile_00000.vtu" in left and not (frames / "pile_00001.vtu").exists()
+    assert remove_partial_writes(tmp_path) == 1
+    assert [f.name for f in frames.iterdir()] == ["pile_00000.vtu"]
+    assert (frames / "pile_00000.vtu").read_text() == "complete"
