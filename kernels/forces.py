@@ -88,10 +88,11 @@ def make_force_kernel(law: ContactLaw):
     contact_pair = cl["contact_pair"]
     separation = make_geometry(law)
     quat = wp.types.quaternion(dtype=ft)
-    from .integrate import make_advance  # integrate.py and neighbours.py import this module's flags
+    from .integrate import make_advance, make_motion_struct  # integrate.py, neighbours.py import this module
     from .neighbours import make_domain_keeper
 
     advance = make_advance(law)
+    Motion = make_motion_struct(law)
     keep_in_domain = make_domain_keeper(law)
 
     @wp.func
@@ -187,24 +188,8 @@ def make_force_kernel(law: ContactLaw):
         contact_count_out: wp.array(dtype=wp.int32),
         particle_e_out: wp.array(dtype=ft),
         max_overlap: ft,
-        # The integration (``integrate.advance``; x, v, omega, q in and out):
-        particle_radius: wp.array(dtype=ft),
-        particle_inv_mass: wp.array(dtype=ft),
-        particle_inv_inertia: wp.array(dtype=ft),
-        gravity: vec3,
-        dt: ft,
-        max_step: ft,
-        particle_x: wp.array(dtype=vec3),
-        particle_v: wp.array(dtype=vec3),
-        particle_omega: wp.array(dtype=vec3),
-        particle_q: wp.array(dtype=quat),
-        step_in: wp.array(dtype=wp.int64),
-        overflow_out: wp.array(dtype=wp.int32),
-        fault_out: wp.array(dtype=wp.int64),
-        x_ref: wp.array(dtype=vec3),
-        half_skin_sq: ft,
-        box_len: vec3,
-        rebuild: wp.array(dtype=wp.int32),
+        # The integration (``integrate.Motion``: x, v, omega, q in and out, dt, the guards, the trigger):
+        motion: Motion,
         first: int,
     ):
         """Without particle pairs the particles are independent: each one's wall contacts, then its
@@ -223,12 +208,12 @@ def make_force_kernel(law: ContactLaw):
             contact_count_out[i] = 0
             particle_e_out[i] = ft(0.0)
             return
-        xi = particle_x[i]
-        vi = particle_v[i]
+        xi = motion.particle_x[i]
+        vi = motion.particle_v[i]
         wi = zero
         if wp.static(law.rotation):
-            wi = particle_omega[i]
-        ri = particle_radius[i]
+            wi = motion.particle_omega[i]
+        ri = motion.particle_radius[i]
         mi = particle_material[i]
         inertia_i = ft(0.0)
         if wp.static("epsd" in law.rolling):
@@ -242,12 +227,12 @@ def make_force_kernel(law: ContactLaw):
                 key = wall_key(w)
                 if d > ft(0.0):
                     if d > max_overlap * ri:
-                        overlap_fault(overflow_out, fault_out, i, step_in)
-                    slot, fresh = take_slot(contact_id, i, key, k_max, overflow_out)
+                        overlap_fault(motion.overflow, motion.fault, i, motion.step)
+                    slot, fresh = take_slot(contact_id, i, key, k_max, motion.overflow)
                     if slot >= 0:
                         p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
                         s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
-                        f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+                        f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, motion.dt)
                         f_sum = f_sum + f
                         t_sum = t_sum + t
                         e_sum = e_sum + e
@@ -265,9 +250,7 @@ def make_force_kernel(law: ContactLaw):
             particle_t_out[i] = t_sum
         contact_count_out[i] = count
         particle_e_out[i] = e_sum
-        advance(i, f_sum, t_sum, particle_radius, particle_inv_mass, particle_inv_inertia, gravity, dt, max_step,
-                particle_x, particle_v, particle_omega, particle_q, step_in, overflow_out, fault_out, x_ref,
-                half_skin_sq, box_len, rebuild)
+        advance(i, f_sum, t_sum, motion)
 
     @wp.func
     def owns(i: int, j: int, particle_flags: wp.array(dtype=wp.int32)):
@@ -451,24 +434,8 @@ def make_force_kernel(law: ContactLaw):
         particle_t_out: wp.array(dtype=vec3),
         contact_count_out: wp.array(dtype=wp.int32),
         particle_e_out: wp.array(dtype=ft),
-        # The integration (``integrate.advance``; x, v, omega, q in and out):
-        particle_radius: wp.array(dtype=ft),
-        particle_inv_mass: wp.array(dtype=ft),
-        particle_inv_inertia: wp.array(dtype=ft),
-        gravity: vec3,
-        dt: ft,
-        max_step: ft,
-        particle_x: wp.array(dtype=vec3),
-        particle_v: wp.array(dtype=vec3),
-        particle_omega: wp.array(dtype=vec3),
-        particle_q: wp.array(dtype=quat),
-        step_in: wp.array(dtype=wp.int64),
-        overflow_out: wp.array(dtype=wp.int32),
-        fault_out: wp.array(dtype=wp.int64),
-        x_ref: wp.array(dtype=vec3),
-        half_skin_sq: ft,
-        box_len: vec3,
-        rebuild: wp.array(dtype=wp.int32),
+        # The integration (``integrate.Motion``: x, v, omega, q in and out, dt, the guards, the trigger):
+        motion: Motion,
         # then the domain (``neighbours.keep_in_domain``):
         domain_lo: vec3,
         domain_hi: vec3,
@@ -501,10 +468,9 @@ def make_force_kernel(law: ContactLaw):
         contact_count_out[i] = count
         particle_e_out[i] = e_sum
         if moving:
-            advance(i, f_sum, t_sum, particle_radius, particle_inv_mass, particle_inv_inertia, gravity, dt, max_step,
-                    particle_x, particle_v, particle_omega, particle_q, step_in, overflow_out, fault_out, x_ref,
-                    half_skin_sq, box_len, rebuild)
-            keep_in_domain(i, domain_lo, domain_hi, box_len, particle_x, particle_flags, contact_id, removed_out)
+            advance(i, f_sum, t_sum, motion)
+            keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
+                           removed_out)
 
     if law.pairs:
         return pair_forces, assemble_advance
@@ -519,20 +485,20 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
     barrier between the two; without: ``wall_step``.  ``record``: return the list of ``wp.Launch`` to
     replay instead (``model``/``state``: rollsim containers).  dt = 0 computes the forces and moves
     nothing (profiling)."""
-    from .integrate import advance_inputs
+    from .integrate import motion
 
     g = model.grid
     dim = model.particle_count - first if count is None else count
     ft = law.float_type
     dev = model.device
-    adv = advance_inputs(law, model, state, gravity, dt)
+    adv = motion(law, model, state, gravity, dt)
     if not law.pairs:
         return [wp.launch(
             make_force_kernel(law)[0], dim=dim,
             inputs=[model.particle_rolling_inertia, model.particle_material, model.wall_count, model.wall_point,
                     model.wall_normal, model.wall_material, model.material_count, model.pair_params,
                     state.particle_flags, state.contact_id, state.contact_shear, state.contact_roll, state.particle_f,
-                    state.particle_t, state.contact_count, state.particle_e, ft(model.max_overlap), *adv, int(first)],
+                    state.particle_t, state.contact_count, state.particle_e, ft(model.max_overlap), adv, int(first)],
             device=dev, record_cmd=record)]
     pair_forces, assemble_advance = make_force_kernel(law)
     return [
@@ -547,6 +513,6 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
         wp.launch(assemble_advance, dim=dim,
                   inputs=[state.particle_flags, state.contact_id, state.contact_touch, state.entry_f, state.entry_t,
                           state.entry_e, state.particle_f, state.particle_t, state.contact_count, state.particle_e,
-                          *adv, g.lo, g.hi, state.removed, int(first)],
+                          adv, g.lo, g.hi, state.removed, int(first)],
                   device=dev, record_cmd=record),
     ]

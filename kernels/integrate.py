@@ -38,72 +38,99 @@ MAX_STEP_OVER_RADIUS = 0.5  # |v| dt / R that stops a run
 
 
 @functools.cache
-def make_advance(law: ContactLaw):
-    """``advance(i, f, t, ...)``: one step of particle i under force f and torque t (the equations
-    above).  Called at the end of the last force kernel of a step (``forces.py``): the forces go
-    from registers to the update, with no extra launch and no second pass over the particles."""
+def make_motion_struct(law: ContactLaw):
+    """The arrays and constants a particle's step needs, in one ``wp.struct`` (``motion``): the last
+    force kernel of a step takes it whole, so its signature does not repeat them."""
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     quat = wp.types.quaternion(dtype=ft)
+
+    @wp.struct
+    class Motion:
+        particle_radius: wp.array(dtype=ft)
+        particle_inv_mass: wp.array(dtype=ft)
+        particle_inv_inertia: wp.array(dtype=ft)  # rotation only
+        gravity: vec3
+        dt: ft
+        max_step: ft  # |v| dt / R that trips the speed guard
+        particle_x: wp.array(dtype=vec3)  # in and out
+        particle_v: wp.array(dtype=vec3)
+        particle_omega: wp.array(dtype=vec3)
+        particle_q: wp.array(dtype=quat)
+        step: wp.array(dtype=wp.int64)  # the guard records the step of a fault
+        overflow: wp.array(dtype=wp.int32)
+        fault: wp.array(dtype=wp.int64)
+        x_ref: wp.array(dtype=vec3)  # Verlet trigger (particle pairs)
+        half_skin_sq: ft
+        box_len: vec3
+        rebuild: wp.array(dtype=wp.int32)
+
+    return Motion
+
+
+def motion(law: ContactLaw, model, state, gravity, dt):
+    """The ``Motion`` of this model and state (arrays by reference)."""
+    m = make_motion_struct(law)()
+    ft = law.float_type
+    m.particle_radius = model.particle_radius
+    m.particle_inv_mass = model.particle_inv_mass
+    m.particle_inv_inertia = model.particle_inv_inertia
+    m.gravity = gravity
+    m.dt = ft(dt)
+    m.max_step = ft(model.max_step)
+    m.particle_x = state.particle_x
+    m.particle_v = state.particle_v
+    m.particle_omega = state.particle_omega
+    m.particle_q = state.particle_q
+    m.step = state.step
+    m.overflow = state.overflow
+    m.fault = state.fault
+    m.x_ref = state.x_ref
+    m.half_skin_sq = ft((0.5 * model.skin) ** 2)
+    m.box_len = model.grid.length
+    m.rebuild = state.rebuild
+    return m
+
+
+@functools.cache
+def make_advance(law: ContactLaw):
+    """``advance(i, f, t, m)``: one step of particle i under force f and torque t (the equations
+    above), ``m`` a ``Motion``.  Called at the end of the last force kernel of a step (``forces.py``):
+    the forces go from registers to the update, with no extra launch and no second pass."""
+    ft = law.float_type
+    vec3 = wp.types.vector(3, ft)
     separation = make_geometry(law)
+    Motion = make_motion_struct(law)
 
     @wp.func
-    def advance(
-        i: int,
-        f: vec3,
-        t: vec3,
-        particle_radius: wp.array(dtype=ft),
-        particle_inv_mass: wp.array(dtype=ft),
-        particle_inv_inertia: wp.array(dtype=ft),
-        gravity: vec3,
-        dt: ft,
-        max_step: ft,
-        particle_x: wp.array(dtype=vec3),
-        particle_v: wp.array(dtype=vec3),
-        particle_omega: wp.array(dtype=vec3),
-        particle_q: wp.array(dtype=quat),
-        step: wp.array(dtype=wp.int64),
-        overflow: wp.array(dtype=wp.int32),
-        fault: wp.array(dtype=wp.int64),
-        x_ref: wp.array(dtype=vec3),
-        half_skin_sq: ft,
-        box_len: vec3,
-        rebuild: wp.array(dtype=wp.int32),
-    ):
-        v = particle_v[i] + dt * (f * particle_inv_mass[i] + gravity)
-        particle_v[i] = v
-        x = particle_x[i] + dt * v
-        particle_x[i] = x
+    def advance(i: int, f: vec3, t: vec3, m: Motion):
+        dt = m.dt
+        v = m.particle_v[i] + dt * (f * m.particle_inv_mass[i] + m.gravity)
+        m.particle_v[i] = v
+        x = m.particle_x[i] + dt * v
+        m.particle_x[i] = x
         if wp.static(law.pairs):
-            u = separation(x, x_ref[i], box_len)
-            if wp.dot(u, u) > half_skin_sq:
-                rebuild[1] = 1  # moved more than skin/2 since the lists were built: rebuild next step
-        reach = max_step * particle_radius[i]
+            u = separation(x, m.x_ref[i], m.box_len)
+            if wp.dot(u, u) > m.half_skin_sq:
+                m.rebuild[1] = 1  # moved more than skin/2 since the lists were built: rebuild next step
+        reach = m.max_step * m.particle_radius[i]
         if not (wp.dot(v, v) * dt * dt <= reach * reach):
-            if overflow[0] < FAULT_NONFINITE:
+            if m.overflow[0] < FAULT_NONFINITE:
                 code = FAULT_SPEED
                 if not (wp.isfinite(x[0]) and wp.isfinite(x[1]) and wp.isfinite(x[2]) and wp.isfinite(v[0])
                         and wp.isfinite(v[1]) and wp.isfinite(v[2])):
                     code = FAULT_NONFINITE
-                overflow[0] = code
-                fault[0] = wp.int64(i)
-                fault[1] = step[0]
+                m.overflow[0] = code
+                m.fault[0] = wp.int64(i)
+                m.fault[1] = m.step[0]
         if wp.static(law.rotation):
-            w = particle_omega[i] + dt * particle_inv_inertia[i] * t
-            particle_omega[i] = w
+            w = m.particle_omega[i] + dt * m.particle_inv_inertia[i] * t
+            m.particle_omega[i] = w
             angle = wp.length(w) * dt
-            q = particle_q[i]
+            q = m.particle_q[i]
             if angle > ft(0.0):
                 dq = wp.quat_from_axis_angle(w / wp.length(w), angle)
                 q = wp.normalize(dq * q)
-            particle_q[i] = q
+            m.particle_q[i] = q
 
     return advance
-
-
-def advance_inputs(law: ContactLaw, model, state, gravity, dt) -> list:
-    """The arguments of ``advance`` after f and t, in order (appended to the fused kernels' inputs)."""
-    return [model.particle_radius, model.particle_inv_mass, model.particle_inv_inertia, gravity, law.float_type(dt),
-            law.float_type(model.max_step), state.particle_x, state.particle_v, state.particle_omega,
-            state.particle_q, state.step, state.overflow, state.fault, state.x_ref,
-            law.float_type((0.5 * model.skin) ** 2), model.grid.length, state.rebuild]
