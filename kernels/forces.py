@@ -133,6 +133,24 @@ def make_force_kernel(law: ContactLaw):
         return s, r
 
     @wp.func
+    def store_springs(contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3), i: int, slot: int,
+                      s: vec3, r: vec3):
+        """Write a slot's springs (those the law has)."""
+        if wp.static(law.tangential):
+            contact_shear[i, slot] = s
+        if wp.static(law.rolling_spring):
+            contact_roll[i, slot] = r
+
+    @wp.func
+    def set_entry(entry_f: wp.array2d(dtype=vec3), entry_t: wp.array2d(dtype=vec3), entry_e: wp.array2d(dtype=ft),
+                  i: int, k: int, f: vec3, t: vec3, e: ft):
+        """Entry k of row i: force, torque (with rotation) and energy share on particle i."""
+        entry_f[i, k] = f
+        if wp.static(law.rotation):
+            entry_t[i, k] = t
+        entry_e[i, k] = e
+
+    @wp.func
     def overlap_fault(overflow: wp.array(dtype=wp.int32), fault: wp.array(dtype=wp.int64), i: int,
                       step: wp.array(dtype=wp.int64)):
         if overflow[0] < 3:
@@ -236,10 +254,7 @@ def make_force_kernel(law: ContactLaw):
                         f_sum = f_sum + f
                         t_sum = t_sum + t
                         e_sum = e_sum + e
-                        if wp.static(law.tangential):
-                            contact_shear[i, slot] = s1
-                        if wp.static(law.rolling_spring):
-                            contact_roll[i, slot] = r1
+                        store_springs(contact_shear, contact_roll, i, slot, s1, r1)
                         count += 1
                 else:
                     slot = find_slot(contact_id, i, key, k_max)
@@ -327,21 +342,10 @@ def make_force_kernel(law: ContactLaw):
                     if d > max_overlap * ri:
                         overlap_fault(overflow_out, fault_out, i, step_in)
                     p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
-                    s = zero
-                    r = zero
-                    if wp.static(law.tangential):
-                        s = contact_shear[i, k]  # zero for a new contact
-                    if wp.static(law.rolling_spring):
-                        r = contact_roll[i, k]
+                    s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
                     f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
-                    entry_f[i, k] = f
-                    if wp.static(law.rotation):
-                        entry_t[i, k] = t
-                    entry_e[i, k] = e
-                    if wp.static(law.tangential):
-                        contact_shear[i, k] = s1
-                    if wp.static(law.rolling_spring):
-                        contact_roll[i, k] = r1
+                    set_entry(entry_f, entry_t, entry_e, i, k, f, t, e)
+                    store_springs(contact_shear, contact_roll, i, k, s1, r1)
             elif owns(i, key, particle_flags):
                 j = key
                 rj = particle_radius[j]
@@ -367,60 +371,39 @@ def make_force_kernel(law: ContactLaw):
                             inertia_r = inertia_i
                             if ij > ft(0.0):
                                 inertia_r = inertia_i * ij / (inertia_i + ij)
-                        s = zero
-                        r = zero
-                        if wp.static(law.tangential):
-                            s = contact_shear[i, k]  # zero for a new contact
-                        if wp.static(law.rolling_spring):
-                            r = contact_roll[i, k]
+                        s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
                         f, f_t, m, s1, r1, ai, aj = contact_pair(p, n, d, ri, rj, False, vi, wi, particle_v_in[j], wj,
                                                                  inertia_r, s, r, dt)
                         e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
-                        entry_f[i, k] = f
-                        entry_e[i, k] = e
+                        ti = zero
+                        tj = zero
                         if wp.static(law.rotation):
-                            entry_t[i, k] = wp.cross(-ai * n, f_t) + m
-                        if wp.static(law.tangential):
-                            contact_shear[i, k] = s1
-                        if wp.static(law.rolling_spring):
-                            contact_roll[i, k] = r1
+                            ti = wp.cross(-ai * n, f_t) + m
+                            tj = wp.cross(-aj * n, f_t) - m
+                        set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
+                        store_springs(contact_shear, contact_roll, i, k, s1, r1)
                         if (particle_flags[j] & FLAG_FIXED) == 0:
                             q = contact_mirror[i, k]
-                            entry_f[j, q] = -f
-                            entry_e[j, q] = e
-                            if wp.static(law.rotation):
-                                entry_t[j, q] = wp.cross(-aj * n, f_t) - m
+                            set_entry(entry_f, entry_t, entry_e, j, q, -f, tj, e)
                             contact_touch[j, q] = wp.int8(1)
             else:  # evaluated by the partner's row, which writes this entry
                 if (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
                     # the partner left the domain after the last step: its last share goes
                     contact_touch[i, k] = wp.int8(0)
-                    entry_f[i, k] = zero
-                    entry_e[i, k] = ft(0.0)
-                    if wp.static(law.rotation):
-                        entry_t[i, k] = zero
+                    set_entry(entry_f, entry_t, entry_e, i, k, zero, zero, ft(0.0))
                 continue
             if touching:
                 contact_touch[i, k] = wp.int8(1)
             elif contact_touch[i, k] != wp.int8(0):
                 # the contact opened: its entries back to zero, so that the next one starts from zero springs
                 contact_touch[i, k] = wp.int8(0)
-                entry_f[i, k] = zero
-                entry_e[i, k] = ft(0.0)
-                if wp.static(law.rotation):
-                    entry_t[i, k] = zero
-                if wp.static(law.tangential):
-                    contact_shear[i, k] = zero
-                if wp.static(law.rolling_spring):
-                    contact_roll[i, k] = zero
+                set_entry(entry_f, entry_t, entry_e, i, k, zero, zero, ft(0.0))
+                store_springs(contact_shear, contact_roll, i, k, zero, zero)
                 if j >= 0:
                     if (particle_flags[j] & FLAG_FIXED) == 0:
                         q = contact_mirror[i, k]
                         contact_touch[j, q] = wp.int8(0)
-                        entry_f[j, q] = zero
-                        entry_e[j, q] = ft(0.0)
-                        if wp.static(law.rotation):
-                            entry_t[j, q] = zero
+                        set_entry(entry_f, entry_t, entry_e, j, q, zero, zero, ft(0.0))
 
     @wp.kernel(enable_backward=False, module="unique")
     def assemble_advance(

@@ -146,6 +146,13 @@ def make_grid_kernels(law: ContactLaw):
 
     keep_in_domain = make_domain_keeper(law)
 
+    @wp.func
+    def cell_of(x: vec3, domain_lo: vec3, inv_h: vec3, dims: wp.vec3i):
+        """The cell (cx, cy, cz) holding x, clamped to the grid."""
+        return wp.vec3i(wp.clamp(int(wp.floor((x[0] - domain_lo[0]) * inv_h[0])), 0, dims[0] - 1),
+                        wp.clamp(int(wp.floor((x[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1),
+                        wp.clamp(int(wp.floor((x[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1))
+
     @wp.kernel(enable_backward=False, module="unique")
     def remove_outside(
         domain_lo: vec3,
@@ -180,11 +187,8 @@ def make_grid_kernels(law: ContactLaw):
         i = wp.tid()
         if (particle_flags[i] & FLAG_ACTIVE) == 0:
             return
-        x = particle_x[i]
-        cx = wp.clamp(int(wp.floor((x[0] - domain_lo[0]) * inv_h[0])), 0, dims[0] - 1)
-        cy = wp.clamp(int(wp.floor((x[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1)
-        cz = wp.clamp(int(wp.floor((x[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1)
-        c = (cz * dims[1] + cy) * dims[0] + cx
+        cc = cell_of(particle_x[i], domain_lo, inv_h, dims)
+        c = (cc[2] * dims[1] + cc[1]) * dims[0] + cc[0]
         slot = wp.atomic_add(cell_count, c, 1)
         if slot < cell_particles.shape[1]:
             cell_particles[c, slot] = i
@@ -268,9 +272,10 @@ def make_grid_kernels(law: ContactLaw):
         for w in range(wall_count):
             if ri - wp.dot(xi - wall_point[w], wall_normal[w]) > -skin:
                 n = insert_key(contact_id, i, n, -2 - w, overflow_out)
-        cx = wp.clamp(int(wp.floor((xi[0] - domain_lo[0]) * inv_h[0])), 0, dims[0] - 1)
-        cy = wp.clamp(int(wp.floor((xi[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1)
-        cz = wp.clamp(int(wp.floor((xi[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1)
+        cc = cell_of(xi, domain_lo, inv_h, dims)
+        cx = cc[0]
+        cy = cc[1]
+        cz = cc[2]
         cap = cell_particles.shape[1]
         # the 27 cells around i: clipped to the grid along a bounded axis, wrapped along a periodic one
         z0 = wp.max(cz - 1, 0)

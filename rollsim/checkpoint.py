@@ -36,12 +36,12 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError
+from .model import State
 
 FORMAT = 1
 DEFAULT_INTERVAL = "1min"
 # rebuilt from the positions (the lists' old rows during a rebuild: transient)
-NOT_SAVED = ("cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
-             "entry_f", "entry_t", "entry_e")
+NOT_SAVED = State.TRANSIENT
 
 
 @dataclasses.dataclass(frozen=True)

@@ -137,6 +137,10 @@ class State:
     entry_t: wp.array | None = None
     entry_e: wp.array | None = None
 
+    # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, force pass 1's
+    # per-entry results): not checkpointed, not kept as the last good state
+    TRANSIENT = ("cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
+                 "entry_f", "entry_t", "entry_e")
     ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
                   "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e")
 

@@ -43,7 +43,7 @@ from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIU
 from .kernels.neighbours import (end_step, launch_build_rows, launch_link_rows, launch_rebuild,
                                  launch_remove_outside, request_rebuild)
 from .kernels.monitor import advance_step
-from .model import estimate_bytes
+from .model import State, estimate_bytes
 from .timestep import StabilityLimit, stability_limit
 
 DEFAULT_DT_FRACTION = 0.05  # default dt = 1/20 of the stability limit (t_c/dt ~ 60 for the paper ball)
@@ -168,11 +168,11 @@ class Solver:
         for m in mons:
             m.launch(self.state, self.dt)
 
-    def _end_step(self, record: bool = False):
+    def _end_step(self):
         if self.law.pairs:
-            return wp.launch(end_step, dim=1, inputs=[self.state.rebuild, self.state.step], device=self.model.device,
-                             record_cmd=record)
-        return wp.launch(advance_step, dim=1, inputs=[self.state.step], device=self.model.device, record_cmd=record)
+            wp.launch(end_step, dim=1, inputs=[self.state.rebuild, self.state.step], device=self.model.device)
+        else:
+            wp.launch(advance_step, dim=1, inputs=[self.state.step], device=self.model.device)
 
     def request_rebuild(self):
         """Wrap/remove the particles and rebuild the neighbour lists at the next step (``run`` does it at
@@ -402,10 +402,8 @@ class Solver:
             for f in dataclasses.fields(self.state):
                 a = getattr(self.state, f.name)
                 # the evolving state only; forces, contact counts and energies are recomputed every step
-                if a is not None and f.name not in ("cell_count", "cell_particles", "particle_f", "particle_t",
-                                                    "contact_count", "particle_e", "overflow", "fault",
-                                                    "scratch_id", "scratch_touch", "scratch_shear",
-                                                    "scratch_roll", "entry_f", "entry_t", "entry_e"):
+                if a is not None and f.name not in State.TRANSIENT + ("particle_f", "particle_t", "contact_count",
+                                                                      "particle_e", "overflow", "fault"):
                     self._good[f.name] = wp.empty_like(a)
         for name, a in self._good.items():
             wp.copy(a, getattr(self.state, name))
