@@ -87,7 +87,6 @@ def make_force_kernel(law: ContactLaw):
     PairParams = cl["PairParams"]
     contact_pair = cl["contact_pair"]
     separation = make_geometry(law)
-    quat = wp.types.quaternion(dtype=ft)
     from .integrate import make_advance, make_motion_struct  # integrate.py, neighbours.py import this module
     from .neighbours import make_domain_keeper
 

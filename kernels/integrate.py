@@ -30,7 +30,7 @@ import functools
 import warp as wp
 
 from .contact_law import ContactLaw
-from .forces import FLAG_ACTIVE, FLAG_FIXED, make_geometry
+from .forces import make_geometry
 
 FAULT_NONFINITE = 3
 FAULT_SPEED = 4

@@ -149,8 +149,8 @@ class Solver:
         return monitor
 
     def step(self):
-        """One time step: neighbour update (with particle pairs: removal, and the list rebuild when
-        flagged), forces, integration, bookkeeping (launches only, no host sync)."""
+        """One time step: the list rebuild (with particle pairs, when flagged), forces with the
+        integration and the domain wrap/removal, bookkeeping (launches only, no host sync)."""
         if self.law.pairs:
             launch_rebuild(self.law, self.model, self.state)
         launch_step(self.law, self.model, self.state, self.gravity, self.dt)
