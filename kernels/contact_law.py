@@ -70,6 +70,9 @@ class ContactLaw:
     periodic    (x, y, z): periodic boundaries of the domain box along each axis
                 (minimum-image contacts, the cell list wraps); particles that leave a
                 periodic side re-enter on the other
+    orientation True (default): integrate each particle's orientation quaternion q (with
+                rotation); False: no q is kept (a scene that never reads it saves its
+                per-particle cost: a sine, a cosine, two square roots and a division per step)
     """
 
     precision: str = "float64"
@@ -78,6 +81,12 @@ class ContactLaw:
     pairs: bool = False
     tension: bool = False
     periodic: tuple[bool, bool, bool] = (False, False, False)
+    orientation: bool = True
+
+    @property
+    def quaternion(self) -> bool:
+        """The orientation quaternion is kept only with rotation and when the scene asks for it."""
+        return self.rotation and self.orientation
 
     @property
     def rotation(self) -> bool:

@@ -272,6 +272,112 @@ def make_force_kernel(law: ContactLaw):
         against a fixed one (a fixed particle has an empty row)."""
         return j > i or (particle_flags[j] & FLAG_FIXED) != 0
 
+    @wp.func
+    def wall_entry(
+        wall_point: wp.array(dtype=vec3), wall_normal: wp.array(dtype=vec3), wall_material: wp.array(dtype=wp.int32),
+        material_count: int, pair_params: wp.array(dtype=PairParams),
+        contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
+        i: int, k: int, w: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
+        max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
+        fault_out: wp.array(dtype=wp.int64),
+    ):
+        """Entry k of row i against wall w: (touching, force on i, torque on i, energy); the entry's
+        springs are updated when touching (those of an entry not in contact are zero)."""
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        f = zero
+        t = zero
+        e = ft(0.0)
+        touching = bool(False)
+        nw = wall_normal[w]
+        d = ri - wp.dot(xi - wall_point[w], nw)
+        if d > ft(0.0):
+            touching = True
+            if d > max_overlap * ri:
+                overlap_fault(overflow_out, fault_out, i, step_in)
+            p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
+            s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
+            f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+            store_springs(contact_shear, contact_roll, i, k, s1, r1)
+        return touching, f, t, e
+
+    @wp.func
+    def pair_entry(
+        particle_radius: wp.array(dtype=ft), particle_rolling_inertia: wp.array(dtype=ft),
+        particle_material: wp.array(dtype=wp.int32), material_count: int, pair_params: wp.array(dtype=PairParams),
+        particle_flags: wp.array(dtype=wp.int32), particle_x_in: wp.array(dtype=vec3),
+        particle_v_in: wp.array(dtype=vec3), particle_omega_in: wp.array(dtype=vec3),
+        contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
+        i: int, k: int, j: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
+        box_len: vec3, max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
+        fault_out: wp.array(dtype=wp.int64),
+    ):
+        """Entry k of row i, owned, partner particle j: (touching, force on i, torque on i, torque on j,
+        energy of each side = half the contact's); the springs are updated when touching."""
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        f = zero
+        ti = zero
+        tj = zero
+        e = ft(0.0)
+        touching = bool(False)
+        rj = particle_radius[j]
+        delta = separation(xi, particle_x_in[j], box_len)
+        reach = ri + rj
+        dist2 = wp.dot(delta, delta)
+        if dist2 < reach * reach and (particle_flags[j] & FLAG_ACTIVE) != 0:
+            dist = wp.sqrt(dist2)
+            d = reach - dist
+            if d > ft(0.0) and dist > ft(0.0):
+                touching = True
+                if d > max_overlap * wp.min(ri, rj):
+                    overlap_fault(overflow_out, fault_out, i, step_in)
+                n = delta * (ft(1.0) / dist)  # from j to i
+                p = pair_params[mi * material_count + particle_material[j]]
+                wj = zero
+                if wp.static(law.rotation):
+                    wj = particle_omega_in[j]
+                inertia_r = ft(0.0)
+                if wp.static("epsd" in law.rolling):
+                    # I_r = [1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2)]^-1; a fixed particle (0) adds nothing
+                    ij = particle_rolling_inertia[j]
+                    inertia_r = inertia_i
+                    if ij > ft(0.0):
+                        inertia_r = inertia_i * ij / (inertia_i + ij)
+                s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
+                f, f_t, m, s1, r1, ai, aj = contact_pair(p, n, d, ri, rj, False, vi, wi, particle_v_in[j], wj,
+                                                         inertia_r, s, r, dt)
+                e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
+                if wp.static(law.rotation):
+                    ti = wp.cross(-ai * n, f_t) + m
+                    tj = wp.cross(-aj * n, f_t) - m
+                store_springs(contact_shear, contact_roll, i, k, s1, r1)
+        return touching, f, ti, tj, e
+
+    @wp.func
+    def update_touch(contact_touch: wp.array2d(dtype=wp.int8), contact_mirror: wp.array2d(dtype=wp.int32),
+                     contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
+                     i: int, k: int, jm: int, touching: wp.bool):
+        """The touch flags of owned entry k of row i and (``jm`` >= 0: a moving partner) of its mirror entry;
+        a contact that opened gets zero springs, so that the next one starts from zero."""
+        if touching:
+            if contact_touch[i, k] == wp.int8(0):
+                contact_touch[i, k] = wp.int8(1)
+            if jm >= 0:
+                contact_touch[jm, contact_mirror[i, k]] = wp.int8(1)
+        elif contact_touch[i, k] != wp.int8(0):
+            zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+            contact_touch[i, k] = wp.int8(0)
+            store_springs(contact_shear, contact_roll, i, k, zero, zero)
+            if jm >= 0:
+                contact_touch[jm, contact_mirror[i, k]] = wp.int8(0)
+
+    @wp.func
+    def moving_partner(j: int, particle_flags: wp.array(dtype=wp.int32)):
+        """j when it is a moving particle (it takes a mirror share), else -1."""
+        jm = j
+        if (particle_flags[j] & FLAG_FIXED) != 0:
+            jm = -1
+        return jm
+
     @wp.kernel(enable_backward=False, module="unique")
     def pair_forces(
         # Model:
@@ -296,8 +402,8 @@ def make_force_kernel(law: ContactLaw):
         contact_touch: wp.array2d(dtype=wp.int8),
         contact_shear: wp.array2d(dtype=vec3),
         contact_roll: wp.array2d(dtype=vec3),
-        # Out, per entry (of this row and of the partner's mirror entry): force and torque on the row's
-        # particle and its share of the elastic energy; zero while not in contact
+        # Out, per entry in contact (of this row and of the partner's mirror entry): force and torque on
+        # the row's particle and its share of the elastic energy (read only where contact_touch is set)
         entry_f: wp.array2d(dtype=vec3),
         entry_t: wp.array2d(dtype=vec3),
         entry_e: wp.array2d(dtype=ft),
@@ -307,15 +413,14 @@ def make_force_kernel(law: ContactLaw):
         fault_out: wp.array(dtype=wp.int64),
         first: int,
     ):
-        """Pass 1: each contact once, by the row that owns it (``owns``).  The owner writes its own entry
-        and the partner's mirror entry (``contact_mirror``: where i stands in j's row), which no other
-        thread writes: F on j = -F on i exactly (Newton's third law), torque (-a_j n) x F_t - M, half the
-        energy each.  The springs live in the owner's entry."""
+        """Pass 1 of the two-pass step: each contact once, by the row that owns it (``owns``).  The owner
+        writes its own entry and the partner's mirror entry (``contact_mirror``: where i stands in j's
+        row), which no other thread writes: F on j = -F on i exactly (Newton's third law), torque
+        (-a_j n) x F_t - M, half the energy each.  The springs live in the owner's entry."""
         i = wp.tid() + first
         if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
             return
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
-        k_max = contact_id.shape[1]
         xi = particle_x_in[i]
         vi = particle_v_in[i]
         wi = zero
@@ -326,83 +431,31 @@ def make_force_kernel(law: ContactLaw):
         inertia_i = ft(0.0)
         if wp.static("epsd" in law.rolling):
             inertia_i = particle_rolling_inertia[i]
-        for k in range(k_max):
+        for k in range(contact_id.shape[1]):
             key = contact_id[i, k]
             if key == SLOT_FREE:
                 break
-            touching = bool(False)
-            j = int(-1)  # the partner particle (-1: a wall)
             if key < 0:
-                w = -2 - key
-                nw = wall_normal[w]
-                d = ri - wp.dot(xi - wall_point[w], nw)
-                if d > ft(0.0):
-                    touching = True
-                    if d > max_overlap * ri:
-                        overlap_fault(overflow_out, fault_out, i, step_in)
-                    p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
-                    s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
-                    f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+                touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
+                                               contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
+                                               inertia_i, dt, max_overlap, overflow_out, step_in, fault_out)
+                if touching:
                     set_entry(entry_f, entry_t, entry_e, i, k, f, t, e)
-                    store_springs(contact_shear, contact_roll, i, k, s1, r1)
+                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, -1, touching)
             elif owns(i, key, particle_flags):
-                j = key
-                rj = particle_radius[j]
-                delta = separation(xi, particle_x_in[j], box_len)
-                reach = ri + rj
-                dist2 = wp.dot(delta, delta)
-                if dist2 < reach * reach and (particle_flags[j] & FLAG_ACTIVE) != 0:
-                    dist = wp.sqrt(dist2)
-                    d = reach - dist
-                    if d > ft(0.0) and dist > ft(0.0):
-                        touching = True
-                        if d > max_overlap * wp.min(ri, rj):
-                            overlap_fault(overflow_out, fault_out, i, step_in)
-                        n = delta * (ft(1.0) / dist)  # from j to i
-                        p = pair_params[mi * material_count + particle_material[j]]
-                        wj = zero
-                        if wp.static(law.rotation):
-                            wj = particle_omega_in[j]
-                        inertia_r = ft(0.0)
-                        if wp.static("epsd" in law.rolling):
-                            # I_r = [1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2)]^-1; a fixed particle (0) adds nothing
-                            ij = particle_rolling_inertia[j]
-                            inertia_r = inertia_i
-                            if ij > ft(0.0):
-                                inertia_r = inertia_i * ij / (inertia_i + ij)
-                        s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
-                        f, f_t, m, s1, r1, ai, aj = contact_pair(p, n, d, ri, rj, False, vi, wi, particle_v_in[j], wj,
-                                                                 inertia_r, s, r, dt)
-                        e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
-                        ti = zero
-                        tj = zero
-                        if wp.static(law.rotation):
-                            ti = wp.cross(-ai * n, f_t) + m
-                            tj = wp.cross(-aj * n, f_t) - m
-                        set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
-                        store_springs(contact_shear, contact_roll, i, k, s1, r1)
-                        if (particle_flags[j] & FLAG_FIXED) == 0:
-                            q = contact_mirror[i, k]
-                            set_entry(entry_f, entry_t, entry_e, j, q, -f, tj, e)
-                            contact_touch[j, q] = wp.int8(1)
-            else:  # evaluated by the partner's row, which writes this entry
-                if (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
-                    # the partner left the domain after the last step: its last share goes
-                    contact_touch[i, k] = wp.int8(0)
-                    set_entry(entry_f, entry_t, entry_e, i, k, zero, zero, ft(0.0))
-                continue
-            if touching:
-                contact_touch[i, k] = wp.int8(1)
-            elif contact_touch[i, k] != wp.int8(0):
-                # the contact opened: its entries back to zero, so that the next one starts from zero springs
-                contact_touch[i, k] = wp.int8(0)
-                set_entry(entry_f, entry_t, entry_e, i, k, zero, zero, ft(0.0))
-                store_springs(contact_shear, contact_roll, i, k, zero, zero)
-                if j >= 0:
-                    if (particle_flags[j] & FLAG_FIXED) == 0:
-                        q = contact_mirror[i, k]
-                        contact_touch[j, q] = wp.int8(0)
-                        set_entry(entry_f, entry_t, entry_e, j, q, zero, zero, ft(0.0))
+                jm = moving_partner(key, particle_flags)
+                touching, f, ti, tj, e = pair_entry(
+                    particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
+                    particle_flags, particle_x_in, particle_v_in, particle_omega_in, contact_shear, contact_roll,
+                    i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap, overflow_out, step_in,
+                    fault_out)
+                if touching:
+                    set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
+                    if jm >= 0:
+                        set_entry(entry_f, entry_t, entry_e, jm, contact_mirror[i, k], -f, tj, e)
+                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, jm, touching)
+            elif (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
+                contact_touch[i, k] = wp.int8(0)  # the partner left the domain after the last step
 
     @wp.kernel(enable_backward=False, module="unique")
     def assemble_advance(
@@ -424,49 +477,186 @@ def make_force_kernel(law: ContactLaw):
         removed_out: wp.array(dtype=wp.int32),
         first: int,
     ):
-        """Pass 2: particle i sums the entries of its row in row order (walls, then partners by index;
-        an entry not in contact holds zeros, so the sum needs no test), then takes its step and is wrapped
-        into the periodic box or removed outside the domain."""
+        """Pass 2 of the two-pass step: particle i sums the entries of its row in contact, in the order of
+        ``pair_step`` (the mirror shares in row order, the owned entries in row order, then the two sums),
+        then takes its step and is wrapped into the periodic box or removed outside the domain."""
         i = wp.tid() + first
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
-        f_sum = zero
-        t_sum = zero
-        e_sum = ft(0.0)
+        own_f = zero
+        own_t = zero
+        own_e = ft(0.0)
+        mir_f = zero
+        mir_t = zero
+        mir_e = ft(0.0)
         count = int(0)
         flags = particle_flags[i]
         moving = (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0
         if moving:
             for k in range(contact_id.shape[1]):
-                if contact_id[i, k] == SLOT_FREE:
+                key = contact_id[i, k]
+                if key == SLOT_FREE:
                     break
-                f_sum = f_sum + entry_f[i, k]
-                if wp.static(law.rotation):
-                    t_sum = t_sum + entry_t[i, k]
-                e_sum = e_sum + entry_e[i, k]
-                count += int(contact_touch[i, k])
+                if contact_touch[i, k] != wp.int8(0):
+                    count += 1
+                    if key < 0 or owns(i, key, particle_flags):
+                        own_f = own_f + entry_f[i, k]
+                        if wp.static(law.rotation):
+                            own_t = own_t + entry_t[i, k]
+                        own_e = own_e + entry_e[i, k]
+                    else:
+                        mir_f = mir_f + entry_f[i, k]
+                        if wp.static(law.rotation):
+                            mir_t = mir_t + entry_t[i, k]
+                        mir_e = mir_e + entry_e[i, k]
+        f_sum = mir_f + own_f
+        t_sum = mir_t + own_t
         particle_f_out[i] = f_sum
         if wp.static(law.rotation):
             particle_t_out[i] = t_sum
         contact_count_out[i] = count
-        particle_e_out[i] = e_sum
+        particle_e_out[i] = mir_e + own_e
         if moving:
             advance(i, f_sum, t_sum, motion)
             keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
                            removed_out)
 
+    @wp.kernel(enable_backward=False, module="unique")
+    def pair_step(
+        # Model:
+        particle_radius: wp.array(dtype=ft),
+        particle_rolling_inertia: wp.array(dtype=ft),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_point: wp.array(dtype=vec3),
+        wall_normal: wp.array(dtype=vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        material_count: int,
+        pair_params: wp.array(dtype=PairParams),
+        particle_flags: wp.array(dtype=wp.int32),
+        # Rows and history (neighbours.py):
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_mirror: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        contact_shear: wp.array2d(dtype=vec3),
+        contact_roll: wp.array2d(dtype=vec3),
+        # The mirror shares owners scatter to their partners (zero between steps), in and out:
+        share_f: wp.array(dtype=vec3),
+        share_t: wp.array(dtype=vec3),
+        share_e: wp.array(dtype=ft),
+        share_n: wp.array(dtype=wp.int32),
+        # Out:
+        particle_f_out: wp.array(dtype=vec3),
+        particle_t_out: wp.array(dtype=vec3),
+        contact_count_out: wp.array(dtype=wp.int32),
+        particle_e_out: wp.array(dtype=ft),
+        max_overlap: ft,
+        # The integration (``integrate.Motion``) and the domain (``neighbours.keep_in_domain``):
+        motion: Motion,
+        domain_lo: vec3,
+        domain_hi: vec3,
+        removed_out: wp.array(dtype=wp.int32),
+    ):
+        """The one-kernel step of a sequential device (one CPU thread): particles in index order, each
+        evaluates the contacts it owns, adds the partner's share (-F, (-a_j n) x F_t - M, half the
+        energy, one contact) to the partner's ``share_*`` (a partner j > i, not yet stepped: its share
+        sums come in owner order, which is the order of its row), then takes its own step at once: its
+        force is complete, since every pair it does not own has a lower-index owner, already done, and
+        no later particle reads its state (the pairs it is in with them are its own, already evaluated).
+        Sum order, bitwise that of the two-pass ``assemble_advance``: F_i = (mirror shares in row order) +
+        (owned entries in row order).  Correct only when particles run in index order, one at a time:
+        never launched on a parallel device or split over threads."""
+        i = wp.tid()
+        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+        flags = particle_flags[i]
+        if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
+            particle_f_out[i] = zero
+            if wp.static(law.rotation):
+                particle_t_out[i] = zero
+            contact_count_out[i] = 0
+            particle_e_out[i] = ft(0.0)
+            return
+        xi = motion.particle_x[i]
+        vi = motion.particle_v[i]
+        wi = zero
+        if wp.static(law.rotation):
+            wi = motion.particle_omega[i]
+        ri = particle_radius[i]
+        mi = particle_material[i]
+        inertia_i = ft(0.0)
+        if wp.static("epsd" in law.rolling):
+            inertia_i = particle_rolling_inertia[i]
+        dt = motion.dt
+        box_len = motion.box_len
+        own_f = zero
+        own_t = zero
+        own_e = ft(0.0)
+        count = int(0)
+        for k in range(contact_id.shape[1]):
+            key = contact_id[i, k]
+            if key == SLOT_FREE:
+                break
+            if key < 0:
+                touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
+                                               contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
+                                               inertia_i, dt, max_overlap, motion.overflow, motion.step, motion.fault)
+                if touching:
+                    own_f = own_f + f
+                    own_t = own_t + t
+                    own_e = own_e + e
+                    count += 1
+                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, -1, touching)
+            elif owns(i, key, particle_flags):
+                jm = moving_partner(key, particle_flags)
+                touching, f, ti, tj, e = pair_entry(
+                    particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
+                    particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega, contact_shear,
+                    contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap,
+                    motion.overflow, motion.step, motion.fault)
+                if touching:
+                    own_f = own_f + f
+                    own_t = own_t + ti
+                    own_e = own_e + e
+                    count += 1
+                    if jm >= 0:
+                        share_f[jm] = share_f[jm] + (-f)
+                        if wp.static(law.rotation):
+                            share_t[jm] = share_t[jm] + tj
+                        share_e[jm] = share_e[jm] + e
+                        share_n[jm] = share_n[jm] + 1
+                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, jm, touching)
+            elif (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
+                contact_touch[i, k] = wp.int8(0)  # the partner left the domain (see ``launch_step``)
+        f_sum = share_f[i] + own_f
+        t_sum = zero
+        if wp.static(law.rotation):
+            t_sum = share_t[i] + own_t
+            share_t[i] = zero
+            particle_t_out[i] = t_sum
+        particle_f_out[i] = f_sum
+        contact_count_out[i] = share_n[i] + count
+        particle_e_out[i] = share_e[i] + own_e
+        share_f[i] = zero
+        share_e[i] = ft(0.0)
+        share_n[i] = 0
+        advance(i, f_sum, t_sum, motion)
+        keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
+                       removed_out)
+
     if law.pairs:
-        return pair_forces, assemble_advance
+        return pair_forces, assemble_advance, pair_step
     return (wall_step,)
 
 
 def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, count: int | None = None,
-                record: bool = False):
+                record: bool = False, fused: bool = False):
     """Launch the force kernels of ``law``, with the integration fused into the last one, over particles
-    first .. first + count - 1 (default: all).  With particle pairs: pass 1 (``pair_forces``), then pass
-    2 (``assemble_advance``), which reads entries that other rows' pass 1 wrote, so split launches need a
-    barrier between the two; without: ``wall_step``.  ``record``: return the list of ``wp.Launch`` to
-    replay instead (``model``/``state``: rollsim containers).  dt = 0 computes the forces and moves
-    nothing (profiling)."""
+    first .. first + count - 1 (default: all).  With particle pairs and ``fused`` (one CPU thread, all
+    particles): ``pair_step``, the whole step in one kernel (``state.share_*``); else pass 1
+    (``pair_forces``), then pass 2 (``assemble_advance``), which reads entries that other rows' pass 1
+    wrote, so split launches need a barrier between the two (``state.entry_*``).  Both give the same
+    bits.  One difference in state only: a partner that leaves the domain during a fused step has its
+    partners' stale touch flags cleared in that step, not at the next.  Without pairs: ``wall_step``.
+    ``record``: return the list of ``wp.Launch`` to replay instead (``model``/``state``: rollsim
+    containers).  dt = 0 computes the forces and moves nothing (profiling)."""
     from .integrate import motion
 
     g = model.grid
@@ -482,7 +672,19 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
                     state.particle_flags, state.contact_id, state.contact_shear, state.contact_roll, state.particle_f,
                     state.particle_t, state.contact_count, state.particle_e, ft(model.max_overlap), adv, int(first)],
             device=dev, record_cmd=record)]
-    pair_forces, assemble_advance = make_force_kernel(law)
+    pair_forces, assemble_advance, pair_step = make_force_kernel(law)
+    if fused:
+        if first != 0 or dim != model.particle_count or not wp.get_device(dev).is_cpu:
+            raise ValueError("the fused pair step runs all particles in order on a CPU device")
+        return [wp.launch(
+            pair_step, dim=dim,
+            inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
+                    model.wall_point, model.wall_normal, model.wall_material, model.material_count,
+                    model.pair_params, state.particle_flags, state.contact_id, state.contact_mirror,
+                    state.contact_touch, state.contact_shear, state.contact_roll, state.share_f, state.share_t,
+                    state.share_e, state.share_n, state.particle_f, state.particle_t, state.contact_count,
+                    state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed],
+            device=dev, record_cmd=record)]
     return [
         wp.launch(pair_forces, dim=dim,
                   inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,

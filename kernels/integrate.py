@@ -8,7 +8,8 @@ I is isotropic, so the world-frame angular velocity needs no gyroscopic term.)
 The orientation update is the exact rotation by |w| dt about w for the new w,
 applied on the left (world frame), which keeps q a unit quaternion up to
 rounding; it is renormalised every step.  Fixed or inactive particles are not
-moved.  Angular arrays are present only when the law has rotation.
+moved.  Angular arrays are present only when the law has rotation, q only when it also keeps the
+orientation (``ContactLaw.quaternion``).
 
 Verlet trigger (with particle pairs): a particle more than skin/2 from its position at the last
 list rebuild (minimum image) requests a rebuild for the next step (``neighbours.py``).
@@ -126,6 +127,7 @@ def make_advance(law: ContactLaw):
         if wp.static(law.rotation):
             w = m.particle_omega[i] + dt * m.particle_inv_inertia[i] * t
             m.particle_omega[i] = w
+        if wp.static(law.quaternion):
             angle = wp.length(w) * dt
             q = m.particle_q[i]
             if angle > ft(0.0):

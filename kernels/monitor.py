@@ -76,6 +76,7 @@ def make_monitor_kernel(law: ContactLaw, advance: bool = False):
         if wp.static(law.rotation):
             wf = particle_omega[index]
             w3 = wp.vec3d(wp.float64(wf[0]), wp.float64(wf[1]), wp.float64(wf[2]))
+        if wp.static(law.quaternion):
             qf = particle_q[index]
             q = wp.vec4d(wp.float64(qf[0]), wp.float64(qf[1]), wp.float64(qf[2]), wp.float64(qf[3]))
         s = wp.dot(x - x0, e)

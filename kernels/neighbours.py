@@ -238,9 +238,6 @@ def make_grid_kernels(law: ContactLaw):
         scratch_touch: wp.array2d(dtype=wp.int8),
         scratch_shear: wp.array2d(dtype=vec3),
         scratch_roll: wp.array2d(dtype=vec3),
-        entry_f: wp.array2d(dtype=vec3),
-        entry_t: wp.array2d(dtype=vec3),
-        entry_e: wp.array2d(dtype=ft),
         overflow_out: wp.array(dtype=wp.int32),
         first: int,
     ):
@@ -316,8 +313,7 @@ def make_grid_kernels(law: ContactLaw):
                                 n = insert_key(contact_id, i, n, j, overflow_out)
         if n < k_max:
             contact_id[i, n] = SLOT_FREE
-        # history: each new entry takes the old entry of the same key (both rows sorted); the force
-        # entries start at zero (pass 1 of the force kernels fills those in contact)
+        # history: each new entry takes the old entry of the same key (both rows sorted)
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         o = int(0)
         for e in range(n):
@@ -346,10 +342,6 @@ def make_grid_kernels(law: ContactLaw):
                 contact_shear[i, e] = s
             if wp.static(law.rolling_spring):
                 contact_roll[i, e] = r
-            entry_f[i, e] = zero
-            if wp.static(law.rotation):
-                entry_t[i, e] = zero
-            entry_e[i, e] = ft(0.0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def link_rows(
@@ -428,7 +420,7 @@ def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int 
                 model.wall_normal, g.lo, g.length, g.inv_h, g.dims, state.cell_count, state.cell_particles,
                 state.particle_flags, state.particle_x, state.x_ref, state.contact_id, state.contact_touch,
                 state.contact_shear, state.contact_roll, state.scratch_id, state.scratch_touch,
-                state.scratch_shear, state.scratch_roll, state.entry_f, state.entry_t, state.entry_e, state.overflow,
+                state.scratch_shear, state.scratch_roll, state.overflow,
                 int(first)],
         device=model.device, record_cmd=record)
 

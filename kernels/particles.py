@@ -32,6 +32,7 @@ def make_particle_kernels(law: ContactLaw):
         particle_v[i] = new_v[k]
         if wp.static(law.rotation):
             particle_omega[i] = vec3(ft(0.0), ft(0.0), ft(0.0))
+        if wp.static(law.quaternion):
             particle_q[i] = quat(ft(0.0), ft(0.0), ft(0.0), ft(1.0))
         particle_flags[i] = FLAG_ACTIVE
 

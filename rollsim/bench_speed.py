@@ -82,7 +82,7 @@ def _build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=Fa
     from .materials import Material
     from .model import ModelBuilder
 
-    b = ModelBuilder(precision=precision, device=device)
+    b = ModelBuilder(precision=precision, device=device, orientation=False)  # as LIGGGHTS: no quaternion
     g = b.add_material(Material("grain", RHO))
     f = b.add_material(Material("floor", RHO))
     pair, wall = _contact(rolling)
@@ -175,8 +175,8 @@ def kernel_profile(solver, reps: int = 100) -> dict:
 
     law, model, state, dev = solver.law, solver.model, solver.state, solver.model.device
     out = {}
-    forces = launch_step(law, model, state, solver.gravity, solver.dt, record=True)
-    names = ["pair_forces", "assemble_advance"] if law.pairs else ["wall_step"]
+    forces = launch_step(law, model, state, solver.gravity, solver.dt, record=True, fused=solver.fused)
+    names = (["pair_step"] if solver.fused else ["pair_forces", "assemble_advance"]) if law.pairs else ["wall_step"]
     for name, c in zip(names, forces):
         out[name] = _time(c.launch, reps, dev)
     out["end_step"] = _time(lambda: solver._end_step(), reps, dev)
@@ -215,7 +215,7 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
         return base | {"kernel_shares": None}  # the shares are measured on the one-thread rows
     prof = kernel_profile(solver, max(20, min(200, steps // 5)))
     t_nb = prof["search"]
-    t_f = prof["pair_forces"] + prof["assemble_advance"]  # pass 2 holds the integration (a few % of it)
+    t_f = prof.get("pair_step", 0.0) + prof.get("pair_forces", 0.0) + prof.get("assemble_advance", 0.0)  # with the integration
     t_i = prof["end_step"]
     t_sum = t_nb + t_f + t_i
     shares = {"neighbour_search": t_nb / t_sum, "contact_forces": t_f / t_sum, "integration": t_i / t_sum}

@@ -132,17 +132,42 @@ class State:
     scratch_touch: wp.array | None = None
     scratch_shear: wp.array | None = None
     scratch_roll: wp.array | None = None
-    # per-entry results of the force pass 1 (particle pairs; recomputed every step, not saved)
+    # per-entry results of the two-pass force step (particle pairs, threads or CUDA; recomputed every
+    # step, not saved): allocated by ``allocate_step_arrays``
     entry_f: wp.array | None = None
     entry_t: wp.array | None = None
     entry_e: wp.array | None = None
+    # per-particle mirror shares of the one-kernel step (particle pairs, one CPU thread; zero between steps)
+    share_f: wp.array | None = None
+    share_t: wp.array | None = None
+    share_e: wp.array | None = None
+    share_n: wp.array | None = None
 
-    # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, force pass 1's
-    # per-entry results): not checkpointed, not kept as the last good state
+    # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
+    # per-entry results and shares): not checkpointed, not kept as the last good state
     TRANSIENT = ("cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
-                 "entry_f", "entry_t", "entry_e")
+                 "entry_f", "entry_t", "entry_e", "share_f", "share_t", "share_e", "share_n")
     ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
                   "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e")
+
+    def allocate_step_arrays(self, law, fused: bool):
+        """The arrays the force step of ``law`` needs (particle pairs only): ``fused`` (the one-kernel
+        step) four per-particle share arrays, else three per-entry arrays (N, K); each once."""
+        if not law.pairs:
+            return
+        n, k = self.contact_id.shape
+        dev = self.contact_id.device
+        vec3 = self.particle_x.dtype
+        ft = law.float_type
+        if fused and self.share_f is None:
+            self.share_f = wp.zeros(n, dtype=vec3, device=dev)
+            self.share_t = wp.zeros(n, dtype=vec3, device=dev) if law.rotation else None
+            self.share_e = wp.zeros(n, dtype=ft, device=dev)
+            self.share_n = wp.zeros(n, dtype=wp.int32, device=dev)
+        if not fused and self.entry_f is None:
+            self.entry_f = wp.zeros((n, k), dtype=vec3, device=dev)
+            self.entry_t = wp.zeros((n, k), dtype=vec3, device=dev) if law.rotation else None
+            self.entry_e = wp.zeros((n, k), dtype=ft, device=dev)
 
     def resize_rows(self, k: int):
         """Rows of k entries (k >= the longest row in use): each (N, K) array is reallocated, its rows
@@ -168,16 +193,19 @@ class State:
         return out
 
 
-def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: int) -> int:
-    """Device memory of a model and its state (the arrays ``finalize`` allocates) [bytes]."""
+def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: int, fused: bool = False) -> int:
+    """Device memory of a model and its state (the arrays ``finalize`` allocates, and those of the force
+    step, ``State.allocate_step_arrays``: ``fused`` the one-kernel step's shares, else the per-entry
+    results, the larger) [bytes]."""
     f = 8 if law.precision == "float64" else 4
     rot = law.rotation
     per = f * (1 + 1 + (1 if rot else 0) + (1 if "epsd" in law.rolling else 0)) + 4  # radius, 1/m, 1/I, I_r, material
-    per += 4 + 3 * f * 3 + (3 * f * 2 + 4 * f if rot else 0)  # flags, x v f, omega t q
+    per += 4 + 3 * f * 3 + (3 * f * 2 if rot else 0) + (4 * f if law.quaternion else 0)  # flags, x v f, omega t, q
     entry = 4 + (3 * f if law.tangential else 0) + (3 * f if law.rolling_spring else 0)
     per += k_slots * entry
-    if law.pairs:  # touch flags, mirrors, reference positions, the scratch rows, the per-entry results
-        per += k_slots * (1 + 4) + 3 * f + k_slots * (entry + 1) + k_slots * (3 * f * (2 if rot else 1) + f)
+    if law.pairs:  # touch flags, mirrors, reference positions, the scratch rows, the shares or per-entry results
+        per += k_slots * (1 + 4) + 3 * f + k_slots * (entry + 1)
+        per += 3 * f * (2 if rot else 1) + f + 4 if fused else k_slots * (3 * f * (2 if rot else 1) + f)
     per += 4 + f  # contact count, elastic energy
     return int(n * per + cells * (capacity + 1) * 4 + 4096)
 
@@ -192,7 +220,7 @@ class ModelBuilder:
 
     def __init__(self, *, precision: str = "float64", device: str | None = None, contact_slots: int | None = None,
                  particle_pairs: bool | None = None, normal_tension: bool = False, origin=None,
-                 skin: float | None = None):
+                 skin: float | None = None, orientation: bool = True):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
         False = particles only meet walls (e.g. many independent balls, one per parameter set).
         normal_tension: False (default) clips the normal force at zero; True lets the dashpot pull.
@@ -203,7 +231,10 @@ class ModelBuilder:
         skin: the Verlet skin [m] of the neighbour lists (default ``SKIN_FRACTION`` x the smallest radius; 0
         rebuilds the lists every step); contact_slots: entries per row (default: the longest Verlet row of the
         initial positions + ``ROW_MARGIN``, widened by the solver whenever a rebuild needs more; a value
-        given here is fixed, and a longer row stops the run with a slot-overflow error)."""
+        given here is fixed, and a longer row stops the run with a slot-overflow error).
+        orientation: True (default) integrates each particle's orientation quaternion (``State.particle_q``);
+        False keeps none, for a scene that never reads it (the poured pile, the speed benchmark: LIGGGHTS
+        does not integrate one for spheres either)."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
@@ -215,6 +246,7 @@ class ModelBuilder:
         self.skin = skin
         self.particle_pairs = particle_pairs
         self.normal_tension = bool(normal_tension)
+        self.orientation = bool(orientation)
         self.origin = origin
         self.periodic = (False, False, False)
         self.domain = None
@@ -311,6 +343,7 @@ class ModelBuilder:
             pairs=self._pairs(),
             tension=self.normal_tension,
             periodic=self.periodic if self._pairs() else (False, False, False),
+            orientation=self.orientation,
         )
 
     def _pairs(self) -> bool:
@@ -443,7 +476,7 @@ class ModelBuilder:
             particle_x=arr(x, vec3),
             particle_v=arr(v, vec3),
             particle_omega=arr(w, vec3) if rot else None,
-            particle_q=wp.array(q0, dtype=quat, device=dev) if rot else None,
+            particle_q=wp.array(q0, dtype=quat, device=dev) if law.quaternion else None,
             particle_f=wp.zeros(n, dtype=vec3, device=dev),
             particle_t=wp.zeros(n, dtype=vec3, device=dev) if rot else None,
             contact_id=wp.array(np.full((n, k_slots), SLOT_FREE, dtype=np.int32), dtype=wp.int32, device=dev),
@@ -467,9 +500,6 @@ class ModelBuilder:
             state.scratch_touch = wp.empty((n, k_slots), dtype=wp.int8, device=dev)
             state.scratch_shear = wp.empty((n, k_slots), dtype=vec3, device=dev) if law.tangential else None
             state.scratch_roll = wp.empty((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None
-            state.entry_f = wp.zeros((n, k_slots), dtype=vec3, device=dev)
-            state.entry_t = wp.zeros((n, k_slots), dtype=vec3, device=dev) if rot else None
-            state.entry_e = wp.zeros((n, k_slots), dtype=ft, device=dev)
         if not rot and np.any(w != 0):
             raise ConfigError("particle.omega", "non-zero", "zero when the contact law has no rotation "
                               "(no tangential force and no rolling resistance)")

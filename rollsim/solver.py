@@ -118,6 +118,10 @@ class Solver:
         if threads > 1 and not str(model.device).startswith("cpu"):
             threads = 1  # a CUDA device runs every particle in parallel already
         self.threads = min(threads, max(1, model.particle_count))
+        # one CPU thread runs the pair step as one kernel in index order (``forces.pair_step``); threads
+        # and CUDA run the two passes (the same bits)
+        self.fused = self.law.pairs and self.threads == 1 and wp.get_device(model.device).is_cpu
+        state.allocate_step_arrays(self.law, self.fused)
         self._pool = None
         self._preload()
 
@@ -128,7 +132,10 @@ class Solver:
 
         from .kernels.particles import make_energy_kernel
 
-        kernels = [*make_force_kernel(self.law), advance_step]
+        forces = make_force_kernel(self.law)
+        if self.law.pairs:
+            forces = forces[2:] if self.fused else forces[:2]
+        kernels = [*forces, advance_step]
         if self.energy_guard:
             kernels.append(make_energy_kernel(self.law))
         if self.law.pairs:  # the neighbour search only where particles can meet
@@ -153,7 +160,7 @@ class Solver:
         integration and the domain wrap/removal, bookkeeping (launches only, no host sync)."""
         if self.law.pairs:
             launch_rebuild(self.law, self.model, self.state)
-        launch_step(self.law, self.model, self.state, self.gravity, self.dt)
+        launch_step(self.law, self.model, self.state, self.gravity, self.dt, fused=self.fused)
         self._bookkeeping()
 
     def _bookkeeping(self):
@@ -421,7 +428,7 @@ class Solver:
         k0 = st.contact_id.shape[1]
         k = max(k0 + 4, int(math.ceil(1.5 * k0)))
         grid = m.grid
-        check_memory(estimate_bytes(m.law, m.particle_count, k, grid.cell_total, grid.capacity),
+        check_memory(estimate_bytes(m.law, m.particle_count, k, grid.cell_total, grid.capacity, self.fused),
                      f"{m.particle_count} particles with {k} contact slots each", device=m.device)
         for name, a in self._good.items():
             wp.copy(getattr(st, name), a)

@@ -231,7 +231,7 @@ def build(cfg: dict):
     radii = r0 * (1.0 + w * rng.uniform(-1.0, 1.0, n))
     rho = cfg["particles.density"]
     m0 = rho * 4.0 / 3.0 * math.pi * r0**3
-    b = rs.ModelBuilder(precision=cfg["precision"])
+    b = rs.ModelBuilder(precision=cfg["precision"], orientation=False)  # nothing here reads orientations
     grain = b.add_material(rs.Material("grain", rho))
     b.set_contact(grain, grain, _contact(cfg, m0 / 2.0))
     rb = cfg["base.radius"]

@@ -219,11 +219,13 @@ def _two_particle_model(law_rolling="epsd", slots=None):
     return b.finalize()
 
 
-def test_newton_third_law_on_a_pair_is_exact():
+@pytest.mark.parametrize("threads", [1, 2])  # the one-kernel step, the two passes
+def test_newton_third_law_on_a_pair_is_exact(threads):
     model, state = _two_particle_model()
-    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5)
+    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5, threads=threads)
+    assert solver.fused == (threads == 1)
     model.wall_count = 0  # pair contact only, so forces and torques must balance exactly
-    solver.step()
+    solver.run(steps=1)
     f = state.particle_f.numpy()
     t = state.particle_t.numpy()
     x = state.particle_x.numpy()
@@ -233,8 +235,9 @@ def test_newton_third_law_on_a_pair_is_exact():
     xprev = x - 1e-6 * state.particle_v.numpy()  # forces were computed at the previous positions
     total = np.cross(xprev[0], f[0]) + np.cross(xprev[1], f[1]) + t[0] + t[1]
     assert np.linalg.norm(total) <= 1e-12 * np.linalg.norm(f[0]) * 0.01 + 1e-18
-    # the pair is evaluated once, by its owner (the lower index): the springs live in its entry only,
-    # and the partner's mirror entry holds exactly the opposite force
+    # the pair is evaluated once, by its owner (the lower index): the springs live in its entry only;
+    # two passes: the partner's mirror entry holds exactly the opposite force; one kernel: the partner's
+    # share went into its force and back to zero
     ids = state.contact_id.numpy()
     s = state.contact_shear.numpy()
     r = state.contact_roll.numpy()
@@ -243,8 +246,11 @@ def test_newton_third_law_on_a_pair_is_exact():
     assert state.contact_mirror.numpy()[0, k0] == k1
     assert np.linalg.norm(s[0, k0]) > 0 and np.linalg.norm(r[0, k0]) > 0
     assert not s[1, k1].any() and not r[1, k1].any()
-    ef = state.entry_f.numpy()
-    np.testing.assert_array_equal(ef[1, k1], -ef[0, k0])
+    if threads == 1:
+        assert state.entry_f is None and not state.share_f.numpy().any() and not state.share_n.numpy().any()
+    else:
+        ef = state.entry_f.numpy()
+        np.testing.assert_array_equal(ef[1, k1], -ef[0, k0])
     assert state.contact_touch.numpy()[0, k0] == 1 and state.contact_touch.numpy()[1, k1] == 1
 
 

@@ -1,4 +1,5 @@
-"""Several CPU threads give bitwise the one-thread result (each thread writes only its particles' rows)."""
+"""Several CPU threads give bitwise the one-thread result (each thread writes only its particles' rows): the
+two-pass step on threads against the one-kernel step of one thread (``forces.pair_step``)."""
 
 import numpy as np
 import pytest
@@ -8,7 +9,8 @@ from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 from rollsim.solver import Solver
 
-FIELDS = ("particle_x", "particle_v", "particle_omega", "particle_q", "contact_id", "contact_shear", "contact_roll")
+FIELDS = ("particle_x", "particle_v", "particle_omega", "contact_id", "contact_shear", "contact_roll",
+          "contact_touch", "particle_f", "particle_t", "particle_e", "contact_count")
 
 
 @pytest.mark.parametrize("threads", [2, 3])

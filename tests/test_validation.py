@@ -100,13 +100,15 @@ def test_the_memory_estimate_matches_the_allocation():
 
     import warp as wp
 
-    model, state = _build(settled_tile(), 1)
-    arrays = [getattr(state, f.name) for f in dataclasses.fields(state)] + [
-        model.particle_radius, model.particle_inv_mass, model.particle_inv_inertia, model.particle_material]
-    real = sum(a.capacity for a in arrays if isinstance(a, wp.array))
-    est = estimate_bytes(model.law, model.particle_count, model.contact_slots, model.grid.cell_total,
-                         model.grid.capacity)
-    assert real <= est <= 1.01 * real + 8192
+    for fused in (True, False):  # the one-kernel step's shares, the two-pass step's per-entry results
+        model, state = _build(settled_tile(), 1)
+        state.allocate_step_arrays(model.law, fused)
+        arrays = [getattr(state, f.name) for f in dataclasses.fields(state)] + [
+            model.particle_radius, model.particle_inv_mass, model.particle_inv_inertia, model.particle_material]
+        real = sum(a.capacity for a in arrays if isinstance(a, wp.array))
+        est = estimate_bytes(model.law, model.particle_count, model.contact_slots, model.grid.cell_total,
+                             model.grid.capacity, fused)
+        assert real <= est <= 1.01 * real + 8192, fused
 
 
 # ---- fuzzing the config loader ---------------------------------------------------------------------
