@@ -77,6 +77,12 @@ def make_geometry(law: ContactLaw):
     return separation
 
 
+def share_vector(law: ContactLaw):
+    """The one-kernel step's per-particle share: (F_x, F_y, F_z, T_x, T_y, T_z, energy, contacts), one
+    vector (64 bytes in float64: one cache line per partner update)."""
+    return wp.types.vector(8, law.float_type)
+
+
 @functools.cache
 def make_force_kernel(law: ContactLaw):
     """Kernel factory: the force kernels specialised for ``law`` (cached per law): ``(pair_forces, assemble)``
@@ -91,6 +97,7 @@ def make_force_kernel(law: ContactLaw):
     from .neighbours import make_domain_keeper
 
     advance = make_advance(law)
+    Share = share_vector(law)
     Motion = make_motion_struct(law)
     keep_in_domain = make_domain_keeper(law)
 
@@ -356,19 +363,21 @@ def make_force_kernel(law: ContactLaw):
     def update_touch(contact_touch: wp.array2d(dtype=wp.int8), contact_mirror: wp.array2d(dtype=wp.int32),
                      contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
                      i: int, k: int, jm: int, touching: wp.bool):
-        """The touch flags of owned entry k of row i and (``jm`` >= 0: a moving partner) of its mirror entry;
-        a contact that opened gets zero springs, so that the next one starts from zero."""
+        """The touch flag of owned entry k of row i (a contact that opened gets zero springs, so that the
+        next one starts from zero) and, ``jm`` >= 0 (a moving partner, two-pass step), of its mirror
+        entry, written every step (the one-kernel step leaves mirror flags as they were)."""
         if touching:
             if contact_touch[i, k] == wp.int8(0):
                 contact_touch[i, k] = wp.int8(1)
-            if jm >= 0:
-                contact_touch[jm, contact_mirror[i, k]] = wp.int8(1)
         elif contact_touch[i, k] != wp.int8(0):
             zero = vec3(ft(0.0), ft(0.0), ft(0.0))
             contact_touch[i, k] = wp.int8(0)
             store_springs(contact_shear, contact_roll, i, k, zero, zero)
-            if jm >= 0:
-                contact_touch[jm, contact_mirror[i, k]] = wp.int8(0)
+        if jm >= 0:
+            t = wp.int8(0)
+            if touching:
+                t = wp.int8(1)
+            contact_touch[jm, contact_mirror[i, k]] = t
 
     @wp.func
     def moving_partner(j: int, particle_flags: wp.array(dtype=wp.int32)):
@@ -539,10 +548,7 @@ def make_force_kernel(law: ContactLaw):
         contact_shear: wp.array2d(dtype=vec3),
         contact_roll: wp.array2d(dtype=vec3),
         # The mirror shares owners scatter to their partners (zero between steps), in and out:
-        share_f: wp.array(dtype=vec3),
-        share_t: wp.array(dtype=vec3),
-        share_e: wp.array(dtype=ft),
-        share_n: wp.array(dtype=wp.int32),
+        share: wp.array(dtype=Share),
         # Out:
         particle_f_out: wp.array(dtype=vec3),
         particle_t_out: wp.array(dtype=vec3),
@@ -557,13 +563,14 @@ def make_force_kernel(law: ContactLaw):
     ):
         """The one-kernel step of a sequential device (one CPU thread): particles in index order, each
         evaluates the contacts it owns, adds the partner's share (-F, (-a_j n) x F_t - M, half the
-        energy, one contact) to the partner's ``share_*`` (a partner j > i, not yet stepped: its share
+        energy, one contact: a ``Share`` vector) to the partner's ``share`` (a partner j > i, not yet stepped: its share
         sums come in owner order, which is the order of its row), then takes its own step at once: its
         force is complete, since every pair it does not own has a lower-index owner, already done, and
         no later particle reads its state (the pairs it is in with them are its own, already evaluated).
         Sum order, bitwise that of the two-pass ``assemble_advance``: F_i = (mirror shares in row order) +
         (owned entries in row order).  Correct only when particles run in index order, one at a time:
-        never launched on a parallel device or split over threads."""
+        never launched on a parallel device or split over threads.  Touch flags: only the owned
+        entries' (the mirror entries' are the two-pass step's, rewritten by its every pass 1)."""
         i = wp.tid()
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         flags = particle_flags[i]
@@ -616,27 +623,20 @@ def make_force_kernel(law: ContactLaw):
                     own_t = own_t + ti
                     own_e = own_e + e
                     count += 1
-                    if jm >= 0:
-                        share_f[jm] = share_f[jm] + (-f)
-                        if wp.static(law.rotation):
-                            share_t[jm] = share_t[jm] + tj
-                        share_e[jm] = share_e[jm] + e
-                        share_n[jm] = share_n[jm] + 1
-                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, jm, touching)
-            elif (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
-                contact_touch[i, k] = wp.int8(0)  # the partner left the domain (see ``launch_step``)
-        f_sum = share_f[i] + own_f
+                    if jm >= 0:  # -F, the torque on j, half the energy, one contact: one cache line
+                        nf = -f
+                        share[jm] = share[jm] + Share(nf[0], nf[1], nf[2], tj[0], tj[1], tj[2], e, ft(1.0))
+                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, -1, touching)
+        got = share[i]
+        share[i] = Share()
+        f_sum = vec3(got[0], got[1], got[2]) + own_f
         t_sum = zero
         if wp.static(law.rotation):
-            t_sum = share_t[i] + own_t
-            share_t[i] = zero
+            t_sum = vec3(got[3], got[4], got[5]) + own_t
             particle_t_out[i] = t_sum
         particle_f_out[i] = f_sum
-        contact_count_out[i] = share_n[i] + count
-        particle_e_out[i] = share_e[i] + own_e
-        share_f[i] = zero
-        share_e[i] = ft(0.0)
-        share_n[i] = 0
+        contact_count_out[i] = int(got[7]) + count
+        particle_e_out[i] = got[6] + own_e
         advance(i, f_sum, t_sum, motion)
         keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
                        removed_out)
@@ -650,11 +650,12 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
                 record: bool = False, fused: bool = False):
     """Launch the force kernels of ``law``, with the integration fused into the last one, over particles
     first .. first + count - 1 (default: all).  With particle pairs and ``fused`` (one CPU thread, all
-    particles): ``pair_step``, the whole step in one kernel (``state.share_*``); else pass 1
+    particles): ``pair_step``, the whole step in one kernel (``state.share``); else pass 1
     (``pair_forces``), then pass 2 (``assemble_advance``), which reads entries that other rows' pass 1
     wrote, so split launches need a barrier between the two (``state.entry_*``).  Both give the same
-    bits.  One difference in state only: a partner that leaves the domain during a fused step has its
-    partners' stale touch flags cleared in that step, not at the next.  Without pairs: ``wall_step``.
+    bits; in the state, only the touch flags of mirror entries differ (the fused step leaves them, the
+    two-pass one rewrites them every pass 1: ``analysis.touching_pairs`` reads the owned ones).
+    Without pairs: ``wall_step``.
     ``record``: return the list of ``wp.Launch`` to replay instead (``model``/``state``: rollsim
     containers).  dt = 0 computes the forces and moves nothing (profiling)."""
     from .integrate import motion
@@ -681,8 +682,7 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
             inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
                     model.wall_point, model.wall_normal, model.wall_material, model.material_count,
                     model.pair_params, state.particle_flags, state.contact_id, state.contact_mirror,
-                    state.contact_touch, state.contact_shear, state.contact_roll, state.share_f, state.share_t,
-                    state.share_e, state.share_n, state.particle_f, state.particle_t, state.contact_count,
+                    state.contact_touch, state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t, state.contact_count,
                     state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed],
             device=dev, record_cmd=record)]
     return [

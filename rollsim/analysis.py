@@ -238,13 +238,19 @@ def touching_pairs(state, walls: bool = False) -> set[tuple[int, int]]:
     (i, j) and (j, i) for two particles in contact; with ``walls``, also (i, -2 - w) for particle i on
     wall w.
 
-    With particle pairs the rows are Verlet lists (every partner within the skin): an entry is in
-    contact while its ``contact_touch`` flag is set (a fixed particle has an empty row, so its contacts
-    are read from its moving partners' rows).  Without, a row holds only the contacts in force.  A row
-    ends at its first -1; what follows is left over from earlier rows."""
+    With particle pairs the rows are Verlet lists (every partner within the skin): a contact is read
+    from the entry of the row that owns it (a wall; a partner of higher index; a fixed partner: a fixed
+    particle has an empty row), in contact while its ``contact_touch`` flag is set (the mirror entries'
+    flags belong to the two-pass step: ``forces.launch_step``).  Without, a row holds only the contacts
+    in force.  A row ends at its first -1; what follows is left over from earlier rows."""
     ids = state.contact_id.numpy()
     live = np.cumprod(ids != -1, axis=1).astype(bool)  # a row ends at its first -1 (the rest is stale)
-    on = live if state.contact_touch is None else live & (state.contact_touch.numpy() != 0)
+    if state.contact_touch is None:
+        on = live
+    else:
+        fixed = (state.particle_flags.numpy() & 2) != 0
+        own = (ids < 0) | (ids > np.arange(len(ids))[:, None]) | fixed[np.maximum(ids, 0)]
+        on = live & own & (state.contact_touch.numpy() != 0)
     out = set()
     for i, k in zip(*np.nonzero(on)):
         j = int(ids[i, k])

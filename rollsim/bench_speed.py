@@ -82,7 +82,8 @@ def _build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=Fa
     from .materials import Material
     from .model import ModelBuilder
 
-    b = ModelBuilder(precision=precision, device=device, orientation=False)  # as LIGGGHTS: no quaternion
+    # as LIGGGHTS: no quaternion, particles stored in spatial order (LIGGGHTS sorts its atoms by default)
+    b = ModelBuilder(precision=precision, device=device, orientation=False, sort=True)
     g = b.add_material(Material("grain", RHO))
     f = b.add_material(Material("floor", RHO))
     pair, wall = _contact(rolling)

@@ -72,6 +72,9 @@ class Model:
     skin: float  # [m] Verlet skin (0 without particle pairs)
     origin: np.ndarray  # world position of the local (0, 0, 0) [m]; positions on the device are relative
 
+    # ModelBuilder(sort=True): builder_index[i] is the builder's index (add_spheres) of particle i; else None
+    builder_index: np.ndarray | None = None
+
     max_overlap: float = 0.5  # overlap guard (kernels/forces.py), fraction of the smaller radius
     max_step: float = 0.5  # speed guard (kernels/integrate.py), |v| dt / R
 
@@ -137,33 +140,30 @@ class State:
     entry_f: wp.array | None = None
     entry_t: wp.array | None = None
     entry_e: wp.array | None = None
-    # per-particle mirror shares of the one-kernel step (particle pairs, one CPU thread; zero between steps)
-    share_f: wp.array | None = None
-    share_t: wp.array | None = None
-    share_e: wp.array | None = None
-    share_n: wp.array | None = None
+    # per-particle mirror shares of the one-kernel step (particle pairs, one CPU thread; zero between
+    # steps): (F, T, energy, contacts) as one vector of 8 (``forces.share_vector``)
+    share: wp.array | None = None
 
     # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
     # per-entry results and shares): not checkpointed, not kept as the last good state
     TRANSIENT = ("cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
-                 "entry_f", "entry_t", "entry_e", "share_f", "share_t", "share_e", "share_n")
+                 "entry_f", "entry_t", "entry_e", "share")
     ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
                   "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e")
 
     def allocate_step_arrays(self, law, fused: bool):
         """The arrays the force step of ``law`` needs (particle pairs only): ``fused`` (the one-kernel
-        step) four per-particle share arrays, else three per-entry arrays (N, K); each once."""
+        step) a per-particle share vector, else three per-entry arrays (N, K); each once."""
         if not law.pairs:
             return
         n, k = self.contact_id.shape
         dev = self.contact_id.device
         vec3 = self.particle_x.dtype
         ft = law.float_type
-        if fused and self.share_f is None:
-            self.share_f = wp.zeros(n, dtype=vec3, device=dev)
-            self.share_t = wp.zeros(n, dtype=vec3, device=dev) if law.rotation else None
-            self.share_e = wp.zeros(n, dtype=ft, device=dev)
-            self.share_n = wp.zeros(n, dtype=wp.int32, device=dev)
+        if fused and self.share is None:
+            from .kernels.forces import share_vector
+
+            self.share = wp.zeros(n, dtype=share_vector(law), device=dev)
         if not fused and self.entry_f is None:
             self.entry_f = wp.zeros((n, k), dtype=vec3, device=dev)
             self.entry_t = wp.zeros((n, k), dtype=vec3, device=dev) if law.rotation else None
@@ -193,6 +193,21 @@ class State:
         return out
 
 
+def spatial_order(x: np.ndarray, r: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """A storage order for memory locality: the active particles by the cell of side 2 R_max they are in,
+    z-major (then y, then x; ties by index), then the inactive ones in their order.  Returns the
+    permutation (new position -> old index)."""
+    idx = np.arange(len(x))
+    order_inactive = idx[~active]
+    xa = x[active]
+    if len(xa) == 0:
+        return idx
+    h = 2.0 * float(r.max())
+    c = np.floor((xa - xa.min(0)) / h).astype(np.int64)
+    order_active = idx[active][np.lexsort((idx[active], c[:, 0], c[:, 1], c[:, 2]))]
+    return np.concatenate([order_active, order_inactive])
+
+
 def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: int, fused: bool = False) -> int:
     """Device memory of a model and its state (the arrays ``finalize`` allocates, and those of the force
     step, ``State.allocate_step_arrays``: ``fused`` the one-kernel step's shares, else the per-entry
@@ -205,7 +220,7 @@ def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: 
     per += k_slots * entry
     if law.pairs:  # touch flags, mirrors, reference positions, the scratch rows, the shares or per-entry results
         per += k_slots * (1 + 4) + 3 * f + k_slots * (entry + 1)
-        per += 3 * f * (2 if rot else 1) + f + 4 if fused else k_slots * (3 * f * (2 if rot else 1) + f)
+        per += 8 * f if fused else k_slots * (3 * f * (2 if rot else 1) + f)
     per += 4 + f  # contact count, elastic energy
     return int(n * per + cells * (capacity + 1) * 4 + 4096)
 
@@ -220,7 +235,7 @@ class ModelBuilder:
 
     def __init__(self, *, precision: str = "float64", device: str | None = None, contact_slots: int | None = None,
                  particle_pairs: bool | None = None, normal_tension: bool = False, origin=None,
-                 skin: float | None = None, orientation: bool = True):
+                 skin: float | None = None, orientation: bool = True, sort: bool = False):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
         False = particles only meet walls (e.g. many independent balls, one per parameter set).
         normal_tension: False (default) clips the normal force at zero; True lets the dashpot pull.
@@ -234,7 +249,12 @@ class ModelBuilder:
         given here is fixed, and a longer row stops the run with a slot-overflow error).
         orientation: True (default) integrates each particle's orientation quaternion (``State.particle_q``);
         False keeps none, for a scene that never reads it (the poured pile, the speed benchmark: LIGGGHTS
-        does not integrate one for spheres either)."""
+        does not integrate one for spheres either).
+        sort: False (default) keeps the particles in the order they were added; True stores the active ones
+        in the order of the cells of side 2 R_max they start in (z, then y, then x; inactive ones after
+        them, in their order), so that contact partners sit close in memory (as LIGGGHTS' atom sorting
+        does): ``Model.builder_index`` maps a particle back to its add_spheres index.  Done once, here:
+        particles that travel far lose the locality (no re-sorting at list rebuilds)."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
@@ -247,6 +267,7 @@ class ModelBuilder:
         self.particle_pairs = particle_pairs
         self.normal_tension = bool(normal_tension)
         self.orientation = bool(orientation)
+        self.sort = bool(sort)
         self.origin = origin
         self.periodic = (False, False, False)
         self.domain = None
@@ -371,14 +392,19 @@ class ModelBuilder:
         r = np.concatenate(self._r)
         mat = np.concatenate(self._mat)
         fixed = np.concatenate(self._fixed)
+        active = np.concatenate(self._active)
         n = len(x)
+        builder_index = None
+        if self.sort:
+            builder_index = spatial_order(x, r, active)
+            x, v, w, r, mat, fixed, active = (a[builder_index] for a in (x, v, w, r, mat, fixed, active))
         nm = len(self.materials)
         dens = np.array([m.density for m in self.materials])[mat]
         mass = dens * 4.0 / 3.0 * math.pi * r**3
         inv_mass = np.where(fixed, 0.0, 1.0 / mass)
         inv_inertia = np.where(fixed, 0.0, 1.0 / (0.4 * mass * r**2))
         flags = np.where(fixed, FLAG_ACTIVE | FLAG_FIXED, FLAG_ACTIVE).astype(np.int32)
-        flags[~np.concatenate(self._active)] = 0
+        flags[~active] = 0
 
         present = sorted(set(mat.tolist()))
         wall_mats = sorted({wm for _, _, wm in self._walls})
@@ -468,6 +494,7 @@ class ModelBuilder:
             grid=grid,
             skin=skin,
             origin=origin,
+            builder_index=builder_index,
         )
         q0 = np.zeros((n, 4), dtype=np_ft)
         q0[:, 3] = 1.0

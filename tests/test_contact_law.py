@@ -247,11 +247,13 @@ def test_newton_third_law_on_a_pair_is_exact(threads):
     assert np.linalg.norm(s[0, k0]) > 0 and np.linalg.norm(r[0, k0]) > 0
     assert not s[1, k1].any() and not r[1, k1].any()
     if threads == 1:
-        assert state.entry_f is None and not state.share_f.numpy().any() and not state.share_n.numpy().any()
+        assert state.entry_f is None and not state.share.numpy().any()
     else:
         ef = state.entry_f.numpy()
         np.testing.assert_array_equal(ef[1, k1], -ef[0, k0])
-    assert state.contact_touch.numpy()[0, k0] == 1 and state.contact_touch.numpy()[1, k1] == 1
+    assert state.contact_touch.numpy()[0, k0] == 1
+    if threads > 1:  # the mirror entry's flag is the two-pass step's
+        assert state.contact_touch.numpy()[1, k1] == 1
 
 
 def test_history_slots_open_persist_and_close():

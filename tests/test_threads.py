@@ -10,7 +10,14 @@ from rollsim.scenes import poured_pile as pp
 from rollsim.solver import Solver
 
 FIELDS = ("particle_x", "particle_v", "particle_omega", "contact_id", "contact_shear", "contact_roll",
-          "contact_touch", "particle_f", "particle_t", "particle_e", "contact_count")
+          "particle_f", "particle_t", "particle_e", "contact_count")
+
+
+def owned_touch(s):
+    """The touch flags of the owned entries (the one-kernel step does not keep the mirror entries')."""
+    ids = s["contact_id"]
+    own = (ids < 0) | (ids > np.arange(len(ids))[:, None]) | ((s["particle_flags"] & 2) != 0)[np.maximum(ids, 0)]
+    return np.where(own, s["contact_touch"], 0)
 
 
 @pytest.mark.parametrize("threads", [2, 3])
@@ -25,6 +32,7 @@ def test_threads_are_bitwise_one_thread_on_the_settled_pack(threads):
         states.append(state.numpy())
     for f in FIELDS:
         np.testing.assert_array_equal(states[0][f], states[1][f], err_msg=f)
+    np.testing.assert_array_equal(owned_touch(states[0]), owned_touch(states[1]))
 
 
 def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch):
@@ -38,6 +46,7 @@ def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch):
         out.append((summary, solver.state.numpy()))
     for f in FIELDS:
         np.testing.assert_array_equal(out[0][1][f], out[1][1][f], err_msg=f)
+    np.testing.assert_array_equal(owned_touch(out[0][1]), owned_touch(out[1][1]))
     assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
 
 
