@@ -58,21 +58,36 @@ def wall_key(w: int):
 
 @functools.cache
 def make_geometry(law: ContactLaw):
-    """``separation(xi, xj, box_len)``: x_i - x_j, minimum image along the periodic axes of ``law``."""
+    """``separation(xi, xj, box_len)``: x_i - x_j, minimum image along the periodic axes of ``law``.
+
+    The image shift d - L round(d / L) is taken only where |d| > L/2 (where round(d / L) is 0 it leaves
+    d as it is, bit for bit), so the common case costs a comparison, not a division."""
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     px, py, pz = law.periodic
 
     @wp.func
+    def image(d: ft, length: ft):
+        e = d
+        if wp.abs(d) > ft(0.5) * length:
+            e = d - length * wp.round(d / length)
+        return e
+
+    @wp.func
     def separation(xi: vec3, xj: vec3, box_len: vec3):
         d = xi - xj
+        if wp.static(not (px or py or pz)):
+            return d
+        dx = d[0]
+        dy = d[1]
+        dz = d[2]
         if wp.static(px):
-            d[0] = d[0] - box_len[0] * wp.round(d[0] / box_len[0])
+            dx = image(dx, box_len[0])
         if wp.static(py):
-            d[1] = d[1] - box_len[1] * wp.round(d[1] / box_len[1])
+            dy = image(dy, box_len[1])
         if wp.static(pz):
-            d[2] = d[2] - box_len[2] * wp.round(d[2] / box_len[2])
-        return d
+            dz = image(dz, box_len[2])
+        return vec3(dx, dy, dz)
 
     return separation
 
