@@ -109,7 +109,7 @@ def make_force_kernel(law: ContactLaw):
     contact_pair = cl["contact_pair"]
     separation = make_geometry(law)
     from .integrate import make_advance, make_motion_struct  # integrate.py, neighbours.py import this module
-    from .neighbours import make_domain_keeper
+    from .neighbours import finish_step, make_domain_keeper
 
     advance = make_advance(law)
     Share = share_vector(law)
@@ -585,8 +585,10 @@ def make_force_kernel(law: ContactLaw):
         Sum order, bitwise that of the two-pass ``assemble_advance``: F_i = (mirror shares in row order) +
         (owned entries in row order).  Correct only when particles run in index order, one at a time:
         never launched on a parallel device or split over threads.  Touch flags: only the owned
-        entries' (the mirror entries' are the two-pass step's, rewritten by its every pass 1)."""
+        entries' (the mirror entries' are the two-pass step's, rewritten by its every pass 1).  The last
+        particle also ends the step (``neighbours.finish_step``: the rebuild flags, the step counter)."""
         i = wp.tid()
+        last = particle_flags.shape[0] - 1
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         flags = particle_flags[i]
         if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
@@ -595,6 +597,8 @@ def make_force_kernel(law: ContactLaw):
                 particle_t_out[i] = zero
             contact_count_out[i] = 0
             particle_e_out[i] = ft(0.0)
+            if i == last:
+                finish_step(motion.rebuild, motion.step)
             return
         xi = motion.particle_x[i]
         vi = motion.particle_v[i]
@@ -655,6 +659,8 @@ def make_force_kernel(law: ContactLaw):
         advance(i, f_sum, t_sum, motion)
         keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
                        removed_out)
+        if i == last:  # the last particle of the step (they run in order): the step's end, no extra launch
+            finish_step(motion.rebuild, motion.step)
 
     if law.pairs:
         return pair_forces, assemble_advance, pair_step

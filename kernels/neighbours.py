@@ -66,14 +66,20 @@ def clear_cells(rebuild: wp.array(dtype=wp.int32), cell_count: wp.array(dtype=wp
     cell_count[wp.tid()] = 0
 
 
-@wp.kernel(enable_backward=False)
-def end_step(rebuild: wp.array(dtype=wp.int32), step: wp.array(dtype=wp.int64)):
+@wp.func
+def finish_step(rebuild: wp.array(dtype=wp.int32), step: wp.array(dtype=wp.int64)):
     """End of a step: count the rebuild done, pass the integrator's request on to the next step,
     advance the device-side step counter."""
     rebuild[REBUILD_COUNT] = rebuild[REBUILD_COUNT] + rebuild[REBUILD_NOW]
     rebuild[REBUILD_NOW] = rebuild[REBUILD_NEXT]
     rebuild[REBUILD_NEXT] = 0
     step[0] = step[0] + wp.int64(1)
+
+
+@wp.kernel(enable_backward=False)
+def end_step(rebuild: wp.array(dtype=wp.int32), step: wp.array(dtype=wp.int64)):
+    """``finish_step`` as its own launch (the one-kernel pair step does it in its last particle)."""
+    finish_step(rebuild, step)
 
 
 @wp.kernel(enable_backward=False)

@@ -167,10 +167,12 @@ def _time(fn, steps, device):
 def kernel_profile(solver, reps: int = 100) -> dict:
     """Seconds per call of each launch of a step, each timed alone ``reps`` times on the solver's state
     (the force launches advance it, as steps do): ``rebuild``
-    (cells + rows + links on a flagged step), ``rebuild_check`` (the same launches on an unflagged step:
-    early returns), ``pair_forces`` (pass 1) and ``assemble_advance`` (pass 2 + integration + domain) with
-    particle pairs, ``wall_step`` without, ``end_step``; plus ``rebuild_rate`` (rebuilds per step so far)
-    and ``search`` (check + rebuild x rate: the neighbour search per step, amortised)."""
+    (cells + rows + links on a flagged step), ``rebuild_check`` (an unflagged step: on the CPU the
+    conditional, launched from Python, elsewhere the launches that return at once), with particle pairs
+    ``pair_step`` (one CPU thread: the whole step) or ``pair_forces`` (pass 1) and ``assemble_advance``
+    (pass 2 + integration + domain), ``wall_step`` without, ``end_step`` (not with ``pair_step``); plus
+    ``rebuild_rate`` (rebuilds per step so far) and ``search`` (check + rebuild x rate: the neighbour
+    search per step, amortised)."""
     from .kernels import neighbours as nb
     from .kernels.forces import launch_step
 
@@ -180,14 +182,23 @@ def kernel_profile(solver, reps: int = 100) -> dict:
     names = (["pair_step"] if solver.fused else ["pair_forces", "assemble_advance"]) if law.pairs else ["wall_step"]
     for name, c in zip(names, forces):
         out[name] = _time(c.launch, reps, dev)
-    out["end_step"] = _time(lambda: solver._end_step(), reps, dev)
+    if not solver.fused:  # the one-kernel pair step ends the step in its last particle
+        out["end_step"] = _time(lambda: solver._end_step(), reps, dev)
     if law.pairs:
         rebuilds, steps = solver.rebuilds, max(1, int(state.step.numpy()[0]))
         launches = nb.launch_rebuild(law, model, state, record=True)
         flags = state.rebuild.numpy().copy()
+
+        def check():  # an unflagged step: the conditional (CPU) or the launches that return at once
+            if solver._gate_rebuild:
+                wp.capture_if(state.rebuild, on_true=lambda: [c.launch() for c in launches])
+            else:
+                for c in launches:
+                    c.launch()
+
         try:
             state.rebuild.assign(np.array([0, 0, flags[2]], dtype=np.int32))
-            out["rebuild_check"] = _time(lambda: [c.launch() for c in launches], reps, dev)
+            out["rebuild_check"] = _time(check, reps, dev)
             state.rebuild.assign(np.array([1, 0, flags[2]], dtype=np.int32))
             out["rebuild"] = _time(lambda: [c.launch() for c in launches], max(5, reps // 10), dev)
         finally:
@@ -217,7 +228,7 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
     prof = kernel_profile(solver, max(20, min(200, steps // 5)))
     t_nb = prof["search"]
     t_f = prof.get("pair_step", 0.0) + prof.get("pair_forces", 0.0) + prof.get("assemble_advance", 0.0)  # with the integration
-    t_i = prof["end_step"]
+    t_i = prof.get("end_step", 0.0)
     t_sum = t_nb + t_f + t_i
     shares = {"neighbour_search": t_nb / t_sum, "contact_forces": t_f / t_sum, "integration": t_i / t_sum}
     # host overhead: what a replayed step costs beyond the kernels launched one by one (can be < 0: the

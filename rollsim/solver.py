@@ -122,6 +122,9 @@ class Solver:
         # and CUDA run the two passes (the same bits)
         self.fused = self.law.pairs and self.threads == 1 and wp.get_device(model.device).is_cpu
         state.allocate_step_arrays(self.law, self.fused)
+        # the rebuild launches behind a conditional (``wp.capture_if``) on the CPU, where reading the
+        # flag costs no transfer; on CUDA they are launched every step and return at once unless flagged
+        self._gate_rebuild = self.law.pairs and wp.get_device(model.device).is_cpu
         self._pool = None
         self._preload()
 
@@ -159,7 +162,10 @@ class Solver:
         """One time step: the list rebuild (with particle pairs, when flagged), forces with the
         integration and the domain wrap/removal, bookkeeping (launches only, no host sync)."""
         if self.law.pairs:
-            launch_rebuild(self.law, self.model, self.state)
+            if self._gate_rebuild:  # CPU: the rebuild launches only on a flagged step (rebuild[0])
+                wp.capture_if(self.state.rebuild, on_true=lambda: launch_rebuild(self.law, self.model, self.state))
+            else:  # each returns at once on an unflagged step
+                launch_rebuild(self.law, self.model, self.state)
         launch_step(self.law, self.model, self.state, self.gravity, self.dt, fused=self.fused)
         self._bookkeeping()
 
@@ -176,6 +182,8 @@ class Solver:
             m.launch(self.state, self.dt)
 
     def _end_step(self):
+        if self.fused:
+            return  # the one-kernel pair step's last particle ended it
         if self.law.pairs:
             wp.launch(end_step, dim=1, inputs=[self.state.rebuild, self.state.step], device=self.model.device)
         else:
