@@ -208,17 +208,29 @@ def kernel_profile(solver, reps: int = 100) -> dict:
     return out
 
 
-def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1) -> dict:
+def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1, repeats=1,
+            between=None) -> dict:
+    """One row: ``repeats`` timed runs of ``steps`` steps each on the same solver (the best one is the
+    row's figure, all are kept), ``between(r)`` called after run r (the side-by-side LIGGGHTS run, so
+    that the two codes alternate and meet the same machine load); then the kernel profile."""
     from .solver import Solver
 
     model, state = _build(x, k, rolling, precision, device=device)
     solver = Solver(model, state, dt=DT, threads=threads)
     solver.run(steps=warm)
-    wall = solver.run(steps=steps)
+    # untimed: the chunk lengths of the timed runs (250 and the rest), so that their graphs are captured
+    # before the clock starts (a capture costs about as much as a hundred steps at N = 4000)
+    solver.run(steps=steps if steps <= 250 else 250 + steps % 250)
+    walls = []
+    for r in range(max(1, int(repeats))):
+        walls.append(solver.run(steps=steps))
+        if between is not None:
+            between(r)
+    wall = min(walls)
     n = model.particle_count
     per_step = wall / steps
     base = {"n_particles": n, "threads": solver.threads, "precision": precision,
-            "rolling": "epsd" if rolling else "none", "steps": steps, "wall_s": wall,
+            "rolling": "epsd" if rolling else "none", "steps": steps, "wall_s": wall, "wall_s_repeats": walls,
             "particle_steps_per_s": n * steps / wall, "contacts_per_particle": float(state.contact_count.numpy().mean()),
             "rebuilds_per_1000_steps": 1000 * solver.rebuilds / int(state.step.numpy()[0]),
             "bytes_per_particle": model.bytes_per_particle(state) + (state.cell_particles.capacity +
@@ -349,15 +361,18 @@ def check_sizes(sizes, quick=False) -> list[int]:
     return sizes
 
 
-def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=None) -> list[dict]:
+def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=None, repeats=None) -> list[dict]:
     """The rows: per N, epsd and none on one thread, and epsd on ``threads`` threads (default: every core
-    of the machine) beside LIGGGHTS with ``mpirun -np threads``."""
+    of the machine) beside LIGGGHTS with ``mpirun -np threads``.  Each row alternates ``repeats`` timed
+    runs of ours with as many LIGGGHTS runs (default 3, quick 1) and takes the best of each: on a shared
+    machine the load changes from minute to minute, and the best run is the least disturbed one."""
     from .output import write_json
 
     sizes = check_sizes(sizes, quick)
     cores = os.cpu_count() or 1
     threads = cores if threads is None else threads
     steps = 300 if quick else 1000
+    repeats = (1 if quick else 3) if repeats is None else int(repeats)
     x1 = settled_tile(log)
     np.savez(out / "pack.npz", x=x1)
     have_l = liggghts and shutil.which("liggghts") is not None
@@ -369,23 +384,34 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
         configs = [(True, 1, "float64"), (False, 1, "float64")] + (
             [(True, threads, "float64")] if threads > 1 else []) + ([] if quick else [(True, 1, "float32")])
         for rolling, nt, prec in configs:
-            row = measure(x, k, rolling, steps, threads=nt, precision=prec)
+            lg_runs = []
+            between = None
+            # LIGGGHTS beside ours: serial for the one-thread float64 rows, mpirun -np nt for the threaded
+            # row (the honest many-core comparison); the float32 row reuses the serial double-precision runs
+            if have_l and prec == "float64":
+                wd = out / "liggghts" / (f"n{n}-{'epsd2' if rolling else 'norolling'}" if nt == 1 else
+                                         f"n{n}-epsd2-np{nt}")
+                liggghts_deck(x, k, steps, 200, wd, rolling)
+
+                def between(r, wd=wd, nt=nt):
+                    lg_runs.append(run_liggghts(wd, procs=nt))
+
+            row = measure(x, k, rolling, steps, threads=nt, precision=prec, repeats=repeats, between=between)
             row["liggghts_particle_steps_per_s"] = None
             row["ratio_vs_liggghts"] = None
             if have_l:
+                if lg_runs:
+                    lg = max(lg_runs, key=lambda r: r["particle_steps_per_s"])
+                    lg["particle_steps_per_s_repeats"] = [r["particle_steps_per_s"] for r in lg_runs]
                 if prec != "float64":  # an extra row beside the same serial LIGGGHTS run (double precision)
                     pass
                 elif nt == 1:
-                    wd = out / "liggghts" / f"n{n}-{'epsd2' if rolling else 'norolling'}"
-                    liggghts_deck(x, k, steps, 200, wd, rolling)
-                    lg = run_liggghts(wd)
                     serial[rolling] = lg
+                    row["liggghts_particle_steps_per_s_repeats"] = lg["particle_steps_per_s_repeats"]
                     row["liggghts_peak_rss_bytes_per_particle"] = lg["peak_rss_kb_children"] * 1024 / n
-                else:  # the honest many-core comparison: LIGGGHTS with as many MPI processes
-                    wd = out / "liggghts" / f"n{n}-epsd2-np{nt}"
-                    liggghts_deck(x, k, steps, 200, wd, rolling)
-                    lg = run_liggghts(wd, procs=nt)
+                else:
                     row["liggghts_np_particle_steps_per_s"] = lg["particle_steps_per_s"]
+                    row["liggghts_np_particle_steps_per_s_repeats"] = lg["particle_steps_per_s_repeats"]
                     row["ratio_vs_liggghts_np"] = row["particle_steps_per_s"] / lg["particle_steps_per_s"]
                 row["liggghts_particle_steps_per_s"] = serial[rolling]["particle_steps_per_s"]
                 row["ratio_vs_liggghts"] = row["particle_steps_per_s"] / serial[rolling]["particle_steps_per_s"]
@@ -473,7 +499,12 @@ def _markdown(out, rows, ball, unused, quick, have_l):
                   f"{r['particle_steps_per_s'] / 1e6:.3f} | {lg_txt} | {ratio} | {lnp_txt} | {rnp} | "
                   f"{r['contacts_per_particle']:.2f} | {r['rebuilds_per_1000_steps']:.1f} | "
                   f"{r['bytes_per_particle']:.0f} | {rss_txt} | {shares} |")
-    md += ["", "Cost of rolling resistance (epsd vs none, same pack): " + ", ".join(
+    reps = len(rows[0]["wall_s_repeats"]) if rows else 0
+    md += ["", f"Each figure is the best of {reps} timed run(s) of {rows[0]['steps'] if rows else 0} steps, ours and "
+           "LIGGGHTS alternating (every run in speed.json: `wall_s_repeats`, `liggghts_*_repeats`); the spread "
+           "of our runs (slowest / fastest) per row: " + ", ".join(
+               f"{max(r['wall_s_repeats']) / min(r['wall_s_repeats']):.2f}" for r in rows) + ".",
+           "", "Cost of rolling resistance (epsd vs none, same pack): " + ", ".join(
         f"N = {n}: {100 * (a['wall_s'] / b['wall_s'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
         for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
         and a["precision"] == "float64"

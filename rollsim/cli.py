@@ -266,6 +266,8 @@ def cmd_bench(args) -> int:
         check_sizes(args.sizes, args.quick)
         if args.threads is not None and args.threads < 1:
             raise ConfigError("--threads", args.threads, "an integer >= 1")
+        if args.repeats is not None and not 1 <= args.repeats <= 20:
+            raise ConfigError("--repeats", args.repeats, "an integer from 1 to 20")
     out = prepare_out_dir(args.out, args.overwrite)
     command = "rollsim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "rollsim bench"
 
@@ -290,7 +292,8 @@ def cmd_bench(args) -> int:
         return 0
     from .bench_speed import run
 
-    run(out, quick=args.quick, log=log, sizes=args.sizes, liggghts=not args.no_liggghts, threads=args.threads)
+    run(out, quick=args.quick, log=log, sizes=args.sizes, liggghts=not args.no_liggghts, threads=args.threads,
+        repeats=args.repeats)
     print(f"wrote {out / 'speed.md'}, speed.json, speed.png")
     return 0
 
@@ -430,6 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-liggghts", action="store_true", help="speed: skip the LIGGGHTS side-by-side runs")
     p.add_argument("--threads", type=int, metavar="T", help="speed: threads of the parallel row (default: the "
                    "machine's cores; 1: none)")
+    p.add_argument("--repeats", type=int, metavar="R", help="speed: timed runs per row, ours and LIGGGHTS "
+                   "alternating, best of each (default 3; --quick 1)")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("compare-paper", help="run every paper case and write the comparison table")
     p.add_argument("--out", default="docs/paper-comparison.md", metavar="FILE.md")
