@@ -29,7 +29,7 @@ def _rows(d: Path):
 def test_two_by_two_sweep_on_two_local_workers_resumes_after_ctrl_c(tmp_path):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "rollsim.cli", "sweep", "poured-pile", *GRID, *TINY, "--workers", "2",
-           "--checkpoint-every", "500steps", "--out", str(out)]
+           "--checkpoint-every", "200steps", "--out", str(out)]
     cmd = [c if c != "settle.max_time=0.15" else "settle.max_time=0.6" for c in cmd]  # points of a few seconds
     # SIGINT as a terminal delivers it, even when this test itself runs as a background job (a shell
     # starts those with SIGINT ignored, and an ignored SIGINT is inherited: Ctrl-C would never arrive)
