@@ -38,7 +38,8 @@ from .kernels.forces import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
 from .materials import ContactParams, Material, RollingModel
 
 PRECISIONS = ("float32", "float64")
-ROW_MARGIN = 4  # automatic row length: the longest initial Verlet row + this many
+ROW_MARGIN = 1  # automatic row length: the longest initial Verlet row + this many (short rows are fast:
+# ``python bench/row_width.py``; a rebuild that needs more widens them, Solver._widen_rows)
 SKIN_FRACTION = 0.2  # default Verlet skin: 0.2 R_min (0.4 mm for 2 mm spheres, LIGGGHTS' usual 0.1 d)
 
 

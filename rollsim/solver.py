@@ -425,8 +425,9 @@ class Solver:
 
     def _widen_rows(self) -> bool:
         """On a slot overflow with automatic row length (``Model.auto_slots``): put the state back to the
-        chunk's start, widen every row to max(K + 4, 1.5 K) entries and return True (the chunk is run
-        again; rows hold keys in order, so the trajectory is the one longer rows would have given)."""
+        chunk's start, widen every row to max(K + 2, 1.25 K) entries and return True (the chunk is run
+        again; rows hold keys in order, so the trajectory is the one longer rows would have given).
+        Small steps: the step's cost grows with K (``python bench/row_width.py``)."""
         m, st = self.model, self.state
         if not (m.auto_slots and self._good is not None and not self.monitors
                 and int(st.overflow.numpy()[0]) == 1):
@@ -434,7 +435,7 @@ class Solver:
         from .resources import check_memory
 
         k0 = st.contact_id.shape[1]
-        k = max(k0 + 4, int(math.ceil(1.5 * k0)))
+        k = max(k0 + 2, int(math.ceil(1.25 * k0)))
         grid = m.grid
         check_memory(estimate_bytes(m.law, m.particle_count, k, grid.cell_total, grid.capacity, self.fused),
                      f"{m.particle_count} particles with {k} contact slots each", device=m.device)
