@@ -97,7 +97,11 @@ def angle_of_repose(x: np.ndarray, radius: np.ndarray, *, z0: float = 0.0, bin_w
     r, h = _profile(rad, top, width, nbins)
     b, a, height, mask, resid = _fit(r, h, lo, hi)
     angle = math.degrees(math.atan(-b)) if math.isfinite(b) else math.nan
+    # where the fitted cone meets the base; a flat fit (a monolayer: slope ~ -1e-18) meets it nowhere near
+    # the particles, and then there is no base radius to report
     base_radius = -a / b if (math.isfinite(b) and b < 0) else math.nan
+    if not base_radius <= 2.0 * r_max:
+        base_radius = math.nan
     az = np.arctan2(x[:, 1], x[:, 0])
     quads = []
     for q in range(4):

@@ -32,6 +32,10 @@ def test_a_spread_monolayer_measures_near_zero():
     x = np.column_stack([rng.uniform(-0.05, 0.05, 400), rng.uniform(-0.05, 0.05, 400), np.full(400, 0.002)])
     rep = angle_of_repose(x, np.full(400, 0.002))
     assert abs(rep.angle_deg) < 1.0 and rep.height == pytest.approx(0.004)
+    # a flat fit meets the base nowhere near the particles: no base radius, not a huge number
+    flat = np.column_stack([x[:, :2], np.full(400, 0.002)])
+    flat[:, 0] = np.repeat(np.linspace(0.0, 0.05, 20), 20)
+    assert np.isnan(angle_of_repose(flat, np.full(400, 0.002)).base_radius)
 
 
 def test_hex_base_layer_is_close_packed_and_inside_the_disc():
