@@ -172,6 +172,17 @@ def make_force_kernel(law: ContactLaw):
         entry_e[i, k] = e
 
     @wp.func
+    def set_outputs(particle_f_out: wp.array(dtype=vec3), particle_t_out: wp.array(dtype=vec3),
+                    contact_count_out: wp.array(dtype=wp.int32), particle_e_out: wp.array(dtype=ft), i: int,
+                    f: vec3, t: vec3, count: int, e: ft):
+        """A particle's step outputs: force, torque (with rotation), contacts, elastic energy."""
+        particle_f_out[i] = f
+        if wp.static(law.rotation):
+            particle_t_out[i] = t
+        contact_count_out[i] = count
+        particle_e_out[i] = e
+
+    @wp.func
     def overlap_fault(overflow: wp.array(dtype=wp.int32), fault: wp.array(dtype=wp.int64), i: int,
                       step: wp.array(dtype=wp.int64)):
         if overflow[0] < 3:
@@ -241,11 +252,7 @@ def make_force_kernel(law: ContactLaw):
         count = int(0)
         k_max = contact_id.shape[1]
         if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
-            particle_f_out[i] = zero
-            if wp.static(law.rotation):
-                particle_t_out[i] = zero
-            contact_count_out[i] = 0
-            particle_e_out[i] = ft(0.0)
+            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0, ft(0.0))
             return
         xi = motion.particle_x[i]
         vi = motion.particle_v[i]
@@ -281,11 +288,7 @@ def make_force_kernel(law: ContactLaw):
                     slot = find_slot(contact_id, i, key, k_max)
                     if slot >= 0:
                         contact_id[i, slot] = SLOT_FREE
-        particle_f_out[i] = f_sum
-        if wp.static(law.rotation):
-            particle_t_out[i] = t_sum
-        contact_count_out[i] = count
-        particle_e_out[i] = e_sum
+        set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum, count, e_sum)
         advance(i, f_sum, t_sum, motion)
 
     @wp.func
@@ -534,11 +537,8 @@ def make_force_kernel(law: ContactLaw):
                         mir_e = mir_e + entry_e[i, k]
         f_sum = mir_f + own_f
         t_sum = mir_t + own_t
-        particle_f_out[i] = f_sum
-        if wp.static(law.rotation):
-            particle_t_out[i] = t_sum
-        contact_count_out[i] = count
-        particle_e_out[i] = mir_e + own_e
+        set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum, count,
+                    mir_e + own_e)
         if moving:
             advance(i, f_sum, t_sum, motion)
             keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
@@ -592,11 +592,7 @@ def make_force_kernel(law: ContactLaw):
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         flags = particle_flags[i]
         if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
-            particle_f_out[i] = zero
-            if wp.static(law.rotation):
-                particle_t_out[i] = zero
-            contact_count_out[i] = 0
-            particle_e_out[i] = ft(0.0)
+            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0, ft(0.0))
             if i == last:
                 finish_step(motion.rebuild, motion.step)
             return
@@ -652,10 +648,8 @@ def make_force_kernel(law: ContactLaw):
         t_sum = zero
         if wp.static(law.rotation):
             t_sum = vec3(got[3], got[4], got[5]) + own_t
-            particle_t_out[i] = t_sum
-        particle_f_out[i] = f_sum
-        contact_count_out[i] = int(got[7]) + count
-        particle_e_out[i] = got[6] + own_e
+        set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum,
+                    int(got[7]) + count, got[6] + own_e)
         advance(i, f_sum, t_sum, motion)
         keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
                        removed_out)
