@@ -37,7 +37,7 @@ def main():
             ModelBuilder.__init__ = orig
         solver = Solver(model, state, dt=bs.DT)
         solver.run(steps=200)
-        solver.run(steps=a.steps if a.steps <= 250 else 250 + a.steps % 250)  # capture the timed chunk graphs
+        bs.capture_chunks(solver, a.steps)
         solvers[k] = solver
     rates = {k: [] for k in a.k}
     for _ in range(a.rounds):

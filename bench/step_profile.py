@@ -40,8 +40,7 @@ def main():
         _, _, solver = pp.simulate(cfg)
         model, state = solver.model, solver.state
         label = f"pile {a.case}"
-    # untimed: the timed run's chunk lengths, so that their graphs are captured before the clock starts
-    solver.run(steps=a.steps if a.steps <= 250 else 250 + a.steps % 250)
+    bs.capture_chunks(solver, a.steps)
     wall = solver.run(steps=a.steps)
     n = model.particle_count
     flags = state.particle_flags.numpy()

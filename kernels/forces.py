@@ -183,6 +183,20 @@ def make_force_kernel(law: ContactLaw):
         particle_e_out[i] = e
 
     @wp.func
+    def particle_state(i: int, particle_x: wp.array(dtype=vec3), particle_v: wp.array(dtype=vec3),
+                       particle_omega: wp.array(dtype=vec3), particle_radius: wp.array(dtype=ft),
+                       particle_material: wp.array(dtype=wp.int32), particle_rolling_inertia: wp.array(dtype=ft)):
+        """What a particle's contacts read of it: x, v, omega (zero without rotation), R, material and
+        the rolling inertia (epsd only, else zero)."""
+        wi = vec3(ft(0.0), ft(0.0), ft(0.0))
+        if wp.static(law.rotation):
+            wi = particle_omega[i]
+        inertia_i = ft(0.0)
+        if wp.static("epsd" in law.rolling):
+            inertia_i = particle_rolling_inertia[i]
+        return particle_x[i], particle_v[i], wi, particle_radius[i], particle_material[i], inertia_i
+
+    @wp.func
     def overlap_fault(overflow: wp.array(dtype=wp.int32), fault: wp.array(dtype=wp.int64), i: int,
                       step: wp.array(dtype=wp.int64)):
         if overflow[0] < 3:
@@ -254,16 +268,9 @@ def make_force_kernel(law: ContactLaw):
         if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
             set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0, ft(0.0))
             return
-        xi = motion.particle_x[i]
-        vi = motion.particle_v[i]
-        wi = zero
-        if wp.static(law.rotation):
-            wi = motion.particle_omega[i]
-        ri = motion.particle_radius[i]
-        mi = particle_material[i]
-        inertia_i = ft(0.0)
-        if wp.static("epsd" in law.rolling):
-            inertia_i = particle_rolling_inertia[i]
+        xi, vi, wi, ri, mi, inertia_i = particle_state(i, motion.particle_x, motion.particle_v, motion.particle_omega,
+                                                       motion.particle_radius, particle_material,
+                                                       particle_rolling_inertia)
 
         # --- walls only (no particle pairs): a slot per wall in contact, found by its key ------
         if wp.static(not law.pairs):
@@ -447,17 +454,8 @@ def make_force_kernel(law: ContactLaw):
         i = wp.tid() + first
         if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
             return
-        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
-        xi = particle_x_in[i]
-        vi = particle_v_in[i]
-        wi = zero
-        if wp.static(law.rotation):
-            wi = particle_omega_in[i]
-        ri = particle_radius[i]
-        mi = particle_material[i]
-        inertia_i = ft(0.0)
-        if wp.static("epsd" in law.rolling):
-            inertia_i = particle_rolling_inertia[i]
+        xi, vi, wi, ri, mi, inertia_i = particle_state(i, particle_x_in, particle_v_in, particle_omega_in,
+                                                       particle_radius, particle_material, particle_rolling_inertia)
         for k in range(contact_id.shape[1]):
             key = contact_id[i, k]
             if key == SLOT_FREE:
@@ -596,16 +594,8 @@ def make_force_kernel(law: ContactLaw):
             if i == last:
                 finish_step(motion.rebuild, motion.step)
             return
-        xi = motion.particle_x[i]
-        vi = motion.particle_v[i]
-        wi = zero
-        if wp.static(law.rotation):
-            wi = motion.particle_omega[i]
-        ri = particle_radius[i]
-        mi = particle_material[i]
-        inertia_i = ft(0.0)
-        if wp.static("epsd" in law.rolling):
-            inertia_i = particle_rolling_inertia[i]
+        xi, vi, wi, ri, mi, inertia_i = particle_state(i, motion.particle_x, motion.particle_v, motion.particle_omega,
+                                                       particle_radius, particle_material, particle_rolling_inertia)
         dt = motion.dt
         box_len = motion.box_len
         own_f = zero

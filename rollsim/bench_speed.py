@@ -208,6 +208,13 @@ def kernel_profile(solver, reps: int = 100) -> dict:
     return out
 
 
+def capture_chunks(solver, steps: int, chunk: int = 250):
+    """Untimed: run the chunk lengths a timed ``solver.run(steps=steps)`` will replay (``chunk`` and the
+    rest), so that their graphs are captured before the clock starts (a capture costs about as much as
+    a hundred steps at N = 4000)."""
+    solver.run(steps=steps if steps <= chunk else chunk + steps % chunk)
+
+
 def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1, repeats=1,
             between=None) -> dict:
     """One row: ``repeats`` timed runs of ``steps`` steps each on the same solver (the best one is the
@@ -218,9 +225,7 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
     model, state = _build(x, k, rolling, precision, device=device)
     solver = Solver(model, state, dt=DT, threads=threads)
     solver.run(steps=warm)
-    # untimed: the chunk lengths of the timed runs (250 and the rest), so that their graphs are captured
-    # before the clock starts (a capture costs about as much as a hundred steps at N = 4000)
-    solver.run(steps=steps if steps <= 250 else 250 + steps % 250)
+    capture_chunks(solver, steps)
     walls = []
     for r in range(max(1, int(repeats))):
         walls.append(solver.run(steps=steps))
