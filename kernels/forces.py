@@ -20,6 +20,10 @@ step has two passes, neither with atomics:
    zeros): F_i, T_i, the contact count and the energy.  The summation order is the key order of the
    row, which does not depend on when the rows were rebuilt, so neither does the trajectory.
 
+The one-kernel step (``pair_step``, one CPU thread) reads owner rows (``neighbours.py``): each pair
+only in the row that evaluates it; the partner's share goes to a per-particle accumulator instead of
+a mirror entry.
+
 Newton's third law holds exactly (the mirror is the negated force, bit for bit), and the contact
 law runs once per contact instead of twice (half the work of a gather over full lists).
 
@@ -385,12 +389,10 @@ def make_force_kernel(law: ContactLaw):
         return touching, f, ti, tj, e
 
     @wp.func
-    def update_touch(contact_touch: wp.array2d(dtype=wp.int8), contact_mirror: wp.array2d(dtype=wp.int32),
-                     contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
-                     i: int, k: int, jm: int, touching: wp.bool):
+    def update_touch(contact_touch: wp.array2d(dtype=wp.int8), contact_shear: wp.array2d(dtype=vec3),
+                     contact_roll: wp.array2d(dtype=vec3), i: int, k: int, touching: wp.bool):
         """The touch flag of owned entry k of row i (a contact that opened gets zero springs, so that the
-        next one starts from zero) and, ``jm`` >= 0 (a moving partner, two-pass step), of its mirror
-        entry, written every step (the one-kernel step leaves mirror flags as they were)."""
+        next one starts from zero)."""
         if touching:
             if contact_touch[i, k] == wp.int8(0):
                 contact_touch[i, k] = wp.int8(1)
@@ -398,11 +400,15 @@ def make_force_kernel(law: ContactLaw):
             zero = vec3(ft(0.0), ft(0.0), ft(0.0))
             contact_touch[i, k] = wp.int8(0)
             store_springs(contact_shear, contact_roll, i, k, zero, zero)
-        if jm >= 0:
-            t = wp.int8(0)
-            if touching:
-                t = wp.int8(1)
-            contact_touch[jm, contact_mirror[i, k]] = t
+
+    @wp.func
+    def mirror_touch(contact_touch: wp.array2d(dtype=wp.int8), jm: int, m: int, touching: wp.bool):
+        """The two-pass step's mirror entry m of row jm (a moving partner): its touch flag, written every
+        pass 1 (the one-kernel step has owner rows only: no mirror entries)."""
+        t = wp.int8(0)
+        if touching:
+            t = wp.int8(1)
+        contact_touch[jm, m] = t
 
     @wp.func
     def moving_partner(j: int, particle_flags: wp.array(dtype=wp.int32)):
@@ -466,7 +472,7 @@ def make_force_kernel(law: ContactLaw):
                                                inertia_i, dt, max_overlap, overflow_out, step_in, fault_out)
                 if touching:
                     set_entry(entry_f, entry_t, entry_e, i, k, f, t, e)
-                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, -1, touching)
+                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
             elif owns(i, key, particle_flags):
                 jm = moving_partner(key, particle_flags)
                 touching, f, ti, tj, e = pair_entry(
@@ -478,7 +484,9 @@ def make_force_kernel(law: ContactLaw):
                     set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
                     if jm >= 0:
                         set_entry(entry_f, entry_t, entry_e, jm, contact_mirror[i, k], -f, tj, e)
-                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, jm, touching)
+                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                if jm >= 0:
+                    mirror_touch(contact_touch, jm, contact_mirror[i, k], touching)
             elif (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
                 contact_touch[i, k] = wp.int8(0)  # the partner left the domain after the last step
 
@@ -556,7 +564,6 @@ def make_force_kernel(law: ContactLaw):
         particle_flags: wp.array(dtype=wp.int32),
         # Rows and history (neighbours.py):
         contact_id: wp.array2d(dtype=wp.int32),
-        contact_mirror: wp.array2d(dtype=wp.int32),
         contact_touch: wp.array2d(dtype=wp.int8),
         contact_shear: wp.array2d(dtype=vec3),
         contact_roll: wp.array2d(dtype=vec3),
@@ -615,7 +622,7 @@ def make_force_kernel(law: ContactLaw):
                     own_t = own_t + t
                     own_e = own_e + e
                     count += 1
-                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, -1, touching)
+                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
             elif owns(i, key, particle_flags):
                 jm = moving_partner(key, particle_flags)
                 touching, f, ti, tj, e = pair_entry(
@@ -631,7 +638,7 @@ def make_force_kernel(law: ContactLaw):
                     if jm >= 0:  # -F, the torque on j, half the energy, one contact: one cache line
                         nf = -f
                         share[jm] = share[jm] + Share(nf[0], nf[1], nf[2], tj[0], tj[1], tj[2], e, ft(1.0))
-                update_touch(contact_touch, contact_mirror, contact_shear, contact_roll, i, k, -1, touching)
+                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
         got = share[i]
         share[i] = Share()
         f_sum = vec3(got[0], got[1], got[2]) + own_f
@@ -686,8 +693,7 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
             pair_step, dim=dim,
             inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
                     model.wall_point, model.wall_normal, model.wall_material, model.material_count,
-                    model.pair_params, state.particle_flags, state.contact_id, state.contact_mirror,
-                    state.contact_touch, state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t, state.contact_count,
+                    model.pair_params, state.particle_flags, state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t, state.contact_count,
                     state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed],
             device=dev, record_cmd=record)]
     return [

@@ -33,6 +33,13 @@ otherwise, so a captured step contains the same launches on every step):
                         i in row j, where the force pass writes the partner's share.  Rows are
                         symmetric (the same cut-off test on the same positions), so i is there.
 
+Owner rows (``owned_only``, the one-kernel step of one CPU thread, ``forces.pair_step``): a row
+lists only the partners it evaluates (``forces.owns``: walls, partners of higher index, fixed
+partners), about half a Verlet row: no mirror entries, no ``link_rows``, half the row memory
+streamed per step.  The two-pass step (threads, CUDA) needs full rows (the mirror entries).  The
+sums do not change: a particle's force is its mirror shares in owner order, then its owned entries
+in row order, either way (``tests/test_threads.py``: bitwise).
+
 Because a row is sorted by key and holds every partner in reach, the forces, their summation
 order and the history do not depend on when the rebuilds happen: a run that rebuilds every
 step (s = 0) is bitwise the same as one with a skin (``tests/test_neighbours.py``), the order of
@@ -246,6 +253,7 @@ def make_grid_kernels(law: ContactLaw):
         scratch_roll: wp.array2d(dtype=vec3),
         overflow_out: wp.array(dtype=wp.int32),
         first: int,
+        owned_only: int,
     ):
         if rebuild[REBUILD_NOW] == 0:
             return
@@ -312,7 +320,10 @@ def make_grid_kernels(law: ContactLaw):
                     cell = row + nx
                     for q in range(wp.min(cell_count[cell], cap)):
                         j = cell_particles[cell, q]
-                        if j != i:
+                        keep = j != i
+                        if owned_only != 0 and j < i:
+                            keep = (particle_flags[j] & FLAG_FIXED) != 0  # a moving j < i owns the pair
+                        if keep:
                             delta = separation(xi, particle_x[j], box_len)
                             reach = ri + particle_radius[j] + skin
                             if wp.dot(delta, delta) < reach * reach:
@@ -394,7 +405,8 @@ def launch_remove_outside(law: ContactLaw, model, state, record: bool = False):
                              state.removed], device=model.device, record_cmd=record)
 
 
-def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bool = True):
+def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bool = True,
+                   owned_only: bool = False):
     """The rebuild launches of a step (each returns at once unless ``rebuild[0]`` is set): cells, binning,
     and with ``rows`` the rows and their links (the threaded solver launches those per range with
     ``launch_build_rows`` / ``launch_link_rows``, a barrier between).  ``record``: return the
@@ -411,12 +423,14 @@ def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bo
                                                                   state.overflow], device=dev, record_cmd=record),
     ]
     if rows:
-        out.append(launch_build_rows(law, model, state, record=record))
-        out.append(launch_link_rows(law, model, state, record=record))
+        out.append(launch_build_rows(law, model, state, record=record, owned_only=owned_only))
+        if not owned_only:  # owner rows have no mirror entries to link
+            out.append(launch_link_rows(law, model, state, record=record))
     return out
 
 
-def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int | None = None, record: bool = False):
+def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int | None = None, record: bool = False,
+                      owned_only: bool = False):
     """The row rebuild (flagged steps) of particles first .. first + count - 1."""
     _, _, build_rows, _ = make_grid_kernels(law)
     g = model.grid
@@ -427,7 +441,7 @@ def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int 
                 state.particle_flags, state.particle_x, state.x_ref, state.contact_id, state.contact_touch,
                 state.contact_shear, state.contact_roll, state.scratch_id, state.scratch_touch,
                 state.scratch_shear, state.scratch_roll, state.overflow,
-                int(first)],
+                int(first), int(owned_only)],
         device=model.device, record_cmd=record)
 
 

@@ -218,10 +218,11 @@ def near_pairs(x, lo, hi, h, dims, periodic):
         yield i_rep, j_rep, np.linalg.norm(delta, axis=1)
 
 
-def verlet_row_fill(x, r, flags, walls, skin, grid, periodic) -> int:
+def verlet_row_fill(x, r, flags, walls, skin, grid, periodic, owner_rows: bool = False) -> int:
     """The longest Verlet row these positions give (``kernels/neighbours.py``): per moving particle, the
     walls with R_i - (x_i - p).n > -skin plus the active partners within R_i + R_j + skin (a fixed
-    particle's row is empty).  ``walls``: (points, normals); host NumPy over ``near_pairs``."""
+    particle's row is empty).  ``owner_rows``: only the partners the row evaluates (of higher index, or
+    fixed), the rows of the one-kernel step.  ``walls``: (points, normals); host NumPy over ``near_pairs``."""
     act = np.nonzero(flags & 1)[0]
     if len(act) == 0:
         return 0
@@ -232,8 +233,15 @@ def verlet_row_fill(x, r, flags, walls, skin, grid, periodic) -> int:
         fill += (ra - (xa - p) @ nrm > -skin).astype(np.int64)
     for i_rep, j_rep, dist in near_pairs(xa, grid.lo_np, grid.hi_np, grid.h, grid.dims, periodic):
         near = dist < ra[i_rep] + ra[j_rep] + skin
-        np.add.at(fill, i_rep[near], 1)
-        np.add.at(fill, j_rep[near], 1)
+        if owner_rows:
+            a, b = i_rep[near], j_rep[near]
+            lower = np.where(act[a] < act[b], a, b)
+            higher = np.where(act[a] < act[b], b, a)
+            owner = np.where(moving[lower], lower, higher)  # the lower index, unless it is fixed
+            np.add.at(fill, owner[moving[owner]], 1)  # two fixed particles: no row holds the pair
+        else:
+            np.add.at(fill, i_rep[near], 1)
+            np.add.at(fill, j_rep[near], 1)
     return int(fill[moving].max()) if moving.any() else 0
 
 

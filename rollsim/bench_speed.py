@@ -186,7 +186,7 @@ def kernel_profile(solver, reps: int = 100) -> dict:
         out["end_step"] = _time(lambda: solver._end_step(), reps, dev)
     if law.pairs:
         rebuilds, steps = solver.rebuilds, max(1, int(state.step.numpy()[0]))
-        launches = nb.launch_rebuild(law, model, state, record=True)
+        launches = nb.launch_rebuild(law, model, state, record=True, owned_only=solver.fused)
         flags = state.rebuild.numpy().copy()
 
         def check():  # an unflagged step: the conditional (CPU) or the launches that return at once

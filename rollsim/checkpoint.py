@@ -106,6 +106,7 @@ def restore_state(state, arrays: dict, model=None):
             raise ConfigError("checkpoint", f"{key} {src.shape} {src.dtype}",
                               f"{a.numpy().shape} {a.numpy().dtype} (the configuration's model)")
         a.assign(src)
+    state.row_kind = None  # owner or full rows: whichever solver wrote them (Solver._fit_rows)
 
 
 def _fsync_dir(path: Path):

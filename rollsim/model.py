@@ -170,6 +170,29 @@ class State:
             self.entry_t = wp.zeros((n, k), dtype=vec3, device=dev) if law.rotation else None
             self.entry_e = wp.zeros((n, k), dtype=ft, device=dev)
 
+    def keep_owner_entries(self) -> int:
+        """Owner rows from whatever rows the state holds: each row keeps, in order, only the entries it
+        evaluates (walls, partners of higher index, fixed partners: ``forces.owns``) with their history;
+        the rest of the row is freed.  Host side, between steps (before a shorter ``resize_rows``);
+        returns the longest row left."""
+        ids = self.contact_id.numpy()
+        n, k = ids.shape
+        live = np.cumprod(ids != SLOT_FREE, axis=1).astype(bool)
+        fixed = (self.particle_flags.numpy() & 2) != 0
+        keep = live & ((ids < 0) | (ids > np.arange(n)[:, None]) | fixed[np.maximum(ids, 0)])
+        order = np.argsort(~keep, axis=1, kind="stable")  # kept entries first, in their order
+        kept = np.take_along_axis(keep, order, axis=1)
+        for name in ("contact_id", "contact_touch", "contact_shear", "contact_roll"):
+            a = getattr(self, name)
+            if a is None:
+                continue
+            v = a.numpy()
+            idx = order.reshape(order.shape + (1,) * (v.ndim - 2))
+            new = np.take_along_axis(v, idx, axis=1)
+            new[~kept] = SLOT_FREE if name == "contact_id" else 0
+            a.assign(new)
+        return int(kept.sum(axis=1).max()) if n else 0
+
     def resize_rows(self, k: int):
         """Rows of k entries (k >= the longest row in use): each (N, K) array is reallocated, its rows
         copied into the first columns, the rest free (-1) and zero.  Host side, between steps."""

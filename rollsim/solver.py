@@ -122,11 +122,39 @@ class Solver:
         # and CUDA run the two passes (the same bits)
         self.fused = self.law.pairs and self.threads == 1 and wp.get_device(model.device).is_cpu
         state.allocate_step_arrays(self.law, self.fused)
+        self._fit_rows()
         # the rebuild launches behind a conditional (``wp.capture_if``) on the CPU, where reading the
         # flag costs no transfer; on CUDA they are launched every step and return at once unless flagged
         self._gate_rebuild = self.law.pairs and wp.get_device(model.device).is_cpu
         self._pool = None
         self._preload()
+
+    def _fit_rows(self):
+        """Rows of the kind this solver's step reads (``run`` rebuilds them at its start): owner rows for
+        the one-kernel step (each pair only in the row that evaluates it: about half a Verlet row, half
+        the row memory streamed per step), full Verlet rows with mirror links for the two-pass step.
+        With automatic row length K is set to the longest such row at the current positions +
+        ``ROW_MARGIN`` (owner rows: after compacting the rows held, so that their history stays).  The
+        kind is noted on the state (``row_kind``; ``checkpoint.restore_state`` clears it)."""
+        st, m = self.state, self.model
+        kind = "owner" if self.fused else "full"
+        if not self.law.pairs or getattr(st, "row_kind", None) == kind:
+            return
+        longest = st.keep_owner_entries() if self.fused else 0
+        if m.auto_slots:
+            from .analysis import verlet_row_fill
+            from .model import ROW_MARGIN
+
+            flags = st.particle_flags.numpy()
+            walls = (m.wall_point.numpy().astype(float), m.wall_normal.numpy().astype(float))
+            fill = verlet_row_fill(st.particle_x.numpy(), m.radius_np, flags, walls, m.skin, m.grid,
+                                   self.law.periodic, owner_rows=self.fused)
+            k = max(fill + ROW_MARGIN, longest, 1)
+            if k != st.contact_id.shape[1] and (self.fused or k > st.contact_id.shape[1]):
+                st.resize_rows(k)
+                m.contact_slots = k
+                self._graphs.clear()
+        st.row_kind = kind
 
     def _preload(self):
         """Compile/load every kernel of this law now, so run() times only the simulation."""
@@ -163,9 +191,10 @@ class Solver:
         integration and the domain wrap/removal, bookkeeping (launches only, no host sync)."""
         if self.law.pairs:
             if self._gate_rebuild:  # CPU: the rebuild launches only on a flagged step (rebuild[0])
-                wp.capture_if(self.state.rebuild, on_true=lambda: launch_rebuild(self.law, self.model, self.state))
+                wp.capture_if(self.state.rebuild, on_true=lambda: launch_rebuild(
+                    self.law, self.model, self.state, owned_only=self.fused))
             else:  # each returns at once on an unflagged step
-                launch_rebuild(self.law, self.model, self.state)
+                launch_rebuild(self.law, self.model, self.state, owned_only=self.fused)
         launch_step(self.law, self.model, self.state, self.gravity, self.dt, fused=self.fused)
         self._bookkeeping()
 
@@ -226,6 +255,7 @@ class Solver:
 
             bar = tqdm(total=steps, unit="step", unit_scale=True, leave=False, mininterval=0.5)
         chunk = max(1, min(int(chunk), steps)) if steps else 1
+        self._fit_rows()  # rows restored from a checkpoint may be of the other kind
         self.request_rebuild()
         t0 = time.perf_counter()
         graphs = self._graphs

@@ -236,19 +236,20 @@ def test_newton_third_law_on_a_pair_is_exact(threads):
     total = np.cross(xprev[0], f[0]) + np.cross(xprev[1], f[1]) + t[0] + t[1]
     assert np.linalg.norm(total) <= 1e-12 * np.linalg.norm(f[0]) * 0.01 + 1e-18
     # the pair is evaluated once, by its owner (the lower index): the springs live in its entry only;
-    # two passes: the partner's mirror entry holds exactly the opposite force; one kernel: the partner's
-    # share went into its force and back to zero
+    # two passes: the partner's mirror entry holds exactly the opposite force; one kernel: owner rows
+    # (the partner's row does not list the pair) and the partner's share went into its force and back to zero
     ids = state.contact_id.numpy()
     s = state.contact_shear.numpy()
     r = state.contact_roll.numpy()
     k0 = list(ids[0]).index(1)
-    k1 = list(ids[1]).index(0)
-    assert state.contact_mirror.numpy()[0, k0] == k1
     assert np.linalg.norm(s[0, k0]) > 0 and np.linalg.norm(r[0, k0]) > 0
-    assert not s[1, k1].any() and not r[1, k1].any()
     if threads == 1:
+        assert 0 not in list(ids[1])
         assert state.entry_f is None and not state.share.numpy().any()
     else:
+        k1 = list(ids[1]).index(0)
+        assert state.contact_mirror.numpy()[0, k0] == k1
+        assert not s[1, k1].any() and not r[1, k1].any()
         ef = state.entry_f.numpy()
         np.testing.assert_array_equal(ef[1, k1], -ef[0, k0])
     assert state.contact_touch.numpy()[0, k0] == 1

@@ -153,7 +153,8 @@ def _verlet_cloud(skin, kind="dense", n=500, seed=11):
 def test_verlet_rows_hold_every_contact_between_rebuilds(skin):
     """Stepping without forced rebuilds (``Solver.step``): the rows flagged in contact are exactly the
     brute-force contacts at every step, and a row lists every partner within R_i + R_j + skin of the
-    positions at its last rebuild (``x_ref``)."""
+    positions at its last rebuild (``x_ref``) that it evaluates: one thread, owner rows (partners of higher
+    index; no particle here is fixed)."""
     model, state, solver, r = _verlet_cloud(skin)
     solver.run(steps=1)  # the first (forced) rebuild
     for step in range(60):
@@ -168,7 +169,7 @@ def test_verlet_rows_hold_every_contact_between_rebuilds(skin):
     for i in range(len(r)):
         row = ids[i].tolist()
         row = row[: row.index(-1)] if -1 in row else row
-        assert sorted(j for j in row if j >= 0) == np.flatnonzero(within[i]).tolist(), i
+        assert sorted(j for j in row if j >= 0) == [j for j in np.flatnonzero(within[i]) if j > i], i
     rebuilds = solver.rebuilds
     if skin == 0.0:
         assert rebuilds == 61  # every step

@@ -9,15 +9,23 @@ from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 from rollsim.solver import Solver
 
-FIELDS = ("particle_x", "particle_v", "particle_omega", "contact_id", "contact_shear", "contact_roll",
-          "particle_f", "particle_t", "particle_e", "contact_count")
+FIELDS = ("particle_x", "particle_v", "particle_omega", "particle_f", "particle_t", "particle_e", "contact_count")
 
 
-def owned_touch(s):
-    """The touch flags of the owned entries (the one-kernel step does not keep the mirror entries')."""
+def owned_entries(s):
+    """Per row, the entries it evaluates (walls, partners of higher index, fixed partners), in order, with
+    their history and touch flag: the one-kernel step keeps owner rows, the two-pass step full rows (the
+    mirror entries hold no history)."""
     ids = s["contact_id"]
-    own = (ids < 0) | (ids > np.arange(len(ids))[:, None]) | ((s["particle_flags"] & 2) != 0)[np.maximum(ids, 0)]
-    return np.where(own, s["contact_touch"], 0)
+    live = np.cumprod(ids != -1, axis=1).astype(bool)
+    own = live & ((ids < 0) | (ids > np.arange(len(ids))[:, None])
+                  | ((s["particle_flags"] & 2) != 0)[np.maximum(ids, 0)])
+    out = []
+    for i in range(len(ids)):
+        k = np.flatnonzero(own[i])
+        out.append((ids[i, k].tolist(), s["contact_shear"][i, k].tobytes(), s["contact_roll"][i, k].tobytes(),
+                    s["contact_touch"][i, k].tolist()))
+    return out
 
 
 @pytest.mark.parametrize("threads", [2, 3])
@@ -32,7 +40,7 @@ def test_threads_are_bitwise_one_thread_on_the_settled_pack(threads):
         states.append(state.numpy())
     for f in FIELDS:
         np.testing.assert_array_equal(states[0][f], states[1][f], err_msg=f)
-    np.testing.assert_array_equal(owned_touch(states[0]), owned_touch(states[1]))
+    assert owned_entries(states[0]) == owned_entries(states[1])
 
 
 def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch):
@@ -46,7 +54,7 @@ def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch):
         out.append((summary, solver.state.numpy()))
     for f in FIELDS:
         np.testing.assert_array_equal(out[0][1][f], out[1][1][f], err_msg=f)
-    np.testing.assert_array_equal(owned_touch(out[0][1]), owned_touch(out[1][1]))
+    assert owned_entries(out[0][1]) == owned_entries(out[1][1])
     assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
 
 
