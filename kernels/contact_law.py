@@ -149,14 +149,28 @@ def make_contact_law(law: ContactLaw):
     def project_tangent(s: vec3, n: vec3):
         """Rotate a history vector into the current tangent plane, keeping its length.
 
-        s' = (s - (s.n) n) |s| / |s - (s.n) n|   (LIGGGHTS ``tangential history``; Luding 2008),
-        evaluated as st sqrt(|s|^2 / |st|^2) (one square root; zero when st is).
+        s' = (s - (s.n) n) |s| / |s - (s.n) n|   (LIGGGHTS ``tangential history``; Luding 2008).
+        With u = (s.n)^2 / |s|^2 (the squared sine of the tilt of s out of the plane) and a unit n,
+        |s - (s.n) n|^2 = |s|^2 (1 - u), so the scale is (1 - u)^(-1/2): taken as its series
+        1 + u/2 + 3u^2/8 + 5u^3/16 for u < 1e-4 (the first term left out, 35u^4/128 < 3e-17, is below
+        double rounding; the tilt of one step is far below that bound), else as
+        sqrt(|s|^2 / |s - (s.n) n|^2) (zero when the projection is).  The series needs no square root
+        and its one division, 1/|s|^2, does not wait for n, so the projection leaves the chain of
+        dependent operations each contact is (the two forms agree to rounding).
         """
-        st = s - wp.dot(s, n) * n
-        lt2 = wp.dot(st, st)
-        scale = ft(0.0)
-        if lt2 > ft(0.0):
-            scale = wp.sqrt(wp.dot(s, s) / lt2)
+        sn = wp.dot(s, n)
+        st = s - sn * n
+        ss = wp.dot(s, s)
+        scale = ft(1.0)  # s = 0: st = 0 whatever the scale
+        if ss > ft(0.0):
+            u = sn * sn * (ft(1.0) / ss)
+            if u < ft(1.0e-4):
+                scale = ft(1.0) + u * (ft(0.5) + u * (ft(0.375) + u * ft(0.3125)))
+            else:
+                lt2 = wp.dot(st, st)
+                scale = ft(0.0)
+                if lt2 > ft(0.0):
+                    scale = wp.sqrt(ss / lt2)
         return st * scale
 
     @wp.func
@@ -328,7 +342,8 @@ def make_contact_law(law: ContactLaw):
         """Evaluate one contact: normal, then tangential, then rolling.
 
         Returns (F on i, F_t on i, M on i, new shear spring s, new rolling spring r, a_i, a_j).
-        The torque on i is (-a_i n) x F_t + M; on j, (-a_j n) x F_t - M.
+        The torque on i is (-a_i n) x F_t + M = M - a_i (n x F_t); on j, (-a_j n) x F_t - M =
+        -a_j (n x F_t) - M (``torques``: one cross product for both).
         inertia_r is the rolling inertia I_r = [1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2)]^-1
         (used by epsd damping only).
         """
@@ -342,7 +357,8 @@ def make_contact_law(law: ContactLaw):
             aj = ft(0.0)
         v_rel = vi - vj
         if wp.static(law.rotation):
-            v_rel = v_rel + wp.cross(wi, -ai * n) - wp.cross(wj, aj * n)
+            # w_i x (-a_i n) - w_j x (a_j n) = -(a_i w_i + a_j w_j) x n: one cross product
+            v_rel = v_rel - wp.cross(ai * wi + aj * wj, n)
         vn = wp.dot(v_rel, n)
         fn = normal_linear(d, vn, p.kn, p.cn)
         f = fn * n
@@ -360,8 +376,15 @@ def make_contact_law(law: ContactLaw):
             m, r1 = rolling_torque(p, r, n, w_roll, dt, d, fn, ri, rj, is_wall, rstar, inertia_r)
         return f, f_t, m, s1, r1, ai, aj
 
+    @wp.func
+    def torques(n: vec3, f_t: vec3, m: vec3, ai: ft, aj: ft):
+        """The torques of one contact: on i, (-a_i n) x F_t + M; on j, (-a_j n) x F_t - M."""
+        c = wp.cross(n, f_t)
+        return m - ai * c, -(aj * c) - m
+
     return dict(
         vec3=vec3,
+        torques=torques,
         PairParams=PairParams,
         project_tangent=project_tangent,
         normal_linear=normal_linear,

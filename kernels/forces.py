@@ -111,6 +111,7 @@ def make_force_kernel(law: ContactLaw):
     vec3 = cl["vec3"]
     PairParams = cl["PairParams"]
     contact_pair = cl["contact_pair"]
+    torques = cl["torques"]
     separation = make_geometry(law)
     from .integrate import make_advance, make_motion_struct  # integrate.py, neighbours.py import this module
     from .neighbours import finish_step, make_domain_keeper
@@ -231,7 +232,7 @@ def make_force_kernel(law: ContactLaw):
         f, f_t, m, s1, r1, ai, aj = contact_pair(p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt)
         t = zero
         if wp.static(law.rotation):
-            t = wp.cross(-ai * nw, f_t) + m
+            t, tw = torques(nw, f_t, m, ai, aj)
         return f, t, s1, r1, stored_energy(p, d, ri, s1, r1)
 
     @wp.kernel(enable_backward=False, module="unique")
@@ -383,8 +384,7 @@ def make_force_kernel(law: ContactLaw):
                                                          inertia_r, s, r, dt)
                 e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
                 if wp.static(law.rotation):
-                    ti = wp.cross(-ai * n, f_t) + m
-                    tj = wp.cross(-aj * n, f_t) - m
+                    ti, tj = torques(n, f_t, m, ai, aj)
                 store_springs(contact_shear, contact_roll, i, k, s1, r1)
         return touching, f, ti, tj, e
 
