@@ -227,13 +227,13 @@ def make_force_kernel(law: ContactLaw):
     @wp.func
     def wall_contact(p: PairParams, nw: vec3, d: ft, ri: ft, vi: vec3, wi: vec3, inertia_i: ft, s: vec3, r: vec3,
                      dt: ft):
-        """One sphere-wall contact: (force on i, torque on i, new springs s and r, stored energy)."""
+        """One sphere-wall contact: (force on i, torque on i, new springs s and r)."""
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f, f_t, m, s1, r1, ai, aj = contact_pair(p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt)
         t = zero
         if wp.static(law.rotation):
             t, tw = torques(nw, f_t, m, ai, aj)
-        return f, t, s1, r1, stored_energy(p, d, ri, s1, r1)
+        return f, t, s1, r1
 
     @wp.kernel(enable_backward=False, module="unique")
     def wall_step(
@@ -290,7 +290,8 @@ def make_force_kernel(law: ContactLaw):
                     if slot >= 0:
                         p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
                         s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
-                        f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, motion.dt)
+                        f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, motion.dt)
+                        e = stored_energy(p, d, ri, s1, r1)
                         f_sum = f_sum + f
                         t_sum = t_sum + t
                         e_sum = e_sum + e
@@ -316,10 +317,10 @@ def make_force_kernel(law: ContactLaw):
         contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
         i: int, k: int, w: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
         max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
-        fault_out: wp.array(dtype=wp.int64),
+        fault_out: wp.array(dtype=wp.int64), energy: int,
     ):
-        """Entry k of row i against wall w: (touching, force on i, torque on i, energy); the entry's
-        springs are updated when touching (those of an entry not in contact are zero)."""
+        """Entry k of row i against wall w: (touching, force on i, torque on i, energy: with ``energy``,
+        else 0); the entry's springs are updated when touching (those of an entry not in contact are zero)."""
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f = zero
         t = zero
@@ -333,7 +334,9 @@ def make_force_kernel(law: ContactLaw):
                 overlap_fault(overflow_out, fault_out, i, step_in)
             p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
             s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
-            f, t, s1, r1, e = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+            f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+            if energy != 0:
+                e = stored_energy(p, d, ri, s1, r1)
             store_springs(contact_shear, contact_roll, i, k, s1, r1)
         return touching, f, t, e
 
@@ -346,7 +349,7 @@ def make_force_kernel(law: ContactLaw):
         contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
         i: int, k: int, j: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
         box_len: vec3, max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
-        fault_out: wp.array(dtype=wp.int64),
+        fault_out: wp.array(dtype=wp.int64), energy: int,
     ):
         """Entry k of row i, owned, partner particle j: (touching, force on i, torque on i, torque on j,
         energy of each side = half the contact's); the springs are updated when touching."""
@@ -382,7 +385,8 @@ def make_force_kernel(law: ContactLaw):
                 s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
                 f, f_t, m, s1, r1, ai, aj = contact_pair(p, n, d, ri, rj, False, vi, wi, particle_v_in[j], wj,
                                                          inertia_r, s, r, dt)
-                e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
+                if energy != 0:
+                    e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
                 if wp.static(law.rotation):
                     ti, tj = torques(n, f_t, m, ai, aj)
                 store_springs(contact_shear, contact_roll, i, k, s1, r1)
@@ -452,6 +456,7 @@ def make_force_kernel(law: ContactLaw):
         step_in: wp.array(dtype=wp.int64),
         fault_out: wp.array(dtype=wp.int64),
         first: int,
+        energy: int,
     ):
         """Pass 1 of the two-pass step: each contact once, by the row that owns it (``owns``).  The owner
         writes its own entry and the partner's mirror entry (``contact_mirror``: where i stands in j's
@@ -469,7 +474,7 @@ def make_force_kernel(law: ContactLaw):
             if key < 0:
                 touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
                                                contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
-                                               inertia_i, dt, max_overlap, overflow_out, step_in, fault_out)
+                                               inertia_i, dt, max_overlap, overflow_out, step_in, fault_out, energy)
                 if touching:
                     set_entry(entry_f, entry_t, entry_e, i, k, f, t, e)
                 update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
@@ -479,7 +484,7 @@ def make_force_kernel(law: ContactLaw):
                     particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
                     particle_flags, particle_x_in, particle_v_in, particle_omega_in, contact_shear, contact_roll,
                     i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap, overflow_out, step_in,
-                    fault_out)
+                    fault_out, energy)
                 if touching:
                     set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
                     if jm >= 0:
@@ -580,6 +585,8 @@ def make_force_kernel(law: ContactLaw):
         domain_lo: vec3,
         domain_hi: vec3,
         removed_out: wp.array(dtype=wp.int32),
+        # 0: no elastic energy this step (particle_e 0); the step loop asks for it on the steps it reads it
+        energy: int,
     ):
         """The one-kernel step of a sequential device (one CPU thread): particles in index order, each
         evaluates the contacts it owns, adds the partner's share (-F, (-a_j n) x F_t - M, half the
@@ -616,7 +623,8 @@ def make_force_kernel(law: ContactLaw):
             if key < 0:
                 touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
                                                contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
-                                               inertia_i, dt, max_overlap, motion.overflow, motion.step, motion.fault)
+                                               inertia_i, dt, max_overlap, motion.overflow, motion.step, motion.fault,
+                                               energy)
                 if touching:
                     own_f = own_f + f
                     own_t = own_t + t
@@ -629,7 +637,7 @@ def make_force_kernel(law: ContactLaw):
                     particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
                     particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega, contact_shear,
                     contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap,
-                    motion.overflow, motion.step, motion.fault)
+                    motion.overflow, motion.step, motion.fault, energy)
                 if touching:
                     own_f = own_f + f
                     own_t = own_t + ti
@@ -659,7 +667,7 @@ def make_force_kernel(law: ContactLaw):
 
 
 def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, count: int | None = None,
-                record: bool = False, fused: bool = False):
+                record: bool = False, fused: bool = False, energy: bool = True):
     """Launch the force kernels of ``law``, with the integration fused into the last one, over particles
     first .. first + count - 1 (default: all).  With particle pairs and ``fused`` (one CPU thread, all
     particles): ``pair_step``, the whole step in one kernel (``state.share``); else pass 1
@@ -669,7 +677,9 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
     two-pass one rewrites them every pass 1: ``analysis.touching_pairs`` reads the owned ones).
     Without pairs: ``wall_step``.
     ``record``: return the list of ``wp.Launch`` to replay instead (``model``/``state``: rollsim
-    containers).  dt = 0 computes the forces and moves nothing (profiling)."""
+    containers).  dt = 0 computes the forces and moves nothing (profiling).  ``energy`` False (particle
+    pairs): no elastic energy this step (``particle_e`` is 0; nothing else changes): the step loop
+    computes it only on the steps after which it is read."""
     from .integrate import motion
 
     g = model.grid
@@ -694,7 +704,7 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
             inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
                     model.wall_point, model.wall_normal, model.wall_material, model.material_count,
                     model.pair_params, state.particle_flags, state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t, state.contact_count,
-                    state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed],
+                    state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed, int(energy)],
             device=dev, record_cmd=record)]
     return [
         wp.launch(pair_forces, dim=dim,
@@ -703,7 +713,8 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
                           model.pair_params, ft(dt), g.length, state.particle_flags, state.particle_x,
                           state.particle_v, state.particle_omega, state.contact_id, state.contact_mirror,
                           state.contact_touch, state.contact_shear, state.contact_roll, state.entry_f, state.entry_t,
-                          state.entry_e, ft(model.max_overlap), state.overflow, state.step, state.fault, int(first)],
+                          state.entry_e, ft(model.max_overlap), state.overflow, state.step, state.fault, int(first),
+                          int(energy)],
                   device=dev, record_cmd=record),
         wp.launch(assemble_advance, dim=dim,
                   inputs=[state.particle_flags, state.contact_id, state.contact_touch, state.entry_f, state.entry_t,

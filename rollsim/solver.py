@@ -186,16 +186,18 @@ class Solver:
         self._graphs.clear()  # captured graphs do not include the new monitor
         return monitor
 
-    def step(self):
+    def step(self, energy: bool = True):
         """One time step: the list rebuild (with particle pairs, when flagged), forces with the
-        integration and the domain wrap/removal, bookkeeping (launches only, no host sync)."""
+        integration and the domain wrap/removal, bookkeeping (launches only, no host sync).
+        ``energy`` False: no elastic energy (``particle_e``) this step (``run`` asks for it on the last
+        step of each chunk only, the one the energy guard and the outputs read)."""
         if self.law.pairs:
             if self._gate_rebuild:  # CPU: the rebuild launches only on a flagged step (rebuild[0])
                 wp.capture_if(self.state.rebuild, on_true=lambda: launch_rebuild(
                     self.law, self.model, self.state, owned_only=self.fused))
             else:  # each returns at once on an unflagged step
                 launch_rebuild(self.law, self.model, self.state, owned_only=self.fused)
-        launch_step(self.law, self.model, self.state, self.gravity, self.dt, fused=self.fused)
+        launch_step(self.law, self.model, self.state, self.gravity, self.dt, fused=self.fused, energy=energy)
         self._bookkeeping()
 
     def _bookkeeping(self):
@@ -232,8 +234,8 @@ class Solver:
 
     def _capture(self, steps: int):
         with wp.ScopedCapture(device=self.model.device) as cap:
-            for _ in range(steps):
-                self.step()
+            for k in range(steps):
+                self.step(energy=k == steps - 1)
         return cap.graph
 
     def run(self, t_end: float | None = None, *, steps: int | None = None, progress: bool = False,
@@ -271,8 +273,8 @@ class Solver:
                     graphs[n] = self._capture(n)
                 wp.capture_launch(graphs[n])
             else:
-                for _ in range(n):
-                    self.step()
+                for k in range(n):
+                    self.step(energy=k == n - 1)
             if self._widen_rows():
                 continue  # the chunk again, from its start, with longer rows
             done += n
@@ -321,8 +323,10 @@ class Solver:
                  for a, c in ranges]
         link = [launch_link_rows(law, model, state, first=a, count=c, record=True) if c and pairs else None
                 for a, c in ranges]
-        forces = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c else None
-                  for a, c in ranges]
+        forces = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True, energy=False)
+                  if c else None for a, c in ranges]
+        last = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c else None
+                for a, c in ranges]  # the chunk's last step: with the elastic energy
         # On the CPU device a kernel has finished when its launch returns and an array's numpy() is a
         # view: the host reads the rebuild flag with no copy, and only a flagged step launches the
         # rebuild phase (its barrier included).
@@ -346,9 +350,10 @@ class Solver:
         rebuild_phase()
 
         def work(t):
-            b, k, f = build[t], link[t], forces[t]
+            b, k = build[t], link[t]
             try:
-                for _ in range(steps):
+                for s in range(steps):
+                    f = last[t] if s == steps - 1 else forces[t]
                     if shared["rebuild"]:  # its own rows, then (after every row is built) their links
                         if b is not None:
                             b.launch()
