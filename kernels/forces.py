@@ -317,9 +317,9 @@ def make_force_kernel(law: ContactLaw):
         contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
         i: int, k: int, w: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
         max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
-        fault_out: wp.array(dtype=wp.int64), energy: int,
+        fault_out: wp.array(dtype=wp.int64), outputs: int,
     ):
-        """Entry k of row i against wall w: (touching, force on i, torque on i, energy: with ``energy``,
+        """Entry k of row i against wall w: (touching, force on i, torque on i, energy: with ``outputs``,
         else 0); the entry's springs are updated when touching (those of an entry not in contact are zero)."""
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f = zero
@@ -335,7 +335,7 @@ def make_force_kernel(law: ContactLaw):
             p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
             s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
             f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
-            if energy != 0:
+            if outputs != 0:
                 e = stored_energy(p, d, ri, s1, r1)
             store_springs(contact_shear, contact_roll, i, k, s1, r1)
         return touching, f, t, e
@@ -349,7 +349,7 @@ def make_force_kernel(law: ContactLaw):
         contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
         i: int, k: int, j: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
         box_len: vec3, max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
-        fault_out: wp.array(dtype=wp.int64), energy: int,
+        fault_out: wp.array(dtype=wp.int64), outputs: int,
     ):
         """Entry k of row i, owned, partner particle j: (touching, force on i, torque on i, torque on j,
         energy of each side = half the contact's); the springs are updated when touching."""
@@ -385,7 +385,7 @@ def make_force_kernel(law: ContactLaw):
                 s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
                 f, f_t, m, s1, r1, ai, aj = contact_pair(p, n, d, ri, rj, False, vi, wi, particle_v_in[j], wj,
                                                          inertia_r, s, r, dt)
-                if energy != 0:
+                if outputs != 0:
                     e = ft(0.5) * stored_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
                 if wp.static(law.rotation):
                     ti, tj = torques(n, f_t, m, ai, aj)
@@ -456,7 +456,7 @@ def make_force_kernel(law: ContactLaw):
         step_in: wp.array(dtype=wp.int64),
         fault_out: wp.array(dtype=wp.int64),
         first: int,
-        energy: int,
+        outputs: int,
     ):
         """Pass 1 of the two-pass step: each contact once, by the row that owns it (``owns``).  The owner
         writes its own entry and the partner's mirror entry (``contact_mirror``: where i stands in j's
@@ -474,7 +474,7 @@ def make_force_kernel(law: ContactLaw):
             if key < 0:
                 touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
                                                contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
-                                               inertia_i, dt, max_overlap, overflow_out, step_in, fault_out, energy)
+                                               inertia_i, dt, max_overlap, overflow_out, step_in, fault_out, outputs)
                 if touching:
                     set_entry(entry_f, entry_t, entry_e, i, k, f, t, e)
                 update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
@@ -484,7 +484,7 @@ def make_force_kernel(law: ContactLaw):
                     particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
                     particle_flags, particle_x_in, particle_v_in, particle_omega_in, contact_shear, contact_roll,
                     i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap, overflow_out, step_in,
-                    fault_out, energy)
+                    fault_out, outputs)
                 if touching:
                     set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
                     if jm >= 0:
@@ -514,6 +514,7 @@ def make_force_kernel(law: ContactLaw):
         domain_hi: vec3,
         removed_out: wp.array(dtype=wp.int32),
         first: int,
+        outputs: int,
     ):
         """Pass 2 of the two-pass step: particle i sums the entries of its row in contact, in the order of
         ``pair_step`` (the mirror shares in row order, the owned entries in row order, then the two sums),
@@ -548,8 +549,9 @@ def make_force_kernel(law: ContactLaw):
                         mir_e = mir_e + entry_e[i, k]
         f_sum = mir_f + own_f
         t_sum = mir_t + own_t
-        set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum, count,
-                    mir_e + own_e)
+        if outputs != 0:
+            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum, count,
+                        mir_e + own_e)
         if moving:
             advance(i, f_sum, t_sum, motion)
             keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
@@ -585,8 +587,9 @@ def make_force_kernel(law: ContactLaw):
         domain_lo: vec3,
         domain_hi: vec3,
         removed_out: wp.array(dtype=wp.int32),
-        # 0: no elastic energy this step (particle_e 0); the step loop asks for it on the steps it reads it
-        energy: int,
+        # 0: no step outputs (force, torque, contacts, elastic energy keep the values of the last step that
+        # wrote them) and no elastic energy; the step loop asks for them on the steps after which they are read
+        outputs: int,
     ):
         """The one-kernel step of a sequential device (one CPU thread): particles in index order, each
         evaluates the contacts it owns, adds the partner's share (-F, (-a_j n) x F_t - M, half the
@@ -604,7 +607,9 @@ def make_force_kernel(law: ContactLaw):
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         flags = particle_flags[i]
         if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
-            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0, ft(0.0))
+            if outputs != 0:
+                set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0,
+                            ft(0.0))
             if i == last:
                 finish_step(motion.rebuild, motion.step)
             return
@@ -624,7 +629,7 @@ def make_force_kernel(law: ContactLaw):
                 touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
                                                contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
                                                inertia_i, dt, max_overlap, motion.overflow, motion.step, motion.fault,
-                                               energy)
+                                               outputs)
                 if touching:
                     own_f = own_f + f
                     own_t = own_t + t
@@ -637,7 +642,7 @@ def make_force_kernel(law: ContactLaw):
                     particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
                     particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega, contact_shear,
                     contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap,
-                    motion.overflow, motion.step, motion.fault, energy)
+                    motion.overflow, motion.step, motion.fault, outputs)
                 if touching:
                     own_f = own_f + f
                     own_t = own_t + ti
@@ -653,8 +658,9 @@ def make_force_kernel(law: ContactLaw):
         t_sum = zero
         if wp.static(law.rotation):
             t_sum = vec3(got[3], got[4], got[5]) + own_t
-        set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum,
-                    int(got[7]) + count, got[6] + own_e)
+        if outputs != 0:
+            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum,
+                        int(got[7]) + count, got[6] + own_e)
         advance(i, f_sum, t_sum, motion)
         keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
                        removed_out)
@@ -667,7 +673,7 @@ def make_force_kernel(law: ContactLaw):
 
 
 def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, count: int | None = None,
-                record: bool = False, fused: bool = False, energy: bool = True):
+                record: bool = False, fused: bool = False, outputs: bool = True):
     """Launch the force kernels of ``law``, with the integration fused into the last one, over particles
     first .. first + count - 1 (default: all).  With particle pairs and ``fused`` (one CPU thread, all
     particles): ``pair_step``, the whole step in one kernel (``state.share``); else pass 1
@@ -677,9 +683,10 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
     two-pass one rewrites them every pass 1: ``analysis.touching_pairs`` reads the owned ones).
     Without pairs: ``wall_step``.
     ``record``: return the list of ``wp.Launch`` to replay instead (``model``/``state``: rollsim
-    containers).  dt = 0 computes the forces and moves nothing (profiling).  ``energy`` False (particle
-    pairs): no elastic energy this step (``particle_e`` is 0; nothing else changes): the step loop
-    computes it only on the steps after which it is read."""
+    containers).  dt = 0 computes the forces and moves nothing (profiling).  ``outputs`` False (particle
+    pairs): the step writes no outputs (``particle_f``, ``particle_t``, ``contact_count``, ``particle_e``
+    keep the last written values) and computes no elastic energy; the motion is the same.  The step
+    loop asks for them only on the steps after which they are read."""
     from .integrate import motion
 
     g = model.grid
@@ -704,7 +711,7 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
             inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
                     model.wall_point, model.wall_normal, model.wall_material, model.material_count,
                     model.pair_params, state.particle_flags, state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t, state.contact_count,
-                    state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed, int(energy)],
+                    state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed, int(outputs)],
             device=dev, record_cmd=record)]
     return [
         wp.launch(pair_forces, dim=dim,
@@ -714,11 +721,11 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
                           state.particle_v, state.particle_omega, state.contact_id, state.contact_mirror,
                           state.contact_touch, state.contact_shear, state.contact_roll, state.entry_f, state.entry_t,
                           state.entry_e, ft(model.max_overlap), state.overflow, state.step, state.fault, int(first),
-                          int(energy)],
+                          int(outputs)],
                   device=dev, record_cmd=record),
         wp.launch(assemble_advance, dim=dim,
                   inputs=[state.particle_flags, state.contact_id, state.contact_touch, state.entry_f, state.entry_t,
                           state.entry_e, state.particle_f, state.particle_t, state.contact_count, state.particle_e,
-                          adv, g.lo, g.hi, state.removed, int(first)],
+                          adv, g.lo, g.hi, state.removed, int(first), int(outputs)],
                   device=dev, record_cmd=record),
     ]

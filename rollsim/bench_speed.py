@@ -178,7 +178,7 @@ def kernel_profile(solver, reps: int = 100) -> dict:
 
     law, model, state, dev = solver.law, solver.model, solver.state, solver.model.device
     out = {}
-    forces = launch_step(law, model, state, solver.gravity, solver.dt, record=True, fused=solver.fused, energy=False)
+    forces = launch_step(law, model, state, solver.gravity, solver.dt, record=True, fused=solver.fused, outputs=False)
     names = (["pair_step"] if solver.fused else ["pair_forces", "assemble_advance"]) if law.pairs else ["wall_step"]
     for name, c in zip(names, forces):
         out[name] = _time(c.launch, reps, dev)

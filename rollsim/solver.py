@@ -186,18 +186,19 @@ class Solver:
         self._graphs.clear()  # captured graphs do not include the new monitor
         return monitor
 
-    def step(self, energy: bool = True):
+    def step(self, outputs: bool = True):
         """One time step: the list rebuild (with particle pairs, when flagged), forces with the
         integration and the domain wrap/removal, bookkeeping (launches only, no host sync).
-        ``energy`` False: no elastic energy (``particle_e``) this step (``run`` asks for it on the last
-        step of each chunk only, the one the energy guard and the outputs read)."""
+        ``outputs`` False: the step writes no outputs (force, torque, contact count, elastic energy) and
+        computes no elastic energy (``run`` asks for them on the last step of each chunk only, after
+        which the energy guard, the scene and the writers read them)."""
         if self.law.pairs:
             if self._gate_rebuild:  # CPU: the rebuild launches only on a flagged step (rebuild[0])
                 wp.capture_if(self.state.rebuild, on_true=lambda: launch_rebuild(
                     self.law, self.model, self.state, owned_only=self.fused))
             else:  # each returns at once on an unflagged step
                 launch_rebuild(self.law, self.model, self.state, owned_only=self.fused)
-        launch_step(self.law, self.model, self.state, self.gravity, self.dt, fused=self.fused, energy=energy)
+        launch_step(self.law, self.model, self.state, self.gravity, self.dt, fused=self.fused, outputs=outputs)
         self._bookkeeping()
 
     def _bookkeeping(self):
@@ -235,7 +236,7 @@ class Solver:
     def _capture(self, steps: int):
         with wp.ScopedCapture(device=self.model.device) as cap:
             for k in range(steps):
-                self.step(energy=k == steps - 1)
+                self.step(outputs=k == steps - 1)
         return cap.graph
 
     def run(self, t_end: float | None = None, *, steps: int | None = None, progress: bool = False,
@@ -274,7 +275,7 @@ class Solver:
                 wp.capture_launch(graphs[n])
             else:
                 for k in range(n):
-                    self.step(energy=k == n - 1)
+                    self.step(outputs=k == n - 1)
             if self._widen_rows():
                 continue  # the chunk again, from its start, with longer rows
             done += n
@@ -323,10 +324,10 @@ class Solver:
                  for a, c in ranges]
         link = [launch_link_rows(law, model, state, first=a, count=c, record=True) if c and pairs else None
                 for a, c in ranges]
-        forces = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True, energy=False)
+        forces = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True, outputs=False)
                   if c else None for a, c in ranges]
         last = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c else None
-                for a, c in ranges]  # the chunk's last step: with the elastic energy
+                for a, c in ranges]  # the chunk's last step: with the outputs
         # On the CPU device a kernel has finished when its launch returns and an array's numpy() is a
         # view: the host reads the rebuild flag with no copy, and only a flagged step launches the
         # rebuild phase (its barrier included).
