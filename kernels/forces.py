@@ -679,8 +679,9 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
     particles): ``pair_step``, the whole step in one kernel (``state.share``); else pass 1
     (``pair_forces``), then pass 2 (``assemble_advance``), which reads entries that other rows' pass 1
     wrote, so split launches need a barrier between the two (``state.entry_*``).  Both give the same
-    bits; in the state, only the touch flags of mirror entries differ (the fused step leaves them, the
-    two-pass one rewrites them every pass 1: ``analysis.touching_pairs`` reads the owned ones).
+    bits; in the state only the rows differ: owner rows for the fused step, full rows (with mirror
+    entries, their touch flags rewritten every pass 1) for the two-pass one; the owned entries, which
+    ``analysis.touching_pairs`` reads, are the same.
     Without pairs: ``wall_step``.
     ``record``: return the list of ``wp.Launch`` to replay instead (``model``/``state``: rollsim
     containers).  dt = 0 computes the forces and moves nothing (profiling).  ``outputs`` False (particle
@@ -710,8 +711,10 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
             pair_step, dim=dim,
             inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
                     model.wall_point, model.wall_normal, model.wall_material, model.material_count,
-                    model.pair_params, state.particle_flags, state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t, state.contact_count,
-                    state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed, int(outputs)],
+                    model.pair_params, state.particle_flags, state.contact_id, state.contact_touch,
+                    state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t,
+                    state.contact_count, state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed,
+                    int(outputs)],
             device=dev, record_cmd=record)]
     return [
         wp.launch(pair_forces, dim=dim,
