@@ -256,13 +256,10 @@ def touching_pairs(state, walls: bool = False) -> set[tuple[int, int]]:
     flags belong to the two-pass step: ``forces.launch_step``).  Without, a row holds only the contacts
     in force.  A row ends at its first -1; what follows is left over from earlier rows."""
     ids = state.contact_id.numpy()
-    live = np.cumprod(ids != -1, axis=1).astype(bool)  # a row ends at its first -1 (the rest is stale)
     if state.contact_touch is None:
-        on = live
+        on = np.cumprod(ids != -1, axis=1).astype(bool)  # a row ends at its first -1 (the rest is stale)
     else:
-        fixed = (state.particle_flags.numpy() & 2) != 0
-        own = (ids < 0) | (ids > np.arange(len(ids))[:, None]) | fixed[np.maximum(ids, 0)]
-        on = live & own & (state.contact_touch.numpy() != 0)
+        on = state.owned_entries() & (state.contact_touch.numpy() != 0)
     out = set()
     for i, k in zip(*np.nonzero(on)):
         j = int(ids[i, k])

@@ -170,16 +170,21 @@ class State:
             self.entry_t = wp.zeros((n, k), dtype=vec3, device=dev) if law.rotation else None
             self.entry_e = wp.zeros((n, k), dtype=ft, device=dev)
 
+    def owned_entries(self) -> np.ndarray:
+        """(N, K) bool: the live entries (before their row's first -1; what follows is stale) that their
+        row evaluates: walls, partners of higher index, fixed partners (``forces.owns``).  Host side."""
+        ids = self.contact_id.numpy()
+        live = np.cumprod(ids != SLOT_FREE, axis=1).astype(bool)
+        fixed = (self.particle_flags.numpy() & FLAG_FIXED) != 0
+        return live & ((ids < 0) | (ids > np.arange(len(ids))[:, None]) | fixed[np.maximum(ids, 0)])
+
     def keep_owner_entries(self) -> int:
         """Owner rows from whatever rows the state holds: each row keeps, in order, only the entries it
         evaluates (walls, partners of higher index, fixed partners: ``forces.owns``) with their history;
         the rest of the row is freed.  Host side, between steps (before a shorter ``resize_rows``);
         returns the longest row left."""
-        ids = self.contact_id.numpy()
-        n, k = ids.shape
-        live = np.cumprod(ids != SLOT_FREE, axis=1).astype(bool)
-        fixed = (self.particle_flags.numpy() & 2) != 0
-        keep = live & ((ids < 0) | (ids > np.arange(n)[:, None]) | fixed[np.maximum(ids, 0)])
+        keep = self.owned_entries()
+        n = keep.shape[0]
         order = np.argsort(~keep, axis=1, kind="stable")  # kept entries first, in their order
         kept = np.take_along_axis(keep, order, axis=1)
         for name in ("contact_id", "contact_touch", "contact_shear", "contact_roll"):
