@@ -46,6 +46,7 @@ import functools
 import warp as wp
 
 from .contact_law import ROLL_EPSD, ROLL_PAPER, ContactLaw, make_contact_law
+from .sync import spin_barrier
 
 FLAG_ACTIVE = 1
 FLAG_FIXED = 2
@@ -94,6 +95,25 @@ def make_geometry(law: ContactLaw):
         return vec3(dx, dy, dz)
 
     return separation
+
+
+@functools.cache
+def make_deferred_struct(law: ContactLaw):
+    """The threaded one-kernel step's deferred shares (``pair_threads``; set at each list rebuild by
+    ``neighbours.mark_deferred``): ``defer`` (N, int8) 1 for a particle that a row of another thread's particle, ``pair_threads``); ``slot`` (N, K) the share slot of an owned entry whose partner is deferred; per deferred
+    particle the first of its slots (``head``, -1: none) and each slot's next (``link``), in owner
+    order; ``share`` the slots (zero between steps; a slot with no contact this step stays zero)."""
+    Share = share_vector(law)
+
+    @wp.struct
+    class Deferred:
+        defer: wp.array(dtype=wp.int8)
+        slot: wp.array2d(dtype=wp.int32)
+        head: wp.array(dtype=wp.int32)
+        link: wp.array(dtype=wp.int32)
+        share: wp.array(dtype=Share)
+
+    return Deferred
 
 
 def share_vector(law: ContactLaw):
@@ -557,6 +577,113 @@ def make_force_kernel(law: ContactLaw):
             keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
                            removed_out)
 
+    Deferred = make_deferred_struct(law)
+
+    def make_row_pass(threaded: bool):
+        """``row_pass``: particle i's owned entries, in row order (walls, partners of higher index,
+        fixed partners), each contact's partner share (-F, (-a_j n) x F_t - M, half the energy, one
+        contact: a ``Share``) added to the moving partner's ``share`` in owner order; returns the sums
+        of its own side (F, T, energy, contacts).  ``threaded``: a partner whose step is deferred
+        (``Deferred.defer``) gets its share in its own slot instead (``Deferred.slot[i, k]``: the
+        partner sums its slots after the barrier, in owner order)."""
+
+        @wp.func
+        def row_pass(
+            particle_radius: wp.array(dtype=ft), particle_rolling_inertia: wp.array(dtype=ft),
+            particle_material: wp.array(dtype=wp.int32), wall_point: wp.array(dtype=vec3),
+            wall_normal: wp.array(dtype=vec3), wall_material: wp.array(dtype=wp.int32), material_count: int,
+            pair_params: wp.array(dtype=PairParams), particle_flags: wp.array(dtype=wp.int32),
+            contact_id: wp.array2d(dtype=wp.int32), contact_touch: wp.array2d(dtype=wp.int8),
+            contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3), share: wp.array(dtype=Share),
+            deferred: Deferred, max_overlap: ft, motion: Motion, outputs: int, i: int,
+        ):
+            xi, vi, wi, ri, mi, inertia_i = particle_state(i, motion.particle_x, motion.particle_v,
+                                                           motion.particle_omega, particle_radius, particle_material,
+                                                           particle_rolling_inertia)
+            dt = motion.dt
+            box_len = motion.box_len
+            zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+            own_f = zero
+            own_t = zero
+            own_e = ft(0.0)
+            count = int(0)
+            for k in range(contact_id.shape[1]):
+                key = contact_id[i, k]
+                if key == SLOT_FREE:
+                    break
+                if key < 0:
+                    touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count,
+                                                   pair_params, contact_shear, contact_roll, i, k, -2 - key, xi, vi,
+                                                   wi, ri, mi, inertia_i, dt, max_overlap, motion.overflow,
+                                                   motion.step, motion.fault, outputs)
+                    if touching:
+                        own_f = own_f + f
+                        own_t = own_t + t
+                        own_e = own_e + e
+                        count += 1
+                    update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                elif owns(i, key, particle_flags):
+                    jm = moving_partner(key, particle_flags)
+                    touching, f, ti, tj, e = pair_entry(
+                        particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
+                        particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega, contact_shear,
+                        contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap,
+                        motion.overflow, motion.step, motion.fault, outputs)
+                    if touching:
+                        own_f = own_f + f
+                        own_t = own_t + ti
+                        own_e = own_e + e
+                        count += 1
+                        if jm >= 0:  # -F, the torque on j, half the energy, one contact: one cache line
+                            nf = -f
+                            part = Share(nf[0], nf[1], nf[2], tj[0], tj[1], tj[2], e, ft(1.0))
+                            if wp.static(threaded):
+                                if deferred.defer[jm] != wp.int8(0):
+                                    deferred.share[deferred.slot[i, k]] = part
+                                else:
+                                    share[jm] = share[jm] + part
+                            else:
+                                share[jm] = share[jm] + part
+                    update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+            return own_f, own_t, own_e, count
+
+        return row_pass
+
+    row_pass = make_row_pass(False)
+    row_pass_threaded = make_row_pass(True)
+
+    @wp.func
+    def take_step(i: int, got: Share, own_f: vec3, own_t: vec3, own_e: ft, count: int, outputs: int,
+                  particle_f_out: wp.array(dtype=vec3), particle_t_out: wp.array(dtype=vec3),
+                  contact_count_out: wp.array(dtype=wp.int32), particle_e_out: wp.array(dtype=ft), motion: Motion,
+                  domain_lo: vec3, domain_hi: vec3, particle_flags: wp.array(dtype=wp.int32),
+                  contact_id: wp.array2d(dtype=wp.int32), removed_out: wp.array(dtype=wp.int32)):
+        """Particle i's step from its mirror shares ``got`` and its own sums: F_i = (mirror shares in
+        owner order) + (owned entries in row order), likewise T_i (the sum order of ``assemble_advance``);
+        the outputs, the integration, the periodic wrap or the removal."""
+        f_sum = vec3(got[0], got[1], got[2]) + own_f
+        t_sum = vec3(ft(0.0), ft(0.0), ft(0.0))
+        if wp.static(law.rotation):
+            t_sum = vec3(got[3], got[4], got[5]) + own_t
+        if outputs != 0:
+            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum,
+                        int(got[7]) + count, got[6] + own_e)
+        advance(i, f_sum, t_sum, motion)
+        keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
+                       removed_out)
+
+    @wp.func
+    def still(particle_flags: wp.array(dtype=wp.int32), i: int, outputs: int,
+              particle_f_out: wp.array(dtype=vec3), particle_t_out: wp.array(dtype=vec3),
+              contact_count_out: wp.array(dtype=wp.int32), particle_e_out: wp.array(dtype=ft)):
+        """True for a particle that takes no step (inactive or fixed); its outputs are zero."""
+        flags = particle_flags[i]
+        out = (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0
+        if out and outputs != 0:
+            zero = vec3(ft(0.0), ft(0.0), ft(0.0))
+            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0, ft(0.0))
+        return out
+
     @wp.kernel(enable_backward=False, module="unique")
     def pair_step(
         # Model:
@@ -599,76 +726,143 @@ def make_force_kernel(law: ContactLaw):
         no later particle reads its state (the pairs it is in with them are its own, already evaluated).
         Sum order, bitwise that of the two-pass ``assemble_advance``: F_i = (mirror shares in row order) +
         (owned entries in row order).  Correct only when particles run in index order, one at a time:
-        never launched on a parallel device or split over threads.  Touch flags: only the owned
-        entries' (the mirror entries' are the two-pass step's, rewritten by its every pass 1).  The last
-        particle also ends the step (``neighbours.finish_step``: the rebuild flags, the step counter)."""
+        never launched on a parallel device or split over threads (``pair_threads`` is the threaded
+        form).  Touch flags: only the owned entries' (the mirror entries' are the two-pass step's,
+        rewritten by its every pass 1).  The last particle also ends the step
+        (``neighbours.finish_step``: the rebuild flags, the step counter)."""
         i = wp.tid()
-        last = particle_flags.shape[0] - 1
-        zero = vec3(ft(0.0), ft(0.0), ft(0.0))
-        flags = particle_flags[i]
-        if (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0:
-            if outputs != 0:
-                set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0,
-                            ft(0.0))
-            if i == last:
-                finish_step(motion.rebuild, motion.step)
-            return
-        xi, vi, wi, ri, mi, inertia_i = particle_state(i, motion.particle_x, motion.particle_v, motion.particle_omega,
-                                                       particle_radius, particle_material, particle_rolling_inertia)
-        dt = motion.dt
-        box_len = motion.box_len
-        own_f = zero
-        own_t = zero
-        own_e = ft(0.0)
-        count = int(0)
-        for k in range(contact_id.shape[1]):
-            key = contact_id[i, k]
-            if key == SLOT_FREE:
-                break
-            if key < 0:
-                touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
-                                               contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
-                                               inertia_i, dt, max_overlap, motion.overflow, motion.step, motion.fault,
-                                               outputs)
-                if touching:
-                    own_f = own_f + f
-                    own_t = own_t + t
-                    own_e = own_e + e
-                    count += 1
-                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
-            elif owns(i, key, particle_flags):
-                jm = moving_partner(key, particle_flags)
-                touching, f, ti, tj, e = pair_entry(
-                    particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
-                    particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega, contact_shear,
-                    contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap,
-                    motion.overflow, motion.step, motion.fault, outputs)
-                if touching:
-                    own_f = own_f + f
-                    own_t = own_t + ti
-                    own_e = own_e + e
-                    count += 1
-                    if jm >= 0:  # -F, the torque on j, half the energy, one contact: one cache line
-                        nf = -f
-                        share[jm] = share[jm] + Share(nf[0], nf[1], nf[2], tj[0], tj[1], tj[2], e, ft(1.0))
-                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
-        got = share[i]
-        share[i] = Share()
-        f_sum = vec3(got[0], got[1], got[2]) + own_f
-        t_sum = zero
-        if wp.static(law.rotation):
-            t_sum = vec3(got[3], got[4], got[5]) + own_t
-        if outputs != 0:
-            set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum,
-                        int(got[7]) + count, got[6] + own_e)
-        advance(i, f_sum, t_sum, motion)
-        keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
-                       removed_out)
-        if i == last:  # the last particle of the step (they run in order): the step's end, no extra launch
+        if not still(particle_flags, i, outputs, particle_f_out, particle_t_out, contact_count_out, particle_e_out):
+            own_f, own_t, own_e, count = row_pass(
+                particle_radius, particle_rolling_inertia, particle_material, wall_point, wall_normal, wall_material,
+                material_count, pair_params, particle_flags, contact_id, contact_touch, contact_shear, contact_roll,
+                share, Deferred(), max_overlap, motion, outputs, i)
+            got = share[i]
+            share[i] = Share()
+            take_step(i, got, own_f, own_t, own_e, count, outputs, particle_f_out, particle_t_out, contact_count_out,
+                      particle_e_out, motion, domain_lo, domain_hi, particle_flags, contact_id, removed_out)
+        if i == particle_flags.shape[0] - 1:  # the last particle of the step (they run in order): its end
             finish_step(motion.rebuild, motion.step)
 
+    @wp.kernel(enable_backward=False, module="unique")
+    def pair_threads(
+        particle_radius: wp.array(dtype=ft),
+        particle_rolling_inertia: wp.array(dtype=ft),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_point: wp.array(dtype=vec3),
+        wall_normal: wp.array(dtype=vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        material_count: int,
+        pair_params: wp.array(dtype=PairParams),
+        particle_flags: wp.array(dtype=wp.int32),
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        contact_shear: wp.array2d(dtype=vec3),
+        contact_roll: wp.array2d(dtype=vec3),
+        share: wp.array(dtype=Share),
+        particle_f_out: wp.array(dtype=vec3),
+        particle_t_out: wp.array(dtype=vec3),
+        contact_count_out: wp.array(dtype=wp.int32),
+        particle_e_out: wp.array(dtype=ft),
+        max_overlap: ft,
+        motion: Motion,
+        domain_lo: vec3,
+        domain_hi: vec3,
+        removed_out: wp.array(dtype=wp.int32),  # this thread's count
+        outputs: int,  # on the last of the ``steps``
+        # The threads (``pair_step``'s arguments above):
+        deferred: Deferred,
+        sync: wp.array(dtype=wp.int64),
+        thread: int,
+        threads: int,
+        members: wp.array(dtype=wp.int32),  # every thread's particles, each thread's in index order
+        first: int,  # this thread's: members[first .. end - 1]
+        end: int,
+        steps: int,
+        done_out: wp.array(dtype=wp.int32),
+    ):
+        """``pair_step`` on thread ``thread`` of ``threads``, each on its own particles (``members[first ..
+        end - 1]``, in index order: a slab of the domain; launched once per thread, dim 1: the steps loop
+        here, ``sync.spin_barrier`` between their phases), for up to ``steps`` steps: it stops before a
+        step that needs a list rebuild (the host rebuilds) and writes the steps done to ``done_out``
+        (thread 0).  Per step:
+
+        1. each thread runs ``pair_step``'s particle loop over its particles, except that a *deferred*
+           particle (``Deferred.defer``: a row of another thread's particle lists it,
+           ``neighbours.mark_deferred``) receives its mirror shares in per-contact slots and does not
+           step yet: it keeps its own sums in ``share``.  Every other particle steps as in
+           ``pair_step``: its shares all came from its own thread, in owner order, and no other thread
+           reads its state (only the owner of a pair reads the partner, and another thread's owner
+           makes the partner deferred).
+        2. after the barrier, each thread steps its deferred particles: mirror shares summed from the
+           slots in owner order (``Deferred.head`` / ``link``), then its own sums, as ``pair_step``
+           adds them.
+        3. after a second barrier thread 0 ends the step (``neighbours.finish_step``); a third lets every
+           thread read the rebuild flag.
+
+        Every contact is evaluated by the same owner from the same (not yet stepped) partner state and
+        every sum is taken in the same order as in ``pair_step``, so the result is bitwise the one-thread
+        result for any number of threads (``tests/test_threads.py``)."""
+        rnd = int(0)
+        done = int(0)
+        for s in range(steps):
+            if s > 0 and motion.rebuild[0] != 0:
+                break  # this step begins with a list rebuild: the host's
+            out = int(0)
+            if outputs != 0 and s == steps - 1:
+                out = 1
+            for q in range(first, end):
+                i = members[q]
+                if not still(particle_flags, i, out, particle_f_out, particle_t_out, contact_count_out,
+                             particle_e_out):
+                    own_f, own_t, own_e, count = row_pass_threaded(
+                        particle_radius, particle_rolling_inertia, particle_material, wall_point, wall_normal,
+                        wall_material, material_count, pair_params, particle_flags, contact_id, contact_touch,
+                        contact_shear, contact_roll, share, deferred, max_overlap, motion, out, i)
+                    if deferred.defer[i] != wp.int8(0):  # its own sums wait in share until the barrier
+                        share[i] = Share(own_f[0], own_f[1], own_f[2], own_t[0], own_t[1], own_t[2], own_e,
+                                         ft(count))
+                    else:
+                        got = share[i]
+                        share[i] = Share()
+                        take_step(i, got, own_f, own_t, own_e, count, out, particle_f_out, particle_t_out,
+                                  contact_count_out, particle_e_out, motion, domain_lo, domain_hi, particle_flags,
+                                  contact_id, removed_out)
+            if spin_barrier(sync, threads, rnd) != 0:
+                return
+            rnd += 1
+            for q in range(first, end):
+                i = members[q]
+                if deferred.defer[i] != wp.int8(0):
+                    flags = particle_flags[i]
+                    if (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0:
+                        got = Share()
+                        c = deferred.head[i]
+                        while c >= 0:
+                            part = deferred.share[c]
+                            if part[7] != ft(0.0):  # a contact this step
+                                got = got + part
+                                deferred.share[c] = Share()
+                            c = deferred.link[c]
+                        own = share[i]
+                        share[i] = Share()
+                        take_step(i, got, vec3(own[0], own[1], own[2]), vec3(own[3], own[4], own[5]), own[6],
+                                  int(own[7]), out, particle_f_out, particle_t_out, contact_count_out,
+                                  particle_e_out, motion, domain_lo, domain_hi, particle_flags, contact_id,
+                                  removed_out)
+            if spin_barrier(sync, threads, rnd) != 0:
+                return
+            rnd += 1
+            if thread == 0:
+                finish_step(motion.rebuild, motion.step)
+            if spin_barrier(sync, threads, rnd) != 0:
+                return
+            rnd += 1
+            done += 1
+        if thread == 0:
+            done_out[0] = done
+
     if law.pairs:
-        return pair_forces, assemble_advance, pair_step
+        return pair_forces, assemble_advance, pair_step, pair_threads
     return (wall_step,)
 
 
@@ -703,7 +897,7 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
                     state.particle_flags, state.contact_id, state.contact_shear, state.contact_roll, state.particle_f,
                     state.particle_t, state.contact_count, state.particle_e, ft(model.max_overlap), adv, int(first)],
             device=dev, record_cmd=record)]
-    pair_forces, assemble_advance, pair_step = make_force_kernel(law)
+    pair_forces, assemble_advance, pair_step, _ = make_force_kernel(law)
     if fused:
         if first != 0 or dim != model.particle_count or not wp.get_device(dev).is_cpu:
             raise ValueError("the fused pair step runs all particles in order on a CPU device")

@@ -397,6 +397,57 @@ def make_grid_kernels(law: ContactLaw):
     return remove_outside, bin_particles, build_rows, link_rows
 
 
+@wp.kernel(enable_backward=False)
+def mark_deferred(
+    particle_flags: wp.array(dtype=wp.int32),
+    contact_id: wp.array2d(dtype=wp.int32),
+    part: wp.array(dtype=wp.int32),
+    defer: wp.array(dtype=wp.int8),
+    slot: wp.array2d(dtype=wp.int32),
+    head: wp.array(dtype=wp.int32),
+    tail: wp.array(dtype=wp.int32),
+    link: wp.array(dtype=wp.int32),
+    slots_out: wp.array(dtype=wp.int32),
+):
+    """The deferred shares of the threaded one-kernel step (``forces.pair_threads``), after the owner
+    rows are rebuilt; dim 1 (one sequential pass, in index order).  ``part[i]``: the thread of
+    particle i.  A moving particle j is deferred when the owner row of another thread's particle lists
+    it (``defer[j] = 1``).  Then every owned entry (i, k) whose moving partner j is deferred gets the
+    next share slot, ``slot[i, k] = c``, appended to j's list (``head[j]``, ``link``) in owner order,
+    the order in which one thread adds j's shares.  ``slots_out[0]``: slots needed; none is written
+    beyond ``link``'s length (the host grows the slots and marks again)."""
+    n = particle_flags.shape[0]
+    for i in range(n):
+        defer[i] = wp.int8(0)
+        head[i] = -1
+    for i in range(n):
+        for k in range(contact_id.shape[1]):
+            j = contact_id[i, k]
+            if j == SLOT_FREE:
+                break
+            if j > i and part[j] != part[i]:  # owned (j > i); a fixed partner takes no share
+                if (particle_flags[j] & FLAG_FIXED) == 0 and (particle_flags[j] & FLAG_ACTIVE) != 0:
+                    defer[j] = wp.int8(1)
+    c = int(0)
+    cap = link.shape[0]
+    for i in range(n):
+        for k in range(contact_id.shape[1]):
+            j = contact_id[i, k]
+            if j == SLOT_FREE:
+                break
+            if j > i and defer[j] != wp.int8(0):
+                if c < cap:
+                    slot[i, k] = c
+                    link[c] = -1
+                    if head[j] < 0:
+                        head[j] = c
+                    else:
+                        link[tail[j]] = c
+                    tail[j] = c
+                c += 1
+    slots_out[0] = c
+
+
 def launch_remove_outside(law: ContactLaw, model, state, record: bool = False):
     """Wrap/remove every moving particle (``keep_in_domain``): once at the start of a run."""
     g = model.grid

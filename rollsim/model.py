@@ -88,6 +88,8 @@ class Model:
                   self.particle_material] + [
             getattr(state, f.name) for f in dataclasses.fields(State)]
         total = sum(a.capacity for a in arrays if isinstance(a, wp.array) and a.shape and a.shape[0] == self.particle_count)
+        # the threaded step's deferred share slots (N / 4 or more, not N long)
+        total += sum(a.capacity for a in (state.defer_link, state.defer_share) if a is not None and a.shape[0] != self.particle_count)
         return total / self.particle_count
 
 
@@ -144,19 +146,38 @@ class State:
     # per-particle mirror shares of the one-kernel step (particle pairs, one CPU thread; zero between
     # steps): (F, T, energy, contacts) as one vector of 8 (``forces.share_vector``)
     share: wp.array | None = None
+    # the threaded one-kernel step's deferred shares (``forces.make_deferred_struct``; set at each rebuild by
+    # ``neighbours.mark_deferred``): threads only
+    defer: wp.array | None = None
+    defer_slot: wp.array | None = None
+    defer_head: wp.array | None = None
+    defer_tail: wp.array | None = None
+    defer_link: wp.array | None = None
+    defer_share: wp.array | None = None
 
     # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
     # per-entry results and shares): not checkpointed, not kept as the last good state
     TRANSIENT = ("cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
-                 "entry_f", "entry_t", "entry_e", "share")
+                 "entry_f", "entry_t", "entry_e", "share", "defer", "defer_slot", "defer_head", "defer_tail",
+                 "defer_link", "defer_share")
     ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
-                  "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e")
+                  "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e", "defer_slot")
 
-    def allocate_step_arrays(self, law, fused: bool):
+    def allocate_step_arrays(self, law, fused: bool, threads: int = 1):
         """The arrays the force step of ``law`` needs (particle pairs only): ``fused`` (the one-kernel
-        step) a per-particle share vector, else three per-entry arrays (N, K); each once."""
+        step) a per-particle share vector, else three per-entry arrays (N, K); each once.  With
+        ``threads`` > 1 also the deferred shares (their slots start at N / 4 and grow at a rebuild
+        that needs more: ``grow_defer_slots``)."""
         if not law.pairs:
             return
+        if fused and threads > 1 and self.defer is None:
+            n, k = self.contact_id.shape
+            dev = self.contact_id.device
+            self.defer = wp.zeros(n, dtype=wp.int8, device=dev)
+            self.defer_slot = wp.zeros((n, k), dtype=wp.int32, device=dev)
+            self.defer_head = wp.zeros(n, dtype=wp.int32, device=dev)
+            self.defer_tail = wp.zeros(n, dtype=wp.int32, device=dev)
+            self.grow_defer_slots(law, max(64, n // 4))
         n, k = self.contact_id.shape
         dev = self.contact_id.device
         vec3 = self.particle_x.dtype
@@ -169,6 +190,14 @@ class State:
             self.entry_f = wp.zeros((n, k), dtype=vec3, device=dev)
             self.entry_t = wp.zeros((n, k), dtype=vec3, device=dev) if law.rotation else None
             self.entry_e = wp.zeros((n, k), dtype=ft, device=dev)
+
+    def grow_defer_slots(self, law, slots: int):
+        """Room for ``slots`` deferred shares (threaded one-kernel step; reallocated zero, host side)."""
+        from .kernels.forces import share_vector
+
+        dev = self.contact_id.device
+        self.defer_link = wp.zeros(slots, dtype=wp.int32, device=dev)
+        self.defer_share = wp.zeros(slots, dtype=share_vector(law), device=dev)
 
     def owned_entries(self) -> np.ndarray:
         """(N, K) bool: the live entries (before their row's first -1; what follows is stale) that their

@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import threading
 import time
 
 import numpy as np
@@ -40,8 +39,8 @@ import warp as wp
 from .errors import ConfigError, SimulationError
 from .kernels.forces import FAULT_OVERLAP, MAX_OVERLAP, launch_step
 from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS
-from .kernels.neighbours import (end_step, launch_build_rows, launch_link_rows, launch_rebuild,
-                                 launch_remove_outside, request_rebuild)
+from .kernels.neighbours import (REBUILD_NOW, end_step, launch_build_rows, launch_rebuild, launch_remove_outside,
+                                 mark_deferred, request_rebuild)
 from .kernels.monitor import advance_step
 from .model import State, estimate_bytes
 from .timestep import StabilityLimit, stability_limit
@@ -65,19 +64,23 @@ class Solver:
     keep_last_good       keep a device copy of the state at each chunk's start (reported on a blow-up)
     guards       False switches the blow-up guards off (speed, overlap, energy: for tests of the search
                  on deliberately overlapping clouds)
-    threads      CPU threads (default $ROLLSIM_THREADS or 1): with T > 1 the particles are split into T
-                 ranges of equal moving-particle count and T Python threads launch the force and
-                 integration kernels on their own range (``wp.launch`` releases the GIL, so the ranges run
-                 in parallel); barriers separate pass 1 from pass 2 and one step from the next (the
-                 bookkeeping and, on a flagged step, the cell binning run as the barrier's action, on one
-                 thread).  Every entry has one writer, so the result is bitwise the one thread's
-                 (``tests/test_threads.py``).  CPU device only.
+    threads      CPU threads (default $ROLLSIM_THREADS or 1) of the one-kernel pair step: with T > 1
+                 the particles are split into T index ranges of equal work (moving particles weighted
+                 by their row lengths, set at each list rebuild) and T Python threads each launch
+                 ``forces.pair_threads`` on their range, once per chunk (``wp.launch`` releases the
+                 GIL); the kernels loop over the steps themselves, with spin barriers between the
+                 phases of a step (about 1 us each), and return for a list rebuild (cells on one
+                 thread, rows per range, ``neighbours.mark_deferred``).  The result is bitwise the one
+                 thread's (``tests/test_threads.py``).  CPU device, particle pairs only (without pairs,
+                 or with ``two_pass``, one thread).
+    two_pass     run the two-pass step (CUDA's: full rows, per-entry results) on the CPU as well; the
+                 same bits as the one-kernel step (a check of the CUDA path where there is no GPU)
     """
 
     def __init__(self, model, state, *, dt: float | None = None, dt_fraction: float = DEFAULT_DT_FRACTION,
                  gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
                  max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True,
-                 guards: bool = True, threads: int | None = None):
+                 guards: bool = True, threads: int | None = None, two_pass: bool = False):
         self.model = model
         self.state = state
         self.law = model.law
@@ -115,18 +118,19 @@ class Solver:
                 raise ConfigError("ROLLSIM_THREADS", os.environ.get("ROLLSIM_THREADS"), "an integer >= 1") from None
         if not (isinstance(threads, int) and threads >= 1):
             raise ConfigError("threads", threads, "an integer >= 1")
-        if threads > 1 and not str(model.device).startswith("cpu"):
-            threads = 1  # a CUDA device runs every particle in parallel already
+        # one CPU thread runs the pair step as one kernel in index order (``forces.pair_step``), CPU threads
+        # ``forces.pair_threads`` (the same bits); CUDA (or ``two_pass``) the two passes (the same bits)
+        self.fused = self.law.pairs and wp.get_device(model.device).is_cpu and not two_pass
+        if not self.fused:
+            threads = 1  # CUDA runs every particle in parallel already; walls only: one kernel
         self.threads = min(threads, max(1, model.particle_count))
-        # one CPU thread runs the pair step as one kernel in index order (``forces.pair_step``); threads
-        # and CUDA run the two passes (the same bits)
-        self.fused = self.law.pairs and self.threads == 1 and wp.get_device(model.device).is_cpu
-        state.allocate_step_arrays(self.law, self.fused)
+        state.allocate_step_arrays(self.law, self.fused, self.threads)
         self._fit_rows()
         # the rebuild launches behind a conditional (``wp.capture_if``) on the CPU, where reading the
         # flag costs no transfer; on CUDA they are launched every step and return at once unless flagged
         self._gate_rebuild = self.law.pairs and wp.get_device(model.device).is_cpu
         self._pool = None
+        self._spans = None  # the threads' particles (members[first .. end - 1]), set at each list rebuild
         self._preload()
 
     def _fit_rows(self):
@@ -165,12 +169,12 @@ class Solver:
 
         forces = make_force_kernel(self.law)
         if self.law.pairs:
-            forces = forces[2:] if self.fused else forces[:2]
+            forces = (forces[2:] if self.threads > 1 else forces[2:3]) if self.fused else forces[:2]
         kernels = [*forces, advance_step]
         if self.energy_guard:
             kernels.append(make_energy_kernel(self.law))
         if self.law.pairs:  # the neighbour search only where particles can meet
-            kernels += [clear_cells, end_step, request_rebuild, *make_grid_kernels(self.law)]
+            kernels += [clear_cells, end_step, request_rebuild, mark_deferred, *make_grid_kernels(self.law)]
         for k in kernels:
             wp.load_module(k.module, device=self.model.device)
 
@@ -296,92 +300,152 @@ class Solver:
             bar.close()
         return dtw
 
-    def _ranges(self) -> list[tuple[int, int]]:
-        """(first, count) per thread: contiguous index ranges with equal numbers of moving particles."""
-        flags = self.state.particle_flags.numpy()
-        moving = ((flags & 1) != 0) & ((flags & 2) == 0)
-        n = len(flags)
-        cum = np.cumsum(moving)
-        total = int(cum[-1]) if n else 0
-        cuts = [0]
-        for t in range(1, self.threads):
-            cuts.append(int(np.searchsorted(cum, total * t / self.threads, side="left")) if total else n * t // self.threads)
-        cuts.append(n)
-        cuts = np.maximum.accumulate(np.clip(cuts, 0, n))
-        return [(int(a), int(b - a)) for a, b in zip(cuts[:-1], cuts[1:])]
+    PARTITION_BLOCK = 16  # particles of consecutive index that go to one thread (no cache line written by two)
 
-    def _run_threaded(self, steps: int):
-        """``steps`` steps with the force and integration launches split over ``self.threads`` threads."""
+    def _partition(self) -> np.ndarray:
+        """The thread of each particle: blocks of ``PARTITION_BLOCK`` consecutive indices (so that two
+        threads rarely write one cache line), in T slabs of equal work along one axis (a moving particle
+        weighs 1 + the entries of its row: the contacts it will evaluate; the rows before the rebuild).
+        Of the three axes, the one whose slabs cut the fewest pairs of those rows: only pairs across a
+        slab face make deferred particles (``forces.pair_threads``)."""
+        st, T, B = self.state, self.threads, self.PARTITION_BLOCK
+        flags = st.particle_flags.numpy()
+        x = st.particle_x.numpy().astype(float)
+        ids = st.contact_id.numpy()
+        n = len(flags)
+        nb = -(-n // B)
+        pad = nb * B - n
+        moving = ((flags & 1) != 0) & ((flags & 2) == 0)
+        w = moving * (1.0 + (ids != -1).sum(axis=1))
+        wb = np.pad(w, (0, pad)).reshape(nb, B)
+        block_w = wb.sum(axis=1)
+        owner = np.repeat(np.arange(n), ids.shape[1]).reshape(ids.shape)
+        pair = ids > owner  # owned entries with a particle partner
+        best = None
+        for axis in range(3):
+            xb = np.pad(x[:, axis], (0, pad)).reshape(nb, B)
+            coord = (xb * wb).sum(axis=1) / np.maximum(block_w, 1e-300)
+            order = np.argsort(coord, kind="stable")
+            cum = np.cumsum(block_w[order])
+            total = float(cum[-1]) if nb else 0.0
+            cuts = [0] + [int(np.searchsorted(cum, total * t / T, side="left")) if total else nb * t // T
+                          for t in range(1, T)] + [nb]
+            part_b = np.empty(nb, dtype=np.int32)
+            for t in range(T):
+                part_b[order[cuts[t]:cuts[t + 1]]] = t
+            part = np.repeat(part_b, B)[:n]
+            cross = int(np.count_nonzero(part[ids[pair]] != part[owner[pair]]))
+            if best is None or cross < best[0]:
+                best = (cross, part)
+        return best[1]
+
+    def _thread_pool(self):
         from concurrent.futures import ThreadPoolExecutor
 
-        law, model, state, T = self.law, self.model, self.state, self.threads
         if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=T - 1, thread_name_prefix="rollsim")
-        ranges = self._ranges()
-        pairs = law.pairs
-        cells = launch_rebuild(law, model, state, record=True, rows=False) if pairs else []
-        build = [launch_build_rows(law, model, state, first=a, count=c, record=True) if c and pairs else None
-                 for a, c in ranges]
-        link = [launch_link_rows(law, model, state, first=a, count=c, record=True) if c and pairs else None
-                for a, c in ranges]
-        forces = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True, outputs=False)
-                  if c else None for a, c in ranges]
-        last = [launch_step(law, model, state, self.gravity, self.dt, first=a, count=c, record=True) if c else None
-                for a, c in ranges]  # the chunk's last step: with the outputs
-        # On the CPU device a kernel has finished when its launch returns and an array's numpy() is a
-        # view: the host reads the rebuild flag with no copy, and only a flagged step launches the
-        # rebuild phase (its barrier included).
-        flags = state.rebuild.numpy() if pairs else None
-        shared = {"rebuild": False, "left": steps}
+            self._pool = ThreadPoolExecutor(max_workers=max(1, self.threads - 1), thread_name_prefix="rollsim")
+            dev = self.model.device
+            self._sync = wp.zeros(2, dtype=wp.int64, device=dev)  # barrier counter, abort
+            self._removed_t = wp.zeros(self.threads, dtype=wp.int32, device=dev)
+            self._done = wp.zeros(1, dtype=wp.int32, device=dev)
+            self._slots = wp.zeros(1, dtype=wp.int32, device=dev)
+            self._part = wp.zeros(self.model.particle_count, dtype=wp.int32, device=dev)
+            self._members = wp.zeros(self.model.particle_count, dtype=wp.int32, device=dev)
+        return self._pool
 
-        def rebuild_phase():  # on one thread, between two barriers
-            shared["rebuild"] = bool(pairs and flags[0])
-            if shared["rebuild"]:
-                for c in cells:
-                    c.launch()
+    def _on_threads(self, fn):
+        """fn(t) on thread t of T (0 on this one), together; the first error is raised after all returned.
+        A thread that fails sets the abort flag, which releases the others from their barriers."""
+        sync = self._sync.numpy()
 
-        def end_of_step():  # the barrier's action: once every thread has finished the step, before any goes on
-            self._bookkeeping()
-            shared["left"] -= 1
-            if shared["left"] > 0:
-                rebuild_phase()
-
-        mid = threading.Barrier(T)
-        end = threading.Barrier(T, action=end_of_step)
-        rebuild_phase()
-
-        def work(t):
-            b, k = build[t], link[t]
+        def guarded(t):
             try:
-                for s in range(steps):
-                    f = last[t] if s == steps - 1 else forces[t]
-                    if shared["rebuild"]:  # its own rows, then (after every row is built) their links
-                        if b is not None:
-                            b.launch()
-                        mid.wait()
-                        if k is not None:
-                            k.launch()
-                    if f is not None:  # pass 1 (its own contacts: its entries and the partners' mirrors); without
-                        f[0].launch()  # particle pairs the whole step of its particles
-                    if pairs:
-                        mid.wait()
-                        if f is not None:  # pass 2 + integration (reads entries other threads wrote: after the barrier)
-                            f[1].launch()
-                    end.wait()
+                fn(t)
             except BaseException:
-                mid.abort()
-                end.abort()
+                sync[1] = 1
                 raise
 
-        futures = [self._pool.submit(work, t) for t in range(1, T)]
+        futures = [self._pool.submit(guarded, t) for t in range(1, self.threads)]
+        err = None
         try:
-            work(0)
-        finally:
-            for fut in futures:
-                try:
-                    fut.result()
-                except threading.BrokenBarrierError:
-                    pass  # thread 0 failed first: its exception is the one raised
+            guarded(0)
+        except BaseException as exc:
+            err = exc
+        for fut in futures:
+            try:
+                fut.result()
+            except BaseException as exc:
+                err = err or exc
+        if err is not None:
+            raise err
+
+    def _rebuild_threaded(self):
+        """A flagged step's list rebuild for the threaded step: the cells (this thread), each range's owner
+        rows (its thread), then the deferred shares of the new ranges (``mark_deferred``)."""
+        law, model, st = self.law, self.model, self.state
+        launch_rebuild(law, model, st, rows=False)
+        n, T = model.particle_count, self.threads
+        rows = [(n * t // T, n * (t + 1) // T) for t in range(T)]  # the rows in T equal index ranges
+        self._on_threads(lambda t: rows[t][1] > rows[t][0] and launch_build_rows(
+            law, model, st, first=rows[t][0], count=rows[t][1] - rows[t][0], owned_only=True))
+        part = self._partition()
+        members = np.argsort(part, kind="stable").astype(np.int32)  # each thread's particles, in index order
+        ends = np.cumsum(np.bincount(part, minlength=T))
+        self._spans = [(int(e - c), int(e)) for e, c in zip(ends, np.bincount(part, minlength=T))]
+        self._part.assign(part)
+        self._members.assign(members)
+        while True:
+            wp.launch(mark_deferred, dim=1, inputs=[st.particle_flags, st.contact_id, self._part, st.defer,
+                                                    st.defer_slot, st.defer_head, st.defer_tail, st.defer_link,
+                                                    self._slots], device=model.device)
+            need = int(self._slots.numpy()[0])
+            if need <= st.defer_link.shape[0]:
+                break
+            st.grow_defer_slots(law, int(1.5 * need) + 64)
+
+    def _run_threaded(self, steps: int):
+        """``steps`` steps of ``forces.pair_threads`` on ``self.threads`` threads (see the class doc)."""
+        from .kernels.forces import make_deferred_struct, make_force_kernel
+        from .kernels.integrate import motion
+
+        law, model, st, T = self.law, self.model, self.state, self.threads
+        self._thread_pool()
+        pair_threads = make_force_kernel(law)[3]
+        flags = st.rebuild.numpy()  # a view: the CPU device
+        sync, done, removed = self._sync.numpy(), self._done.numpy(), self._removed_t.numpy()
+        adv = motion(law, model, st, self.gravity, self.dt)
+        g = model.grid
+        ft = law.float_type
+        left = steps
+        while left > 0:
+            if flags[REBUILD_NOW] or self._spans is None:
+                flags[REBUILD_NOW] = 1
+                self._rebuild_threaded()
+            deferred = make_deferred_struct(law)()
+            deferred.defer, deferred.slot, deferred.head = st.defer, st.defer_slot, st.defer_head
+            deferred.link, deferred.share = st.defer_link, st.defer_share
+            n = 1 if self.monitors else left  # a monitor records every step
+            sync[:] = 0
+            removed[:] = 0
+            done[0] = 0
+            common = [model.particle_radius, model.particle_rolling_inertia, model.particle_material,
+                      model.wall_point, model.wall_normal, model.wall_material, model.material_count,
+                      model.pair_params, st.particle_flags, st.contact_id, st.contact_touch, st.contact_shear,
+                      st.contact_roll, st.share, st.particle_f, st.particle_t, st.contact_count, st.particle_e,
+                      ft(model.max_overlap), adv, g.lo, g.hi]
+
+            def launch(t, n=n, common=common, deferred=deferred):
+                a, b = self._spans[t]
+                wp.launch(pair_threads, dim=1, device=model.device,
+                          inputs=[*common, self._removed_t[t:t + 1], int(n == left), deferred, self._sync, t, T,
+                                  self._members, a, b, n, self._done])
+
+            self._on_threads(launch)
+            if removed.any():
+                st.removed.numpy()[0] += int(removed.sum())
+            left -= int(done[0])
+            if self.monitors:
+                self._bookkeeping()
 
     def check_initial_state(self, max_overlap: float = MAX_INITIAL_OVERLAP):
         """Refuse initial speeds too high for dt and heavy initial overlaps (ConfigError).

@@ -219,11 +219,12 @@ def _two_particle_model(law_rolling="epsd", slots=None):
     return b.finalize()
 
 
-@pytest.mark.parametrize("threads", [1, 2])  # the one-kernel step, the two passes
-def test_newton_third_law_on_a_pair_is_exact(threads):
+@pytest.mark.parametrize("mode", ["one-kernel", "two-threads", "two-pass"])
+def test_newton_third_law_on_a_pair_is_exact(mode):
     model, state = _two_particle_model()
-    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5, threads=threads)
-    assert solver.fused == (threads == 1)
+    solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5,
+                       threads=2 if mode == "two-threads" else 1, two_pass=mode == "two-pass")
+    assert solver.fused == (mode != "two-pass") and solver.threads == (2 if mode == "two-threads" else 1)
     model.wall_count = 0  # pair contact only, so forces and torques must balance exactly
     solver.run(steps=1)
     f = state.particle_f.numpy()
@@ -243,7 +244,7 @@ def test_newton_third_law_on_a_pair_is_exact(threads):
     r = state.contact_roll.numpy()
     k0 = list(ids[0]).index(1)
     assert np.linalg.norm(s[0, k0]) > 0 and np.linalg.norm(r[0, k0]) > 0
-    if threads == 1:
+    if mode != "two-pass":
         assert 0 not in list(ids[1])
         assert state.entry_f is None and not state.share.numpy().any()
     else:
@@ -253,7 +254,7 @@ def test_newton_third_law_on_a_pair_is_exact(threads):
         ef = state.entry_f.numpy()
         np.testing.assert_array_equal(ef[1, k1], -ef[0, k0])
     assert state.contact_touch.numpy()[0, k0] == 1
-    if threads > 1:  # the mirror entry's flag is the two-pass step's
+    if mode == "two-pass":  # the mirror entry's flag is the two-pass step's
         assert state.contact_touch.numpy()[1, k1] == 1
 
 

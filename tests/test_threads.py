@@ -1,5 +1,6 @@
-"""Several CPU threads give bitwise the one-thread result (each thread writes only its particles' rows): the
-two-pass step on threads against the one-kernel step of one thread (``forces.pair_step``)."""
+"""Several CPU threads give bitwise the one-thread result (``forces.pair_threads`` against ``forces.pair_step``:
+the same owner evaluates each contact from the same state, every sum in the same order), and so does the
+two-pass step (CUDA's, ``two_pass=True`` on the CPU)."""
 
 import numpy as np
 import pytest
@@ -28,15 +29,17 @@ def owned_entries(s):
     return out
 
 
-@pytest.mark.parametrize("threads", [2, 3])
-def test_threads_are_bitwise_one_thread_on_the_settled_pack(threads):
+@pytest.mark.parametrize("threads,two_pass", [(2, False), (3, False), (1, True)])
+def test_threads_are_bitwise_one_thread_on_the_settled_pack(threads, two_pass):
     x = tiled(settled_tile(), (2, 1))
     states = []
-    for t in (1, threads):
+    for t, tp in ((1, False), (threads, two_pass)):
         model, state = _build(x, (2, 1))
-        solver = Solver(model, state, dt=DT, threads=t)
-        assert solver.threads == t
+        solver = Solver(model, state, dt=DT, threads=t, two_pass=tp)
+        assert solver.threads == t and solver.fused == (not tp)
         solver.run(steps=300)
+        if t > 1:
+            assert state.defer.numpy().any()  # particles were deferred: the threaded path was exercised
         states.append(state.numpy())
     for f in FIELDS:
         np.testing.assert_array_equal(states[0][f], states[1][f], err_msg=f)

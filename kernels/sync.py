@@ -1,0 +1,42 @@
+"""A barrier between CPU threads inside running kernels (the threaded one-kernel step, ``forces.pair_threads``).
+
+Warp's CPU atomics are plain read-modify-writes (a CPU kernel runs on one thread), so the barrier is a
+native snippet with the compiler's ``__atomic`` builtins: each of ``count`` threads adds 1 to a shared
+counter ``sync[0]`` (acquire-release), then spins (``pause``) until it reaches ``count x (round + 1)``,
+``round`` being how many barriers this launch has passed.  The host zeroes ``sync`` before each
+launch of the threads.  ``sync[1]`` != 0 (set by the host when a thread failed) releases every
+waiter: the call returns 1 and the kernel returns at once.  About 1 us per barrier on two cores (a
+Python ``threading.Barrier`` costs about 100 us: ``bench/barrier_cost.py``).  Acquire-release on the
+counter orders every write before the barrier before every read after it, on any thread.
+
+Not for CUDA (threads of a CUDA kernel are not scheduled together): there it compiles to a no-op
+returning 0, and the solver never launches the threaded step on a CUDA device.
+"""
+
+import warp as wp
+
+SPIN_BARRIER = """
+#if defined(__CUDA_ARCH__)
+    return 0;
+#else
+    long long* counter = (long long*)(sync.data);
+    long long target = (long long)count * (long long)(round + 1);
+    __atomic_fetch_add(counter, 1LL, __ATOMIC_ACQ_REL);
+    while (__atomic_load_n(counter, __ATOMIC_ACQUIRE) < target) {
+        if (__atomic_load_n(counter + 1, __ATOMIC_ACQUIRE) != 0)
+            return 1;
+#if defined(__x86_64__) || defined(__i386__)
+        __builtin_ia32_pause();
+#elif defined(__aarch64__)
+        __asm__ __volatile__("yield");
+#endif
+    }
+    return 0;
+#endif
+"""
+
+
+@wp.func_native(SPIN_BARRIER)
+def spin_barrier(sync: wp.array(dtype=wp.int64), count: int, round: int) -> int:
+    """Wait until ``count`` threads have called the ``round``-th barrier of this launch; 1 if aborted."""
+    ...
