@@ -46,7 +46,7 @@ import functools
 import warp as wp
 
 from .contact_law import ROLL_EPSD, ROLL_PAPER, ContactLaw, make_contact_law
-from .sync import spin_barrier
+from .sync import cycles, spin_barrier
 
 FLAG_ACTIVE = 1
 FLAG_FIXED = 2
@@ -779,6 +779,7 @@ def make_force_kernel(law: ContactLaw):
         end: int,
         steps: int,
         done_out: wp.array(dtype=wp.int32),
+        busy_out: wp.array(dtype=wp.int64),  # this thread's ticks in phases 1 and 2 (barrier waits not counted)
     ):
         """``pair_step`` on thread ``thread`` of ``threads``, each on its own particles (``members[first ..
         end - 1]``, in index order: a slab of the domain; launched once per thread, dim 1: the steps loop
@@ -801,15 +802,18 @@ def make_force_kernel(law: ContactLaw):
 
         Every contact is evaluated by the same owner from the same (not yet stepped) partner state and
         every sum is taken in the same order as in ``pair_step``, so the result is bitwise the one-thread
-        result for any number of threads (``tests/test_threads.py``)."""
+        result for any number of threads and any partition (``tests/test_threads.py``): the host may
+        move work between the threads by their measured times (``busy_out``) without changing a bit."""
         rnd = int(0)
         done = int(0)
+        busy = wp.int64(0)
         for s in range(steps):
             if s > 0 and motion.rebuild[0] != 0:
                 break  # this step begins with a list rebuild: the host's
             out = int(0)
             if outputs != 0 and s == steps - 1:
                 out = 1
+            tick = cycles()
             for q in range(first, end):
                 i = members[q]
                 if not still(particle_flags, i, out, particle_f_out, particle_t_out, contact_count_out,
@@ -827,9 +831,11 @@ def make_force_kernel(law: ContactLaw):
                         take_step(i, got, own_f, own_t, own_e, count, out, particle_f_out, particle_t_out,
                                   contact_count_out, particle_e_out, motion, domain_lo, domain_hi, particle_flags,
                                   contact_id, removed_out)
+            busy += cycles() - tick
             if spin_barrier(sync, threads, rnd) != 0:
                 return
             rnd += 1
+            tick = cycles()
             for q in range(first, end):
                 i = members[q]
                 if deferred.defer[i] != wp.int8(0):
@@ -849,6 +855,7 @@ def make_force_kernel(law: ContactLaw):
                                   int(own[7]), out, particle_f_out, particle_t_out, contact_count_out,
                                   particle_e_out, motion, domain_lo, domain_hi, particle_flags, contact_id,
                                   removed_out)
+            busy += cycles() - tick
             if spin_barrier(sync, threads, rnd) != 0:
                 return
             rnd += 1
@@ -858,6 +865,7 @@ def make_force_kernel(law: ContactLaw):
                 return
             rnd += 1
             done += 1
+        busy_out[0] = busy
         if thread == 0:
             done_out[0] = done
 

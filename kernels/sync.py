@@ -9,6 +9,9 @@ waiter: the call returns 1 and the kernel returns at once.  About 1 us per barri
 Python ``threading.Barrier`` costs about 100 us: ``bench/barrier_cost.py``).  Acquire-release on the
 counter orders every write before the barrier before every read after it, on any thread.
 
+``cycles()``: the CPU's time-stamp counter (x86 ``rdtsc``, arm64 ``cntvct_el0``): the threads time their
+own work with it, so that the host can balance their shares (``Solver._partition``).
+
 Not for CUDA (threads of a CUDA kernel are not scheduled together): there it compiles to a no-op
 returning 0, and the solver never launches the threaded step on a CUDA device.
 """
@@ -39,4 +42,25 @@ SPIN_BARRIER = """
 @wp.func_native(SPIN_BARRIER)
 def spin_barrier(sync: wp.array(dtype=wp.int64), count: int, round: int) -> int:
     """Wait until ``count`` threads have called the ``round``-th barrier of this launch; 1 if aborted."""
+    ...
+
+
+CYCLES = """
+#if defined(__CUDA_ARCH__)
+    return 0;
+#elif defined(__x86_64__) || defined(__i386__)
+    return (long long)__builtin_ia32_rdtsc();
+#elif defined(__aarch64__)
+    long long v;
+    __asm__ __volatile__("mrs %0, cntvct_el0" : "=r"(v));
+    return v;
+#else
+    return 0;
+#endif
+"""
+
+
+@wp.func_native(CYCLES)
+def cycles() -> wp.int64:
+    """The time-stamp counter (ticks; 0 where there is none)."""
     ...

@@ -386,8 +386,14 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
         k = tiles(n)
         x = tiled(x1, k)
         serial = {}
+        from .solver import Solver
+
+        threaded = threads > 1 and n >= threads * Solver.MIN_PARTICLES_PER_THREAD
+        if threads > 1 and not threaded:
+            log(f"N={n:6d}: no {threads}-thread row (below {Solver.MIN_PARTICLES_PER_THREAD} particles per thread "
+                f"the solver runs fewer threads)")
         configs = [(True, 1, "float64"), (False, 1, "float64")] + (
-            [(True, threads, "float64")] if threads > 1 else []) + ([] if quick else [(True, 1, "float32")])
+            [(True, threads, "float64")] if threaded else []) + ([] if quick else [(True, 1, "float32")])
         for rolling, nt, prec in configs:
             lg_runs = []
             between = None

@@ -72,7 +72,8 @@ class Solver:
                  phases of a step (about 1 us each), and return for a list rebuild (cells on one
                  thread, rows per range, ``neighbours.mark_deferred``).  The result is bitwise the one
                  thread's (``tests/test_threads.py``).  CPU device, particle pairs only (without pairs,
-                 or with ``two_pass``, one thread).
+                 or with ``two_pass``, one thread); at most one thread per ``MIN_PARTICLES_PER_THREAD``
+                 particles (``self.threads`` is the number used).
     two_pass     run the two-pass step (CUDA's: full rows, per-entry results) on the CPU as well; the
                  same bits as the one-kernel step (a check of the CUDA path where there is no GPU)
     """
@@ -123,7 +124,7 @@ class Solver:
         self.fused = self.law.pairs and wp.get_device(model.device).is_cpu and not two_pass
         if not self.fused:
             threads = 1  # CUDA runs every particle in parallel already; walls only: one kernel
-        self.threads = min(threads, max(1, model.particle_count))
+        self.threads = max(1, min(threads, model.particle_count // max(1, self.MIN_PARTICLES_PER_THREAD)))
         state.allocate_step_arrays(self.law, self.fused, self.threads)
         self._fit_rows()
         # the rebuild launches behind a conditional (``wp.capture_if``) on the CPU, where reading the
@@ -300,17 +301,23 @@ class Solver:
             bar.close()
         return dtw
 
+    # fewer particles per thread and the threaded step is slower than one thread (its list rebuilds
+    # cost host work, about 1-3 ms each, and small slabs defer a large share of their particles):
+    # ``rollsim bench speed --threads 2`` at 1k and 2k particles
+    MIN_PARTICLES_PER_THREAD = 1500
     PARTITION_BLOCK = 16  # particles of consecutive index that go to one thread (no cache line written by two)
+    AXIS_EVERY = 16  # the slab axis is chosen again at every 16th rebuild
 
     def _partition(self) -> np.ndarray:
         """The thread of each particle: blocks of ``PARTITION_BLOCK`` consecutive indices (so that two
-        threads rarely write one cache line), in T slabs of equal work along one axis (a moving particle
-        weighs 1 + the entries of its row: the contacts it will evaluate; the rows before the rebuild).
-        Of the three axes, the one whose slabs cut the fewest pairs of those rows: only pairs across a
-        slab face make deferred particles (``forces.pair_threads``)."""
+        threads rarely write one cache line), in T slabs along one axis, thread t's of work (a moving
+        particle weighs 1 + the entries of its row: the contacts it will evaluate; the rows before the
+        rebuild) in proportion to its measured speed (``_balance``: equal shares until measured).  Of
+        the three axes, the one whose slabs cut the fewest pairs of those rows: only pairs across a
+        slab face make deferred particles (``forces.pair_threads``).  Any partition gives the same bits."""
         st, T, B = self.state, self.threads, self.PARTITION_BLOCK
         flags = st.particle_flags.numpy()
-        x = st.particle_x.numpy().astype(float)
+        x = st.particle_x.numpy()
         ids = st.contact_id.numpy()
         n = len(flags)
         nb = -(-n // B)
@@ -319,25 +326,41 @@ class Solver:
         w = moving * (1.0 + (ids != -1).sum(axis=1))
         wb = np.pad(w, (0, pad)).reshape(nb, B)
         block_w = wb.sum(axis=1)
-        owner = np.repeat(np.arange(n), ids.shape[1]).reshape(ids.shape)
-        pair = ids > owner  # owned entries with a particle partner
+        frac = np.cumsum(self._shares)[:-1] / np.sum(self._shares)
+        axes = range(3) if self._partitions % self.AXIS_EVERY == 0 else [self._axis]
+        self._partitions += 1
+        if len(axes) > 1:
+            owner, k = np.nonzero(ids > np.arange(n)[:, None])  # owned entries with a particle partner
+            jb, ob = ids[owner, k] // B, owner // B
         best = None
-        for axis in range(3):
+        for axis in axes:
             xb = np.pad(x[:, axis], (0, pad)).reshape(nb, B)
             coord = (xb * wb).sum(axis=1) / np.maximum(block_w, 1e-300)
             order = np.argsort(coord, kind="stable")
             cum = np.cumsum(block_w[order])
             total = float(cum[-1]) if nb else 0.0
-            cuts = [0] + [int(np.searchsorted(cum, total * t / T, side="left")) if total else nb * t // T
-                          for t in range(1, T)] + [nb]
+            cuts = [0] + [int(np.searchsorted(cum, total * f, side="left")) if total else int(nb * f)
+                          for f in frac] + [nb]
             part_b = np.empty(nb, dtype=np.int32)
             for t in range(T):
                 part_b[order[cuts[t]:cuts[t + 1]]] = t
-            part = np.repeat(part_b, B)[:n]
-            cross = int(np.count_nonzero(part[ids[pair]] != part[owner[pair]]))
+            cross = int(np.count_nonzero(part_b[jb] != part_b[ob])) if len(axes) > 1 else 0
             if best is None or cross < best[0]:
-                best = (cross, part)
-        return best[1]
+                best = (cross, part_b, axis)
+        part = np.repeat(best[1], B)[:n]
+        self._axis = best[2]
+        self._slab_work = np.bincount(part, weights=w, minlength=T)
+        return part
+
+    def _balance(self):
+        """New work shares from the threads' speeds since the last rebuild (work per tick, ``busy``),
+        half and half with the old shares (the machine is noisy)."""
+        work, ticks = self._work_done, self._ticks
+        if np.all(ticks > 0) and np.all(work > 0):
+            speed = work / ticks
+            self._shares = 0.5 * self._shares / self._shares.sum() + 0.5 * speed / speed.sum()
+        self._work_done = np.zeros(self.threads)
+        self._ticks = np.zeros(self.threads)
 
     def _thread_pool(self):
         from concurrent.futures import ThreadPoolExecutor
@@ -348,6 +371,11 @@ class Solver:
             self._sync = wp.zeros(2, dtype=wp.int64, device=dev)  # barrier counter, abort
             self._removed_t = wp.zeros(self.threads, dtype=wp.int32, device=dev)
             self._done = wp.zeros(1, dtype=wp.int32, device=dev)
+            self._busy = wp.zeros(self.threads, dtype=wp.int64, device=dev)
+            self._shares = np.ones(self.threads)  # work shares of the threads (``_balance``)
+            self._partitions = 0
+            self._work_done = np.zeros(self.threads)
+            self._ticks = np.zeros(self.threads)
             self._slots = wp.zeros(1, dtype=wp.int32, device=dev)
             self._part = wp.zeros(self.model.particle_count, dtype=wp.int32, device=dev)
             self._members = wp.zeros(self.model.particle_count, dtype=wp.int32, device=dev)
@@ -384,6 +412,7 @@ class Solver:
         rows (its thread), then the deferred shares of the new ranges (``mark_deferred``)."""
         law, model, st = self.law, self.model, self.state
         launch_rebuild(law, model, st, rows=False)
+        self._balance()
         n, T = model.particle_count, self.threads
         rows = [(n * t // T, n * (t + 1) // T) for t in range(T)]  # the rows in T equal index ranges
         self._on_threads(lambda t: rows[t][1] > rows[t][0] and launch_build_rows(
@@ -438,9 +467,11 @@ class Solver:
                 a, b = self._spans[t]
                 wp.launch(pair_threads, dim=1, device=model.device,
                           inputs=[*common, self._removed_t[t:t + 1], int(n == left), deferred, self._sync, t, T,
-                                  self._members, a, b, n, self._done])
+                                  self._members, a, b, n, self._done, self._busy[t:t + 1]])
 
             self._on_threads(launch)
+            self._work_done += self._slab_work * int(done[0])
+            self._ticks += self._busy.numpy()
             if removed.any():
                 st.removed.numpy()[0] += int(removed.sum())
             left -= int(done[0])

@@ -220,7 +220,8 @@ def _two_particle_model(law_rolling="epsd", slots=None):
 
 
 @pytest.mark.parametrize("mode", ["one-kernel", "two-threads", "two-pass"])
-def test_newton_third_law_on_a_pair_is_exact(mode):
+def test_newton_third_law_on_a_pair_is_exact(mode, monkeypatch):
+    monkeypatch.setattr(rs.Solver, "MIN_PARTICLES_PER_THREAD", 1)  # two particles on two threads all the same
     model, state = _two_particle_model()
     solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5,
                        threads=2 if mode == "two-threads" else 1, two_pass=mode == "two-pass")

@@ -3,8 +3,11 @@
 import json
 
 
-def test_quick_speed_bench(tmp_path):
+def test_quick_speed_bench(tmp_path, monkeypatch):
     from rollsim.cli import main
+    from rollsim.solver import Solver
+
+    monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)  # 1000 particles on two threads all the same
 
     out = tmp_path / "speed"
     assert main(["bench", "speed", "--quick", "--sizes", "1000", "--threads", "2", "--no-liggghts", "--out", str(out)]) == 0

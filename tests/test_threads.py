@@ -10,6 +10,12 @@ from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 from rollsim.solver import Solver
 
+@pytest.fixture(autouse=True)
+def small_systems_on_threads(monkeypatch):
+    """These systems are below the size at which the solver starts using threads: use them anyway."""
+    monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)
+
+
 FIELDS = ("particle_x", "particle_v", "particle_omega", "particle_f", "particle_t", "particle_e", "contact_count")
 
 
@@ -70,3 +76,11 @@ def test_bad_thread_counts_are_refused(monkeypatch):
     monkeypatch.setenv("ROLLSIM_THREADS", "many")
     with pytest.raises(ConfigError, match="ROLLSIM_THREADS"):
         Solver(model, state, dt=DT)
+
+
+def test_small_systems_run_on_fewer_threads(monkeypatch):
+    monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1500)
+    model, state = _build(tiled(settled_tile(), (2, 2)), (2, 2))
+    assert Solver(model, state, dt=DT, threads=3).threads == 2  # 4000 particles: two threads of 1500 or more
+    model, state = _build(tiled(settled_tile(), 1), 1)
+    assert Solver(model, state, dt=DT, threads=2).threads == 1
