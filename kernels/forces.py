@@ -20,9 +20,10 @@ step has two passes, neither with atomics:
    zeros): F_i, T_i, the contact count and the energy.  The summation order is the key order of the
    row, which does not depend on when the rows were rebuilt, so neither does the trajectory.
 
-The one-kernel step (``pair_step``, one CPU thread) reads owner rows (``neighbours.py``): each pair
-only in the row that evaluates it; the partner's share goes to a per-particle accumulator instead of
-a mirror entry.
+The one-kernel step (``pair_step``, one CPU thread; ``pair_threads``, several) reads owner rows
+(``neighbours.py``): each pair only in the row that evaluates it; the partner's share goes to a
+per-particle accumulator instead of a mirror entry (on threads, to a per-contact slot for a partner
+another thread's row lists, summed after a barrier).  CUDA runs the two passes.
 
 Newton's third law holds exactly (the mirror is the negated force, bit for bit), and the contact
 law runs once per contact instead of twice (half the work of a gather over full lists).

@@ -33,10 +33,10 @@ otherwise, so a captured step contains the same launches on every step):
                         i in row j, where the force pass writes the partner's share.  Rows are
                         symmetric (the same cut-off test on the same positions), so i is there.
 
-Owner rows (``owned_only``, the one-kernel step of one CPU thread, ``forces.pair_step``): a row
+Owner rows (``owned_only``, the one-kernel step of the CPU, ``forces.pair_step`` / ``pair_threads``): a row
 lists only the partners it evaluates (``forces.owns``: walls, partners of higher index, fixed
 partners), about half a Verlet row: no mirror entries, no ``link_rows``, half the row memory
-streamed per step.  The two-pass step (threads, CUDA) needs full rows (the mirror entries).  The
+streamed per step.  The two-pass step (CUDA) needs full rows (the mirror entries).  The
 sums do not change: a particle's force is its mirror shares in owner order, then its owned entries
 in row order, either way (``tests/test_threads.py``: bitwise).
 
@@ -459,8 +459,8 @@ def launch_remove_outside(law: ContactLaw, model, state, record: bool = False):
 def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bool = True,
                    owned_only: bool = False):
     """The rebuild launches of a step (each returns at once unless ``rebuild[0]`` is set): cells, binning,
-    and with ``rows`` the rows and their links (the threaded solver launches those per range with
-    ``launch_build_rows`` / ``launch_link_rows``, a barrier between).  ``record``: return the
+    and with ``rows`` the rows and their links (the threaded solver launches the rows per range with
+    ``launch_build_rows``).  ``record``: return the
     ``wp.Launch`` objects to replay instead."""
     _, bin_particles, _, _ = make_grid_kernels(law)
     g = model.grid

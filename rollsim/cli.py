@@ -377,7 +377,7 @@ def _add_run_args(p, resume=False):
     p.add_argument("--out", required=not resume, metavar="DIR", help="output directory (new or empty)")
     p.add_argument("--overwrite", action="store_true", help="clear a non-empty --out first")
     p.add_argument("--threads", type=int, metavar="T", help="CPU threads of the step (default $ROLLSIM_THREADS "
-                   "or 1; the result is bitwise the same)")
+                   "or 1; at most one per 1500 particles; the result is bitwise the same)")
     p.add_argument("--checkpoint-every", metavar="T", help="checkpoint interval: simulated seconds ('0.05'), "
                    "steps ('5000steps'), wall-clock minutes ('2min') or 'off' (default 1min)")
     if resume:

@@ -16,7 +16,8 @@ def small_systems_on_threads(monkeypatch):
     monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)
 
 
-FIELDS = ("particle_x", "particle_v", "particle_omega", "particle_f", "particle_t", "particle_e", "contact_count")
+FIELDS = ("particle_x", "particle_v", "particle_omega", "particle_f", "particle_t", "particle_e", "contact_count",
+          "removed", "step", "rebuild")
 
 
 def owned_entries(s):
@@ -52,9 +53,10 @@ def test_threads_are_bitwise_one_thread_on_the_settled_pack(threads, two_pass):
     assert owned_entries(states[0]) == owned_entries(states[1])
 
 
-def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch):
-    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=80", "base.radius=0.02", "settle.max_time=0.02",
-                                                      "output.frame_interval=0"])
+@pytest.mark.parametrize("base,settle", [(0.02, 0.02), (0.006, 0.15)])  # the second: most fall off the base
+def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch, base, settle):
+    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=80", f"base.radius={base}",
+                                                      f"settle.max_time={settle}", "output.frame_interval=0"])
     out = []
     for t in ("1", "2"):
         monkeypatch.setenv("ROLLSIM_THREADS", t)
@@ -65,6 +67,7 @@ def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch):
         np.testing.assert_array_equal(out[0][1][f], out[1][1][f], err_msg=f)
     assert owned_entries(out[0][1]) == owned_entries(out[1][1])
     assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
+    assert (out[1][1]["removed"][0] > 40) == (base < 0.01)  # removals counted per thread, then added
 
 
 def test_bad_thread_counts_are_refused(monkeypatch):
