@@ -37,7 +37,7 @@ def spin_barrier_us(waits: int) -> float:
     @wp.kernel(enable_backward=False)
     def waits_kernel(sync: wp.array(dtype=wp.int64), n: int):
         for r in range(n):
-            spin_barrier(sync, 2, r)
+            spin_barrier(sync, 2, r, wp.int64(0))
 
     sync = wp.zeros(2, dtype=wp.int64, device="cpu")
     wp.launch(waits_kernel, dim=1, inputs=[sync, 0], device="cpu")  # compile

@@ -781,6 +781,7 @@ def make_force_kernel(law: ContactLaw):
         steps: int,
         done_out: wp.array(dtype=wp.int32),
         busy_out: wp.array(dtype=wp.int64),  # this thread's ticks in phases 1 and 2 (barrier waits not counted)
+        yield_fn: wp.int64,  # ``sync.spin_barrier``: the address of sched_yield
     ):
         """``pair_step`` on thread ``thread`` of ``threads``, each on its own particles (``members[first ..
         end - 1]``, in index order: a slab of the domain; launched once per thread, dim 1: the steps loop
@@ -833,7 +834,7 @@ def make_force_kernel(law: ContactLaw):
                                   contact_count_out, particle_e_out, motion, domain_lo, domain_hi, particle_flags,
                                   contact_id, removed_out)
             busy += cycles() - tick
-            if spin_barrier(sync, threads, rnd) != 0:
+            if spin_barrier(sync, threads, rnd, yield_fn) != 0:
                 return
             rnd += 1
             tick = cycles()
@@ -857,12 +858,12 @@ def make_force_kernel(law: ContactLaw):
                                   particle_e_out, motion, domain_lo, domain_hi, particle_flags, contact_id,
                                   removed_out)
             busy += cycles() - tick
-            if spin_barrier(sync, threads, rnd) != 0:
+            if spin_barrier(sync, threads, rnd, yield_fn) != 0:
                 return
             rnd += 1
             if thread == 0:
                 finish_step(motion.rebuild, motion.step)
-            if spin_barrier(sync, threads, rnd) != 0:
+            if spin_barrier(sync, threads, rnd, yield_fn) != 0:
                 return
             rnd += 1
             done += 1

@@ -51,6 +51,22 @@ MAX_INITIAL_OVERLAP = 0.1  # refuse initial overlaps deeper than 10 % of the sma
 ENERGY_GROWTH = 1.0  # stop when E rises over a chunk by more than this x (kinetic + elastic) at its start
 
 
+def _yield_address() -> int:
+    """The address of the C library's ``sched_yield`` (Windows: ``SwitchToThread``), 0 if there is none:
+    the threads' spin barriers call it after spinning ~50 us (``kernels/sync.py``)."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        if os.name == "nt":
+            fn = ctypes.windll.kernel32.SwitchToThread
+        else:
+            fn = ctypes.CDLL(ctypes.util.find_library("c") or None).sched_yield
+        return int(ctypes.cast(fn, ctypes.c_void_p).value or 0)
+    except (OSError, AttributeError):
+        return 0
+
+
 class Solver:
     """Integrates ``state`` of ``model`` with a fixed time step.
 
@@ -65,12 +81,13 @@ class Solver:
     guards       False switches the blow-up guards off (speed, overlap, energy: for tests of the search
                  on deliberately overlapping clouds)
     threads      CPU threads (default $ROLLSIM_THREADS or 1) of the one-kernel pair step: with T > 1
-                 the particles are split into T index ranges of equal work (moving particles weighted
-                 by their row lengths, set at each list rebuild) and T Python threads each launch
-                 ``forces.pair_threads`` on their range, once per chunk (``wp.launch`` releases the
-                 GIL); the kernels loop over the steps themselves, with spin barriers between the
-                 phases of a step (about 1 us each), and return for a list rebuild (cells on one
-                 thread, rows per range, ``neighbours.mark_deferred``).  The result is bitwise the one
+                 the particles are split into T slabs of equal work (``_partition``, set at each list
+                 rebuild) and T Python threads each launch ``forces.pair_threads`` on their slab, once
+                 per chunk (``wp.launch`` releases the GIL); the kernels loop over the steps
+                 themselves, with spin barriers between the phases of a step (about 1 us each; a
+                 waiter yields its core after ~50 us, so more threads than cores still progress), and
+                 return for a list rebuild (cells on one thread, rows in T index ranges,
+                 ``neighbours.mark_deferred``).  The result is bitwise the one
                  thread's (``tests/test_threads.py``).  CPU device, particle pairs only (without pairs,
                  or with ``two_pass``, one thread); at most one thread per ``MIN_PARTICLES_PER_THREAD``
                  particles (``self.threads`` is the number used).
@@ -467,7 +484,7 @@ class Solver:
                 a, b = self._spans[t]
                 wp.launch(pair_threads, dim=1, device=model.device,
                           inputs=[*common, self._removed_t[t:t + 1], int(n == left), deferred, self._sync, t, T,
-                                  self._members, a, b, n, self._done, self._busy[t:t + 1]])
+                                  self._members, a, b, n, self._done, self._busy[t:t + 1], _yield_address()])
 
             self._on_threads(launch)
             self._work_done += self._slab_work * int(done[0])
