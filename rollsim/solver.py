@@ -320,7 +320,7 @@ class Solver:
 
     # fewer particles per thread and the threaded step is slower than one thread (its list rebuilds
     # cost host work, about 1-3 ms each, and small slabs defer a large share of their particles):
-    # ``rollsim bench speed --threads 2`` at 1k and 2k particles
+    # ``python bench/thread_scaling.py`` (docs/bench/thread-scaling.md)
     MIN_PARTICLES_PER_THREAD = 1500
     PARTITION_BLOCK = 16  # particles of consecutive index that go to one thread (no cache line written by two)
     AXIS_EVERY = 16  # the slab axis is chosen again at every 16th rebuild
