@@ -718,6 +718,7 @@ def make_force_kernel(law: ContactLaw):
         # 0: no step outputs (force, torque, contacts, elastic energy keep the values of the last step that
         # wrote them) and no elastic energy; the step loop asks for them on the steps after which they are read
         outputs: int,
+        deferred: Deferred,  # not read: none is deferred on one thread (``row_pass``'s argument)
     ):
         """The one-kernel step of a sequential device (one CPU thread): particles in index order, each
         evaluates the contacts it owns, adds the partner's share (-F, (-a_j n) x F_t - M, half the
@@ -736,7 +737,7 @@ def make_force_kernel(law: ContactLaw):
             own_f, own_t, own_e, count = row_pass(
                 particle_radius, particle_rolling_inertia, particle_material, wall_point, wall_normal, wall_material,
                 material_count, pair_params, particle_flags, contact_id, contact_touch, contact_shear, contact_roll,
-                share, Deferred(), max_overlap, motion, outputs, i)
+                share, deferred, max_overlap, motion, outputs, i)
             got = share[i]
             share[i] = Share()
             take_step(i, got, own_f, own_t, own_e, count, outputs, particle_f_out, particle_t_out, contact_count_out,
@@ -918,7 +919,7 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
                     model.pair_params, state.particle_flags, state.contact_id, state.contact_touch,
                     state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t,
                     state.contact_count, state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed,
-                    int(outputs)],
+                    int(outputs), make_deferred_struct(law)()],
             device=dev, record_cmd=record)]
     return [
         wp.launch(pair_forces, dim=dim,
