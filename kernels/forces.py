@@ -101,9 +101,10 @@ def make_geometry(law: ContactLaw):
 @functools.cache
 def make_deferred_struct(law: ContactLaw):
     """The threaded one-kernel step's deferred shares (``pair_threads``; set at each list rebuild by
-    ``neighbours.mark_deferred``): ``defer`` (N, int8) 1 for a particle that a row of another thread's particle, ``pair_threads``); ``slot`` (N, K) the share slot of an owned entry whose partner is deferred; per deferred
-    particle the first of its slots (``head``, -1: none) and each slot's next (``link``), in owner
-    order; ``share`` the slots (zero between steps; a slot with no contact this step stays zero)."""
+    ``neighbours.mark_deferred``): ``defer`` (N, int8) 1 for a particle that the row of another thread's
+    particle lists; ``slot`` (N, K) the share slot of an owned entry whose partner is deferred; per
+    deferred particle the first of its slots (``head``, -1: none) and each slot's next (``link``), in
+    owner order; ``share`` the slots (zero between steps; a slot with no contact this step stays zero)."""
     Share = share_vector(law)
 
     @wp.struct

@@ -138,12 +138,12 @@ class State:
     scratch_touch: wp.array | None = None
     scratch_shear: wp.array | None = None
     scratch_roll: wp.array | None = None
-    # per-entry results of the two-pass force step (particle pairs, threads or CUDA; recomputed every
+    # per-entry results of the two-pass force step (particle pairs, CUDA or two_pass; recomputed every
     # step, not saved): allocated by ``allocate_step_arrays``
     entry_f: wp.array | None = None
     entry_t: wp.array | None = None
     entry_e: wp.array | None = None
-    # per-particle mirror shares of the one-kernel step (particle pairs, one CPU thread; zero between
+    # per-particle mirror shares of the one-kernel step (particle pairs, CPU; zero between
     # steps): (F, T, energy, contacts) as one vector of 8 (``forces.share_vector``)
     share: wp.array | None = None
     # the threaded one-kernel step's deferred shares (``forces.make_deferred_struct``; set at each rebuild by
