@@ -878,6 +878,17 @@ def make_force_kernel(law: ContactLaw):
     return (wall_step,)
 
 
+def pair_step_inputs(law: ContactLaw, model, state, motion) -> list:
+    """The arguments ``pair_step`` and ``pair_threads`` share, up to ``domain_hi`` (``motion``: the step's
+    ``integrate.Motion``)."""
+    g = model.grid
+    return [model.particle_radius, model.particle_rolling_inertia, model.particle_material, model.wall_point,
+            model.wall_normal, model.wall_material, model.material_count, model.pair_params, state.particle_flags,
+            state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.share,
+            state.particle_f, state.particle_t, state.contact_count, state.particle_e,
+            law.float_type(model.max_overlap), motion, g.lo, g.hi]
+
+
 def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, count: int | None = None,
                 record: bool = False, fused: bool = False, outputs: bool = True):
     """Launch the force kernels of ``law``, with the integration fused into the last one, over particles
@@ -913,15 +924,10 @@ def launch_step(law: ContactLaw, model, state, gravity, dt, first: int = 0, coun
     if fused:
         if first != 0 or dim != model.particle_count or not wp.get_device(dev).is_cpu:
             raise ValueError("the fused pair step runs all particles in order on a CPU device")
-        return [wp.launch(
-            pair_step, dim=dim,
-            inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
-                    model.wall_point, model.wall_normal, model.wall_material, model.material_count,
-                    model.pair_params, state.particle_flags, state.contact_id, state.contact_touch,
-                    state.contact_shear, state.contact_roll, state.share, state.particle_f, state.particle_t,
-                    state.contact_count, state.particle_e, ft(model.max_overlap), adv, g.lo, g.hi, state.removed,
-                    int(outputs), make_deferred_struct(law)()],
-            device=dev, record_cmd=record)]
+        return [wp.launch(pair_step, dim=dim,
+                          inputs=[*pair_step_inputs(law, model, state, adv), state.removed, int(outputs),
+                                  make_deferred_struct(law)()],
+                          device=dev, record_cmd=record)]
     return [
         wp.launch(pair_forces, dim=dim,
                   inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,

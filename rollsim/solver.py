@@ -394,6 +394,7 @@ class Solver:
             self._work_done = np.zeros(self.threads)
             self._ticks = np.zeros(self.threads)
             self._slots = wp.zeros(1, dtype=wp.int32, device=dev)
+            self._yield = _yield_address()
             self._part = wp.zeros(self.model.particle_count, dtype=wp.int32, device=dev)
             self._members = wp.zeros(self.model.particle_count, dtype=wp.int32, device=dev)
         return self._pool
@@ -425,15 +426,19 @@ class Solver:
             raise err
 
     def _rebuild_threaded(self):
-        """A flagged step's list rebuild for the threaded step: the cells (this thread), each range's owner
-        rows (its thread), then the deferred shares of the new ranges (``mark_deferred``)."""
+        """A flagged step's list rebuild for the threaded step: the cells (this thread), the owner rows (in T
+        equal index ranges, one per thread), the new partition, then its deferred shares (``mark_deferred``)."""
         law, model, st = self.law, self.model, self.state
         launch_rebuild(law, model, st, rows=False)
         self._balance()
         n, T = model.particle_count, self.threads
-        rows = [(n * t // T, n * (t + 1) // T) for t in range(T)]  # the rows in T equal index ranges
-        self._on_threads(lambda t: rows[t][1] > rows[t][0] and launch_build_rows(
-            law, model, st, first=rows[t][0], count=rows[t][1] - rows[t][0], owned_only=True))
+
+        def rows(t):
+            a, b = n * t // T, n * (t + 1) // T
+            if b > a:
+                launch_build_rows(law, model, st, first=a, count=b - a, owned_only=True)
+
+        self._on_threads(rows)
         part = self._partition()
         members = np.argsort(part, kind="stable").astype(np.int32)  # each thread's particles, in index order
         ends = np.cumsum(np.bincount(part, minlength=T))
@@ -451,7 +456,7 @@ class Solver:
 
     def _run_threaded(self, steps: int):
         """``steps`` steps of ``forces.pair_threads`` on ``self.threads`` threads (see the class doc)."""
-        from .kernels.forces import make_deferred_struct, make_force_kernel
+        from .kernels.forces import make_deferred_struct, make_force_kernel, pair_step_inputs
         from .kernels.integrate import motion
 
         law, model, st, T = self.law, self.model, self.state, self.threads
@@ -460,8 +465,6 @@ class Solver:
         flags = st.rebuild.numpy()  # a view: the CPU device
         sync, done, removed = self._sync.numpy(), self._done.numpy(), self._removed_t.numpy()
         adv = motion(law, model, st, self.gravity, self.dt)
-        g = model.grid
-        ft = law.float_type
         left = steps
         while left > 0:
             if flags[REBUILD_NOW] or self._spans is None:
@@ -474,17 +477,13 @@ class Solver:
             sync[:] = 0
             removed[:] = 0
             done[0] = 0
-            common = [model.particle_radius, model.particle_rolling_inertia, model.particle_material,
-                      model.wall_point, model.wall_normal, model.wall_material, model.material_count,
-                      model.pair_params, st.particle_flags, st.contact_id, st.contact_touch, st.contact_shear,
-                      st.contact_roll, st.share, st.particle_f, st.particle_t, st.contact_count, st.particle_e,
-                      ft(model.max_overlap), adv, g.lo, g.hi]
+            common = pair_step_inputs(law, model, st, adv)
 
             def launch(t, n=n, common=common, deferred=deferred):
                 a, b = self._spans[t]
                 wp.launch(pair_threads, dim=1, device=model.device,
                           inputs=[*common, self._removed_t[t:t + 1], int(n == left), deferred, self._sync, t, T,
-                                  self._members, a, b, n, self._done, self._busy[t:t + 1], _yield_address()])
+                                  self._members, a, b, n, self._done, self._busy[t:t + 1], self._yield])
 
             self._on_threads(launch)
             self._work_done += self._slab_work * int(done[0])
