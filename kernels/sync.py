@@ -7,8 +7,8 @@ counter ``sync[0]`` (acquire-release), then spins (``pause``) until it reaches `
 calls the C library's ``sched_yield`` between polls (its address passed in by the host: Warp's CPU
 JIT takes no inline assembly), so that more threads than free cores still make progress.  The host zeroes ``sync`` before each
 launch of the threads.  ``sync[1]`` != 0 (set by the host when a thread failed) releases every
-waiter: the call returns 1 and the kernel returns at once.  About 1 us per barrier on two cores (a
-Python ``threading.Barrier`` costs about 100 us: ``bench/barrier_cost.py``).  Acquire-release on the
+waiter: the call returns 1 and the kernel returns at once.  0.5-3 us per barrier on two cores (a
+Python ``threading.Barrier`` costs about 120 us: ``bench/barrier_cost.py``).  Acquire-release on the
 counter orders every write before the barrier before every read after it, on any thread.
 
 ``cycles()``: the CPU's time-stamp counter (x86 ``rdtsc``, arm64 ``cntvct_el0``): the threads time their

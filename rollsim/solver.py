@@ -84,7 +84,7 @@ class Solver:
                  the particles are split into T slabs of equal work (``_partition``, set at each list
                  rebuild) and T Python threads each launch ``forces.pair_threads`` on their slab, once
                  per chunk (``wp.launch`` releases the GIL); the kernels loop over the steps
-                 themselves, with spin barriers between the phases of a step (about 1 us each; a
+                 themselves, with spin barriers between the phases of a step (0.5-3 us each; a
                  waiter yields its core after ~50 us, so more threads than cores still progress), and
                  return for a list rebuild (cells on one thread, rows in T index ranges,
                  ``neighbours.mark_deferred``).  The result is bitwise the one
