@@ -2,7 +2,8 @@
 (the machine is shared and noisy: compare within a round).  Every size runs on every thread count,
 below ``Solver.MIN_PARTICLES_PER_THREAD`` too (which is how that threshold was chosen), and more threads
 than cores shows what the barriers' yield is worth.  Also checks that every thread count ends bitwise
-where one thread does.
+where one thread does, and gives the share of particles deferred (listed by another thread's rows:
+``forces.pair_threads``) at the end.
 
     python bench/thread_scaling.py [--sizes 1000 2000 4000 32000] [--threads 1 2 3] [--steps 1000] [--rounds 3]
 """
@@ -46,7 +47,9 @@ def main():
         for t, (s, walls) in solvers.items():
             same = np.array_equal(s.state.particle_x.numpy(), ref)
             ratio = statistics.median(w1 / w for w1, w in zip(one, walls))
-            parts.append(f"{t} thr {n * a.steps / min(walls) / 1e6:.2f} M (x{ratio:.2f}{'' if same else ', NOT bitwise'})")
+            deferred = f", {100 * float(s.state.defer.numpy().mean()):.1f} % deferred" if t > 1 else ""
+            parts.append(f"{t} thr {n * a.steps / min(walls) / 1e6:.2f} M (x{ratio:.2f}{deferred}"
+                         f"{'' if same else ', NOT bitwise'})")
         print(f"N = {n}: " + "; ".join(parts))
 
 
