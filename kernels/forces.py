@@ -98,6 +98,12 @@ def make_geometry(law: ContactLaw):
     return separation
 
 
+@wp.func
+def is_moving(flags: wp.int32):
+    """Whether a particle with these flags takes steps: active and not fixed."""
+    return (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0
+
+
 @functools.cache
 def make_deferred_struct(law: ContactLaw):
     """The threaded one-kernel step's deferred shares (``pair_threads``; set at each list rebuild by
@@ -292,7 +298,7 @@ def make_force_kernel(law: ContactLaw):
         e_sum = ft(0.0)
         count = int(0)
         k_max = contact_id.shape[1]
-        if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
+        if not is_moving(particle_flags[i]):
             set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0, ft(0.0))
             return
         xi, vi, wi, ri, mi, inertia_i = particle_state(i, motion.particle_x, motion.particle_v, motion.particle_omega,
@@ -485,7 +491,7 @@ def make_force_kernel(law: ContactLaw):
         row), which no other thread writes: F on j = -F on i exactly (Newton's third law), torque
         (-a_j n) x F_t - M, half the energy each.  The springs live in the owner's entry."""
         i = wp.tid() + first
-        if (particle_flags[i] & FLAG_ACTIVE) == 0 or (particle_flags[i] & FLAG_FIXED) != 0:
+        if not is_moving(particle_flags[i]):
             return
         xi, vi, wi, ri, mi, inertia_i = particle_state(i, particle_x_in, particle_v_in, particle_omega_in,
                                                        particle_radius, particle_material, particle_rolling_inertia)
@@ -551,7 +557,7 @@ def make_force_kernel(law: ContactLaw):
         mir_e = ft(0.0)
         count = int(0)
         flags = particle_flags[i]
-        moving = (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0
+        moving = is_moving(flags)
         if moving:
             for k in range(contact_id.shape[1]):
                 key = contact_id[i, k]
@@ -679,8 +685,7 @@ def make_force_kernel(law: ContactLaw):
               particle_f_out: wp.array(dtype=vec3), particle_t_out: wp.array(dtype=vec3),
               contact_count_out: wp.array(dtype=wp.int32), particle_e_out: wp.array(dtype=ft)):
         """True for a particle that takes no step (inactive or fixed); its outputs are zero."""
-        flags = particle_flags[i]
-        out = (flags & FLAG_ACTIVE) == 0 or (flags & FLAG_FIXED) != 0
+        out = not is_moving(particle_flags[i])
         if out and outputs != 0:
             zero = vec3(ft(0.0), ft(0.0), ft(0.0))
             set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, zero, zero, 0, ft(0.0))
@@ -843,8 +848,7 @@ def make_force_kernel(law: ContactLaw):
             for q in range(first, end):
                 i = members[q]
                 if deferred.defer[i] != wp.int8(0):
-                    flags = particle_flags[i]
-                    if (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0:
+                    if is_moving(particle_flags[i]):
                         got = Share()
                         c = deferred.head[i]
                         while c >= 0:

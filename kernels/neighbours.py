@@ -59,7 +59,7 @@ import functools
 import warp as wp
 
 from .contact_law import ContactLaw
-from .forces import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, make_geometry
+from .forces import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_moving, make_geometry
 
 # rebuild flags (an int32 array of 3): [0] rebuild in this step, [1] requested for the next step
 # (set by the integrator), [2] rebuilds done so far
@@ -180,7 +180,7 @@ def make_grid_kernels(law: ContactLaw):
         set); within a run the last force pass applies it after each particle's step."""
         i = wp.tid()
         f = particle_flags[i]
-        if (f & FLAG_ACTIVE) != 0 and (f & FLAG_FIXED) == 0:
+        if is_moving(f):
             keep_in_domain(i, domain_lo, domain_hi, box_len, particle_x, particle_flags, contact_id, removed_out)
 
     @wp.kernel(enable_backward=False, module="unique")
@@ -260,7 +260,7 @@ def make_grid_kernels(law: ContactLaw):
         i = wp.tid() + first
         k_max = contact_id.shape[1]
         f = particle_flags[i]
-        if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
+        if not is_moving(f):
             contact_id[i, 0] = SLOT_FREE  # a fixed particle's contacts live in its moving partners' rows
             return
         # the old row aside (its history only where in contact)
@@ -425,9 +425,8 @@ def mark_deferred(
             j = contact_id[i, k]
             if j == SLOT_FREE:
                 break
-            if j > i and part[j] != part[i]:  # owned (j > i); a fixed partner takes no share
-                if (particle_flags[j] & FLAG_FIXED) == 0 and (particle_flags[j] & FLAG_ACTIVE) != 0:
-                    defer[j] = wp.int8(1)
+            if j > i and part[j] != part[i] and is_moving(particle_flags[j]):  # owned; a fixed one takes no share
+                defer[j] = wp.int8(1)
     c = int(0)
     cap = link.shape[0]
     for i in range(n):

@@ -5,7 +5,7 @@ import functools
 import warp as wp
 
 from .contact_law import ContactLaw
-from .forces import FLAG_ACTIVE, FLAG_FIXED
+from .forces import FLAG_ACTIVE, is_moving
 
 
 @functools.cache
@@ -61,7 +61,7 @@ def make_energy_kernel(law: ContactLaw):
         particles.  Kinetic: |v|^2 / (2 inv_m) + |w|^2 / (2 inv_I)."""
         i = wp.tid()
         f = particle_flags[i]
-        if (f & FLAG_ACTIVE) == 0 or (f & FLAG_FIXED) != 0:
+        if not is_moving(f):
             return
         v = particle_v[i]
         e = wp.float64(wp.dot(v, v) / (ft(2.0) * particle_inv_mass[i]))

@@ -372,6 +372,7 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
     runs of ours with as many LIGGGHTS runs (default 3, quick 1) and takes the best of each: on a shared
     machine the load changes from minute to minute, and the best run is the least disturbed one."""
     from .output import write_json
+    from .solver import Solver
 
     sizes = check_sizes(sizes, quick)
     cores = os.cpu_count() or 1
@@ -386,8 +387,6 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
         k = tiles(n)
         x = tiled(x1, k)
         serial = {}
-        from .solver import Solver
-
         threaded = threads > 1 and n >= threads * Solver.MIN_PARTICLES_PER_THREAD
         if threads > 1 and not threaded:
             log(f"N={n:6d}: no {threads}-thread row (below {Solver.MIN_PARTICLES_PER_THREAD} particles per thread "

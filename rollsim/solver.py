@@ -379,7 +379,7 @@ class Solver:
         self._work_done = np.zeros(self.threads)
         self._ticks = np.zeros(self.threads)
 
-    def _thread_pool(self):
+    def _thread_setup(self):
         from concurrent.futures import ThreadPoolExecutor
 
         if self._pool is None:
@@ -460,7 +460,7 @@ class Solver:
         from .kernels.integrate import motion
 
         law, model, st, T = self.law, self.model, self.state, self.threads
-        self._thread_pool()
+        self._thread_setup()
         pair_threads = make_force_kernel(law)[3]
         flags = st.rebuild.numpy()  # a view: the CPU device
         sync, done, removed = self._sync.numpy(), self._done.numpy(), self._removed_t.numpy()
