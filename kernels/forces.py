@@ -104,6 +104,16 @@ def is_moving(flags: wp.int32):
     return (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0
 
 
+@wp.func
+def index_hint(i: int):
+    """``i``, an index that is never negative, in a form that lets the compiler see it: Warp wraps a
+    negative array index (``a[i]`` with i < 0 reads ``a[i + n]``), a few instructions per access
+    unless the compiler proves i >= 0; max(i, 0) is i here and proves it for every access through
+    i.  With this and row loops written as counted ``while`` loops (whose counter the compiler sees
+    starting at 0), the one-kernel step runs x1.10-1.13 faster (``python bench/ab_revisions.py``)."""
+    return wp.max(i, 0)
+
+
 @functools.cache
 def make_deferred_struct(law: ContactLaw):
     """The threaded one-kernel step's deferred shares (``pair_threads``; set at each list rebuild by
@@ -615,7 +625,9 @@ def make_force_kernel(law: ContactLaw):
             own_t = zero
             own_e = ft(0.0)
             count = int(0)
-            for k in range(contact_id.shape[1]):
+            k = int(0)  # a counted while loop, not range(): the compiler sees k >= 0 (``index_hint``)
+            k_end = contact_id.shape[1]
+            while k < k_end:
                 key = contact_id[i, k]
                 if key == SLOT_FREE:
                     break
@@ -653,6 +665,7 @@ def make_force_kernel(law: ContactLaw):
                             else:
                                 share[jm] = share[jm] + part
                     update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                k += 1
             return own_f, own_t, own_e, count
 
         return row_pass
@@ -738,7 +751,7 @@ def make_force_kernel(law: ContactLaw):
         form).  Touch flags: only the owned entries' (the mirror entries' are the two-pass step's,
         rewritten by its every pass 1).  The last particle also ends the step
         (``neighbours.finish_step``: the rebuild flags, the step counter)."""
-        i = wp.tid()
+        i = index_hint(wp.tid())
         if not still(particle_flags, i, outputs, particle_f_out, particle_t_out, contact_count_out, particle_e_out):
             own_f, own_t, own_e, count = row_pass(
                 particle_radius, particle_rolling_inertia, particle_material, wall_point, wall_normal, wall_material,
@@ -824,7 +837,7 @@ def make_force_kernel(law: ContactLaw):
                 out = 1
             tick = cycles()
             for q in range(first, end):
-                i = members[q]
+                i = index_hint(members[q])
                 if not still(particle_flags, i, out, particle_f_out, particle_t_out, contact_count_out,
                              particle_e_out):
                     own_f, own_t, own_e, count = row_pass_threaded(
@@ -846,7 +859,7 @@ def make_force_kernel(law: ContactLaw):
             rnd += 1
             tick = cycles()
             for q in range(first, end):
-                i = members[q]
+                i = index_hint(members[q])
                 if deferred.defer[i] != wp.int8(0):
                     if is_moving(particle_flags[i]):
                         got = Share()
