@@ -110,7 +110,8 @@ def index_hint(i: int):
     negative array index (``a[i]`` with i < 0 reads ``a[i + n]``), a few instructions per access
     unless the compiler proves i >= 0; max(i, 0) is i here and proves it for every access through
     i.  With this and row loops written as counted ``while`` loops (whose counter the compiler sees
-    starting at 0), the one-kernel step runs x1.10-1.13 faster (``python bench/ab_revisions.py``)."""
+    starting at 0), the one-kernel step runs x1.09-1.11 faster, the same bits (``python
+    bench/ab_revisions.py bc88f33 d399563``; ``bench/instruction_count.py``: 0.91 of the instructions)."""
     return wp.max(i, 0)
 
 
