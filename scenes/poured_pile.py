@@ -163,6 +163,17 @@ def particle_count(cfg: dict) -> int:
     return n
 
 
+def cost(cfg: dict) -> float:
+    """Estimated particle-steps of a run (the sweep's ordering and ETA): the pour at half its particles on
+    average plus the base, then about 0.6 s of settling with all of them (measured on the rough pile:
+    0.5-0.6 s at 600 and 4000 spheres)."""
+    dt = cfg["time.dt"] or 1e-5
+    n_base = particle_count(cfg) - cfg["pour.count"]
+    pour = cfg["pour.count"] / cfg["pour.rate"]
+    settle = min(0.6, cfg["settle.max_time"])
+    return (pour * (n_base + cfg["pour.count"] / 2) + settle * (n_base + cfg["pour.count"])) / dt
+
+
 VTU_BYTES_PER_PARTICLE = 160  # measured 73 B per particle (a 172-particle final.vtu, zlib + base64): 2x margin
 CHECKPOINT_BYTES_PER_PARTICLE = 1400  # a checkpoint measured 950 B per particle (epsd, float64): 1.5x margin
 

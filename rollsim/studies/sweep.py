@@ -54,6 +54,8 @@ SCENE_AGGREGATES = {
     "ball-on-plate": [("max_displacement", "max_displacement"), ("final_velocity", "final_velocity")],
 }
 
+PILE_SIZES = (20000, 10000, 4000, 2000, 600)  # spheres poured, the pile-size preset
+
 PRESETS = {
     # the source paper's pile study: angle of repose vs rolling resistance and particle size, 4 seeds per
     # point.  The three radii pour geometrically similar piles: the same 600 spheres onto a base, from a
@@ -69,6 +71,23 @@ PRESETS = {
         "sets": ["pour.count=600", "output.frame_interval=0", "output.render=false"],
         "seeds": 4,
         "report": "paper_pile_report",
+        "calibrate": None,
+    },
+    # pile-size convergence (docs/pile-size.md): the rough case's pour scaled with the pile.  With
+    # s = (N / 600)^(1/3) the base disc and the insertion cylinder grow as s, so the pile covers its base as
+    # the 600-sphere pile covers its own; the rate grows as s^2, so the cylinder feeds the same number of
+    # particles per area per second (the same feed density; the drop height, pour.gap, is kept).  Largest
+    # first, so that the small piles fill the workers at the end.
+    "pile-size": {
+        "scene": "poured-pile", "case": "rough",
+        "grid": {"rolling.mu_r": ["0.1", "0.4"]},
+        "zip": {"pour.count": [str(n) for n in PILE_SIZES],
+                "base.radius": [f"{0.05 * (n / 600) ** (1 / 3):.4g}" for n in PILE_SIZES],
+                "pour.radius": [f"{0.015 * (n / 600) ** (1 / 3):.4g}" for n in PILE_SIZES],
+                "pour.rate": [f"{2000 * (n / 600) ** (2 / 3):.0f}" for n in PILE_SIZES]},
+        "sets": ["output.frame_interval=0", "output.render=false"],
+        "seeds": 3,
+        "report": "pile_size_report",
         "calibrate": None,
     },
 }
@@ -245,6 +264,10 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
         else:
             todo.append(p)
     reused = len(state["points"]) - len(todo)
+    # the costliest points first (where the scene estimates a point's cost), so that the cheap ones fill
+    # the workers at the end; the ETA weighs the points by the same estimate
+    cost = {p["id"]: _point_cost(mod, defn, p) for p in state["points"]}
+    todo.sort(key=lambda p: -cost[p["id"]])
     log(f"sweep: {len(state['points'])} points ({reused} finished earlier, {len(todo)} to run)")
     interrupted = False
     t_start = time.perf_counter()
@@ -270,17 +293,19 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
                 bar = tqdm(total=len(todo), unit="point", leave=True, file=sys.stderr, mininterval=0.5,
                            disable=not sys.stderr.isatty())
             done = failed = 0
+            cost_todo, cost_finished = sum(cost[p["id"]] for p in todo), 0.0
             for fut in as_completed(list(futures)):
                 p = futures[fut]
                 res = fut.result()
                 p.update(status=res["status"], error=res["error"], wall_time_s=res["wall_time_s"])
                 done += res["status"] == "done"
                 failed += res["status"] == "failed"
+                cost_finished += cost[p["id"]]
                 running = min(nworkers, len(todo) - done - failed)
                 write_json(out / "sweep.json", state)
                 msg = (f"{p['id']} {res['status']}" + (f" ({res['error']})" if res["error"] else "") +
                        f" [{done} done, {running} running, {failed} failed, {len(todo) - done - failed - running} "
-                       f"queued; ETA {_eta(t_start, done + failed, len(todo), nworkers)}]")
+                       f"queued; ETA {_eta(t_start, cost_finished, cost_todo)}]")
                 if bar is not None and not bar.disable:
                     bar.set_postfix_str(f"done {done} running {running} failed {failed}")
                     bar.update(1)
@@ -338,8 +363,22 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     return result
 
 
-def _eta(t0, finished, total, nworkers):
-    if finished == 0:
+def _point_cost(mod, defn: dict, p: dict) -> float:
+    """The scene's estimate of a point's cost (``cost(cfg)``, any unit), 1 where it gives none."""
+    if not hasattr(mod, "cost"):
+        return 1.0
+    from ..params import configure
+
+    try:
+        cfg = configure(mod, defn["case"], None, [*defn["sets"], *[f"{k}={v}" for k, v in p["values"].items()]])
+    except ConfigError:
+        return 1.0  # a point with a bad value: it fails when it runs, and is recorded so
+    return float(mod.cost(cfg))
+
+
+def _eta(t0, finished, total):
+    """Time left, from the cost finished so far (the points of this invocation, weighed by their cost)."""
+    if finished <= 0:
         return "?"
     left = (time.perf_counter() - t0) / finished * (total - finished)
     return f"{left / 60:.1f} min"
