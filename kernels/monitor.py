@@ -4,15 +4,24 @@ The monitor follows one particle (the ball of the ball-on-plate scene) with no
 host round trip: it accumulates the summary statistics every step, exactly, and
 writes a time-series row every ``record_every`` steps into a preallocated buffer.
 
-Along a rolling direction e on a wall with normal n (rolling axis a = n x e):
-    s = (x - x0).e,  v = v.e,  w = omega.a,  slip = v - w R      (pure rolling: v = w R)
+Along a rolling direction e on a wall with normal n through the point p (rolling axis a = n x e):
+    s = (x - x0).e,  v = v.e,  w = omega.a,
+    slip = v - w l      the velocity of the ball's material point at the contact, with the lever arm
+                        l = R - d/2 at which the contact forces act (d = R - (x - p).n the overlap;
+                        l = R off the wall): pure rolling is slip = 0, i.e. v = w l
+    slip_r = v - w R    the same at the undeformed radius (a rolling ball keeps slip_r = w d/2)
 Statistics (float64 ``stats`` array, indices below):
-    T_ROLL     first t with |slip| < slip_tol (-1 if never)
+    T_ROLL     the first t at which the contact point comes to rest: |slip| < slip_tol, or slip changes
+               sign within a step (then the zero crossing, interpolated linearly in the step:
+               t - dt slip / (slip - slip_prev)); -1 if never.  The tangential spring does not hold the
+               point at rest at once (it overshoots and rings about slip = 0), so waiting for |slip| < tol
+               would report a later zero of that ringing, not the end of sliding.
+    LAST_SLIP  slip at the previous step (internal)
     MAX_DISP   max |x - x0|
     LAST_MOVE  last t with |v| >= stop_tol or |w R| >= stop_tol (-1 if never)
     REVERSALS  number of sign changes of v, counting only steps with |v| >= stop_tol
     LAST_SIGN  sign of v at the last such step (internal)
-Row layout of ``series`` (float64): t, s, v, w, slip, x, y, z, vx, vy, vz, wx, wy, wz, qx, qy, qz, qw.
+Row layout of ``series`` (float64): t, s, v, w, slip, x, y, z, vx, vy, vz, wx, wy, wz, qx, qy, qz, qw, slip_r.
 """
 
 
@@ -22,9 +31,10 @@ import warp as wp
 
 from .contact_law import ContactLaw
 
-T_ROLL, MAX_DISP, LAST_MOVE, REVERSALS, LAST_SIGN = range(5)
-STATS_SIZE = 5
-SERIES_COLUMNS = ("t", "s", "v", "omega", "slip", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "qx", "qy", "qz", "qw")
+T_ROLL, MAX_DISP, LAST_MOVE, REVERSALS, LAST_SIGN, LAST_SLIP = range(6)
+STATS_SIZE = 6
+SERIES_COLUMNS = ("t", "s", "v", "omega", "slip", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "qx", "qy", "qz", "qw",
+                  "slip_r")
 
 
 @wp.kernel(enable_backward=False)
@@ -52,6 +62,8 @@ def make_monitor_kernel(law: ContactLaw, advance: bool = False):
         x0: wp.vec3d,
         e: wp.vec3d,
         axis: wp.vec3d,
+        normal: wp.vec3d,
+        plane_offset: wp.float64,
         dt: wp.float64,
         slip_tol: wp.float64,
         stop_tol: wp.float64,
@@ -86,9 +98,19 @@ def make_monitor_kernel(law: ContactLaw, advance: bool = False):
         s = wp.dot(x - x0, e)
         v = wp.dot(v3, e)
         w = wp.dot(w3, axis)
-        slip = v - w * radius
-        if stats[T_ROLL] < wp.float64(0.0) and wp.abs(slip) < slip_tol:
-            stats[T_ROLL] = t
+        d = radius - (wp.dot(x, normal) - plane_offset)  # overlap with the wall (p.n = plane_offset)
+        lever = radius
+        if d > wp.float64(0.0):
+            lever = radius - wp.float64(0.5) * d
+        slip = v - w * lever
+        if stats[T_ROLL] < wp.float64(0.0):
+            prev = stats[LAST_SLIP]
+            if wp.abs(slip) < slip_tol:
+                stats[T_ROLL] = t
+            elif n > wp.int64(0) and ((prev > wp.float64(0.0) and slip < wp.float64(0.0)) or
+                                      (prev < wp.float64(0.0) and slip > wp.float64(0.0))):
+                stats[T_ROLL] = t - dt * slip / (slip - prev)
+        stats[LAST_SLIP] = slip
         stats[MAX_DISP] = wp.max(stats[MAX_DISP], wp.length(x - x0))
         if wp.abs(v) >= stop_tol or wp.abs(w * radius) >= stop_tol:
             stats[LAST_MOVE] = t
@@ -113,5 +135,6 @@ def make_monitor_kernel(law: ContactLaw, advance: bool = False):
                     series[row, 11 + k] = w3[k]
                 for k in range(4):
                     series[row, 14 + k] = q[k]
+                series[row, 18] = v - w * radius
 
     return monitor

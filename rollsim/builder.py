@@ -125,7 +125,7 @@ class ModelBuilder:
         lo = np.asarray(lo, dtype=float)
         hi = np.asarray(hi, dtype=float)
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(lo)) or not np.all(hi > lo):
-            raise ConfigError("domain", (tuple(lo), tuple(hi)), "finite corners lo < hi in x, y and z")
+            raise ConfigError("domain", f"{_corner(lo)} .. {_corner(hi)} m", "finite corners lo < hi in x, y and z")
         self.domain = (lo, hi)
         self.cell_capacity = cell_capacity
 
@@ -375,7 +375,7 @@ class ModelBuilder:
                 h[k] = span[k] / dims[k]
         total = int(np.prod(dims))
         if total > self.MAX_CELLS:
-            raise ConfigError("domain", (tuple(lo), tuple(hi)), f"a box of at most {self.MAX_CELLS} cells of side "
+            raise ConfigError("domain", f"{_corner(lo)} .. {_corner(hi)} m", f"a box of at most {self.MAX_CELLS} cells of side "
                               f"{h_min:.3g} m (this one needs {total}); shrink it")
         cap = self.cell_capacity
         if cap is None:
@@ -408,3 +408,8 @@ class ModelBuilder:
             p.width_rule = WIDTH_CODES["fixed"]
             p.width = ft(ro.width)
         return p
+
+
+def _corner(p) -> str:
+    """A box corner as a reader writes it: (x, y, z) of plain numbers."""
+    return "(" + ", ".join(f"{float(v):g}" for v in p) + ")"

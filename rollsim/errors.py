@@ -28,3 +28,18 @@ class SimulationError(RuntimeError):
 class OutputError(RuntimeError):
     """Writing an output failed mid-run (e.g. the disk is full); the message says what is kept and how to
     resume.  The CLI exits with code 4."""
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM stopped a run.  ``checkpoint``: the checkpoint written on the way out (None when
+    a second signal stopped it at once); ``signum``: the signal; the CLI exits with 128 + signum (130 for
+    Ctrl-C, 143 for SIGTERM).  A BaseException, so that no ``except Exception`` on the way swallows it."""
+
+    def __init__(self, signum: int, checkpoint=None, step: int | None = None, out_dir=None):
+        import signal
+
+        self.signum = signum
+        self.checkpoint = checkpoint
+        self.step = step
+        self.out_dir = out_dir
+        super().__init__(signal.Signals(signum).name)

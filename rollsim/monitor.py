@@ -13,13 +13,15 @@ from .kernels import monitor as kmon
 class TrackParticle:
     """Follows one particle rolling along ``direction`` on a wall of normal ``normal``.
 
-    The rolling axis is ``normal x direction``; pure forward rolling is v = w R.
+    The rolling axis is ``normal x direction``; the wall passes through ``point``.  Pure forward
+    rolling is a contact point at rest, v = w (R - d/2) (d the overlap: the lever arm of the contact
+    forces, ``kernels/monitor.py``).
     Summary quantities (see :meth:`summary`) are accumulated on the device every
     step; a time-series row is kept every ``record_every`` steps.
     """
 
     def __init__(self, model, state, *, index=0, direction=(1.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
-                 record_every=1, slip_tol=None, stop_tol=1e-4):
+                 point=(0.0, 0.0, 0.0), record_every=1, slip_tol=None, stop_tol=1e-4):
         self.model = model
         self.state = state
         self.dt = None
@@ -30,16 +32,23 @@ class TrackParticle:
         nrm = nrm / np.linalg.norm(nrm)
         self.e = e
         self.axis = np.cross(nrm, e)
+        self.normal = nrm
         self.radius = float(model.radius_np[self.index])
+        # positions on the device are relative to the model's origin
+        self.plane_offset = float((np.asarray(point, float) - np.asarray(model.origin, float)) @ nrm)
         x0 = state.particle_x.numpy()[self.index].astype(float)
         v0 = state.particle_v.numpy()[self.index].astype(float)
         w0 = state.particle_omega.numpy()[self.index].astype(float) if state.particle_omega is not None else np.zeros(3)
         self.x0 = x0
         self.v0 = float(v0 @ e)
         self.w0 = float(w0 @ self.axis)
-        slip0 = self.v0 - self.w0 * self.radius
-        # issue 2: pure rolling when |v - w R| < 1e-3 |v0 - w0 R| + 1e-6
-        self.slip_tol = 1e-3 * abs(slip0) + 1e-6 if slip_tol is None else float(slip_tol)
+        d0 = self.radius - (x0 @ nrm - self.plane_offset)
+        slip0 = self.v0 - self.w0 * (self.radius - 0.5 * d0 if d0 > 0 else self.radius)
+        # at rest: the contact point's |v - w (R - d/2)| below 1e-3 of the initial speed scale (the slip, the
+        # centre's speed or the rim's, whichever is largest: a ball started rolling at v = w R slips only by
+        # w d/2 and counts as rolling) + 1e-6 m/s; a sign change of the slip counts too (kernels/monitor.py)
+        scale = max(abs(slip0), abs(self.v0), abs(self.w0 * self.radius))
+        self.slip_tol = 1e-3 * scale + 1e-6 if slip_tol is None else float(slip_tol)
         self.stop_tol = float(stop_tol)
         self.record_every = max(int(record_every), 1)
         self.stats = None
@@ -62,7 +71,8 @@ class TrackParticle:
         wp.launch(
             kmon.make_monitor_kernel(self.model.law, advance),
             dim=1,
-            inputs=[self.index, self.radius, wp.vec3d(*self.x0), wp.vec3d(*self.e), wp.vec3d(*self.axis), float(dt),
+            inputs=[self.index, self.radius, wp.vec3d(*self.x0), wp.vec3d(*self.e), wp.vec3d(*self.axis),
+                    wp.vec3d(*self.normal), self.plane_offset, float(dt),
                     self.slip_tol, self.stop_tol, self.record_every, state.particle_x, state.particle_v,
                     state.particle_omega, state.particle_q, state.step, self.stats, self.series],
             device=self.model.device,

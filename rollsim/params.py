@@ -17,6 +17,17 @@ from typing import Any
 from .errors import ConfigError
 
 
+def exact(x) -> str:
+    """A bound as written, never rounded: its ``%g`` text where that reads back as the same number, else
+    the shortest text that does (``repr``)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return str(x)
+    if isinstance(x, int):
+        return str(x)
+    short = f"{x:g}"
+    return short if float(short) == x else repr(float(x))
+
+
 @dataclasses.dataclass(frozen=True)
 class Param:
     key: str
@@ -39,9 +50,9 @@ class Param:
             return "one of " + ", ".join(repr(c) for c in self.choices) if self.choices else "a string"
         parts = []
         if self.lo is not None:
-            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
+            parts.append(f"{'>' if self.lo_open else '>='} {exact(self.lo)}")
         if self.hi is not None:
-            parts.append(f"<= {self.hi:g}")
+            parts.append(f"<= {exact(self.hi)}")
         text = (" and ".join(parts) if parts else "any finite value") + (f" {self.unit}" if self.unit not in ("-", "") else "")
         if self.kind is int:
             text = "an integer " + text

@@ -59,12 +59,30 @@ def check_memory(need: int, what: str, param: str = "memory", device: str = "cpu
     avail = device_memory(device) if str(device).startswith("cuda") else available_memory()
     if avail is not None and need > MEMORY_MARGIN * avail:
         raise ConfigError(param, f"about {_gib(need)} for {what}",
-                          f"at most {MEMORY_MARGIN:.0%} of the {_gib(avail)} of memory available now: use fewer "
-                          "particles, a smaller domain or fewer output samples")
+                          f"at most {MEMORY_MARGIN:.0%} of the {_gib(avail)} of memory available now"
+                          + (f": lower {param}" if "." in param else ": use fewer particles, a smaller domain or "
+                             "fewer output samples"))
+
+
+def _writable(path: Path) -> str | None:
+    """None if a file can be created in ``path``'s nearest existing folder, else why not."""
+    import tempfile
+
+    p = Path(path).resolve()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        with tempfile.TemporaryFile(dir=p):
+            return None
+    except OSError as exc:
+        return f"{p} is not writable: {exc.strerror or exc}"
 
 
 def check_disk(need: int, out_dir: Path, what: str):
     free = free_disk(out_dir)
     if free is not None and need > DISK_MARGIN * free:
+        why = _writable(out_dir)  # a read-only or pseudo file system reports no free space: say what it is
+        if why:
+            raise ConfigError("--out", str(out_dir), f"a writable directory ({why})")
         raise ConfigError("--out", str(out_dir), f"a disk with room for the outputs: about {_gib(need)} for {what}, "
                           f"but only {_gib(free)} is free there (fewer frames, or another --out)")

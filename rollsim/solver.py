@@ -94,8 +94,9 @@ class Solver:
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ConfigError("dt", dt, "a finite time step > 0 s")
         if dt > self.limit.dt and not force_dt:
-            raise ConfigError("dt", dt, f"<= {self.limit.dt:.6g} s, the stability limit of the "
-                              f"{self.limit.mode} mode (force it with force_dt / --force-dt)")
+            raise ConfigError("dt", dt, f"<= {self.limit.dt!r} s, the stability limit of the "
+                              f"{self.limit.mode} mode (force it with Solver(force_dt=True); from the command line "
+                              f"--set time.force_dt=true)")
         self.dt = float(dt)
         self.force_dt = force_dt
         self.check_initial_state(max_initial_overlap)
@@ -354,13 +355,60 @@ class Solver:
             raise SimulationError(
                 f"blow-up at step {step} (t = {step * self.dt:.6g} s): the mechanical energy grew without input "
                 f"from {e0['total']:.6g} J to {e1['total']:.6g} J over {steps} steps (kinetic + elastic "
-                f"{active:.3g} J at the start; fastest particle {part}); likely cause: {self._cause('an unstable step')}",
+                f"{active:.3g} J at the start; fastest particle {part}); likely cause: {self._cause('an unstable step', part)}",
                 last_good=self.last_good(), step=step, particle=part)
 
-    def _cause(self, otherwise: str) -> str:
-        """The likely cause of a blow-up, with dt and the limit."""
-        cause = "dt is above the stability limit (forced)" if self.dt > self.limit.dt else otherwise
-        return f"{cause} (dt = {self.dt:.4g} s, limit {self.limit.dt:.4g} s, {self.limit.mode})"
+    def _cause(self, otherwise: str, part: int | None = None) -> str:
+        """The likely cause of a blow-up, with dt and the limit of the mode the guard saw (``observed_mode``;
+        the overall limit where it cannot tell)."""
+        seen = self.observed_mode(part) if part is not None else None
+        if seen is not None and seen != self.limit.mode:
+            limit, mode = self.limit.modes[seen], seen
+            where = f"the motion that tripped the guard is in the {mode} mode, whose limit is {limit:.4g} s"
+        else:
+            limit, mode = self.limit.dt, self.limit.mode
+            where = f"limit {limit:.4g} s, {mode}"
+        cause = "dt is above the stability limit (forced)" if self.dt > limit else otherwise
+        return f"{cause} (dt = {self.dt:.4g} s; {where}; the overall limit is {self.limit.dt:.4g} s, {self.limit.mode})"
+
+    def observed_mode(self, part: int) -> str | None:
+        """The stability mode (a key of ``limit.modes``) whose motion dominates particle ``part``: its
+        kinetic energy split along the normal of its first contact (a wall, or the partner's direction;
+        the nearest wall when it touches nothing),
+        across it, and in rotation, 1/2 m (v.n)^2, 1/2 m |v - (v.n) n|^2, 1/2 I |w|^2; the largest names
+        the mode (normal, tangential, rolling) of its contact's material pair.  None when it cannot tell
+        (non-finite values, no contact, or the pair has no such mode)."""
+        st, m = self.state, self.model
+        v = st.particle_v.numpy()[part].astype(float)
+        w = st.particle_omega.numpy()[part].astype(float) if st.particle_omega is not None else np.zeros(3)
+        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
+            return None
+        row = st.contact_id.numpy()[part]
+        keys = row[row != -1]
+        x = st.particle_x.numpy().astype(float)
+        if len(keys) == 0 and m.wall_count:  # (off its partner just now, e.g. bouncing) the nearest wall
+            gaps = np.einsum("ij,ij->i", x[part] - m.wall_point.numpy().astype(float), m.wall_normal.numpy())
+            keys = np.array([-2 - int(np.argmin(np.abs(gaps)))])
+        if len(keys) == 0:
+            return None
+        key = int(keys[0])
+        mat = m.materials[int(m.material_np[part])].name
+        if key <= -2:
+            n = m.wall_normal.numpy()[-2 - key].astype(float)
+            other = m.materials[int(m.wall_material_np[-2 - key])].name
+        else:
+            n = x[key] - x[part]
+            other = m.materials[int(m.material_np[key])].name
+        n = n / max(np.linalg.norm(n), 1e-300)
+        mass, r = float(m.mass_np[part]), float(m.radius_np[part])
+        vn = float(v @ n)
+        energies = {"normal": 0.5 * mass * vn * vn, "tangential": 0.5 * mass * float(np.sum((v - vn * n) ** 2)),
+                    "rolling": 0.5 * 0.4 * mass * r * r * float(w @ w)}
+        for kind in sorted(energies, key=energies.get, reverse=True):
+            for name in (f"{mat}-{other}/{kind}", f"{other}-{mat}/{kind}"):
+                if name in self.limit.modes:
+                    return name
+        return None
 
     def _keep(self):
         if not self.keep_last_good:
@@ -440,5 +488,5 @@ class Solver:
             what = f"fault code {flag}"
         raise SimulationError(
             f"blow-up at step {step} (t = {t:.6g} s), particle {part}: {what}; likely cause: "
-            f"{self._cause('an impact too fast for dt, or an unstable configuration')}",
+            f"{self._cause('an impact too fast for dt, or an unstable configuration', part)}",
             last_good=good, step=step, particle=part)

@@ -180,20 +180,17 @@ def simulate(cfg: dict, *, progress: bool = False, checkpoint=None, resume=None)
         solver.steps_done = int(meta["steps_done"])
         wall_before = float(meta["wall_time_s"])
     seg = SEGMENT if checkpoint is None else checkpoint.segment(solver.dt, SEGMENT)
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    from rollsim.progress import Progress
 
-        bar = tqdm(total=steps, initial=solver.steps_done, unit="step", unit_scale=True, leave=False,
-                   mininterval=0.5)
+    bar = Progress(enabled=bool(progress))
+    bar.phase("roll", steps, "steps", solver.steps_done)
     t0 = time.perf_counter()
     if checkpoint is not None:
         checkpoint.start(solver.steps_done)
     while solver.steps_done < steps:
         n = min(seg, steps - solver.steps_done)
         solver.run(steps=n)
-        if bar is not None:
-            bar.update(n)
+        bar.update(solver.steps_done)
         if checkpoint is not None and solver.steps_done < steps and checkpoint.due(solver.steps_done, solver.dt):
             checkpoint.write(solver.steps_done,
                              state_arrays(solver.state) | {"scene/monitor_stats": mon.stats.numpy().copy(),
@@ -202,8 +199,7 @@ def simulate(cfg: dict, *, progress: bool = False, checkpoint=None, resume=None)
                               "wall_time_s": wall_before + time.perf_counter() - t0,
                               "progress": f"step {solver.steps_done} of {steps} "
                                           f"({100 * solver.steps_done / steps:.0f} %)"})
-    if bar is not None:
-        bar.close()
+    bar.close()
     wall = wall_before + time.perf_counter() - t0
     t_end = steps * solver.dt
     summary = mon.summary()
@@ -228,9 +224,10 @@ def write_outputs(out: Path, cfg: dict, summary: dict, ts: dict, case: str | Non
     from rollsim.io.plots import plot_ball
 
     R = cfg["ball.radius"]
-    # columns t,x,v,omega,slip: x is the displacement along the rolling direction
+    # columns t,x,v,omega,slip,slip_r: x is the displacement along the rolling direction; slip the
+    # contact point's velocity v - omega (R - d/2), slip_r = v - omega R (kernels/monitor.py)
     write_csv(out / "timeseries.csv", {"t": ts["t"], "x": ts["s"], "v": ts["v"], "omega": ts["omega"],
-                                       "slip": ts["slip"]})
+                                       "slip": ts["slip"], "slip_r": ts["slip_r"]})
     plot_ball(ts, R, out, f"{NAME} {case or ''}".strip())
     if cfg["output.render"]:
         from rollsim.io.render import render_ball_strobe
@@ -281,7 +278,8 @@ def resources(cfg: dict) -> dict:
     # timeseries.csv (5 columns at %.10g), VTK frames (about 2.5 kB each), plots, checkpoints (two
     # may exist for a moment, each holding the series buffer)
     disk = rows * 90 + frames * 2600 + 600_000 + 2 * (series + 20_000)
-    return {"memory_bytes": 2 * series, "disk_bytes": disk, "what": f"{rows:.0f} time-series rows, {frames} frames"}
+    return {"memory_bytes": 2 * series, "disk_bytes": disk, "what": f"{rows:.0f} time-series rows, {frames} frames",
+            "drivers": "output.samples / time.t_end / time.dt"}
 
 
 def report(summary: dict) -> str:

@@ -37,7 +37,7 @@ from rollsim.materials import damping_from_restitution
 from rollsim.repose import angle_of_repose
 from rollsim.kernels.particles import make_particle_kernels
 from rollsim.flags import is_active, is_fixed, is_moving
-from rollsim.params import Case, Param
+from rollsim.params import Case, Param, exact
 
 NAME = "poured-pile"
 DESCRIPTION = "spheres poured onto a flat or rough base: angle of repose vs rolling resistance"
@@ -134,23 +134,23 @@ def check(cfg: dict):
     sites = insertion_sites(cfg)
     if sites == 0:
         raise ConfigError("pour.radius", cfg["pour.radius"], f"an insertion cylinder that holds a particle of radius "
-                          f"{rmax:.4g} m (pour.radius >= {rmax:.4g} m and pour.height >= {2 * rmax:.4g} m)")
+                          f"{exact(rmax)} m (pour.radius >= {exact(rmax)} m and pour.height >= {exact(2 * rmax)} m)")
     per_batch = cfg["pour.rate"] * cfg["pour.interval"]
     if per_batch > sites:
-        raise ConfigError("pour.rate", cfg["pour.rate"], f"<= {sites / cfg['pour.interval']:.6g} 1/s: a batch "
+        raise ConfigError("pour.rate", cfg["pour.rate"], f"<= {exact(sites / cfg['pour.interval'])} 1/s: a batch "
                           f"(pour.rate x pour.interval = {per_batch:.4g} particles) must fit the {sites} places "
                           f"of the insertion cylinder (or enlarge pour.radius / pour.height)")
     if cfg["base.kind"] == "flat" and cfg["pour.radius"] + rmax > cfg["base.radius"]:
         raise ConfigError("pour.radius", cfg["pour.radius"], f"< base.radius - r_max = "
-                          f"{cfg['base.radius'] - rmax:.4g} m (the cylinder must lie inside the domain)")
+                          f"{exact(cfg['base.radius'] - rmax)} m (the cylinder must lie inside the domain)")
     if cfg["base.kind"] == "rough" and cfg["base.radius"] < 2 * cfg["particles.radius"]:
         raise ConfigError("base.radius", cfg["base.radius"], f">= 2 x particles.radius = "
-                          f"{2 * cfg['particles.radius']:.4g} m (room for one base sphere)")
+                          f"{exact(2 * cfg['particles.radius'])} m (room for one base sphere)")
     fi = cfg["output.frame_interval"]
     if fi > 0:
         frames = (cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi
         if frames > 100_000:
-            raise ConfigError("output.frame_interval", fi, f">= {(frames * fi) / 100_000:.3g} s (at most 100000 "
+            raise ConfigError("output.frame_interval", fi, f">= {exact((frames * fi) / 100_000)} s (at most 100000 "
                               f"frames; this run would write {frames:.0f})")
 
 
@@ -189,7 +189,8 @@ def resources(cfg: dict) -> dict:
     frames = 1 + (int((cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi) + 1 if fi > 0 else 0)
     disk = frames * n * VTU_BYTES_PER_PARTICLE + 2 * n * CHECKPOINT_BYTES_PER_PARTICLE + 1_000_000
     return {"memory_bytes": 2 * n * CHECKPOINT_BYTES_PER_PARTICLE + 20 * cells, "disk_bytes": disk,
-            "what": f"{n} particles, {cells:.3g} cells, {frames} VTK frames"}
+            "what": f"{n} particles, {cells:.3g} cells, {frames} VTK frames",
+            "drivers": "pour.count / base.radius / particles.radius"}
 
 
 def hex_layer(radius_disc, r):
@@ -381,11 +382,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         pour.inserted, pour.due = int(meta["pour"]["inserted"]), float(meta["pour"]["due"])
         pour.clamped = int(meta["pour"].get("clamped", 0))
         rng.bit_generator.state = meta["pour"]["rng"]
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    from rollsim.progress import Progress
 
-        bar = tqdm(total=None, unit=" sim-ms", initial=solver.time * 1e3, leave=False, mininterval=0.5)
+    bar = Progress(enabled=bool(progress))
     t0 = time.perf_counter()
 
     def wall():
@@ -402,10 +401,11 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         if frame_cb is not None and frame_every and solver.steps_done >= loop["next_frame"]:
             loop["entries"].append(frame_cb(solver, loop["entries"]))
             loop["next_frame"] = solver.steps_done + frame_every
-        if bar is not None:
-            bar.update(steps * dt * 1e3)
-            bar.set_postfix(t=f"{solver.time:.3f}s", particles=active, inserted=pour.inserted,
-                            Mps=f"{loop['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f}")
+        rate = f"{loop['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f} M particle-steps/s"
+        if loop["phase"] == "settle":
+            bar.update(solver.time - loop["pour_end"], rate)
+        else:
+            bar.update(pour.inserted, rate)
 
     def maybe_checkpoint():
         if checkpoint is None or not checkpoint.due(solver.steps_done, dt):
@@ -422,6 +422,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     if loop["phase"] == "start":
         pour.insert(cfg["pour.interval"])
         loop["phase"] = "pour"
+    if loop["phase"] == "pour":
+        bar.phase("pour", n, "particles", pour.inserted)
     while loop["phase"] == "pour" and pour.inserted < n:
         advance(batch)
         before = pour.inserted
@@ -434,6 +436,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         loop["phase"] = "settle"
         loop["pour_end"] = solver.time
     # settle: kinetic energy per moving particle below the threshold for settle.hold seconds
+    bar.phase("settle", cfg["settle.max_time"], "s simulated", solver.time - loop["pour_end"], bound=True)
     while loop["phase"] == "settle" and solver.time - loop["pour_end"] < cfg["settle.max_time"]:
         advance(check)
         en = solver.energy()
@@ -446,8 +449,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         maybe_checkpoint()
     loop["phase"] = "done"
     wall_s = wall()
-    if bar is not None:
-        bar.close()
+    bar.close()
     flags = state.particle_flags.numpy()
     x = state.particle_x.numpy().astype(float)
     moving = is_moving(flags)

@@ -45,7 +45,7 @@ def test_run_writes_complete_outputs(tmp_path):
         assert key in s
     assert s["config"]["time.t_end"] == 0.1
     header = (out / "timeseries.csv").read_text().splitlines()[0]
-    assert header == "t,x,v,omega,slip"
+    assert header == "t,x,v,omega,slip,slip_r"
     data = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
     assert data.shape[1] == 5 and data[0, 2] == 1.0
     for png in ("velocity.png", "displacement.png"):

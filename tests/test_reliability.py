@@ -124,7 +124,7 @@ def test_a_full_disk_mid_run_stops_cleanly_with_the_last_checkpoint_intact(tmp_p
     err = capsys.readouterr().err
     assert "disk is full" in err and "ckpt-" in err and "--resume" in err and "Traceback" not in err
     left = sorted(p.name for p in (d / "checkpoints").iterdir())
-    assert len(left) == 1 and left[0].startswith("ckpt-") and not left[0].startswith(".")  # no partial temp file
+    assert len(left) == 2 and all(n.startswith("ckpt-") for n in left)  # the two newest, no partial temp file
     from rollsim.io.checkpoint import latest
 
     assert latest(d)[2]["step"] == 2000  # the second one, complete and loadable

@@ -58,25 +58,44 @@ def cmd_run(args) -> int:
             raise ConfigError("--resume", args.resume, "alone: the scene, case and configuration come from "
                               "DIR/config.toml (only --set output.*=... and --checkpoint-every may be given)")
         return resume(Path(args.resume), args.set, args.checkpoint_every, threads=threads,
-                      command_line=args.command_line)
+                      command_line=args.command_line, progress=not args.quiet)
+    if not args.scene and not args.out:
+        args.parser.print_usage(sys.stderr)
+        print("rollsim run: give a scene and --out DIR (see 'rollsim list'), or --resume DIR", file=sys.stderr)
+        return 2
     if not args.scene:
-        raise ConfigError("SCENE", None, "a scene name (see 'rollsim list'), or --resume DIR")
+        raise ConfigError("SCENE", "(none given)", "a scene name (see 'rollsim list'), or --resume DIR")
     if not args.out:
-        raise ConfigError("--out", None, "an output directory (new or empty)")
+        raise ConfigError("--out", "(none given)", "an output directory (new or empty)")
     return run_scene(get_scene(args.scene), args.case, args.config, args.set, args.out, args.overwrite,
-                     checkpoint_every=args.checkpoint_every, threads=threads, command_line=args.command_line)
+                     not args.quiet, args.checkpoint_every, threads=threads, command_line=args.command_line)
+
+
+# ``rollsim status`` exit codes (documented in docs/running.md)
+STATUS_COMPLETE, STATUS_RESUMABLE, STATUS_NOT_A_RUN, STATUS_CORRUPT, STATUS_EDITED, STATUS_RUNNING = 0, 1, 2, 5, 6, 7
 
 
 def cmd_status(args) -> int:
-    """Complete (exit 0), incomplete and resumable (exit 1), or not a run directory (exit 2)."""
+    """Where a run directory stands, each with its own exit code: complete (0), incomplete and resumable
+    (1), not a run directory (2), every checkpoint corrupt (5), config.toml edited since the run wrote its
+    checkpoint (6), still running: another process holds its lock (7).  Checkpoints are verified whole
+    (their checksum), not only listed."""
     import json
     import time as _time
 
-    from ..io.checkpoint import latest_meta
+    from ..io.checkpoint import scan
+    from ..io.lock import holder
+    from ..params import read_toml
+    from .registry import get_scene
+    from ..params import configure
 
     d = Path(args.dir)
     stored = run_dir_config(d)
     head = f"{d}: {stored.get('scene')}" + (f" --case {stored['case']}" if stored.get("case") else "")
+    pid = holder(d)
+    if pid is not None:
+        print(f"{head}: RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock); 'rollsim status {d}' again later")
+        return STATUS_RUNNING
     if (d / "summary.json").is_file():
         try:
             s = json.loads((d / "summary.json").read_text())
@@ -88,17 +107,32 @@ def cmd_status(args) -> int:
                   f"{s.get('wall_time_s', 0):.1f} s wall; rollsim {prov.get('rollsim_version')} "
                   f"({prov.get('git_commit') or 'no git commit'})" +
                   (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
-            return 0
-    last = latest_meta(d)
-    if last is None:
-        print(f"{head}: INCOMPLETE, no checkpoint yet (killed early, or still running); "
+            return STATUS_COMPLETE
+    found, bad = scan(d)
+    notes = "".join(f"; checkpoint {b}" for b in bad)
+    if found is None and bad:
+        print(f"{head}: CORRUPT: no valid checkpoint{notes}; 'rollsim run ... --overwrite --out {d}' starts "
+              f"it again")
+        return STATUS_CORRUPT
+    if found is None:
+        print(f"{head}: INCOMPLETE, no checkpoint yet (killed before the first one); "
               f"'rollsim run --resume {d}' starts it again")
-        return 1
-    path, meta = last
+        return STATUS_RESUMABLE
+    path, _, meta = found
+    try:
+        now = configure(get_scene(stored.get("scene")), None, read_toml(str(d / "config.toml")))
+    except ConfigError as exc:
+        print(f"{head}: EDITED: config.toml is no longer valid ({exc}); restore it or start again")
+        return STATUS_EDITED
+    diff = sorted(k for k in now if not k.startswith("output.") and meta["config"].get(k) != now[k])
+    if diff:
+        print(f"{head}: EDITED: config.toml differs from the configuration of {path.name} in "
+              f"{', '.join(diff[:5])}; restore it, or start again with --overwrite")
+        return STATUS_EDITED
     age = _time.time() - meta.get("written_unix", _time.time())
-    print(f"{head}: INCOMPLETE; last checkpoint {path.name} written {age:.0f} s ago: {meta.get('progress', '')}; "
-          f"'rollsim run --resume {d}' continues from it")
-    return 1
+    print(f"{head}: INCOMPLETE; last valid checkpoint {path.name} written {age:.0f} s ago: "
+          f"{meta.get('progress', '')}{notes}; 'rollsim run --resume {d}' continues from it")
+    return STATUS_RESUMABLE
 
 
 def cmd_angle(args) -> int:
@@ -153,7 +187,7 @@ def cmd_render(args) -> int:
     from ..io.render import render_output_dir
 
     for path in render_output_dir(Path(args.dir), out=args.out, frame=args.frame, all_frames=args.all,
-                                  color_by=args.color_by):
+                                  color_by=args.color_by, log=print):
         print(f"wrote {path}")
     return 0
 
@@ -285,8 +319,11 @@ def _fmt_opt(v):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
     ap = Parser(prog="rollsim", description="DEM with rolling resistance on NVIDIA Warp")
-    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=Parser)
+    ap.add_argument("--version", action="version", version=f"rollsim {__version__}")
+    sub = ap.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=Parser)
     sub.add_parser("list", help="scenes and their cases").set_defaults(func=cmd_list)
     p = sub.add_parser("show", help="every parameter of a scene: key, value, unit, allowed range, meaning")
     p.add_argument("scene")
@@ -295,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a scene (or --resume DIR)")
     p.add_argument("scene", nargs="?")
     add_run_args(p, resume=True)
-    p.set_defaults(func=cmd_run)
+    p.set_defaults(func=cmd_run, parser=p)
     p = sub.add_parser("sweep", help="a parameter sweep, each point a run, in parallel on Dask")
     p.add_argument("scene", nargs="?")
     p.add_argument("--case", help="a named case every point starts from")
@@ -306,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting common to every point")
     p.add_argument("--seeds", type=int, metavar="K", help="K realisations of every point (seeds S, S+1, ...; S the "
                    "common seed): points.csv gives each point's mean and 95 %% confidence half-width")
-    p.add_argument("--preset", help="a documented sweep: paper-pile-study")
+    p.add_argument("--preset", help="a documented sweep: paper-pile-study, pile-size")
     p.add_argument("--out", required=True, metavar="DIR", help="sweep directory (rerun the command to resume)")
     p.add_argument("--overwrite", action="store_true", help="clear DIR and start again")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
@@ -339,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", help="an output directory of 'rollsim run poured-pile'")
     p.add_argument("--out", metavar="FILE.png", help="output file (default DIR/pile.png, or DIR/renders/ with --all)")
     p.add_argument("--frame", type=int, metavar="N", help="render frame N of DIR/pile.pvd instead of final.vtu")
-    p.add_argument("--all", action="store_true", help="render every frame (and an animated GIF when imageio exists)")
+    p.add_argument("--all", action="store_true", help="render every frame, on one colour range, and an animated pour.gif")
     p.add_argument("--color-by", choices=("speed", "height"), default="height")
     p.set_defaults(func=cmd_render)
     p = sub.add_parser("bench", help="benchmarks: accuracy (speed against error), speed, stability (hard cases)")
@@ -362,7 +399,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:  # bare 'rollsim': what it can do
+        parser.print_help(sys.stderr)
+        return 2
     args.command_line = ["rollsim", *argv] if argv is not None else list(sys.argv)  # provenance
     return guard(args.func, args)
 

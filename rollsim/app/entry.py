@@ -2,8 +2,10 @@
 run, the exit codes of the errors, and ``scene_main`` (a scene file run as a script).  The command line
 (``cli.py``) and the scene modules import it; it imports only the runner below it.
 
-Exit codes: 0 done, 1 ``status``: incomplete run, 2 bad input, 3 the simulation stopped (blow-up
-guard), 4 an output could not be written (disk full: the last checkpoint is kept), 130 interrupted.
+Exit codes: 0 done, 2 bad input, 3 the simulation stopped (blow-up guard), 4 an output could not be
+written (disk full: the last checkpoint is kept), 130 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM
+(both after writing a checkpoint, unless the signal came twice).  ``rollsim status`` has its own:
+0 complete, 1 resumable, 2 not a run directory, 5 corrupt, 6 edited, 7 running (``cli.cmd_status``).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError, OutputError, SimulationError
+from ..errors import ConfigError, Interrupted, OutputError, SimulationError
 from .runner import run_scene
 
 
@@ -44,7 +46,10 @@ def add_run_args(p, resume=False):
     p.add_argument("--threads", type=int, metavar="T", help="CPU threads of the step (default "
                    "1; at most one per 1500 particles; the result is bitwise the same)")
     p.add_argument("--checkpoint-every", metavar="T", help="checkpoint interval: simulated seconds ('0.05'), "
-                   "steps ('5000steps'), wall-clock minutes ('2min') or 'off' (default 1min)")
+                   "steps ('5000steps'), wall-clock minutes ('2min') or 'off' (default 1min; a resumed run keeps "
+                   "the interval it was started with)")
+    p.add_argument("--quiet", action="store_true", help="no progress (a terminal shows a line with the ETA; a log "
+                   "gets a progress line every 10 s)")
     if resume:
         p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its newest checkpoint")
 
@@ -63,9 +68,25 @@ def guard(fn, *a) -> int:
         return 4
     except BrokenPipeError:  # e.g. 'rollsim show ... | head'
         return 0
-    except KeyboardInterrupt:
-        print("rollsim: interrupted", file=sys.stderr)
+    except Interrupted as exc:
+        print(f"rollsim: {interrupted_message(exc)}", file=sys.stderr)
+        return 128 + exc.signum
+    except KeyboardInterrupt:  # Ctrl-C outside a run (setting up, a sweep's client, a benchmark)
+        print("rollsim: interrupted (SIGINT)", file=sys.stderr)
         return 130
+
+
+def interrupted_message(exc: Interrupted) -> str:
+    d = exc.out_dir
+    if exc.checkpoint is not None:
+        return (f"interrupted ({exc}) at step {exc.step}; checkpoint {Path(exc.checkpoint).name} written; "
+                f"continue with 'rollsim run --resume {d}'")
+    from ..io.checkpoint import latest_meta
+
+    last = latest_meta(d) if d is not None else None
+    kept = (f"the last checkpoint is {last[0].name} (step {last[1]['step']}); continue with 'rollsim run "
+            f"--resume {d}'" if last else f"no checkpoint was written; 'rollsim run --resume {d}' starts again")
+    return f"interrupted ({exc}, a second time): stopped at once; {kept}"
 
 
 def scene_main(mod, argv=None) -> int:

@@ -2,6 +2,11 @@
 provenance.  The command line (``rollsim run``, a scene file run as a script) and sweeps
 (``studies/sweep.py``: each point a run) both go through here, so a sweep point is an ordinary run
 that ``rollsim status`` and ``rollsim run --resume`` understand.
+
+A run holds its directory's lock (``io/lock.py``) from before the directory is checked or cleared until
+it ends, so a second ``run``, ``--overwrite`` or ``--resume`` into it is refused while it writes.  From
+the command line (the main thread) SIGINT and SIGTERM ask it to stop at its next resumable point with a
+checkpoint (``Checkpointer.stop``); a second signal stops it at once.
 """
 
 from __future__ import annotations
@@ -17,7 +22,8 @@ OUTPUT_KEYS = "output."  # the only settings a resumed run may change
 
 def start(mod, cfg, case, out_dir: Path, interval, resume=None, resumed=None, progress=True, *, threads: int = 1,
           command_line: list[str] | None = None) -> int:
-    """Run a resolved configuration into out_dir (config.toml already there), with checkpoints."""
+    """Run a resolved configuration into out_dir (config.toml already there, its lock held), with
+    checkpoints."""
     import errno
 
     from ..io.checkpoint import Checkpointer, latest_meta
@@ -29,8 +35,9 @@ def start(mod, cfg, case, out_dir: Path, interval, resume=None, resumed=None, pr
     ckpt = Checkpointer(out_dir, interval, meta)
     extra = {"provenance": (resume[1]["provenance"] if resume else prov), "resumed": resumed or []}
     try:
-        summary = mod.run(cfg, out_dir, case, progress=progress and sys.stderr.isatty(), checkpoint=ckpt,
-                          resume=resume, extra=extra, threads=threads)
+        with stop_on_signals(ckpt, out_dir):
+            summary = mod.run(cfg, out_dir, case, progress=progress, checkpoint=ckpt, resume=resume, extra=extra,
+                              threads=threads)
     except OSError as exc:
         last = latest_meta(out_dir)
         kept = (f"the last complete checkpoint is {last[0].name} (step {last[1]['step']}): free space and run "
@@ -47,6 +54,47 @@ def start(mod, cfg, case, out_dir: Path, interval, resume=None, resumed=None, pr
     return 0
 
 
+class stop_on_signals:
+    """While a run lasts (main thread only: signal handlers cannot be set elsewhere, and a sweep's points
+    run in worker threads): the first SIGINT or SIGTERM sets ``ckpt.stop`` (the run checkpoints at its
+    next resumable point and raises ``Interrupted``); a second one raises ``Interrupted`` at once."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __init__(self, ckpt, out_dir: Path):
+        self.ckpt, self.out_dir, self.old = ckpt, out_dir, {}
+
+    def _handler(self, signum, frame):
+        import signal
+
+        from ..errors import Interrupted
+
+        if self.ckpt.stop is not None:
+            raise Interrupted(signum, checkpoint=None, out_dir=self.out_dir)
+        self.ckpt.stop = signum
+        print(f"rollsim: {signal.Signals(signum).name}: finishing the current chunk and writing a checkpoint "
+              f"(send it again to stop at once)", file=sys.stderr, flush=True)
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                sig = getattr(signal, name)
+                if signal.getsignal(sig) is signal.SIG_IGN:  # ignored by whoever started us (nohup, '&'): stays so
+                    continue
+                self.old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, old in self.old.items():
+            signal.signal(sig, old)
+        return False
+
+
 def check_resources(mod, cfg, out):
     from ..resources import check_disk, check_memory
 
@@ -54,7 +102,7 @@ def check_resources(mod, cfg, out):
         return
     need = mod.resources(cfg)
     if need["memory_bytes"]:
-        check_memory(need["memory_bytes"], need["what"])
+        check_memory(need["memory_bytes"], need["what"], need.get("drivers", "memory"))
     check_disk(need["disk_bytes"], Path(out), need["what"])
 
 
@@ -63,7 +111,7 @@ def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, check
     """Run scene ``mod`` into ``out`` (new, empty, or cleared with ``overwrite``); a refusal while setting
     up leaves nothing behind."""
     from ..io.checkpoint import DEFAULT_INTERVAL, parse_interval
-    from ..io.output import prepare_out_dir, write_text
+    from ..io.output import write_text
     from ..params import configure, read_toml, to_toml
 
     interval = parse_interval(checkpoint_every or DEFAULT_INTERVAL)
@@ -74,8 +122,10 @@ def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, check
     if config and case is None:
         case = config.get("case")
     check_resources(mod, cfg, out)
+    from ..io.output import claim_out_dir
+
     created = not Path(out).exists()
-    out_dir = prepare_out_dir(out, overwrite)
+    out_dir, lock = claim_out_dir(out, overwrite)
     try:
         write_text(out_dir / "config.toml", to_toml(cfg, mod.NAME, case))
         return start(mod, cfg, case, out_dir, interval, progress=progress, threads=threads, command_line=command_line)
@@ -87,6 +137,8 @@ def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, check
         else:
             (out_dir / "config.toml").unlink(missing_ok=True)
         raise
+    finally:
+        lock.release()
 
 
 def run_dir_config(d: Path) -> dict:
@@ -98,14 +150,26 @@ def run_dir_config(d: Path) -> dict:
     return read_toml(str(d / "config.toml"))
 
 
-def resume(d: Path, sets, checkpoint_every, *, threads: int = 1, command_line: list[str] | None = None) -> int:
-    """Continue the run in ``d`` from its newest checkpoint (from the start when it has none)."""
-    from ..io.checkpoint import DEFAULT_INTERVAL, latest, parse_interval
+def resume(d: Path, sets, checkpoint_every, *, threads: int = 1, command_line: list[str] | None = None,
+           progress: bool = True) -> int:
+    """Continue the run in ``d`` from its newest valid checkpoint (from the start when it has none), at the
+    checkpoint interval it was started with unless ``checkpoint_every`` gives another."""
+    from ..io.lock import RunLock
+
+    stored = run_dir_config(d)
+    lock = RunLock(d).acquire("--resume")  # before anything in d is touched: the run may still be writing
+    try:
+        return _resume(d, stored, sets, checkpoint_every, threads, command_line, progress)
+    finally:
+        lock.release()
+
+
+def _resume(d: Path, stored: dict, sets, checkpoint_every, threads, command_line, progress) -> int:
+    from ..io.checkpoint import DEFAULT_INTERVAL, parse_interval, scan
     from ..io.output import remove_partial_writes, write_text
     from ..params import configure, to_toml
     from .registry import get_scene
 
-    stored = run_dir_config(d)
     if (d / "summary.json").is_file():
         print(f"the run in {d} is complete (summary.json): nothing to resume")
         return 0
@@ -120,9 +184,15 @@ def resume(d: Path, sets, checkpoint_every, *, threads: int = 1, command_line: l
     if changed:
         raise ConfigError("--set " + changed[0], cfg[changed[0]], f"{base[changed[0]]!r} as stored in "
                           f"{d / 'config.toml'}: a resumed run may change only output.* settings")
-    interval = parse_interval(checkpoint_every or DEFAULT_INTERVAL)
-    found = latest(d)
+    found, bad = scan(d)
+    if found is None and bad:
+        raise ConfigError("--resume", str(d), f"a run directory with a valid checkpoint (all {len(bad)} are "
+                          f"corrupt: {'; '.join(str(b) for b in bad)}); start it again with 'rollsim run ... "
+                          f"--overwrite --out {d}'")
+    for b in bad:
+        print(f"rollsim: checkpoint {b}; resuming from {found[0].name}, the one before it", file=sys.stderr)
     resume, resumed = None, []
+    stored_interval = None
     if found is None:
         print(f"rollsim: no checkpoint in {d}: starting the run from the beginning", file=sys.stderr)
     else:
@@ -134,11 +204,11 @@ def resume(d: Path, sets, checkpoint_every, *, threads: int = 1, command_line: l
             raise ConfigError("checkpoint", path.name, f"a checkpoint of the configuration in config.toml (it "
                               f"differs in {', '.join(diff[:5])}): the directory was changed by hand")
         resume = (arrays, meta)
+        stored_interval = meta.get("interval")
         resumed = list(meta.get("resumed", [])) + [{"from_step": int(meta["step"]), "checkpoint": path.name,
                                                     "command_line": list(command_line or sys.argv)}]
         print(f"rollsim: resuming {mod.NAME} from {path.name} ({meta.get('progress', '')})", file=sys.stderr)
+    interval = parse_interval(checkpoint_every or stored_interval or DEFAULT_INTERVAL)
     write_text(d / "config.toml", to_toml(cfg, mod.NAME, case))
-    return start(mod, cfg, case, d, interval, resume=resume, resumed=resumed, threads=threads,
+    return start(mod, cfg, case, d, interval, resume=resume, resumed=resumed, progress=progress, threads=threads,
                  command_line=command_line)
-
-

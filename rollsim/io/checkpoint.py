@@ -11,12 +11,20 @@ A checkpoint is one ``.npz`` file ``DIR/checkpoints/ckpt-<step>.npz`` holding
   frames written so far, phase), the step counter and dt, the resolved configuration and the
   provenance (``provenance.py``).
 
+Integrity: ``checksum.sha256`` holds the SHA-256 of every array (name, dtype, shape, bytes, in name
+order) and of ``meta.json``; ``load`` recomputes it, so a truncated, zeroed or bit-flipped file is
+refused (``CorruptCheckpoint``), never half-restored.  ``latest`` then falls back to the previous one.
+
 Writing (``Checkpointer.write``): temporary file in the same folder, fsync, rename, fsync of
-the folder; only then is the previous checkpoint deleted, so a crash at any moment leaves at
-least one complete checkpoint.  A checkpoint is taken only between chunks of steps, at a point
+the folder; only then are checkpoints older than the previous one deleted, so the two newest
+complete ones are kept: a crash at any moment leaves at least one, and a newest one corrupted
+afterwards (a disk error, a bad copy) still has a predecessor to resume from.  A checkpoint is taken only between chunks of steps, at a point
 where the scene's loop can resume (for the pile: after an insertion batch), so resuming replays
 exactly the same launches with the same inputs: on the CPU device the resumed run is bitwise
 the uninterrupted one (``tests/test_reliability.py``).
+
+Interrupts: a run's SIGINT / SIGTERM handler (``app/runner.py``) sets ``Checkpointer.stop``; the next
+resumable point then writes a checkpoint whatever the interval and raises ``errors.Interrupted``.
 
 Interval (``--checkpoint-every``), ``parse_interval``:
 ``0.05`` or ``0.05s`` simulated seconds, ``5000steps`` steps, ``2min`` minutes of wall-clock
@@ -27,6 +35,7 @@ whatever its speed).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import re
@@ -38,8 +47,9 @@ import numpy as np
 from ..errors import ConfigError
 from ..model import State
 
-FORMAT = 1
+FORMAT = 2
 DEFAULT_INTERVAL = "1min"
+KEEP = 2  # complete checkpoints kept
 # rebuilt from the positions (the lists' old rows during a rebuild: transient)
 NOT_SAVED = State.TRANSIENT
 
@@ -74,6 +84,25 @@ def parse_interval(text: str) -> Interval:
     if unit == "min":
         return Interval("wall", v * 60.0)
     return Interval("sim", v)
+
+
+class CorruptCheckpoint(ValueError):
+    """A checkpoint file that cannot be read whole or whose checksum does not match (``reason``)."""
+
+    def __init__(self, path: Path, reason: str):
+        self.path, self.reason = Path(path), reason
+        super().__init__(f"{Path(path).name} is corrupt ({reason})")
+
+
+def checksum(arrays: dict, meta_blob: np.ndarray) -> str:
+    """SHA-256 over every array (name, dtype, shape, bytes; names in order) and the metadata bytes."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    h.update(np.ascontiguousarray(meta_blob).tobytes())
+    return h.hexdigest()
 
 
 def state_arrays(state) -> dict:
@@ -128,10 +157,12 @@ class Checkpointer:
     def __init__(self, out_dir: Path, interval: Interval, meta: dict):
         self.dir = Path(out_dir) / "checkpoints"
         self.interval = interval
-        self.meta = meta  # configuration + provenance, stored in every checkpoint
+        self.meta = meta | {"interval": str(interval)}  # configuration + provenance, stored in every checkpoint
         self.time_s = 0.0
         self.count = 0
         self.bytes = 0
+        self.last: Path | None = None  # the newest checkpoint this run wrote
+        self.stop: int | None = None  # a signal asked the run to stop: checkpoint at the next chance and raise
         self._last_step = None
         self._last_wall = time.perf_counter()
 
@@ -156,6 +187,8 @@ class Checkpointer:
 
     def due(self, step: int, dt: float) -> bool:
         iv = self.interval
+        if self.stop is not None:
+            return True
         if iv.kind == "off":
             return False
         if self._last_step is None:
@@ -167,24 +200,30 @@ class Checkpointer:
         return time.perf_counter() - self._last_wall >= iv.value
 
     def write(self, step: int, arrays: dict, info: dict) -> Path:
+        """Write a checkpoint; keep it and its predecessor, delete older ones.  When a signal asked the run
+        to stop (``stop``), raise ``errors.Interrupted`` once the checkpoint is complete."""
+        from ..errors import Interrupted
         from .output import atomic_path
 
         t0 = time.perf_counter()
         self.dir.mkdir(parents=True, exist_ok=True)
         meta = {"format": FORMAT, "step": int(step), "written_unix": time.time(), **self.meta, **info}
         blob = np.frombuffer(json.dumps(meta, default=_json_default).encode(), dtype=np.uint8)
+        digest = np.frombuffer(checksum(arrays, blob).encode(), dtype=np.uint8)
         path = self.dir / f"ckpt-{int(step):012d}.npz"
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays, **{"meta.json": blob})
+                np.savez(fh, **arrays, **{"meta.json": blob, "checksum.sha256": digest})
         _fsync_dir(self.dir)
-        for old in self.dir.glob("ckpt-*.npz"):  # the new one is complete: the older ones can go
-            if old != path:
-                old.unlink(missing_ok=True)
+        for old in sorted(self.dir.glob("ckpt-*.npz"), reverse=True)[KEEP:]:  # the two newest stay
+            old.unlink(missing_ok=True)
         self.bytes = path.stat().st_size
         self.count += 1
         self.time_s += time.perf_counter() - t0
+        self.last = path
         self.start(step)
+        if self.stop is not None:
+            raise Interrupted(self.stop, checkpoint=path, step=int(step), out_dir=self.dir.parent)
         return path
 
 
@@ -199,34 +238,47 @@ def _json_default(x):
 
 
 def load(path: Path) -> tuple[dict, dict]:
-    """(arrays, meta) of one checkpoint file."""
-    with np.load(path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files if k != "meta.json"}
-        meta = json.loads(bytes(z["meta.json"]).decode())
+    """(arrays, meta) of one checkpoint file, its checksum verified; ``CorruptCheckpoint`` if it cannot
+    be read whole or does not match; a ConfigError if it is whole but of another format."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files if k not in ("meta.json", "checksum.sha256")}
+            blob = z["meta.json"]
+            stored = bytes(z["checksum.sha256"]).decode() if "checksum.sha256" in z.files else None
+    except Exception as exc:  # noqa: BLE001 - zipfile, zlib, numpy and OS errors all mean: not readable whole
+        raise CorruptCheckpoint(path, f"unreadable: {type(exc).__name__}: {exc}" if str(exc) else
+                                f"unreadable: {type(exc).__name__}") from None
+    if stored is None:
+        raise CorruptCheckpoint(path, "no checksum: not written by this rollsim version")
+    if checksum(arrays, blob) != stored:
+        raise CorruptCheckpoint(path, "checksum mismatch")
+    meta = json.loads(bytes(blob).decode())
     if meta.get("format") != FORMAT:
         raise ConfigError("checkpoint", str(path), f"format {FORMAT} (written by this rollsim version)")
     return arrays, meta
 
 
-def latest(out_dir: Path) -> tuple[Path, dict, dict] | None:
-    """The newest complete checkpoint in ``out_dir`` (path, arrays, meta), or None."""
+def scan(out_dir: Path) -> tuple[tuple[Path, dict, dict] | None, list[CorruptCheckpoint]]:
+    """The newest valid checkpoint in ``out_dir`` (path, arrays, meta) or None, and the corrupt ones
+    newer than it (newest first), each verified whole."""
     d = Path(out_dir) / "checkpoints"
+    bad = []
     for path in sorted(d.glob("ckpt-*.npz"), reverse=True):
         try:
             arrays, meta = load(path)
-        except (OSError, ValueError, KeyError):
-            continue  # unreadable: cannot be complete (atomic rename), but never trust it
-        return path, arrays, meta
-    return None
+        except CorruptCheckpoint as exc:
+            bad.append(exc)
+            continue
+        return (path, arrays, meta), bad
+    return None, bad
+
+
+def latest(out_dir: Path) -> tuple[Path, dict, dict] | None:
+    """The newest valid checkpoint in ``out_dir`` (path, arrays, meta), or None."""
+    return scan(out_dir)[0]
 
 
 def latest_meta(out_dir: Path) -> tuple[Path, dict] | None:
-    """Only the metadata of the newest checkpoint (for ``rollsim status``)."""
-    d = Path(out_dir) / "checkpoints"
-    for path in sorted(d.glob("ckpt-*.npz"), reverse=True):
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                return path, json.loads(bytes(z["meta.json"]).decode())
-        except (OSError, ValueError, KeyError):
-            continue
-    return None
+    """The path and metadata of the newest valid checkpoint (verified whole), or None."""
+    found = latest(out_dir)
+    return None if found is None else (found[0], found[2])

@@ -33,9 +33,19 @@ def remove_partial_writes(d: Path) -> int:
     return gone
 
 
+def file_mode() -> int:
+    """The mode a new file gets from ``open`` under the process's umask (0644 under the usual 022).
+    (os.umask can only be read by setting it; set straight back.)"""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: Path, suffix: str | None = None):
-    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically, with the mode
+    the umask gives a new file (``mkstemp`` creates its file owner-only, which must not leak into the
+    outputs)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{PARTIAL}", suffix=suffix or path.suffix, dir=path.parent)
@@ -44,6 +54,7 @@ def atomic_path(path: Path, suffix: str | None = None):
         yield Path(tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -103,24 +114,57 @@ def write_pvd(path: Path, entries: list[tuple[float, str]]):
 
 def prepare_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
     """Create ``out``; refuse a non-empty one unless ``overwrite`` (then clear it)."""
-    import shutil
+    return _prepare(out, overwrite, None)
 
+
+def claim_out_dir(out: str | os.PathLike, overwrite: bool):
+    """``prepare_out_dir`` for a run: create ``out``, take its lock (``lock.RunLock``: refused, naming the
+    holder's PID, while another process writes there), and only then check that it is empty or clear it
+    (so a run that is still writing is never cleared under it).  Returns (path, lock)."""
+    from .lock import RunLock
+
+    p = _check_path(out)
+    _make_writable(p, out)
+    lock = RunLock(p).acquire("--out")
+    try:
+        _prepare(out, overwrite, lock)
+    except BaseException:
+        lock.release()
+        raise
+    return p, lock
+
+
+def _check_path(out) -> Path:
     p = Path(out)
     if p.exists() and not p.is_dir():
         raise ConfigError("--out", str(out), "a directory path (a file of that name exists)")
-    if p.exists() and any(p.iterdir()):
-        if not overwrite:
-            raise ConfigError("--out", str(out), "an empty or new directory (or pass --overwrite)")
-        for child in p.iterdir():
-            if child.is_dir():
-                shutil.rmtree(child)
-            else:
-                child.unlink()
+    return p
+
+
+def _make_writable(p: Path, out):
     try:
         p.mkdir(parents=True, exist_ok=True)
         probe = p / ".write-test"
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        raise ConfigError("--out", str(out), f"a writable directory ({exc.strerror})") from None
+        raise ConfigError("--out", str(out), f"a writable directory (it is not writable: {exc.strerror})") from None
+
+
+def _prepare(out, overwrite: bool, lock) -> Path:
+    import shutil
+
+    from .lock import LOCK_NAME
+
+    p = _check_path(out)
+    entries = [c for c in p.iterdir() if c.name != LOCK_NAME] if p.exists() else []
+    if entries:
+        if not overwrite:
+            raise ConfigError("--out", str(out), "an empty or new directory (or pass --overwrite)")
+        for child in entries:
+            if child.is_dir():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
+    _make_writable(p, out)
     return p

@@ -75,8 +75,32 @@ def render_ball_strobe(ts: dict, radius: float, path: Path, snapshots: int = 5, 
     _shoot(pl, path, elevation=20, azimuth=0, zoom=1.3)
 
 
-def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "speed", size=(1200, 800)):
-    """Spheres at their true radii (glyphs), coloured by speed or height, the base in grey, with axes."""
+def _scalar(pts, pdata, color_by):
+    if color_by == "speed":
+        return np.linalg.norm(np.asarray(pdata["velocity"], float), axis=1)
+    return pts[:, 2]
+
+
+def color_range(vtus, color_by: str) -> tuple[float, float]:
+    """The range of the colour quantity over the moving particles of every file (one scale for a series)."""
+    import meshio
+
+    lo, hi = np.inf, -np.inf
+    for f in vtus:
+        mesh = meshio.read(f)
+        pts = np.asarray(mesh.points)
+        fixed = np.asarray(mesh.point_data.get("fixed", np.zeros(len(pts))), int) != 0
+        v = _scalar(pts, mesh.point_data, color_by)[~fixed]
+        if len(v):
+            lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+    if not np.isfinite(lo):
+        return 0.0, 1.0
+    return (lo, hi) if hi > lo else (lo, lo + 1e-12)
+
+
+def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "speed", size=(1200, 800), clim=None):
+    """Spheres at their true radii (glyphs), coloured by speed or height (over ``clim`` = (lo, hi) when
+    given, else the file's own range), the base in grey, with axes."""
     import meshio
 
     pv, pl = _plotter(size)
@@ -94,7 +118,7 @@ def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "spee
     moving = cloud.extract_points(~fixed, adjacent_cells=False) if fixed.any() else cloud
     if moving.n_points:
         glyphs = moving.glyph(geom=sphere, scale="radius", orient=False)
-        pl.add_mesh(glyphs, scalars=scalars, cmap="viridis", smooth_shading=True,
+        pl.add_mesh(glyphs, scalars=scalars, cmap="viridis", smooth_shading=True, clim=clim,
                     scalar_bar_args={"title": scalars, "vertical": True})
     if fixed.any():
         base = cloud.extract_points(fixed, adjacent_cells=False).glyph(geom=sphere, scale="radius", orient=False)
@@ -113,24 +137,37 @@ def _frames(d: Path) -> list[tuple[float, Path]]:
     return [(float(t), d / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd.read_text())]
 
 
-def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_by="height") -> list[Path]:
-    """``rollsim render DIR``: final.vtu (or one frame, or every frame) to PNG."""
+def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_by="height",
+                      log=print) -> list[Path]:
+    """``rollsim render DIR``: final.vtu (or one frame, or every frame) to PNG.  With every frame: one
+    colour range for the whole series (the range over all frames, said in each title), and an animated
+    ``pour.gif`` of the frames (Pillow, which matplotlib already needs); ``log`` says if it is skipped and why."""
     d = Path(d)
     frames = _frames(d)
     if all_frames:
         target = Path(out) if out else d / "renders"
+        clim = color_range([f for _, f in frames], color_by)
+        unit = "m/s" if color_by == "speed" else "m"
+        log(f"colour range for every frame: {color_by} {clim[0]:.4g} .. {clim[1]:.4g} {unit} (the range over all "
+            f"{len(frames)} frames)")
         paths = []
         for k, (t, f) in enumerate(frames):
             p = target / f"frame_{k:05d}.png"
-            render_pile(f, p, title=f"t = {t:.3f} s", color_by=color_by)
+            render_pile(f, p, title=f"t = {t:.3f} s ({color_by} {clim[0]:.3g} .. {clim[1]:.3g} {unit}, all frames)",
+                        color_by=color_by, clim=clim)
             paths.append(p)
         try:
-            import imageio.v2 as imageio
+            from PIL import Image
         except ImportError:
+            log("skipped pour.gif: Pillow is not installed (pip install pillow); the frames are written")
+            return paths
+        if len(paths) < 2:
+            log("skipped pour.gif: one frame only (an animation needs two)")
             return paths
         gif = target / "pour.gif"
+        images = [Image.open(p).convert("P", palette=Image.Palette.ADAPTIVE) for p in paths]
         with atomic_path(gif) as tmp:
-            imageio.mimsave(tmp, [imageio.imread(p) for p in paths], format="GIF", duration=0.1)
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
         return paths + [gif]
     if frame is not None:
         if not 0 <= frame < len(frames):

@@ -146,6 +146,7 @@ def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, check
     from ..app.runner import resume, run_scene
     from ..errors import OutputError, SimulationError
     from ..app.registry import get_scene
+    from ..io.lock import DirectoryBusy
 
     d = Path(out_dir)
     t0 = time.perf_counter()
@@ -160,10 +161,12 @@ def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, check
                 return {"status": "done", "error": None, "wall_time_s": _summary(d).get("wall_time_s"),
                         "reused": True}
             if (d / "config.toml").is_file():
-                resume(d, [], checkpoint_every, command_line=command_line)
+                resume(d, [], checkpoint_every, command_line=command_line, progress=False)
             else:  # new, or killed before its config.toml was written: the directory is this point's own
                 run_scene(get_scene(scene), case, None, sets, d, d.exists(), False, checkpoint_every,
                           command_line=command_line)
+    except DirectoryBusy as exc:  # another sweep (or run) is computing this point now: leave it to that one
+        status, error = "busy", f"running elsewhere (PID {exc.pid or '?'})"
     except ConfigError as exc:
         status, error = "failed", f"bad input: {exc}"
     except SimulationError as exc:
@@ -172,7 +175,7 @@ def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, check
         status, error = "failed", f"output error: {exc}"
     except Exception as exc:  # noqa: BLE001 - a point's failure must not stop the sweep
         status, error = "failed", f"{type(exc).__name__}: {exc}"
-    if d.is_dir():
+    if d.is_dir() and status != "busy":  # (a busy point's directory is the other process's)
         from ..io.output import write_text
 
         write_text(d / "run.log", log.getvalue())
