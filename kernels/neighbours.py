@@ -19,9 +19,9 @@ no pair can close a gap of s between two rebuilds: every contact is in the lists
 The rebuild (flagged steps only; every kernel reads ``rebuild[0]`` and returns at once
 otherwise, so a captured step contains the same launches on every step):
 
-1. ``clear_cells``      count[c] = 0 for every cell (cells: side h >= 2 R_max + s);
-2. ``bin_particles``    each active particle takes a place in its cell with an atomic
-                        counter (an overfull cell sets ``overflow[0] = 2``: never silent);
+1. ``clear_cells``      count[c] = 0 for every slot of the cell table (cells: side h >= 2 R_max + s);
+2. ``bin_particles``    each active particle takes a place in its cell's slot with an atomic
+                        counter (an overfull slot sets ``overflow[0] = 2``: never silent);
 3. ``build_rows``       row i is copied aside (``scratch_*``), rebuilt from the walls and the
                         27 cells around i's cell by insertion in key order, and each entry takes
                         the history of the same key in the old row (a merge of two sorted rows),
@@ -39,6 +39,15 @@ partners), about half a Verlet row: no mirror entries, no ``link_rows``, half th
 streamed per step.  The two-pass step (CUDA) needs full rows (the mirror entries).  The
 sums do not change: a particle's force is its mirror shares in owner order, then its owned entries
 in row order, either way (``tests/test_threads.py``: bitwise).
+
+The cell table (``cell_slot``).  Dense: cell (cx, cy, cz) of the box is slot (cz ny + cy) nx + cx, one
+per cell of the box, whose count grows with the box's volume.  Hashed: slot
+h(cx, cy, cz) & (T - 1), with h = (73856093 cx) xor (19349663 cy) xor (83492791 cz) in 32-bit unsigned
+arithmetic (Teschner et al. 2003, "Optimized spatial hashing for collision detection of deformable
+objects") and T a power of two >= 2 N: any box, memory that grows with N.  Cells that collide share a
+slot, so a slot may hold particles of far cells (the distance test rejects them) and two of the 27
+neighbour cells may be one slot (``insert_key`` skips a key already in the row).  Either way a row is
+the same sorted set of keys, so the table changes no bit of a trajectory (``tests/test_neighbours.py``).
 
 Because a row is sorted by key and holds every partner in reach, the forces, their summation
 order and the history do not depend on when the rebuilds happen: a run that rebuilds every
@@ -187,6 +196,17 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                         wp.clamp(int(wp.floor((x[1] - domain_lo[1]) * inv_h[1])), 0, dims[1] - 1),
                         wp.clamp(int(wp.floor((x[2] - domain_lo[2]) * inv_h[2])), 0, dims[2] - 1))
 
+    @wp.func
+    def cell_slot(cx: int, cy: int, cz: int, dims: wp.vec3i, table_mask: int):
+        """The table slot of cell (cx, cy, cz): its index in the box (dense, ``table_mask`` < 0) or its
+        spatial hash masked to the table (module docstring)."""
+        slot = (cz * dims[1] + cy) * dims[0] + cx
+        if table_mask >= 0:
+            h = (wp.uint32(cx) * wp.uint32(73856093)) ^ (wp.uint32(cy) * wp.uint32(19349663)) ^ \
+                (wp.uint32(cz) * wp.uint32(83492791))
+            slot = int(h & wp.uint32(table_mask))
+        return slot
+
     @wp.kernel(enable_backward=False, module="unique")
     def remove_outside(
         # Model:
@@ -212,6 +232,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         domain_lo: vec3,
         inv_h: vec3,
         dims: wp.vec3i,
+        table_mask: int,
         # State in:
         rebuild: wp.array(dtype=wp.int32),
         particle_x: wp.array(dtype=vec3),
@@ -227,7 +248,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         if (particle_flags[i] & FLAG_ACTIVE) == 0:
             return
         cc = cell_of(particle_x[i], domain_lo, inv_h, dims)
-        c = (cc[2] * dims[1] + cc[1]) * dims[0] + cc[0]
+        c = cell_slot(cc[0], cc[1], cc[2], dims, table_mask)
         slot = wp.atomic_add(cell_count, c, 1)
         if slot < cell_particles.shape[1]:
             cell_particles[c, slot] = i
@@ -237,17 +258,23 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
     @wp.func
     def insert_key(contact_id: wp.array2d(dtype=wp.int32), i: int, n: int, key: int,
                    overflow: wp.array(dtype=wp.int32)):
-        """Insert ``key`` into the sorted first n entries of row i; returns the new length."""
+        """Insert ``key`` into the sorted first n entries of row i; returns the new length.  A key already
+        there is not inserted again (a hashed cell table can show one slot twice)."""
+        b = n - 1
+        while b >= 0:
+            if contact_id[i, b] <= key:
+                break
+            b -= 1
         out = n
-        if n >= contact_id.shape[1]:
+        if b >= 0 and contact_id[i, b] == key:
+            out = n
+        elif n >= contact_id.shape[1]:
             overflow[0] = 1
         else:
-            b = n - 1
-            while b >= 0:
-                if contact_id[i, b] <= key:
-                    break
-                contact_id[i, b + 1] = contact_id[i, b]
-                b -= 1
+            e = n - 1
+            while e > b:
+                contact_id[i, e + 1] = contact_id[i, e]
+                e -= 1
             contact_id[i, b + 1] = key
             out = n + 1
         return out
@@ -264,6 +291,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         box_len: vec3,
         inv_h: vec3,
         dims: wp.vec3i,
+        table_mask: int,
         # State in:
         rebuild: wp.array(dtype=wp.int32),
         cell_count: wp.array(dtype=wp.int32),
@@ -342,12 +370,11 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                 ny = my
                 if wp.static(py):
                     ny = (my + dims[1]) % dims[1]
-                row = (nz * dims[1] + ny) * dims[0]
                 for mx in range(x0, x1):
                     nx = mx
                     if wp.static(px):
                         nx = (mx + dims[0]) % dims[0]
-                    cell = row + nx
+                    cell = cell_slot(nx, ny, nz, dims, table_mask)
                     for q in range(wp.min(cell_count[cell], cap)):
                         j = cell_particles[cell, q]
                         keep = j != i
@@ -503,7 +530,7 @@ def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bo
     out = [
         wp.launch(clear_cells, dim=g.cell_total, inputs=[state.rebuild, state.cell_count], device=dev,
                   record_cmd=record),
-        wp.launch(bin_particles, dim=model.particle_count, inputs=[g.lo, g.inv_h, g.dims, state.rebuild,
+        wp.launch(bin_particles, dim=model.particle_count, inputs=[g.lo, g.inv_h, g.dims, g.table_mask, state.rebuild,
                                                                   state.particle_x, state.particle_flags,
                                                                   state.cell_count, state.cell_particles,
                                                                   state.overflow], device=dev, record_cmd=record),
@@ -523,7 +550,7 @@ def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int 
     return wp.launch(
         build_rows, dim=model.particle_count - first if count is None else count,
         inputs=[law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point,
-                model.wall_normal, g.lo, g.length, g.inv_h, g.dims, state.rebuild, state.cell_count,
+                model.wall_normal, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
                 state.cell_particles, state.particle_flags, state.particle_x, int(first), int(owned_only), state.x_ref,
                 state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.scratch_id,
                 state.scratch_touch, state.scratch_shear, state.scratch_roll, state.overflow],

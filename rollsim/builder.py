@@ -84,6 +84,7 @@ class ModelBuilder:
         self.periodic = (False, False, False)
         self.domain = None
         self.cell_capacity = None
+        self.cell_table = "auto"
         self.materials: list[Material] = []
         self.contacts: dict[tuple[int, int], ContactParams] = {}
         self._x, self._v, self._w, self._r, self._mat, self._fixed, self._active = [], [], [], [], [], [], []
@@ -113,11 +114,19 @@ class ModelBuilder:
         self.contacts[(ib, ia)] = params
 
     # ---- geometry ----------------------------------------------------------
-    def set_domain(self, lo, hi, *, cell_capacity: int | None = None, periodic=(False, False, False)):
+    def set_domain(self, lo, hi, *, cell_capacity: int | None = None, periodic=(False, False, False),
+                   cell_table: str = "auto"):
         """The simulation box [m]: particles that leave it are removed (and counted); the cell list of the
         neighbour search covers it.  Default (with particle pairs): the particles' bounding box, padded.
         periodic (x, y, z): along a periodic axis particles wrap around and contacts use the minimum
-        image (the box must span at least 3 cells of side 2 R_max + skin there)."""
+        image (the box must span at least 3 cells of side 2 R_max + skin there).
+        cell_table: 'dense' (a slot per cell of the box), 'hash' (a table of about 2 N slots, any box) or
+        'auto' (dense where the box has no more cells than the table would have slots, else hashed: the
+        memory never grows with the box).  The contact rows, and so every bit of a trajectory, are the
+        same either way."""
+        if cell_table not in ("auto", "dense", "hash"):
+            raise ConfigError("cell_table", cell_table, "'auto', 'dense' or 'hash'")
+        self.cell_table = cell_table
         per = tuple(bool(p) for p in periodic)
         if len(per) != 3:
             raise ConfigError("domain.periodic", periodic, "three booleans (x, y, z)")
@@ -373,18 +382,29 @@ class ModelBuilder:
                                       f">= 3 cells of {h_min:.3g} m (2 R_max + skin) across a periodic axis: "
                                       f"a length >= {3 * h_min:.3g} m")
                 h[k] = span[k] / dims[k]
-        total = int(np.prod(dims))
-        if total > self.MAX_CELLS:
-            raise ConfigError("domain", f"{_corner(lo)} .. {_corner(hi)} m", f"a box of at most {self.MAX_CELLS} cells of side "
-                              f"{h_min:.3g} m (this one needs {total}); shrink it")
+        dense_total = int(np.prod(dims.astype(np.float64)))  # (as a float: a huge box overflows int64)
+        table = max(64, 1 << int(math.ceil(math.log2(max(2 * len(x), 1)))))  # a power of two >= 2 N
+        hashed = self.cell_table == "hash" or (self.cell_table == "auto" and dense_total > table)
+        if not hashed and dense_total > self.MAX_CELLS:
+            raise ConfigError("domain", f"{_corner(lo)} .. {_corner(hi)} m", f"a box of at most {self.MAX_CELLS} cells "
+                              f"of side {h_min:.3g} m with cell_table='dense' (this one needs {dense_total}); "
+                              "shrink it, or leave cell_table at 'auto'")
+        if np.any(dims > 2**30):
+            raise ConfigError("domain", f"{_corner(lo)} .. {_corner(hi)} m", f"at most 2^30 cells of side "
+                              f"{h_min:.3g} m along an axis")
         cap = self.cell_capacity
         if cap is None:
             # centres in one cell: at most the smallest spheres densely packed (0.74) in the cell grown by
-            # R_min on every side (each centre's sphere lies in it), plus margin for overlaps
+            # R_min on every side (each centre's sphere lies in it), plus margin for overlaps; a hashed slot
+            # may hold the particles of two cells (collisions): half as much again (the solver widens
+            # the slots if ever that is not enough)
             rm = float(r.min())
             cap = int(math.ceil(0.74 * float(np.prod(h + 2 * rm)) / (4.0 / 3.0 * math.pi * rm**3))) + 2
-        return GridSpec(vec3(*lo), vec3(*hi), vec3(*span), h, vec3(*(1.0 / h)), wp.vec3i(*dims.tolist()), total,
-                        int(cap), lo, hi)
+            if hashed:
+                cap += (cap + 1) // 2
+        return GridSpec(vec3(*lo), vec3(*hi), vec3(*span), h, vec3(*(1.0 / h)), wp.vec3i(*dims.tolist()),
+                        table if hashed else dense_total, int(cap), lo, hi, table - 1 if hashed else -1,
+                        self.cell_capacity is None)
 
     @staticmethod
     def _pair_struct(PairParams, ft, c: ContactParams | None):

@@ -85,7 +85,13 @@ class Model:
 
 @dataclasses.dataclass
 class GridSpec:
-    """The cell list over the domain box [lo, hi] (cells of side h >= 2 R_max + skin); removal outside it."""
+    """The cell list over the domain box [lo, hi] (cells of side h >= 2 R_max + skin); removal outside it.
+
+    Dense (``table_mask`` -1): one slot per cell of the box, ``cell_total`` = the product of ``dims``.
+    Hashed (``table_mask`` = T - 1): cell (cx, cy, cz) lives in slot hash(cx, cy, cz) & (T - 1) of a table
+    of T = ``cell_total`` slots (a power of two >= 2 N), so the memory grows with the particles, not with
+    the box (``kernels/neighbours.py``).  ``auto_capacity``: the places per slot were estimated (no
+    ``cell_capacity`` given): the solver widens them when a slot overflows."""
 
     lo: object  # vec3 of the law's precision
     hi: object
@@ -97,6 +103,12 @@ class GridSpec:
     capacity: int
     lo_np: np.ndarray
     hi_np: np.ndarray
+    table_mask: int = -1
+    auto_capacity: bool = False
+
+    @property
+    def hashed(self) -> bool:
+        return self.table_mask >= 0
 
 
 @dataclasses.dataclass

@@ -114,6 +114,7 @@ class Solver:
         self.wall_time = 0.0
         self._graphs = {}  # steps per chunk -> captured graph (kept across run() calls)
         self.row_widenings = 0  # times the rows were widened (automatic row length)
+        self.cell_widenings = 0  # times the cell slots were given more places (estimated places)
         if not (isinstance(threads, int) and threads >= 1):
             raise ConfigError("threads", threads, "an integer >= 1")
         # one CPU thread runs the pair step as one kernel in index order, CPU threads its threaded form (the
@@ -281,8 +282,8 @@ class Solver:
             else:
                 for k in range(n):
                     self.step(outputs=k == n - 1)
-            if self._widen_rows():
-                continue  # the chunk again, from its start, with longer rows
+            if self._widen_rows() or self._widen_cells():
+                continue  # the chunk again, from its start, with longer rows or more places per cell slot
             done += n
             self.steps_done += n
             if bar is not None:
@@ -451,6 +452,33 @@ class Solver:
         self.row_widenings += 1
         return True
 
+    def _widen_cells(self) -> bool:
+        """On a cell-slot overflow with estimated places (``GridSpec.auto_capacity``; rare, e.g. hash
+        collisions of full cells): put the state back to the chunk's start, give every slot
+        max(C + 2, 1.5 C) places and return True (the chunk is run again; the rows, and so the trajectory,
+        do not depend on the places)."""
+        m, st = self.model, self.state
+        if not (m.grid.auto_capacity and self._good is not None and not self.monitors
+                and int(st.overflow.numpy()[0]) == 2):
+            return False
+        from .resources import check_memory
+
+        c0 = st.cell_particles.shape[1]
+        c = max(c0 + 2, int(math.ceil(1.5 * c0)))
+        check_memory(estimate_bytes(m.law, m.particle_count, st.contact_id.shape[1], m.grid.cell_total, c,
+                                    self.way.owner_rows),
+                     f"{m.particle_count} particles and {m.grid.cell_total} cell slots of {c} places", device=m.device)
+        for name, a in self._good.items():
+            wp.copy(getattr(st, name), a)
+        st.cell_particles = wp.zeros((m.grid.cell_total, c), dtype=wp.int32, device=m.device)
+        st.overflow.zero_()
+        st.fault.zero_()
+        self._good = None
+        self._graphs.clear()
+        self.request_rebuild()
+        self.cell_widenings += 1
+        return True
+
     def last_good(self) -> dict | None:
         if self._good is None:
             return None
@@ -469,7 +497,7 @@ class Solver:
                 "the Verlet skin; raise contact_slots (or leave it unset: the rows then grow as needed)")
         if flag == 2:
             raise SimulationError(
-                f"cell-list overflow: a cell holds more than {self.model.grid.capacity} particles "
+                f"cell-list overflow: a cell holds more than {self.state.cell_particles.shape[1]} particles "
                 "(overlapping particles?); raise cell_capacity")
         part, step = (int(v) for v in self.state.fault.numpy())
         step += 1

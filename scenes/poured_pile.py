@@ -184,7 +184,8 @@ def resources(cfg: dict) -> dict:
     n = particle_count(cfg)
     rmax = cfg["particles.radius"] * (1.0 + cfg["particles.radius_spread"])
     side = 2 * cfg["base.radius"] + 8 * cfg["particles.radius"]
-    cells = (side / (2 * rmax)) ** 2 * max(1.0, (_domain_top(cfg) + 0.02) / (2 * rmax))
+    box_cells = (side / (2 * rmax)) ** 2 * max(1.0, (_domain_top(cfg) + 0.02) / (2 * rmax))
+    cells = min(box_cells, 2 ** math.ceil(math.log2(max(2 * n, 64))))  # a large box gets a hashed table (~2 N)
     fi = cfg["output.frame_interval"]
     frames = 1 + (int((cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi) + 1 if fi > 0 else 0)
     disk = frames * n * VTU_BYTES_PER_PARTICLE + 2 * n * CHECKPOINT_BYTES_PER_PARTICLE + 1_000_000

@@ -56,8 +56,8 @@ def tile_grid(k):
     return (k, k) if isinstance(k, int) else tuple(k)
 
 
-def build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False, device=None):
-    """The pack as a model.  ``all_models_compiled``: rolling off for every particle, but the law is
+def build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False, device=None, cell_table="auto"):
+    """The pack as a model (``cell_table``: ``ModelBuilder.set_domain``'s).  ``all_models_compiled``: rolling off for every particle, but the law is
     built with all four rolling models behind the runtime switch (one extra material per model, each
     given one particle, then every particle set back to the rolling-free material): what a scene would
     pay if the kernels were not specialised to the models its pairs use."""
@@ -70,7 +70,8 @@ def build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=Fal
     b.set_contact(g, f, wall)
     b.add_plane((0, 0, 0), (0, 0, 1), f)
     kx, ky = tile_grid(k_tiles)
-    b.set_domain((0, 0, -0.01), (TILE * kx, TILE * ky, float(x[:, 2].max()) + 0.02), periodic=(True, True, False))
+    b.set_domain((0, 0, -0.01), (TILE * kx, TILE * ky, float(x[:, 2].max()) + 0.02), periodic=(True, True, False),
+                 cell_table=cell_table)
     if not all_models_compiled:
         b.add_spheres(x, R, g)
         return b.finalize()

@@ -166,3 +166,13 @@ def test_render_all_uses_one_colour_range_and_writes_the_gif(tmp_path, capsys):
 
     with Image.open(d / "renders" / "pour.gif") as gif:
         assert 2 <= gif.n_frames <= len(pngs)  # (Pillow merges identical consecutive frames)
+
+
+def test_a_pour_onto_a_6_m_floor_runs(tmp_path):
+    """A 6 m x 6 m floor has about 50 million cells of 4.4 mm: a dense cell list would be refused; the
+    hashed table holds the particles in slots sized by their count."""
+    d = tmp_path / "run"
+    assert main(["run", "poured-pile", "--case", "flat", "--set", "base.radius=3", "--set", "pour.count=40",
+                 "--set", "settle.max_time=0.02", "--set", "output.render=false", "--set", "output.frame_interval=0",
+                 "--quiet", "--out", str(d)]) == 0
+    assert json.loads((d / "summary.json").read_text())["n_inserted"] == 40

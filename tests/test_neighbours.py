@@ -226,3 +226,58 @@ def test_rows_widen_on_demand_and_the_trajectory_is_that_of_long_rows():
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
     assert a[2] == b[2] and len(a[2]) > 0
+
+
+def _cloud_run(cell_table, periodic=False, steps=300, shrink_cells=False):
+    """A clustered, moving cloud with gravity on a floor (or in a periodic box), on one cell table."""
+    rng = np.random.default_rng(7)
+    n = 400
+    x, r = make_cloud("clustered", n, rng)
+    b = rs.ModelBuilder()
+    m = b.add_material(rs.Material("m", 2500.0))
+    b.set_contact(m, m, rs.ContactParams(kn=2e3, kt=600.0, cn=0.05, ct=0.0, mu=0.5,
+                                         rolling=rs.Rolling("epsd", mu_r=0.1)))
+    if periodic:
+        b.set_domain((-0.06, -0.06, -0.1), (0.02, 0.02, 0.1), periodic=(True, True, False), cell_table=cell_table)
+    else:
+        b.set_domain((-0.3, -0.3, -0.1), (0.3, 0.3, 0.2), cell_table=cell_table)
+    b.add_plane((0.0, 0.0, -0.06), (0.0, 0.0, 1.0), m)
+    b.add_spheres(x, r, m, v=rng.normal(scale=0.2, size=(n, 3)))
+    model, state = b.finalize()
+    solver = rs.Solver(model, state, dt=1e-5, max_initial_overlap=float("inf"), guards=False)  # (deep overlaps)
+    if shrink_cells:  # one place per slot: the first rebuild overflows and the solver must widen them
+        import warp as wp
+
+        state.cell_particles = wp.zeros((model.grid.cell_total, 1), dtype=wp.int32, device=model.device)
+    solver.run(steps=steps, chunk=50)
+    return model, state, solver
+
+
+@pytest.mark.parametrize("periodic", [False, True], ids=["walls", "periodic"])
+def test_hashed_and_dense_cell_tables_give_bitwise_the_same_trajectory(periodic):
+    md, sd, _ = _cloud_run("dense", periodic)
+    mh, sh, _ = _cloud_run("hash", periodic)
+    assert not md.grid.hashed and mh.grid.hashed
+    assert mh.grid.cell_total < md.grid.cell_total or periodic  # memory with N, not with the box
+    for name in ("particle_x", "particle_v", "particle_omega", "contact_id", "contact_shear", "contact_roll"):
+        assert np.array_equal(getattr(sd, name).numpy(), getattr(sh, name).numpy()), name
+    assert int(sd.rebuild.numpy()[2]) > 3  # the rows were rebuilt several times on the way
+
+
+def test_a_full_cell_slot_gets_more_places_and_changes_nothing():
+    _, ref, _ = _cloud_run("hash", steps=100)
+    _, st, solver = _cloud_run("hash", steps=100, shrink_cells=True)
+    assert solver.cell_widenings >= 2 and st.cell_particles.shape[1] > 1
+    assert np.array_equal(ref.particle_x.numpy(), st.particle_x.numpy())
+
+
+def test_a_domain_of_any_size_fits_in_a_table_sized_by_the_particles():
+    b = rs.ModelBuilder()
+    m = b.add_material(rs.Material("m", 2500.0))
+    b.set_contact(m, m, rs.ContactParams(kn=1e3, kt=300.0, cn=0.0, ct=0.0, mu=0.5))
+    b.set_domain((-50.0, -50.0, -1.0), (50.0, 50.0, 1.0))  # 10^11 cells of 4 mm: a dense grid cannot
+    b.add_spheres(np.array([[0.0, 0.0, 0.0], [0.0039, 0.0, 0.0], [40.0, 40.0, 0.5]]), 0.002, m)
+    model, state = b.finalize()
+    assert model.grid.hashed and model.grid.cell_total == 64
+    rs.Solver(model, state, dt=1e-5, gravity=(0, 0, 0)).run(steps=10)
+    assert state.contact_id.numpy()[0, 0] == 1  # the touching pair is found
