@@ -399,6 +399,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         active = moving_count()
         solver.run(steps=steps)
         loop["particle_steps"] += active * steps
+        ts = loop.setdefault("thread_steps", {})  # threads -> steps run on them (a resume may change --threads)
+        ts[str(solver.threads)] = ts.get(str(solver.threads), 0) + steps
         if frame_cb is not None and frame_every and solver.steps_done >= loop["next_frame"]:
             loop["entries"].append(frame_cb(solver, loop["entries"]))
             loop["next_frame"] = solver.steps_done + frame_every
@@ -472,6 +474,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         "final_ke_per_particle": loop["ke_per"],
         "wall_time_s": wall_s,
         "particle_steps_per_s": loop["particle_steps"] / wall_s if wall_s > 0 else None,
+        "thread_steps": dict(loop.get("thread_steps", {})),  # threads of the step -> steps run on them
         "mean_contacts_per_particle": float(counts[moving].mean()) if moving.any() else 0.0,
         "contact_law": {"precision": solver.law.precision, "tangential": solver.law.tangential,
                         "rolling": list(solver.law.rolling)},

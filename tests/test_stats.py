@@ -51,3 +51,31 @@ def test_multiple_regression_recovers_known_coefficients_and_agrees_with_the_lin
     u, v = rng.random(200), rng.random(200)
     beta, hw, _ = ols(np.column_stack([np.ones(200), u, v]), 1.0 + 0.5 * u - 0.25 * v + rng.normal(0, 0.01, 200))
     assert all(abs(bb - t) < h for bb, t, h in zip(beta, (1.0, 0.5, -0.25), hw))
+
+
+def test_welch_interval_reduces_to_the_pooled_t_interval_for_equal_variances_and_sizes():
+    from rollsim.stats import t_quantile
+    from rollsim.studies.pile_size import welch
+
+    d, hw = welch([3.0, 4.0, 5.0], [0.0, 1.0, 2.0])  # s^2 = 1 each: se^2 = 2/3, Welch dof = 2n - 2 = 4
+    assert d == 3.0
+    assert abs(hw - t_quantile(0.975, 4) * (2 / 3) ** 0.5) < 1e-12
+    assert abs(t_quantile(0.975, 4) - 2.7764451052) < 1e-8  # the tables' value
+
+
+def test_the_converged_pile_size_is_the_smallest_within_one_degree_of_the_largest():
+    from rollsim.studies.pile_size import converged_size, pile_size_report
+
+    means = {600: 20.0, 2000: 24.4, 4000: 25.3, 10000: 24.8, 20000: 25.0}
+    rows = [{"rolling.mu_r": mu, "pour.count": str(n), "base.radius": "0.05", "status": "done",
+             "angle_of_repose_deg": means[n] + (5 if mu == "0.4" else 0) + e, "height_diameter_angle_deg": 20.0,
+             "n_in_pile": 0.97 * n, "settled": True, "wall_time_s": 1.0}
+            for mu in ("0.1", "0.4") for n in means for e in (-0.3, 0.0, 0.3)]
+    n, diffs = converged_size(rows)
+    assert n == 2000 and abs(diffs[("0.1", 2000)][0] - (-0.6)) < 1e-12
+    rows_bad = [r if not (r["rolling.mu_r"] == "0.4" and r["pour.count"] == "2000") else
+                r | {"angle_of_repose_deg": r["angle_of_repose_deg"] - 2} for r in rows]
+    assert converged_size(rows_bad)[0] == 4000  # 2000 is off by more than 1 degree at mu_r = 0.4
+    assert "**Converged size: N = 2000**" in pile_size_report(rows, {"seeds": 3}, 1.0)
+    no_top = [r for r in rows if not (r["rolling.mu_r"] == "0.4" and r["pour.count"] == "20000")]
+    assert converged_size(no_top)[0] is None  # the largest pile must be measured at every mu_r

@@ -69,6 +69,8 @@ def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch, base, 
     assert owned_entries(out[0][1]) == owned_entries(out[1][1])
     np.testing.assert_equal(out[0][0]["angle_of_repose_deg"], out[1][0]["angle_of_repose_deg"])  # nan: no pile
     assert (out[1][1]["removed"][0] > 40) == (base < 0.01)  # removals counted per thread, then added
+    # the summary says how many threads ran for how many steps
+    assert out[0][0]["thread_steps"] == {"1": out[0][0]["steps"]} and out[1][0]["thread_steps"] == {"2": out[1][0]["steps"]}
 
 
 def test_bad_thread_counts_are_refused(monkeypatch):

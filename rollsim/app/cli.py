@@ -263,7 +263,7 @@ def cmd_sweep(args) -> int:
                       args.seeds or pr.get("seeds", 1))
     else:
         if not args.scene:
-            raise ConfigError("SCENE", None, "a scene name (see 'rollsim list'), or --preset NAME")
+            raise ConfigError("SCENE", "(none given)", "a scene name (see 'rollsim list'), or --preset NAME")
         mod = get_scene(args.scene)
         specs = specs_of(mod)
         grid = parse_lists(args.grid, "--grid", specs)
@@ -272,7 +272,7 @@ def cmd_sweep(args) -> int:
         if both:
             raise ConfigError("--zip", sorted(both)[0], "a key not also in --grid")
         if not grid and not zipped:
-            raise ConfigError("--grid", None, "at least one --grid KEY=V1,V2,... (or --zip)")
+            raise ConfigError("--grid", "(none given)", "at least one --grid KEY=V1,V2,... (or --zip)")
         defn = define(mod.NAME, args.case, grid, zipped, args.set, seeds=args.seeds or 1)
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", args.workers, "an integer >= 1")
@@ -286,8 +286,11 @@ def cmd_sweep(args) -> int:
     def log(msg):
         print(msg, flush=True)
 
+    if args.report_only and not (Path(args.out) / "sweep.json").is_file():
+        raise ConfigError("--report-only", args.out, "a sweep directory (one with sweep.json)")
     res = run(defn, Path(args.out), workers=args.workers, scheduler=args.scheduler, overwrite=args.overwrite,
-              checkpoint_every=args.checkpoint_every, calibrate=args.calibrate, over=args.over, log=log)
+              checkpoint_every=args.checkpoint_every, calibrate=args.calibrate, over=args.over, log=log,
+              report_only=args.report_only)
     rows = res["rows"]
     failed = [r for r in rows if r["status"] == "failed"]
     done = [r for r in rows if r["status"] == "done"]
@@ -351,6 +354,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--calibrate", metavar="QTY=TARGET", help="interpolate to the swept value giving QTY = TARGET")
     p.add_argument("--over", metavar="KEY", help="the swept key to calibrate (with --calibrate)")
     p.add_argument("--checkpoint-every", metavar="T", help="checkpoint interval of each point (default 1min)")
+    p.add_argument("--report-only", action="store_true", help="run nothing: the tables, plots and report of the "
+                   "points finished so far (a sweep cut short)")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("status", help="is a run directory complete, or where can it resume")
     p.add_argument("dir")

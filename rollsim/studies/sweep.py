@@ -70,14 +70,15 @@ PRESETS = {
                 "pour.gap": ["0.015", "0.02", "0.03"]},
         "sets": ["pour.count=600", "output.frame_interval=0", "output.render=false"],
         "seeds": 4,
-        "report": "paper_pile_report",
+        "report": "paper_study:paper_pile_report",
         "calibrate": None,
     },
     # pile-size convergence (docs/pile-size.md): the rough case's pour scaled with the pile.  With
     # s = (N / 600)^(1/3) the base disc and the insertion cylinder grow as s, so the pile covers its base as
     # the 600-sphere pile covers its own; the rate grows as s^2, so the cylinder feeds the same number of
-    # particles per area per second (the same feed density; the drop height, pour.gap, is kept).  Largest
-    # first, so that the small piles fill the workers at the end.
+    # particles per area per second (the same feed density; the drop height, pour.gap, is kept).  The
+    # cheapest points first: a 20 000-sphere run takes most of an hour on one core, and a sweep cut short
+    # then leaves the small sizes complete rather than a few large piles (studies/pile_size.py).
     "pile-size": {
         "scene": "poured-pile", "case": "rough",
         "grid": {"rolling.mu_r": ["0.1", "0.4"]},
@@ -87,7 +88,9 @@ PRESETS = {
                 "pour.rate": [f"{2000 * (n / 600) ** (2 / 3):.0f}" for n in PILE_SIZES]},
         "sets": ["output.frame_interval=0", "output.render=false"],
         "seeds": 3,
-        "report": "pile_size_report",
+        "report": "pile_size:pile_size_report",
+        "figure": ("pile_size", "plot_pile_size", "pile-size.png"),
+        "order": "cheapest-first",
         "calibrate": None,
     },
 }
@@ -244,7 +247,7 @@ def prepare(out: Path, defn: dict, overwrite: bool) -> dict:
 
 
 def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False, checkpoint_every=None,
-        calibrate=None, over=None, log=print, progress=True) -> dict:
+        calibrate=None, over=None, log=print, progress=True, report_only=False) -> dict:
     from distributed import as_completed
 
     from ..io.output import write_json
@@ -268,13 +271,18 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
             todo.append(p)
     reused = len(state["points"]) - len(todo)
     # the costliest points first (where the scene estimates a point's cost), so that the cheap ones fill
-    # the workers at the end; the ETA weighs the points by the same estimate
+    # the workers at the end, unless the preset asks for the cheapest first; the ETA weighs the points
+    # by the same estimate
     cost = {p["id"]: _point_cost(mod, defn, p) for p in state["points"]}
-    todo.sort(key=lambda p: -cost[p["id"]])
-    log(f"sweep: {len(state['points'])} points ({reused} finished earlier, {len(todo)} to run)")
+    cheap_first = PRESETS.get(defn.get("preset") or "", {}).get("order") == "cheapest-first"
+    todo.sort(key=lambda p: cost[p["id"]] if cheap_first else -cost[p["id"]])
+    if report_only:
+        log(f"sweep: {len(state['points'])} points, {reused} finished: tables and report of those, nothing run")
+    else:
+        log(f"sweep: {len(state['points'])} points ({reused} finished earlier, {len(todo)} to run)")
     interrupted = False
     t_start = time.perf_counter()
-    if todo:
+    if todo and not report_only:
         client, cluster = _cluster(workers, scheduler)
         nworkers = len(client.scheduler_info().get("workers", {})) or (workers or 1)
         # the local worker processes, to stop their running points at once on Ctrl-C (a point's files are
@@ -334,9 +342,10 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
                 with contextlib.suppress(Exception):
                     cluster.close(timeout=10)
     wall = time.perf_counter() - t_start
-    state["wall_time_s"] = wall  # this invocation
-    state["wall_time_total_s"] = state.get("wall_time_total_s", 0.0) + wall  # every invocation of this sweep
-    write_json(out / "sweep.json", state)
+    if not report_only:
+        state["wall_time_s"] = wall  # this invocation
+        state["wall_time_total_s"] = state.get("wall_time_total_s", 0.0) + wall  # every invocation of this sweep
+        write_json(out / "sweep.json", state)
     rows = write_table(out, state, mod)
     points = write_points(out, state, rows)
     plots = write_plots(out, state, points if state.get("seeds", 1) > 1 else rows)
@@ -356,14 +365,25 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
             result["calibration"] = calibrate_over(rows, qty, target, over, defn, SCENE_RESULTS[defn["scene"]][1][1])
             result["calibration"]["interval_from"] = "value +- the run's own scatter"
         write_json(out / "calibration.json", result["calibration"])
-    if defn.get("preset") and PRESETS[defn["preset"]].get("report") and not interrupted:
-        from ..io.output import write_text
-
-        from . import paper_study
-
-        write_text(out / "report.md", getattr(paper_study, PRESETS[defn["preset"]]["report"])(
-            rows, state, state["wall_time_total_s"]))
+    if defn.get("preset") and not interrupted:
+        write_preset_report(out, defn["preset"], rows, state)
     return result
+
+
+def write_preset_report(out: Path, preset: str, rows, state):
+    """The preset's report.md and figure (``report``: "module:function" of ``rollsim.studies``)."""
+    import importlib
+
+    from ..io.output import write_text
+
+    pr = PRESETS[preset]
+    if pr.get("report"):
+        mod, fn = pr["report"].split(":")
+        write_text(out / "report.md", getattr(importlib.import_module(f"{__package__}.{mod}"), fn)(
+            rows, state, state.get("wall_time_total_s", 0.0)))
+    if pr.get("figure"):
+        mod, fn, name = pr["figure"]
+        getattr(importlib.import_module(f"{__package__}.{mod}"), fn)(out / name, rows)
 
 
 def _point_cost(mod, defn: dict, p: dict) -> float:

@@ -1,0 +1,44 @@
+"""The pile-size convergence study (``rollsim sweep poured-pile --preset pile-size``) and its page.
+
+Runs (or resumes) the preset's sweep into ``--out`` on ``--workers`` local processes, then writes
+``--doc`` (``docs/pile-size.md``: the sweep's report headed by this command) and its figure beside it
+(``docs/images/pile-size.png``).  ``--report-only`` runs nothing and writes the page from the points
+finished so far (a study cut short says so in its run counts).
+
+    python bench/pile_size.py --out out/pile-size [--workers 2] [--report-only] [--doc docs/pile-size.md]
+"""
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+from rollsim.studies import sweep
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", required=True, help="the sweep directory (rerun to resume)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--doc", default="docs/pile-size.md")
+    a = ap.parse_args()
+    pr = sweep.PRESETS["pile-size"]
+    defn = sweep.define(pr["scene"], pr["case"], pr["grid"], pr["zip"], pr["sets"], "pile-size", pr["seeds"])
+    out = Path(a.out)
+    sweep.run(defn, out, workers=a.workers, report_only=a.report_only)
+    from rollsim.io.output import write_text
+
+    doc = Path(a.doc)
+    image = doc.parent / "images" / "pile-size.png"
+    image.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "pile-size.png", image)
+    text = (out / "report.md").read_text().replace("(pile-size.png)", f"({image.relative_to(doc.parent)})")
+    head, rest = text.split("\n", 1)
+    cmd = "python bench/pile_size.py " + " ".join(sys.argv[1:])
+    write_text(doc, f"{head} (`{cmd}`)\n{rest}")
+    print(f"wrote {doc} and {image}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,160 @@
+"""The report of the pile-size sweep preset (``studies/sweep.py``): how the angle of repose of the rough
+pile depends on the number of spheres, and the smallest pile whose angle is the largest pile's.
+
+Design (the preset's comment says the same): r = 2 mm, mu_r = 0.1 and 0.4, N from about 600 to 20 000
+spheres, each N poured as the 600-sphere ``rough`` case scaled by s = (N / 600)^(1/3): the base disc and
+the insertion cylinder grow as s, so the pile covers its base as the 600-sphere pile covers its own (the
+spheres that roll over the rim are removed, in the same proportion); the rate grows as s^2, the same
+feed of particles per area of the cylinder per second; the drop height (pour.gap) stays.  A base large
+enough that nothing leaves it would instead let the large piles spread into a wider, flatter foot than
+the small ones: the base would then set part of the size effect.
+
+Convergence: the smallest N whose mean lies within ``TOLERANCE_DEG`` of the largest pile's mean for every
+mu_r (the issue's criterion on the means), reported with the difference's 95 % interval (Welch) so that a
+reader sees how sharply the data decides it.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..stats import mean_ci, t_quantile
+from ..stats import to_float as _num
+
+TOLERANCE_DEG = 1.0
+KEY_N = "pour.count"
+KEY_MU = "rolling.mu_r"
+
+
+def welch(a: list[float], b: list[float], level: float = 0.95) -> tuple[float, float]:
+    """mean(a) - mean(b) and the half-width of its confidence interval (Welch 1947: the variances need not
+    be equal; degrees of freedom by the Welch-Satterthwaite formula).  nan where either has < 2 values."""
+    if len(a) < 2 or len(b) < 2:
+        return (sum(a) / len(a) - sum(b) / len(b)) if a and b else math.nan, math.nan
+    ma, mb = sum(a) / len(a), sum(b) / len(b)
+    va = sum((x - ma) ** 2 for x in a) / (len(a) - 1) / len(a)
+    vb = sum((x - mb) ** 2 for x in b) / (len(b) - 1) / len(b)
+    se2 = va + vb
+    if se2 == 0:
+        return ma - mb, 0.0
+    dof = se2**2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    return ma - mb, t_quantile(0.5 + level / 2, dof) * math.sqrt(se2)
+
+
+def groups(rows) -> dict:
+    """{(mu_r text, N): [angle of each finished run]}"""
+    out = {}
+    for r in rows:
+        a = _num(r.get("angle_of_repose_deg"))
+        if r.get("status") == "done" and math.isfinite(a):
+            out.setdefault((r[KEY_MU], int(_num(r[KEY_N]))), []).append(a)
+    return out
+
+
+def converged_size(rows) -> tuple[int | None, dict]:
+    """The smallest N whose mean is within ``TOLERANCE_DEG`` of the largest N's mean for every mu_r
+    (None without a largest pile measured at every mu_r), and per (mu_r, N) the difference to the
+    largest pile's mean with its 95 % half-width."""
+    g = groups(rows)
+    mus = sorted({m for m, _ in g}, key=_num)
+    sizes = sorted({n for _, n in g})
+    if not sizes:
+        return None, {}
+    top = sizes[-1]
+    diffs = {}
+    for m in mus:
+        for n in sizes:
+            if (m, n) in g and (m, top) in g:
+                diffs[(m, n)] = welch(g[(m, n)], g[(m, top)])
+    if not all((m, top) in g for m in mus):
+        return None, diffs
+    for n in sizes:
+        if all((m, n) in diffs and abs(diffs[(m, n)][0]) <= TOLERANCE_DEG for m in mus):
+            return n, diffs
+    return top, diffs
+
+
+def _fmt(v: float, spec: str) -> str:
+    return format(v, spec) if math.isfinite(v) else "–"
+
+
+def pile_size_report(rows, state, wall) -> str:
+    """report.md of the pile-size preset: per N and mu_r the angle's mean and 95 % half-width, the other
+    methods' means, the spheres kept, the difference to the largest pile, and the converged size."""
+    g = groups(rows)
+    mus = sorted({r[KEY_MU] for r in rows}, key=_num)
+    sizes = sorted({int(_num(r[KEY_N])) for r in rows})
+    done = [r for r in rows if r["status"] == "done"]
+    by = {}
+    for r in done:
+        by.setdefault((r[KEY_MU], int(_num(r[KEY_N]))), []).append(r)
+    seeds = state.get("seeds", 1)
+    measured = sorted({n for _, n in g})
+    ref = measured[-1] if measured else "largest"
+    md = ["# Pile size: the angle of repose against the number of spheres", "",
+          f"`rollsim sweep poured-pile --preset pile-size` ({len(done)} of {len(rows)} runs done, {seeds} seeds per "
+          f"point; sweep wall time {wall:.0f} s over every invocation, the runs' own wall times add up to "
+          f"{sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, r = 2 mm, epsd rolling resistance). "
+          "Each N is the 600-sphere rough pour scaled by s = (N/600)^(1/3): base disc and insertion cylinder x s, "
+          "rate x s^2 (the same feed per area), drop height kept (rollsim/studies/pile_size.py says why).", "",
+          "Angle of repose [deg] (sector fits of the free surface): mean over the seeds ± 95 % confidence "
+          "half-width (Student t); beside it the difference to the largest pile's mean ± its 95 % half-width "
+          "(Welch).", "",
+          "| N | base radius [mm] | " + " | ".join(f"mu_r = {m}: angle | vs N = {ref}" for m in mus)
+          + " | 2H/D angle (" + ", ".join(mus) + ") | kept in the pile | settled | wall time per run [s] |",
+          "|---|---|" + "---|---|" * len(mus) + "---|---|---|---|"]
+    n_conv, diffs = converged_size(rows)
+    for n in sizes:
+        runs = [r for m in mus for r in by.get((m, n), [])]
+        base = next((_num(r["base.radius"]) for r in rows if int(_num(r[KEY_N])) == n), math.nan)
+        cells = []
+        for m in mus:
+            mean, _, hw, k = mean_ci(g.get((m, n), []))
+            cells.append("not run" if k == 0 else f"{mean:.1f} ± {hw:.1f} (n = {k})" if k > 1 else f"{mean:.1f} (n = 1)")
+            d, dh = diffs.get((m, n), (math.nan, math.nan))
+            cells.append("" if not math.isfinite(d) else f"{d:+.1f} ± {dh:.1f}" if math.isfinite(dh) else f"{d:+.1f}")
+        hd = ", ".join(_fmt(mean_ci([_num(r['height_diameter_angle_deg']) for r in by.get((m, n), [])])[0], ".1f")
+                       for m in mus)
+        kept = mean_ci([_num(r["n_in_pile"]) / n for r in runs])[0] if runs else math.nan
+        settled = sum(str(r.get("settled")).lower() == "true" for r in runs)
+        wall_run = mean_ci([_num(r.get("wall_time_s")) for r in runs])[0] if runs else math.nan
+        md.append(f"| {n} | {base * 1e3:.1f} | " + " | ".join(cells) + f" | {hd} | {_fmt(100 * kept, '.0f')} % | "
+                  f"{settled} of {len(runs)} | {_fmt(wall_run, '.0f')} |")
+    md += [""]
+    if n_conv is None:
+        md += ["**Converged size: undecided** (the largest pile is not measured at every mu_r yet)."]
+    else:
+        md += [f"**Converged size: N = {n_conv}**, the smallest pile whose mean angle lies within "
+               f"{TOLERANCE_DEG:g}° of the {sizes[-1]}-sphere pile's for every mu_r (on the means, as the criterion "
+               "asks; the ± columns say how well the seeds pin each difference down)."]
+    md += ["", "![angle against N](pile-size.png)", ""]
+    return "\n".join(md) + "\n"
+
+
+def plot_pile_size(path, rows):
+    """Mean ± 95 % half-width of the angle against N (log axis), one curve per mu_r."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io.output import atomic_path
+
+    g = groups(rows)
+    mus = sorted({m for m, _ in g}, key=_num)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for m in mus:
+        ns = sorted(n for mm, n in g if mm == m)
+        stats = [mean_ci(g[(m, n)]) for n in ns]
+        ax.errorbar(ns, [s[0] for s in stats], yerr=[0 if not math.isfinite(s[2]) else s[2] for s in stats],
+                    marker="o", capsize=4, label=f"mu_r = {m}")
+    ax.set_xscale("log")
+    ax.set_xlabel("spheres poured N")
+    ax.set_ylabel("angle of repose [deg] (mean ± 95 % CI)")
+    ax.set_title("rough pile, r = 2 mm: angle against pile size")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
