@@ -235,7 +235,7 @@ class ModelBuilder:
         used |= {(wm, a) for wm in wall_mats for a in present}
         for a, b in sorted(used):
             if (a, b) not in self.contacts:
-                raise ConfigError(f"contact[{self.materials[a].name}, {self.materials[b].name}]", None,
+                raise ConfigError(f"contact[{self.materials[a].name}, {self.materials[b].name}]", "(not set)",
                                   "contact parameters for every pair of materials that can touch (set_contact)")
         law = self._law(sorted(used))
         ft = law.float_type

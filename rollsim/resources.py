@@ -78,11 +78,11 @@ def _writable(path: Path) -> str | None:
         return f"{p} is not writable: {exc.strerror or exc}"
 
 
-def check_disk(need: int, out_dir: Path, what: str):
+def check_disk(need: int, out_dir: Path, what: str, drivers: str | None = None):
     free = free_disk(out_dir)
     if free is not None and need > DISK_MARGIN * free:
         why = _writable(out_dir)  # a read-only or pseudo file system reports no free space: say what it is
         if why:
             raise ConfigError("--out", str(out_dir), f"a writable directory ({why})")
         raise ConfigError("--out", str(out_dir), f"a disk with room for the outputs: about {_gib(need)} for {what}, "
-                          f"but only {_gib(free)} is free there (fewer frames, or another --out)")
+                          f"but only {_gib(free)} is free there ({drivers or 'fewer frames'}, or another --out)")

@@ -248,7 +248,7 @@ class Solver:
         """Advance by ``steps`` (or to simulated time ``t_end``); returns the wall time [s]."""
         if steps is None:
             if t_end is None:
-                raise ConfigError("t_end", None, "t_end [s] or steps")
+                raise ConfigError("t_end", "(none given)", "t_end [s] or steps")
             steps = int(round(t_end / self.dt))
         steps = int(steps)
         for m in self.monitors:

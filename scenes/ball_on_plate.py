@@ -279,7 +279,8 @@ def resources(cfg: dict) -> dict:
     # may exist for a moment, each holding the series buffer)
     disk = rows * 90 + frames * 2600 + 600_000 + 2 * (series + 20_000)
     return {"memory_bytes": 2 * series, "disk_bytes": disk, "what": f"{rows:.0f} time-series rows, {frames} frames",
-            "drivers": "output.samples / time.t_end / time.dt"}
+            "drivers": "output.samples / time.t_end / time.dt",
+            "disk_drivers": "output.frames / output.samples (lower)"}
 
 
 def report(summary: dict) -> str:

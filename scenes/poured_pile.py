@@ -191,7 +191,8 @@ def resources(cfg: dict) -> dict:
     disk = frames * n * VTU_BYTES_PER_PARTICLE + 2 * n * CHECKPOINT_BYTES_PER_PARTICLE + 1_000_000
     return {"memory_bytes": 2 * n * CHECKPOINT_BYTES_PER_PARTICLE + 20 * cells, "disk_bytes": disk,
             "what": f"{n} particles, {cells:.3g} cells, {frames} VTK frames",
-            "drivers": "pour.count / base.radius / particles.radius"}
+            "drivers": "pour.count / base.radius / particles.radius",
+            "disk_drivers": "output.frame_interval (raise) / pour.count (lower)"}
 
 
 def hex_layer(radius_disc, r):

@@ -176,3 +176,12 @@ def test_a_pour_onto_a_6_m_floor_runs(tmp_path):
                  "--set", "settle.max_time=0.02", "--set", "output.render=false", "--set", "output.frame_interval=0",
                  "--quiet", "--out", str(d)]) == 0
     assert json.loads((d / "summary.json").read_text())["n_inserted"] == 40
+
+
+def test_a_disk_refusal_names_the_settings_that_drive_it(tmp_path, monkeypatch, capsys):
+    import rollsim.resources as res
+
+    monkeypatch.setattr(res, "free_disk", lambda path: 1000)  # a nearly full disk
+    assert main(["run", "poured-pile", "--set", "output.render=false", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "output.frame_interval" in err and "GiB" in err and not (tmp_path / "x").exists()

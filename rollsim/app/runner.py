@@ -103,7 +103,7 @@ def check_resources(mod, cfg, out):
     need = mod.resources(cfg)
     if need["memory_bytes"]:
         check_memory(need["memory_bytes"], need["what"], need.get("drivers", "memory"))
-    check_disk(need["disk_bytes"], Path(out), need["what"])
+    check_disk(need["disk_bytes"], Path(out), need["what"], need.get("disk_drivers"))
 
 
 def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, checkpoint_every=None, *, threads: int = 1,
