@@ -23,9 +23,11 @@ Conventions (contact between particle i and j, or i and a plane wall):
 
 Sub-models (each cites its source in its docstring):
 
-* normal: linear spring-dashpot without tension (Cundall & Strack 1979),
+* normal: linear spring-dashpot without tension (Cundall & Strack 1979), or Hertz with the
+  viscoelastic damping of Tsuji, Tanaka & Ishida (1992) (LIGGGHTS ``model hertz``, EDEM);
 * tangential: incremental spring with history, dashpot and Coulomb slider
-  (Cundall & Strack 1979; LIGGGHTS ``tangential history``),
+  (Cundall & Strack 1979; LIGGGHTS ``tangential history``), its stiffness and damping constant
+  (linear) or Mindlin's at the current overlap (Hertz-Mindlin);
 * rolling: ``none``, ``cdt`` (Zhou et al. 1999), ``viscous`` (Zhou et al. 1999,
   capped), ``epsd`` (Ai, Chen, Rotter & Ooi 2011), ``paper`` (the source paper:
   rolling spring, rolling damper and rolling slider with plastic memory).
@@ -56,6 +58,16 @@ WIDTH_CODES = {"chord": WIDTH_CHORD, "hertz": WIDTH_HERTZ, "fixed": WIDTH_FIXED}
 # A stand-in for an infinite rolling limit ("no slider") that stays finite in float32.
 NO_LIMIT = 1.0e30
 
+# Normal-law codes stored per material pair (PairParams.normal_model).
+NORMAL_LINEAR = 0
+NORMAL_HERTZ = 1
+NORMAL_CODES = {"linear": NORMAL_LINEAR, "hertz": NORMAL_HERTZ}
+# constants of the Hertz-Mindlin law, as Python floats: an arithmetic expression of literals inside a
+# kernel would be evaluated in float32
+FOUR_THIRDS = 4.0 / 3.0
+SPHERE_VOLUME = 4.0 / 3.0 * 3.141592653589793  # V = SPHERE_VOLUME R^3
+TSUJI = -2.0 * (5.0 / 6.0) ** 0.5  # c = TSUJI beta sqrt(S m*)
+
 
 @dataclasses.dataclass(frozen=True)
 class ContactLaw:
@@ -74,6 +86,9 @@ class ContactLaw:
     orientation True (default): integrate each particle's orientation quaternion q (with
                 rotation); False: no q is kept (a scene that never reads it saves its
                 per-particle cost: a sine, a cosine, two square roots and a division per step)
+    normal      sorted tuple of the normal laws the pairs use: ("linear",) (default), ("hertz",)
+                or both (then the pair's ``normal_model`` code selects at run time); a law not
+                in it is not compiled
     """
 
     precision: str = "float64"
@@ -83,6 +98,7 @@ class ContactLaw:
     tension: bool = False
     periodic: tuple[bool, bool, bool] = (False, False, False)
     orientation: bool = True
+    normal: tuple[str, ...] = ("linear",)
 
     @property
     def quaternion(self) -> bool:
@@ -114,6 +130,10 @@ def make_pair_params_struct(float_type):
     stiffness coefficient); zeta_r [-] (paper limit factor); width_rule (code) and
     width [m] (paper contact width B when width_rule is fixed); kr_coef [-] (epsd rolling
     stiffness k_r = kr_coef k_n R*^2: 2.25 mu_r^2 for LIGGGHTS epsd2, or k_t/k_n x a user factor).
+    Hertz-Mindlin (normal_model = NORMAL_HERTZ): e_star, g_star [Pa] (E*, G* of the pair), beta [-]
+    (Tsuji's ln e / sqrt(ln^2 e + pi^2)), rho_i, rho_j [kg/m^3] (the densities of the row's particle
+    and its partner: m* per contact from the radii; rho_j = 0 for a wall, of infinite mass); kn, kt,
+    cn, ct unused.
     """
     ft = float_type
 
@@ -133,6 +153,12 @@ def make_pair_params_struct(float_type):
         width_rule: wp.int32
         width: ft
         kr_coef: ft
+        normal_model: wp.int32
+        e_star: ft
+        g_star: ft
+        beta: ft
+        rho_i: ft
+        rho_j: ft
 
     return PairParams
 
@@ -143,6 +169,8 @@ ContactFuncs = collections.namedtuple("ContactFuncs", [
     "PairParams",
     "project_tangent",
     "normal_linear",
+    "normal_hertz",
+    "secant_stiffness",
     "tangential_history",
     "rolling_cdt",
     "rolling_viscous",
@@ -167,6 +195,8 @@ def make_contact_law(law: ContactLaw):
     PairParams = make_pair_params_struct(ft)
     models = law.rolling
     single_model = len(models) == 1
+    normals = law.normal
+    single_normal = len(normals) == 1
 
     @wp.func
     def project_tangent(s: vec3, n: vec3):
@@ -207,6 +237,50 @@ def make_contact_law(law: ContactLaw):
         if wp.static(not law.tension):
             fn = wp.max(ft(0.0), fn)
         return fn
+
+    @wp.func
+    def normal_hertz(d: ft, vn: ft, rstar: ft, mstar: ft, e_star: ft, g_star: ft, beta: ft):
+        """Hertz normal force with Tsuji's viscoelastic damping, and Mindlin's tangential coefficients.
+
+        F_n = (4/3) E* sqrt(R*) d^(3/2) - c_n v_n,  c_n = -2 sqrt(5/6) beta sqrt(S_n m*),  S_n = 2 E* sqrt(R* d)
+        (Hertz 1882; Johnson 1985 sec. 4.2; Tsuji, Tanaka & Ishida 1992, Powder Technol. 71:239; written
+        as LIGGGHTS ``model hertz`` and EDEM's Hertz-Mindlin do), by default without tension (F_n >= 0);
+        beta = ln e / sqrt(ln^2 e + pi^2) <= 0, so c_n >= 0; v_n < 0 while approaching.
+        Mindlin (1949) for the tangential spring at this overlap: k_t = S_t = 8 G* sqrt(R* d),
+        c_t = -2 sqrt(5/6) beta sqrt(S_t m*) (LIGGGHTS ``tangential history`` on ``model hertz``: the
+        increment's stiffness is the current one, no loading-history dependence).
+        Returns (F_n, k_n secant = (4/3) E* sqrt(R* d) (F_n,elastic = k_n d: the rolling stiffness of
+        epsd and paper scales with it), k_t, c_t).
+        """
+        sq = wp.sqrt(rstar * d)
+        k_sec = ft(FOUR_THIRDS) * e_star * sq
+        s_n = ft(2.0) * e_star * sq
+        s_t = ft(8.0) * g_star * sq
+        damp = ft(TSUJI) * beta
+        fn = k_sec * d - damp * wp.sqrt(s_n * mstar) * vn
+        if wp.static(not law.tension):
+            fn = wp.max(ft(0.0), fn)
+        return fn, k_sec, s_t, damp * wp.sqrt(s_t * mstar)
+
+    @wp.func
+    def pair_mass(p: PairParams, ri: ft, rj: ft, is_wall: wp.bool):
+        """m* = m_i m_j / (m_i + m_j) of this contact from the pair's densities and the radii
+        (m = rho 4/3 pi R^3, as ``ModelBuilder`` gives every particle); a wall: m* = m_i."""
+        mi = p.rho_i * ft(SPHERE_VOLUME) * ri * ri * ri
+        m = mi
+        if not is_wall:
+            mj = p.rho_j * ft(SPHERE_VOLUME) * rj * rj * rj
+            m = mi * mj / (mi + mj)
+        return m
+
+    @wp.func
+    def secant_stiffness(p: PairParams, d: ft, rstar: ft):
+        """The normal force over the overlap, F_n,elastic / d: k_n (linear) or (4/3) E* sqrt(R* d) (Hertz)."""
+        k = p.kn
+        if wp.static("hertz" in normals):
+            if wp.static(single_normal) or p.normal_model == NORMAL_HERTZ:
+                k = ft(FOUR_THIRDS) * p.e_star * wp.sqrt(rstar * d)
+        return k
 
     @wp.func
     def tangential_history(s: vec3, n: vec3, vt: vec3, dt: ft, kt: ft, ct: ft, mu: ft, fn: ft):
@@ -263,27 +337,28 @@ def make_contact_law(law: ContactLaw):
         return m * c
 
     @wp.func
-    def epsd_stiffness(p: PairParams, rstar: ft):
+    def epsd_stiffness(p: PairParams, kn: ft, rstar: ft):
         """epsd rolling stiffness k_r = kr_coef k_n R*^2 [N m/rad] (kr_coef = 2.25 mu_r^2: LIGGGHTS epsd2,
-        Ai et al. 2011 eq. 13 with k_t = k_n; or f k_t / k_n for a user k_r = f k_t R*^2, LIGGGHTS epsd).
+        Ai et al. 2011 eq. 13 with k_t = k_n; or f k_t / k_n for a user k_r = f k_t R*^2, LIGGGHTS epsd);
+        k_n = ``secant_stiffness`` (the pair's k_n, or Hertz's at the current overlap).
         Mirrored on the host by ``materials.ContactParams.rolling_stiffness`` (the time step)."""
-        return p.kr_coef * p.kn * rstar * rstar
+        return p.kr_coef * kn * rstar * rstar
 
     @wp.func
-    def paper_stiffness(p: PairParams, d: ft, rstar: ft):
+    def paper_stiffness(p: PairParams, kn: ft, d: ft, rstar: ft):
         """The source paper's rolling stiffness K_r = gamma K_n d_n R* [N m/rad]: gamma times the elastic
         normal force times the radius (R* for two spheres, R for a sphere on a plate).
         Mirrored on the host by ``materials.ContactParams.rolling_stiffness`` (the time step)."""
-        return p.gamma * p.kn * d * rstar
+        return p.gamma * kn * d * rstar
 
     @wp.func
     def rolling_stiffness(p: PairParams, d: ft, rstar: ft):
         """The rolling spring's stiffness of this pair's model (0 for a model without a spring)."""
         k_r = ft(0.0)
         if p.rolling_model == ROLL_EPSD:
-            k_r = epsd_stiffness(p, rstar)
+            k_r = epsd_stiffness(p, secant_stiffness(p, d, rstar), rstar)
         elif p.rolling_model == ROLL_PAPER:
-            k_r = paper_stiffness(p, d, rstar)
+            k_r = paper_stiffness(p, secant_stiffness(p, d, rstar), d, rstar)
         return k_r
 
     @wp.func
@@ -351,7 +426,7 @@ def make_contact_law(law: ContactLaw):
     @wp.func
     def rolling_torque(
         p: PairParams, r: vec3, n: vec3, w_roll: vec3, dt: ft, d: ft, fn: ft,
-        ri: ft, rj: ft, is_wall: wp.bool, rstar: ft, inertia_r: ft,
+        ri: ft, rj: ft, is_wall: wp.bool, rstar: ft, inertia_r: ft, kn: ft,
     ):
         """Dispatch to the rolling models compiled into this law; returns (M on i, new r).
 
@@ -369,12 +444,12 @@ def make_contact_law(law: ContactLaw):
                 m = rolling_viscous(w_roll, p.c_r, p.mu_r * rstar * fn)
         if wp.static("epsd" in models):
             if wp.static(single_model) or code == ROLL_EPSD:
-                k_r = epsd_stiffness(p, rstar)
+                k_r = epsd_stiffness(p, kn, rstar)
                 c_r = p.eta_r * ft(2.0) * wp.sqrt(inertia_r * k_r)
                 m, r1 = rolling_epsd(r, n, w_roll, dt, k_r, c_r, p.mu_r * rstar * fn)
         if wp.static("paper" in models):
             if wp.static(single_model) or code == ROLL_PAPER:
-                k_r = paper_stiffness(p, d, rstar)
+                k_r = paper_stiffness(p, kn, d, rstar)
                 b = contact_width(ri, rj, is_wall, d, rstar, p.width_rule, p.width)
                 m, r1 = rolling_paper(r, n, w_roll, dt, k_r, p.c_r, ft(0.5) * b * p.zeta_r * fn)
         return m, r1
@@ -407,7 +482,16 @@ def make_contact_law(law: ContactLaw):
             # w_i x (-a_i n) - w_j x (a_j n) = -(a_i w_i + a_j w_j) x n: one cross product
             v_rel = v_rel - wp.cross(ai * wi + aj * wj, n)
         vn = wp.dot(v_rel, n)
-        fn = normal_linear(d, vn, p.kn, p.cn)
+        fn = ft(0.0)
+        kn = p.kn  # the secant normal stiffness (the rolling springs scale with it)
+        kt = p.kt
+        ct = p.ct
+        if wp.static("linear" in normals):
+            if wp.static(single_normal) or p.normal_model == NORMAL_LINEAR:
+                fn = normal_linear(d, vn, p.kn, p.cn)
+        if wp.static("hertz" in normals):
+            if wp.static(single_normal) or p.normal_model == NORMAL_HERTZ:
+                fn, kn, kt, ct = normal_hertz(d, vn, rstar, pair_mass(p, ri, rj, is_wall), p.e_star, p.g_star, p.beta)
         f = fn * n
         f_t = vec3(ft(0.0), ft(0.0), ft(0.0))
         m = vec3(ft(0.0), ft(0.0), ft(0.0))
@@ -415,21 +499,29 @@ def make_contact_law(law: ContactLaw):
         r1 = r
         if wp.static(law.tangential):
             vt = v_rel - vn * n
-            f_t, s1 = tangential_history(s, n, vt, dt, p.kt, p.ct, p.mu, fn)
+            f_t, s1 = tangential_history(s, n, vt, dt, kt, ct, p.mu, fn)
             f = f + f_t
         if wp.static(len(models) > 0):
             w_rel = wi - wj
             w_roll = w_rel - wp.dot(w_rel, n) * n
-            m, r1 = rolling_torque(p, r, n, w_roll, dt, d, fn, ri, rj, is_wall, rstar, inertia_r)
+            m, r1 = rolling_torque(p, r, n, w_roll, dt, d, fn, ri, rj, is_wall, rstar, inertia_r, kn)
         return f, f_t, m, s1, r1, ai, aj
 
     @wp.func
     def contact_energy(p: PairParams, d: ft, rstar: ft, s1: vec3, r1: vec3):
         """Elastic energy held by one contact [J]: k_n d^2/2 + k_t |s|^2/2 + k_r |r|^2/2, the springs as
-        ``contact_pair`` left them (the energy guard of ``Solver`` and the ``particle_e`` output)."""
+        ``contact_pair`` left them (the energy guard of ``Solver`` and the ``particle_e`` output).  Hertz:
+        the normal part is (8/15) E* sqrt(R*) d^(5/2) = (2/5) k_n d^2 (k_n the secant stiffness), the
+        tangential one k_t |s|^2 / 2 at the current k_t = 8 G* sqrt(R* d)."""
         e = ft(0.5) * p.kn * d * d
+        kt = p.kt
+        if wp.static("hertz" in normals):
+            if wp.static(single_normal) or p.normal_model == NORMAL_HERTZ:
+                sq = wp.sqrt(rstar * d)
+                e = ft(0.4) * ft(FOUR_THIRDS) * p.e_star * sq * d * d
+                kt = ft(8.0) * p.g_star * sq
         if wp.static(law.tangential):
-            e = e + ft(0.5) * p.kt * wp.dot(s1, s1)
+            e = e + ft(0.5) * kt * wp.dot(s1, s1)
         if wp.static(law.rolling_spring):
             e = e + ft(0.5) * rolling_stiffness(p, d, rstar) * wp.dot(r1, r1)
         return e
@@ -446,6 +538,8 @@ def make_contact_law(law: ContactLaw):
         PairParams=PairParams,
         project_tangent=project_tangent,
         normal_linear=normal_linear,
+        normal_hertz=normal_hertz,
+        secant_stiffness=secant_stiffness,
         tangential_history=tangential_history,
         rolling_cdt=rolling_cdt,
         rolling_viscous=rolling_viscous,

@@ -12,13 +12,14 @@ import warp as wp
 from .errors import ConfigError
 from .kernels.contact_law import (
     NO_LIMIT,
+    NORMAL_CODES,
     ROLLING_CODES,
     WIDTH_CODES,
     ContactLaw,
     make_pair_params_struct,
 )
 from .kernels.primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
-from .materials import ContactParams, Material, RollingModel
+from .materials import ContactParams, HertzMindlin, Material, RollingModel
 from .model import PRECISIONS, ROW_MARGIN, SKIN_FRACTION, GridSpec, Model, State, estimate_bytes
 
 
@@ -107,7 +108,7 @@ class ModelBuilder:
             raise ConfigError("material", m, f"an index in [0, {len(self.materials) - 1}]")
         return int(m)
 
-    def set_contact(self, a, b, params: ContactParams):
+    def set_contact(self, a, b, params: ContactParams | HertzMindlin):
         """Contact parameters of the pair (a, b), symmetric; a or b may be a wall's material."""
         ia, ib = self._mat_index(a), self._mat_index(b)
         self.contacts[(ia, ib)] = params
@@ -178,7 +179,9 @@ class ModelBuilder:
     def _law(self, used_pairs) -> ContactLaw:
         params = [self.contacts[p] for p in used_pairs]
         rolling = tuple(sorted({c.rolling.model.value for c in params} - {RollingModel.NONE.value}))
+        normal = tuple(sorted({"hertz" if isinstance(c, HertzMindlin) else "linear" for c in params})) or ("linear",)
         return ContactLaw(
+            normal=normal,
             precision=self.precision,
             tangential=any(c.tangential for c in params),
             rolling=rolling,
@@ -250,7 +253,10 @@ class ModelBuilder:
             # rows 0 .. nm^2-1: particle-particle (a * nm + b); then wall material wm: nm^2 + wm * nm + a.
             # Both halves index the same symmetric contact table.
             key = divmod(k % (nm * nm), nm)
-            table.append(self._pair_struct(PairParams, ft, self.contacts.get(key)))
+            wall = k >= nm * nm
+            mat_i, mat_j = (key[1], key[0]) if wall else key  # the row's particle, its partner (or wall)
+            table.append(self._pair_struct(PairParams, ft, self.contacts.get(key), self.materials[mat_i],
+                                           self.materials[mat_j], wall))
         pair_params = wp.array(table, dtype=PairParams, device=dev)
 
         skin = 0.0
@@ -407,20 +413,34 @@ class ModelBuilder:
                         self.cell_capacity is None)
 
     @staticmethod
-    def _pair_struct(PairParams, ft, c: ContactParams | None):
+    def _pair_struct(PairParams, ft, c, mat_i: Material | None = None, mat_j: Material | None = None,
+                     wall: bool = False):
+        """The kernels' coefficients of one pair table row: particle of ``mat_i`` against a partner (or a
+        wall) of ``mat_j`` (the materials are read by a Hertz-Mindlin pair only)."""
         p = PairParams()
         if c is None:
             p.kn = ft(0.0)
             p.rolling_model = 0
             p.width_rule = 0
             p.kr_coef = ft(0.0)
+            p.normal_model = 0
             return p
         ro = c.rolling
-        p.kn, p.kt, p.cn, p.ct, p.mu = (ft(v) for v in (c.kn, c.kt, c.cn, c.ct, c.mu))
+        if isinstance(c, HertzMindlin):
+            e_star, g_star = c.moduli(mat_i, mat_j)
+            p.normal_model = NORMAL_CODES["hertz"]
+            p.kn, p.kt, p.cn, p.ct = ft(0.0), ft(0.0), ft(0.0), ft(0.0)
+            p.e_star, p.g_star, p.beta = ft(e_star), ft(g_star), ft(c.beta)
+            p.rho_i, p.rho_j = ft(mat_i.density), ft(0.0 if wall else mat_j.density)
+            p.mu = ft(c.mu if c.tangential else 0.0)
+            p.kr_coef = ft(c.kr_coef(e_star, g_star))
+        else:
+            p.normal_model = NORMAL_CODES["linear"]
+            p.kn, p.kt, p.cn, p.ct, p.mu = (ft(v) for v in (c.kn, c.kt, c.cn, c.ct, c.mu))
+            p.kr_coef = ft(c.kr_coef)
         p.rolling_model = ROLLING_CODES[ro.model.value]
         p.mu_r, p.eta_r, p.c_r, p.gamma = (ft(v) for v in (ro.mu_r, ro.eta_r, ro.c_r, ro.gamma))
         p.zeta_r = ft(NO_LIMIT if math.isinf(ro.zeta_r) else ro.zeta_r)
-        p.kr_coef = ft(c.kr_coef)
         if isinstance(ro.width, str):
             p.width_rule = WIDTH_CODES[ro.width]
             p.width = ft(0.0)

@@ -1,9 +1,11 @@
 """Materials and the contact parameters of material pairs (host side, SI units).
 
-A :class:`Material` carries what belongs to the solid (density).  Everything a
-linear spring-dashpot contact needs belongs to the *pair* and lives in
-:class:`ContactParams` (LIGGGHTS ``peratomtypepair`` style): stiffness, damping,
-friction and the rolling-resistance model with its coefficients (:class:`Rolling`).
+A :class:`Material` carries what belongs to the solid: density, and for the Hertz-Mindlin law its
+Young's modulus E and Poisson's ratio nu.  Everything else belongs to the *pair* (LIGGGHTS
+``peratomtypepair`` style): a linear spring-dashpot pair is a :class:`ContactParams` (stiffness,
+damping, friction), a Hertz-Mindlin pair a :class:`HertzMindlin` (restitution, friction; E* and G*
+from the two materials); both carry the rolling-resistance model with its coefficients
+(:class:`Rolling`).  Which laws a model's pairs use decides what is compiled (``ContactLaw.normal``).
 """
 
 from __future__ import annotations
@@ -36,14 +38,35 @@ def _finite_ge(name, value, lo=0.0):
 
 @dataclasses.dataclass(frozen=True)
 class Material:
-    """A solid material.  density [kg/m^3] > 0."""
+    """A solid material.  density [kg/m^3] > 0; youngs_modulus E [Pa] > 0 and poisson_ratio nu in
+    (-1, 0.5] for the Hertz-Mindlin law (None: the material is used in linear pairs only)."""
 
     name: str
     density: float
+    youngs_modulus: float | None = None
+    poisson_ratio: float | None = None
 
     def __post_init__(self):
         _check(f"material '{self.name}'.density", self.density,
                isinstance(self.density, (int, float)) and math.isfinite(self.density) and self.density > 0, "> 0 kg/m^3")
+        if self.youngs_modulus is not None:
+            _check(f"material '{self.name}'.youngs_modulus", self.youngs_modulus,
+                   isinstance(self.youngs_modulus, (int, float)) and math.isfinite(self.youngs_modulus)
+                   and self.youngs_modulus > 0, "> 0 Pa")
+        if self.poisson_ratio is not None:
+            _check(f"material '{self.name}'.poisson_ratio", self.poisson_ratio,
+                   isinstance(self.poisson_ratio, (int, float)) and -1.0 < self.poisson_ratio <= 0.5, "> -1 and <= 0.5")
+
+    @property
+    def shear_modulus(self) -> float:
+        """G = E / (2 (1 + nu)) [Pa]."""
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+    def rayleigh_time(self, radius: float) -> float:
+        """The Rayleigh time of a sphere of this material, T_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766)
+        [s] (the time a Rayleigh surface wave takes across the sphere; EDEM users take 20-40 % of it as
+        the time step: Li, Xu & Thornton 2005, Powder Technol. 160:219)."""
+        return math.pi * radius * math.sqrt(self.density / self.shear_modulus) / (0.1631 * self.poisson_ratio + 0.8766)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,6 +165,97 @@ class ContactParams:
         if ro.model == RollingModel.PAPER:
             return ro.gamma * self.kn * overlap_over_rstar * rstar * rstar
         return 0.0
+
+
+SQRT_5_6 = math.sqrt(5.0 / 6.0)
+
+
+def hertz_beta(e: float) -> float:
+    """beta = ln e / sqrt(ln^2 e + pi^2) (Tsuji, Tanaka & Ishida 1992; LIGGGHTS ``model hertz``, EDEM):
+    negative for e < 1, 0 for e >= 1 (no damping)."""
+    if e >= 1.0:
+        return 0.0
+    return math.log(e) / math.sqrt(math.log(e) ** 2 + math.pi**2)
+
+
+@dataclasses.dataclass(frozen=True)
+class HertzMindlin:
+    """Hertz-Mindlin contact of a material pair (``kernels/contact_law.py``: ``normal_hertz``,
+    ``tangential_mindlin``).  restitution e in (0, 1] (sets the Tsuji damping, beta = ``hertz_beta``),
+    mu [-] >= 0 the Coulomb friction, rolling the rolling resistance on top.  E* and G* come from the
+    two materials' E and nu,
+
+        1/E* = (1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j,   1/G* = 2(2 - nu_i)(1 + nu_i)/E_i + 2(2 - nu_j)(1 + nu_j)/E_j,
+
+    unless e_star / g_star [Pa] override them for this pair.  A wall is a material like any other (its
+    E and nu enter E*, G*), of infinite mass and radius.  ``tangential``: False switches the Mindlin
+    force off for this pair (also when mu = 0)."""
+
+    restitution: float = 1.0
+    mu: float = 0.0
+    rolling: Rolling = Rolling()
+    e_star: float | None = None
+    g_star: float | None = None
+    tangential_force: bool = True
+
+    def __post_init__(self):
+        _check("contact.restitution", self.restitution, isinstance(self.restitution, (int, float)) and
+               0.0 < self.restitution <= 1.0, "> 0 and <= 1")
+        _finite_ge("contact.mu", self.mu)
+        for name in ("e_star", "g_star"):
+            v = getattr(self, name)
+            if v is not None:
+                _check(f"contact.{name}", v, isinstance(v, (int, float)) and math.isfinite(v) and v > 0, "> 0 Pa")
+
+    @property
+    def tangential(self) -> bool:
+        return self.tangential_force and self.mu > 0
+
+    @property
+    def beta(self) -> float:
+        return hertz_beta(self.restitution)
+
+    def moduli(self, a: Material, b: Material) -> tuple[float, float]:
+        """(E*, G*) [Pa] of this pair of materials (the overrides where given)."""
+        for m in (a, b):
+            if (self.e_star is None or self.g_star is None) and (m.youngs_modulus is None or m.poisson_ratio is None):
+                raise ConfigError(f"material '{m.name}'", "no youngs_modulus / poisson_ratio",
+                                  "E and nu for a Hertz-Mindlin pair (Material(..., youngs_modulus=, poisson_ratio=)), "
+                                  "or e_star and g_star on the pair")
+        e = self.e_star
+        if e is None:
+            e = 1.0 / ((1 - a.poisson_ratio**2) / a.youngs_modulus + (1 - b.poisson_ratio**2) / b.youngs_modulus)
+        g = self.g_star
+        if g is None:
+            g = 1.0 / (2 * (2 - a.poisson_ratio) * (1 + a.poisson_ratio) / a.youngs_modulus
+                       + 2 * (2 - b.poisson_ratio) * (1 + b.poisson_ratio) / b.youngs_modulus)
+        return e, g
+
+    def kr_coef(self, e_star: float, g_star: float) -> float:
+        """epsd: k_r = kr_coef k_n R*^2 with k_n = (4/3) E* sqrt(R* d), the secant normal stiffness at the
+        current overlap (F_n = k_n d), as LIGGGHTS evaluates epsd2 on ``model hertz``: kr_coef = 2.25 mu_r^2;
+        with kr_over_kt = f, k_r = f k_t R*^2 at the Mindlin k_t = 8 G* sqrt(R* d): kr_coef = 6 f G*/E*."""
+        ro = self.rolling
+        if ro.kr_over_kt is not None:
+            return ro.kr_over_kt * 6.0 * g_star / e_star
+        return 2.25 * ro.mu_r**2
+
+    def stiffness_at(self, e_star: float, g_star: float, rstar: float, d: float) -> tuple[float, float, float]:
+        """(S_n, S_t, k_n secant) [N/m] at the overlap d: S_n = 2 E* sqrt(R* d) = dF_n/dd, S_t = 8 G* sqrt(R* d),
+        k_n = (4/3) E* sqrt(R* d) = F_n / d."""
+        sq = math.sqrt(rstar * d)
+        return 2.0 * e_star * sq, 8.0 * g_star * sq, 4.0 / 3.0 * e_star * sq
+
+    def max_overlap(self, e_star: float, rstar: float, mstar: float, v: float) -> float:
+        """The largest overlap of an elastic impact at speed v (Hertz; Johnson 1985, sec. 11.4):
+        d_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5)."""
+        return (15.0 * mstar * v * v / (16.0 * e_star * math.sqrt(rstar))) ** 0.4
+
+
+def hertz_contact_time(e_star: float, rstar: float, mstar: float, v: float) -> float:
+    """The duration of an elastic Hertz impact at speed v: t_c = 2.868 (m*^2 / (R* E*^2 v))^(1/5)
+    (Johnson 1985, eq. 11.24)."""
+    return 2.868 * (mstar**2 / (rstar * e_star**2 * v)) ** 0.2
 
 
 def damping_from_restitution(e: float, kn: float, mstar: float) -> float:

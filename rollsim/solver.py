@@ -75,6 +75,9 @@ class Solver:
                  ``MIN_PARTICLES_PER_THREAD`` particles (``self.threads`` is the number used).
     two_pass     run the two-pass step (CUDA's: full rows, per-entry results) on the CPU as well; the
                  same bits as the one-kernel step (a check of the CUDA path where there is no GPU)
+    impact_speed [m/s] the fastest approach a Hertz-Mindlin contact must be stable at (its stiffness grows
+                 with the overlap; ``timestep.py``); None: the fastest initial particle or a fall through
+                 the domain's height
     """
 
     MIN_PARTICLES_PER_THREAD = MIN_PARTICLES_PER_THREAD  # ``rollsim/threads.py``
@@ -82,11 +85,11 @@ class Solver:
     def __init__(self, model, state, *, dt: float | None = None, dt_fraction: float = DEFAULT_DT_FRACTION,
                  gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
                  max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True,
-                 guards: bool = True, threads: int = 1, two_pass: bool = False):
+                 guards: bool = True, threads: int = 1, two_pass: bool = False, impact_speed: float | None = None):
         self.model = model
         self.state = state
         self.law = model.law
-        self.limit: StabilityLimit = stability_limit(model)
+        self.limit: StabilityLimit = stability_limit(model, impact_speed, state)
         if not (0 < dt_fraction <= 1):
             raise ConfigError("dt_fraction", dt_fraction, "0 < dt_fraction <= 1")
         if dt is None:

@@ -18,6 +18,15 @@ pair that can touch, using the smallest particle of each material:
                (2.25 mu_r^2 by default), c_r = eta_r 2 sqrt(I_r k_r); paper: k_r = gamma k_n d R* evaluated at
                d = 0.1 R* (an upper bound for overlaps a linear DEM run accepts), c_r absolute;
                viscous: the pure damper c_r.
+
+A Hertz-Mindlin pair (``materials.HertzMindlin``) stiffens as it loads: its modes are evaluated at the
+largest overlap the run can reach, that of an elastic impact at ``impact_speed``,
+d_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5), with the tangent stiffnesses there, S_n = 2 E* sqrt(R* d_max)
+and S_t = 8 G* sqrt(R* d_max), and Tsuji's damping c = -2 sqrt(5/6) beta sqrt(S m*) (the rolling springs
+from the secant k_n = (4/3) E* sqrt(R* d_max)).  ``impact_speed`` defaults to the larger of the fastest
+initial particle and a fall through the domain's height, sqrt(2 g H).  For comparison the limit also
+gives each such material's Rayleigh time T_R = pi R sqrt(rho/G) / (0.1631 nu + 0.8766) (smallest
+particle; ``Material.rayleigh_time``), the step EDEM users size as 20-40 % of T_R.
 """
 
 from __future__ import annotations
@@ -25,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .materials import RollingModel
+from .materials import HertzMindlin, RollingModel
 
 PAPER_OVERLAP_BOUND = 0.1  # d / R* used to bound the paper model's overlap-dependent rolling stiffness
 
@@ -48,14 +57,19 @@ class StabilityLimit:
     dt: float  # the limit [s]
     mode: str  # which mode sets it
     modes: dict  # "pair/mode" -> limit [s]
+    rayleigh: dict = dataclasses.field(default_factory=dict)  # material -> Rayleigh time [s] (E and nu given)
+    hertz_overlap: dict = dataclasses.field(default_factory=dict)  # Hertz pair -> (d_max [m], impact speed [m/s])
 
 
 def _inv(x):
     return 0.0 if not math.isfinite(x) else 1.0 / x
 
 
-def stability_limit(model) -> StabilityLimit:
+def stability_limit(model, impact_speed: float | None = None, state=None) -> StabilityLimit:
+    """The limit of the model's stiffest mode (module docstring); ``impact_speed`` [m/s]: the fastest
+    approach a Hertz-Mindlin contact must stay stable at (the default: see the module docstring)."""
     modes = {}
+    rayleigh, hertz_overlap = {}, {}
     mats = model.materials
     smallest = {}
     for m in sorted(set(model.material_np.tolist())):
@@ -79,13 +93,27 @@ def stability_limit(model) -> StabilityLimit:
         name = f"{mats[a].name}-{mats[b].name}"
         mstar = 1.0 / (_inv(mi) + _inv(mj))
         rstar = ri if wall else ri * rj / (ri + rj)
-        modes[f"{name}/normal"] = damped_limit(c.kn, c.cn, mstar)
+        if isinstance(c, HertzMindlin):
+            e_star, g_star = c.moduli(mats[a], mats[b])
+            v = impact_speed if impact_speed is not None else default_impact_speed(model, state)
+            d_max = c.max_overlap(e_star, rstar, mstar, max(v, 1e-6))
+            hertz_overlap[name] = (d_max, v)
+            kn, kt, k_sec = c.stiffness_at(e_star, g_star, rstar, d_max)
+            damp = -2.0 * math.sqrt(5.0 / 6.0) * c.beta
+            cn, ct = damp * math.sqrt(kn * mstar), damp * math.sqrt(kt * mstar)
+            kr = _hertz_rolling_stiffness(c, e_star, g_star, k_sec, rstar, d_max)
+            for m, r in ((mats[a], ri), (mats[b], rj)):
+                if r > 0 and m.youngs_modulus is not None and m.poisson_ratio is not None and m.name not in rayleigh:
+                    rayleigh[m.name] = m.rayleigh_time(r)
+        else:
+            kn, kt, cn, ct = c.kn, c.kt, c.cn, c.ct
+            kr = c.rolling_stiffness(rstar, PAPER_OVERLAP_BOUND)
+        modes[f"{name}/normal"] = damped_limit(kn, cn, mstar)
         if law.tangential and c.tangential:
             inv_t = _inv(mi) + _inv(mj) + ri * ri * _inv(ii) + (0.0 if wall else rj * rj * _inv(ij))
-            modes[f"{name}/tangential"] = damped_limit(c.kt, c.ct, 1.0 / inv_t)
+            modes[f"{name}/tangential"] = damped_limit(kt, ct, 1.0 / inv_t)
         ro = c.rolling
         i_eff = 1.0 / (_inv(ii) + _inv(ij))
-        kr = c.rolling_stiffness(rstar, PAPER_OVERLAP_BOUND)
         if ro.model == RollingModel.EPSD:
             i_r = 1.0 / (1.0 / (ii + mi * ri * ri) + (0.0 if wall else 1.0 / (ij + mj * rj * rj)))
             modes[f"{name}/rolling"] = damped_limit(kr, ro.eta_r * 2.0 * math.sqrt(i_r * kr), i_eff)
@@ -94,4 +122,29 @@ def stability_limit(model) -> StabilityLimit:
         elif ro.model == RollingModel.VISCOUS:
             modes[f"{name}/rolling"] = damped_limit(0.0, ro.c_r, i_eff)
     mode = min(modes, key=modes.get)
-    return StabilityLimit(dt=modes[mode], mode=mode, modes=modes)
+    return StabilityLimit(dt=modes[mode], mode=mode, modes=modes, rayleigh=rayleigh, hertz_overlap=hertz_overlap)
+
+
+def _hertz_rolling_stiffness(c: HertzMindlin, e_star, g_star, k_sec, rstar, d) -> float:
+    """The host twin of the kernels' rolling stiffness on a Hertz pair, at the overlap d."""
+    ro = c.rolling
+    if ro.model == RollingModel.EPSD:
+        return c.kr_coef(e_star, g_star) * k_sec * rstar**2
+    if ro.model == RollingModel.PAPER:
+        return ro.gamma * k_sec * d * rstar
+    return 0.0
+
+
+def default_impact_speed(model, state=None) -> float:
+    """The fastest initial particle (of ``state``) or a fall through the domain's height, sqrt(2 g H) with
+    g = 9.81 m/s^2, whichever is larger (a fall of 1 m/s where the domain is unbounded)."""
+    import numpy as np
+
+    h = float(model.grid.hi_np[2] - model.grid.lo_np[2])
+    fall = math.sqrt(2.0 * 9.81 * h) if math.isfinite(h) and h < 1e3 else 1.0
+    fastest = 0.0
+    if state is not None:
+        v = state.particle_v.numpy().astype(float)
+        if len(v):
+            fastest = float(np.nanmax(np.linalg.norm(v, axis=1)))
+    return max(fall, fastest)

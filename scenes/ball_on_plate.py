@@ -42,6 +42,16 @@ PARAMS = [
           "'ccw' (2D counter-clockwise positive: back-spin)", kind=str, choices=("rolling", "ccw")),
     Param("ball.drop_height", 0.0, "m", "gap between ball and plate at the start (0: resting at the static overlap)",
           lo=0, hi=100),
+    Param("ball.vz0", 0.0, "m/s", "initial centre velocity along the plate normal (negative: towards it)",
+          lo=-100, hi=100),
+    Param("contact.model", "linear", "-", "contact law: 'linear' (K_n, K_s, C_n, C_s below) or 'hertz' "
+          "(Hertz-Mindlin from E, nu and the restitution)", kind=str, choices=("linear", "hertz")),
+    Param("material.youngs_modulus", 1e7, "Pa", "hertz: Young's modulus E of ball and plate", lo=0, lo_open=True,
+          hi=1e13),
+    Param("material.poisson_ratio", 0.3, "-", "hertz: Poisson's ratio nu of ball and plate", lo=-1, lo_open=True,
+          hi=0.5),
+    Param("contact.restitution", 1.0, "-", "hertz: coefficient of restitution e (Tsuji damping)", lo=0,
+          lo_open=True, hi=1.0),
     Param("contact.kn", KN, "N/m", "normal stiffness K_n", lo=0, lo_open=True, hi=1e12),
     Param("contact.kt", KN, "N/m", "tangential stiffness K_s", lo=0, hi=1e12),
     Param("contact.cn", 1637.58, "N s/m", "normal damping C_n", lo=0, hi=1e9),
@@ -111,6 +121,12 @@ CASES = {
     "bounce": Case("elastic ball dropped 0.1 m onto the plate, no damping, no friction (energy conservation)",
                    {"ball.v0": 0.0, "ball.drop_height": 0.1, "contact.cn": 0.0, "contact.ct": 0.0,
                     "contact.mu": 0.0, "time.t_end": 3.0}),
+    "hertz-impact": Case("Hertz impact: R = 10 mm, 2500 kg/m^3, E = 1e7 Pa, nu = 0.3 (ball and plate), e = 1, no "
+                         "friction or gravity, 1 m/s onto the plate (t_c = 2.868 (m^2/(R E*^2 v))^(1/5) = 2.342 ms)",
+                         {"contact.model": "hertz", "ball.radius": 0.01, "ball.density": 2500.0, "ball.v0": 0.0,
+                          "ball.vz0": -1.0, "ball.drop_height": 1e-6, "contact.mu": 0.0, "gravity": 0.0,
+                          "material.youngs_modulus": 1e7, "material.poisson_ratio": 0.3, "contact.restitution": 1.0,
+                          "time.t_end": 0.006}),
 }
 
 
@@ -132,23 +148,33 @@ def build(cfg: dict):
     rho = cfg["ball.density"]
     g = cfg["gravity"]
     b = rs.ModelBuilder(precision=cfg["precision"])
-    ball = b.add_material(rs.Material("ball", rho))
-    plate = b.add_material(rs.Material("plate", rho))
+    hertz = cfg["contact.model"] == "hertz"
+    elastic = {"youngs_modulus": cfg["material.youngs_modulus"], "poisson_ratio": cfg["material.poisson_ratio"]} \
+        if hertz else {}
+    ball = b.add_material(rs.Material("ball", rho, **elastic))
+    plate = b.add_material(rs.Material("plate", rho, **elastic))
     width = cfg["rolling.width"]
     rolling = rs.Rolling(model=cfg["rolling.model"], mu_r=cfg["rolling.mu_r"], eta_r=cfg["rolling.eta_r"],
                          c_r=cfg["rolling.c_r"], gamma=cfg["rolling.gamma"], zeta_r=cfg["rolling.zeta_r"],
                          width=width)
-    b.set_contact(ball, plate, rs.ContactParams(kn=cfg["contact.kn"], kt=cfg["contact.kt"], cn=cfg["contact.cn"],
-                                                ct=cfg["contact.ct"], mu=cfg["contact.mu"], rolling=rolling))
+    if hertz:
+        b.set_contact(ball, plate, rs.HertzMindlin(restitution=cfg["contact.restitution"], mu=cfg["contact.mu"],
+                                                   rolling=rolling))
+    else:
+        b.set_contact(ball, plate, rs.ContactParams(kn=cfg["contact.kn"], kt=cfg["contact.kt"], cn=cfg["contact.cn"],
+                                                    ct=cfg["contact.ct"], mu=cfg["contact.mu"], rolling=rolling))
     b.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), plate)
     mass = rho * 4.0 / 3.0 * math.pi * R**3
     if cfg["ball.drop_height"] > 0:
         z0 = R + cfg["ball.drop_height"]
+    elif hertz:  # the static Hertz overlap, m g = (4/3) E* sqrt(R) d^(3/2)
+        e_star = cfg["material.youngs_modulus"] / (2 * (1 - cfg["material.poisson_ratio"] ** 2))
+        z0 = R - (3 * mass * g / (4 * e_star * math.sqrt(R))) ** (2 / 3)
     else:
         z0 = R - mass * g / cfg["contact.kn"]
     sign = 1.0 if cfg["ball.spin_convention"] == "rolling" else -1.0
     omega_y = sign * cfg["ball.omega0"]
-    b.add_sphere((0.0, 0.0, z0), R, ball, v=(cfg["ball.v0"], 0.0, 0.0), omega=(0.0, omega_y, 0.0))
+    b.add_sphere((0.0, 0.0, z0), R, ball, v=(cfg["ball.v0"], 0.0, cfg["ball.vz0"]), omega=(0.0, omega_y, 0.0))
     model, state = b.finalize()
     solver = rs.Solver(model, state, dt=cfg["time.dt"], dt_fraction=cfg["time.dt_fraction"],
                        gravity=(0.0, 0.0, -g), force_dt=cfg["time.force_dt"])
@@ -203,10 +229,12 @@ def simulate(cfg: dict, *, progress: bool = False, checkpoint=None, resume=None)
     wall = wall_before + time.perf_counter() - t0
     t_end = steps * solver.dt
     summary = mon.summary()
+    summary.update(first_impact(mon.timeseries(), cfg["ball.radius"]))
     summary.update({
         "dt": solver.dt,
         "dt_limit": solver.limit.dt,
         "dt_limit_mode": solver.limit.mode,
+        "rayleigh_time": min(solver.limit.rayleigh.values()) if solver.limit.rayleigh else None,
         "steps": steps,
         "sim_time": t_end,
         "wall_time_s": wall,
@@ -215,6 +243,33 @@ def simulate(cfg: dict, *, progress: bool = False, checkpoint=None, resume=None)
                         "rolling": list(solver.law.rolling)},
     })
     return summary, mon.timeseries(), solver
+
+
+def first_impact(ts: dict, radius: float) -> dict:
+    """The ball's first impact on the plate (z = 0) from the time series: ``contact_time`` [s] from the
+    first row with an overlap d = R - z > 0 to the first after it without one (both ends interpolated
+    linearly in d between rows), ``max_overlap`` [m] (the largest d of the rows in between) and
+    ``restitution`` (the normal speed after the contact over the one before it).  None each where the
+    series holds no complete impact.  Exact to the sampling: with one row per step (output.samples >= the
+    steps) the ends are interpolated within a step."""
+    none = {"contact_time": None, "max_overlap": None, "restitution": None}
+    d = radius - np.asarray(ts["z"], float)
+    t = np.asarray(ts["t"], float)
+    vz = np.asarray(ts["vz"], float)
+    inside = np.flatnonzero(d > 0)
+    if len(inside) == 0 or inside[0] == 0:
+        return none  # no contact, or in contact from the start (resting)
+    a = int(inside[0])
+    after = np.flatnonzero(d[a:] <= 0)
+    if len(after) == 0:
+        return none | {"max_overlap": float(d[a:].max())}
+    b = a + int(after[0])
+
+    def cross(k):  # t where d crosses 0 between rows k - 1 and k
+        return t[k - 1] + (t[k] - t[k - 1]) * d[k - 1] / (d[k - 1] - d[k])
+
+    return {"contact_time": float(cross(b) - cross(a)), "max_overlap": float(d[a:b].max()),
+            "restitution": float(abs(vz[b]) / abs(vz[a - 1])) if vz[a - 1] != 0 else None}
 
 
 def write_outputs(out: Path, cfg: dict, summary: dict, ts: dict, case: str | None, extra: dict | None = None):
@@ -288,10 +343,12 @@ def report(summary: dict) -> str:
         v = summary.get(key)
         return "null" if v is None else fmt.format(v)
 
+    impact = (f"; first impact: contact {f('contact_time')} s, max overlap {f('max_overlap')} m, restitution "
+              f"{f('restitution')}" if summary.get("contact_time") is not None else "")
     return (f"final v {f('final_velocity')} m/s, final omega {f('final_angular_velocity')} rad/s, "
             f"pure rolling at {f('time_to_pure_rolling')} s, max displacement {f('max_displacement')} m, "
             f"stop {f('stop_time')} s, reversals {summary['direction_reversals']}; "
-            f"{summary['steps']} steps of {summary['dt']:.3g} s in {summary['wall_time_s']:.2f} s")
+            f"{summary['steps']} steps of {summary['dt']:.3g} s in {summary['wall_time_s']:.2f} s" + impact)
 
 
 if __name__ == "__main__":

@@ -48,6 +48,12 @@ PARAMS = [
     Param("particles.radius_spread", 0.0, "-", "radii uniform in r (1 +- spread): 0 monodisperse, 0.5 is 3:1",
           lo=0, hi=0.5),
     Param("particles.density", 2500.0, "kg/m^3", "particle density", lo=0, lo_open=True, hi=1e5),
+    Param("contact.model", "linear", "-", "contact law: 'linear' (contact.kn, kt_over_kn) or 'hertz' "
+          "(Hertz-Mindlin from material.youngs_modulus and material.poisson_ratio)", kind=str,
+          choices=("linear", "hertz")),
+    Param("material.youngs_modulus", 1e7, "Pa", "hertz: Young's modulus E of the grains and the base", lo=0,
+          lo_open=True, hi=1e13),
+    Param("material.poisson_ratio", 0.3, "-", "hertz: Poisson's ratio nu", lo=-1, lo_open=True, hi=0.5),
     Param("contact.kn", 1e4, "N/m", "normal stiffness", lo=0, lo_open=True, hi=1e12),
     Param("contact.kt_over_kn", 2.0 / 7.0, "-", "tangential / normal stiffness", lo=0, hi=10),
     Param("contact.restitution", 0.5, "-", "normal coefficient of restitution (sets c_n per pair, absolute damping)",
@@ -217,6 +223,8 @@ def _contact(cfg, mstar):
     model = cfg["rolling.model"] if cfg["rolling.mu_r"] > 0 or cfg["rolling.model"] == "paper" else "none"
     rolling = rs.Rolling(model=model, mu_r=cfg["rolling.mu_r"], eta_r=cfg["rolling.eta_r"], c_r=cfg["rolling.c_r"],
                          gamma=cfg["rolling.gamma"], zeta_r=cfg["rolling.zeta_r"])
+    if cfg["contact.model"] == "hertz":  # E*, G* from the materials; m* per contact (kernels/contact_law.py)
+        return rs.HertzMindlin(restitution=cfg["contact.restitution"], mu=cfg["contact.mu"], rolling=rolling)
     return rs.ContactParams(kn=kn, kt=cfg["contact.kt_over_kn"] * kn, cn=cn, ct=cfg["contact.ct_over_cn"] * cn,
                             mu=cfg["contact.mu"], rolling=rolling)
 
@@ -244,7 +252,9 @@ def build(cfg: dict, threads: int = 1):
     rho = cfg["particles.density"]
     m0 = rho * 4.0 / 3.0 * math.pi * r0**3
     b = rs.ModelBuilder(precision=cfg["precision"], orientation=False)  # nothing here reads orientations
-    grain = b.add_material(rs.Material("grain", rho))
+    elastic = {"youngs_modulus": cfg["material.youngs_modulus"], "poisson_ratio": cfg["material.poisson_ratio"]} \
+        if cfg["contact.model"] == "hertz" else {}
+    grain = b.add_material(rs.Material("grain", rho, **elastic))
     b.set_contact(grain, grain, _contact(cfg, m0 / 2.0))
     rb = cfg["base.radius"]
     # domain top: the insertion cylinder at its highest.  A following cylinder rises with the pile, whose
@@ -253,7 +263,7 @@ def build(cfg: dict, threads: int = 1):
     # fast one.  (H of a cone of volume V and angle a: (3 V tan^2 a / pi)^(1/3).)
     z_hi = _domain_top(cfg, float(np.mean(radii**3)))
     if cfg["base.kind"] == "flat":
-        floor = b.add_material(rs.Material("floor", rho))
+        floor = b.add_material(rs.Material("floor", rho, **elastic))
         b.set_contact(grain, floor, _contact(cfg, m0))
         b.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), floor)
         b.set_domain((-rb, -rb, -4 * r0), (rb, rb, z_hi))

@@ -25,22 +25,35 @@ def _cap(v, vmax):
     return (v * (vmax / m), True) if m > vmax else (v, False)
 
 
-def reference(c: rs.ContactParams, n, d, ri, rj, wall, vi, wi, vj, wj, inertia_r, s, r, dt, law):
-    """F on i, F_t, M, s', r' from the equations of DESIGN.md / paper-cases.md, written independently."""
+def reference(c, n, d, ri, rj, wall, vi, wi, vj, wj, inertia_r, s, r, dt, law, hertz=None):
+    """F on i, F_t, M, s', r' from the equations of DESIGN.md / paper-cases.md, written independently.
+    hertz = (E*, G*, rho_i, rho_j) for a Hertz-Mindlin pair (``c`` a ``HertzMindlin``)."""
     ai = ri - d / 2
     aj = 0.0 if wall else rj - d / 2
     rstar = ri if wall else ri * rj / (ri + rj)
     vrel = vi - vj + np.cross(wi, -ai * n) - np.cross(wj, aj * n)
     vn = vrel @ n
-    fn = max(0.0, c.kn * d - c.cn * vn)
+    if hertz is None:
+        kn, kt, ct = c.kn, c.kt, c.ct
+        fn = max(0.0, c.kn * d - c.cn * vn)
+    else:  # Hertz 1882 with Tsuji et al. 1992's damping; Mindlin 1949 (LIGGGHTS model hertz, EDEM)
+        e_star, g_star, rho_i, rho_j = hertz
+        mi = rho_i * 4 / 3 * math.pi * ri**3
+        mstar = mi if wall else 1 / (1 / mi + 1 / (rho_j * 4 / 3 * math.pi * rj**3))
+        beta = math.log(c.restitution) / math.sqrt(math.log(c.restitution) ** 2 + math.pi**2)
+        s_n = 2 * e_star * math.sqrt(rstar * d)
+        kt = 8 * g_star * math.sqrt(rstar * d)
+        kn = 4 / 3 * e_star * math.sqrt(rstar * d)  # secant: F_el = kn d
+        ct = -2 * math.sqrt(5 / 6) * beta * math.sqrt(kt * mstar)
+        fn = max(0.0, 4 / 3 * e_star * math.sqrt(rstar) * d**1.5 + 2 * math.sqrt(5 / 6) * beta * math.sqrt(s_n * mstar) * vn)
     ft = np.zeros(3)
     s1 = s.copy()
     if law.tangential:
         vt = vrel - vn * n
         s1 = _proj(s, n) + vt * dt
-        ft, slid = _cap(-c.kt * s1 - c.ct * vt, c.mu * fn)
-        if slid and c.kt > 0:
-            s1 = -ft / c.kt
+        ft, slid = _cap(-kt * s1 - ct * vt, c.mu * fn)
+        if slid and kt > 0:
+            s1 = -ft / kt
     m = np.zeros(3)
     r1 = r.copy()
     ro = c.rolling
@@ -53,7 +66,7 @@ def reference(c: rs.ContactParams, n, d, ri, rj, wall, vi, wi, vj, wj, inertia_r
     elif model == "viscous":
         m, _ = _cap(-ro.c_r * wroll, ro.mu_r * rstar * fn)
     elif model == "epsd":
-        kr = 2.25 * c.kn * ro.mu_r**2 * rstar**2
+        kr = 2.25 * kn * ro.mu_r**2 * rstar**2
         cr = ro.eta_r * 2 * math.sqrt(inertia_r * kr)
         r1 = _proj(r, n) + wroll * dt
         mk, slid = _cap(-kr * r1, ro.mu_r * rstar * fn)
@@ -63,7 +76,7 @@ def reference(c: rs.ContactParams, n, d, ri, rj, wall, vi, wi, vj, wj, inertia_r
         else:
             m = mk - cr * wroll
     elif model == "paper":
-        kr = ro.gamma * c.kn * d * rstar
+        kr = ro.gamma * kn * d * rstar
         if ro.width == "chord":
             h = d if wall else d * (2 * rj - d) / (2 * (ri + rj - d))
             b = 2 * math.sqrt(h * (2 * ri - h))
@@ -303,6 +316,43 @@ def test_slot_overflow_is_reported():
     solver = rs.Solver(model, state, dt=1e-6, gravity=(0, 0, 0), max_initial_overlap=0.5)
     with pytest.raises(rs.SimulationError, match="overflow"):
         solver.run(steps=1)
+
+
+@pytest.mark.parametrize("models", [("none",), ("epsd",), ("paper",), ALL_MODELS])
+def test_hertz_mindlin_contact_pair_matches_numpy(models):
+    """The Hertz-Mindlin law on random contacts (random E, nu, restitution, densities, radii) against the
+    NumPy reference, and with both laws compiled (the pair's code selects) the same numbers."""
+    rng = np.random.default_rng(7 + len(models))
+    rolling = tuple(sorted(m for m in models if m != "none"))
+    for normal in (("hertz",), ("hertz", "linear")):
+        law = ContactLaw(precision="float64", tangential=True, rolling=rolling, pairs=True, normal=normal)
+        kernel, PP, vec3, ft = _wrapper(law)
+        cases, structs, moduli = [], [], []
+        for c0, *rest in _case_arrays(rng, 300, models):
+            mats = [rs.Material(f"m{k}", rng.uniform(1000, 8000), youngs_modulus=10 ** rng.uniform(6, 10),
+                                poisson_ratio=rng.uniform(0.1, 0.45)) for k in range(2)]
+            c = rs.HertzMindlin(restitution=rng.uniform(0.1, 1.0), mu=c0.mu, rolling=c0.rolling)
+            wall = rest[4]
+            e_star, g_star = c.moduli(*mats)
+            cases.append((c, *rest))
+            structs.append(ModelBuilder._pair_struct(PP, ft, c, mats[0], mats[1], wall))
+            moduli.append((e_star, g_star, mats[0].density, mats[1].density))
+        dt = 1e-5
+        col = lambda k: np.array([c[k] for c in cases])  # noqa: E731
+        params = wp.array(structs, dtype=PP)
+        arrs = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in (1, 2, 3, 4)]
+        wall = wp.array(col(5).astype(np.int32), dtype=wp.int32)
+        rest = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in range(6, 13)]
+        outs = [wp.zeros(len(cases), dtype=vec3) for _ in range(5)]
+        wp.launch(kernel, len(cases), inputs=[params, *arrs, wall, *rest, dt, *outs])
+        got = [o.numpy() for o in outs]
+        for k, c in enumerate(cases):
+            ref = reference(*c, dt, law, hertz=moduli[k])
+            for name, g, e in zip(("F", "F_t", "M", "s", "r"), (x[k] for x in got), ref):
+                if name == "r" and not law.rolling_spring:
+                    continue
+                scale = max(np.linalg.norm(e), 1e-300)
+                assert np.linalg.norm(g - e) <= 1e-9 * scale + 1e-300, (normal, name, k, c[0], g, e)
 
 
 def test_unused_features_are_not_compiled_or_allocated():
