@@ -71,11 +71,14 @@ def test_the_converged_pile_size_is_the_smallest_within_one_degree_of_the_larges
              "angle_of_repose_deg": means[n] + (5 if mu == "0.4" else 0) + e, "height_diameter_angle_deg": 20.0,
              "n_in_pile": 0.97 * n, "settled": True, "wall_time_s": 1.0}
             for mu in ("0.1", "0.4") for n in means for e in (-0.3, 0.0, 0.3)]
-    n, diffs = converged_size(rows)
-    assert n == 2000 and abs(diffs[("0.1", 2000)][0] - (-0.6)) < 1e-12
+    n, diffs, top = converged_size(rows)
+    assert n == 2000 and top == 20000 and abs(diffs[("0.1", 2000)][0] - (-0.6)) < 1e-12
     rows_bad = [r if not (r["rolling.mu_r"] == "0.4" and r["pour.count"] == "2000") else
                 r | {"angle_of_repose_deg": r["angle_of_repose_deg"] - 2} for r in rows]
     assert converged_size(rows_bad)[0] == 4000  # 2000 is off by more than 1 degree at mu_r = 0.4
     assert "**Converged size: N = 2000**" in pile_size_report(rows, {"seeds": 3}, 1.0)
     no_top = [r for r in rows if not (r["rolling.mu_r"] == "0.4" and r["pour.count"] == "20000")]
-    assert converged_size(no_top)[0] is None  # the largest pile must be measured at every mu_r
+    n, _, top = converged_size(no_top)  # the reference: the largest pile measured at every mu_r
+    assert top == 10000 and n == 2000
+    assert "20000 is measured at some mu_r only" in pile_size_report(no_top, {"seeds": 3}, 1.0)
+    assert converged_size([r for r in rows if r["rolling.mu_r"] == "0.1"])[2] == 20000  # one mu_r: all complete

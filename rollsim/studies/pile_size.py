@@ -10,8 +10,8 @@ enough that nothing leaves it would instead let the large piles spread into a wi
 the small ones: the base would then set part of the size effect.
 
 Convergence: the smallest N whose mean lies within ``TOLERANCE_DEG`` of the largest pile's mean for every
-mu_r (the issue's criterion on the means), reported with the difference's 95 % interval (Welch) so that a
-reader sees how sharply the data decides it.
+mu_r (the criterion on the means), reported with the difference's 95 % interval (Welch) so that a reader
+sees how sharply the data decides it.  The reference is the largest N measured at every mu_r.
 """
 
 from __future__ import annotations
@@ -51,27 +51,22 @@ def groups(rows) -> dict:
     return out
 
 
-def converged_size(rows) -> tuple[int | None, dict]:
-    """The smallest N whose mean is within ``TOLERANCE_DEG`` of the largest N's mean for every mu_r
-    (None without a largest pile measured at every mu_r), and per (mu_r, N) the difference to the
-    largest pile's mean with its 95 % half-width."""
+def converged_size(rows) -> tuple[int | None, dict, int | None]:
+    """The smallest N whose mean is within ``TOLERANCE_DEG`` of the reference pile's mean for every mu_r,
+    per (mu_r, N) the difference to the reference's mean with its 95 % half-width, and the reference: the
+    largest N measured at every mu_r (a larger pile measured at some mu_r only is reported beside it, not
+    used).  (None, {}, None) without any size measured at every mu_r."""
     g = groups(rows)
     mus = sorted({m for m, _ in g}, key=_num)
-    sizes = sorted({n for _, n in g})
-    if not sizes:
-        return None, {}
-    top = sizes[-1]
-    diffs = {}
-    for m in mus:
-        for n in sizes:
-            if (m, n) in g and (m, top) in g:
-                diffs[(m, n)] = welch(g[(m, n)], g[(m, top)])
-    if not all((m, top) in g for m in mus):
-        return None, diffs
-    for n in sizes:
-        if all((m, n) in diffs and abs(diffs[(m, n)][0]) <= TOLERANCE_DEG for m in mus):
-            return n, diffs
-    return top, diffs
+    complete = sorted({n for _, n in g if all((m, n) in g for m in mus)})
+    if not complete:
+        return None, {}, None
+    top = complete[-1]
+    diffs = {(m, n): welch(g[(m, n)], g[(m, top)]) for (m, n) in g if n <= top}
+    for n in complete:
+        if all(abs(diffs[(m, n)][0]) <= TOLERANCE_DEG for m in mus):
+            return n, diffs, top
+    return top, diffs, top
 
 
 def _fmt(v: float, spec: str) -> str:
@@ -89,8 +84,8 @@ def pile_size_report(rows, state, wall) -> str:
     for r in done:
         by.setdefault((r[KEY_MU], int(_num(r[KEY_N]))), []).append(r)
     seeds = state.get("seeds", 1)
-    measured = sorted({n for _, n in g})
-    ref = measured[-1] if measured else "largest"
+    n_conv, diffs, top = converged_size(rows)
+    ref = top if top is not None else "largest"
     md = ["# Pile size: the angle of repose against the number of spheres", "",
           f"`rollsim sweep poured-pile --preset pile-size` ({len(done)} of {len(rows)} runs done, {seeds} seeds per "
           f"point; sweep wall time {wall:.0f} s over every invocation, the runs' own wall times add up to "
@@ -103,7 +98,6 @@ def pile_size_report(rows, state, wall) -> str:
           "| N | base radius [mm] | " + " | ".join(f"mu_r = {m}: angle | vs N = {ref}" for m in mus)
           + " | 2H/D angle (" + ", ".join(mus) + ") | kept in the pile | settled | wall time per run [s] |",
           "|---|---|" + "---|---|" * len(mus) + "---|---|---|---|"]
-    n_conv, diffs = converged_size(rows)
     for n in sizes:
         runs = [r for m in mus for r in by.get((m, n), [])]
         base = next((_num(r["base.radius"]) for r in rows if int(_num(r[KEY_N])) == n), math.nan)
@@ -121,12 +115,16 @@ def pile_size_report(rows, state, wall) -> str:
         md.append(f"| {n} | {base * 1e3:.1f} | " + " | ".join(cells) + f" | {hd} | {_fmt(100 * kept, '.0f')} % | "
                   f"{settled} of {len(runs)} | {_fmt(wall_run, '.0f')} |")
     md += [""]
+    partial = [n for n in sizes if top is not None and n > top and any((m, n) in g for m in mus)]
     if n_conv is None:
-        md += ["**Converged size: undecided** (the largest pile is not measured at every mu_r yet)."]
+        md += ["**Converged size: undecided** (no pile size is measured at every mu_r yet)."]
     else:
         md += [f"**Converged size: N = {n_conv}**, the smallest pile whose mean angle lies within "
-               f"{TOLERANCE_DEG:g}° of the {sizes[-1]}-sphere pile's for every mu_r (on the means, as the criterion "
-               "asks; the ± columns say how well the seeds pin each difference down)."]
+               f"{TOLERANCE_DEG:g}° of the {top}-sphere pile's for every mu_r (on the means, as the criterion "
+               "asks; the ± columns say how well the seeds pin each difference down)."
+               + (f" The reference is the largest pile measured at every mu_r; "
+                  f"{', '.join(str(n) for n in partial)} is measured at some mu_r only, shown but not used."
+                  if partial else "")]
     md += ["", "![angle against N](pile-size.png)", ""]
     return "\n".join(md) + "\n"
 
