@@ -52,6 +52,8 @@ PARAMS = [
           hi=0.5),
     Param("contact.restitution", 1.0, "-", "hertz: coefficient of restitution e (Tsuji damping)", lo=0,
           lo_open=True, hi=1.0),
+    Param("contact.tension", False, "-", "let the damped normal force pull (negative) at the end of a contact, as "
+          "LIGGGHTS does unless limitForce is on (default: clipped at zero)", kind=bool),
     Param("contact.kn", KN, "N/m", "normal stiffness K_n", lo=0, lo_open=True, hi=1e12),
     Param("contact.kt", KN, "N/m", "tangential stiffness K_s", lo=0, hi=1e12),
     Param("contact.cn", 1637.58, "N s/m", "normal damping C_n", lo=0, hi=1e9),
@@ -147,7 +149,7 @@ def build(cfg: dict):
     R = cfg["ball.radius"]
     rho = cfg["ball.density"]
     g = cfg["gravity"]
-    b = rs.ModelBuilder(precision=cfg["precision"])
+    b = rs.ModelBuilder(precision=cfg["precision"], normal_tension=cfg["contact.tension"])
     hertz = cfg["contact.model"] == "hertz"
     elastic = {"youngs_modulus": cfg["material.youngs_modulus"], "poisson_ratio": cfg["material.poisson_ratio"]} \
         if hertz else {}
