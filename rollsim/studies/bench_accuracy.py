@@ -12,6 +12,10 @@ and the cost are recorded:
   linearly between steps) and maximum overlap
   against the exact solution of m x'' + c x' + k x = 0, x(0) = 0, x'(0) = v0
   (:func:`impact_exact`), without and with the no-tension clip;
+* ``hertz-impact``: the elastic Hertz impact of the ball-on-plate preset (R = 10 mm, E = 1e7 Pa,
+  nu = 0.3, 1 m/s): contact time and maximum overlap against t_c = 2.868 (m*^2/(R* E*^2 v))^(1/5) and
+  d_max = (15 m* v^2/(16 E* sqrt R*))^(2/5), restitution against 1 (the work-precision line of the
+  Hertz-Mindlin law beside the linear law's ``impact-*``);
 * ``fig5`` ``fig6`` ``fig7``: final velocity and time to pure rolling against
   v_f = (5 v0 + 2 w0 R)/7 and t_s = 2 |u0| / (7 mu g);
 * ``cdt`` and ``epsd`` (eta_r = 0): stopping distance against 7 v0^2 / (10 mu_r g);
@@ -108,6 +112,24 @@ def impact_run(frac, precision, tension):
     return solver, wall, steps, [(q, vals[q], ex[q]) for q in ("cor", "t_c", "x_max")]
 
 
+def _hertz_case(frac, precision):
+    from ..materials import hertz_contact_time
+    from ..params import resolve
+    from ..scenes import ball_on_plate as bp
+
+    cfg = resolve(bp.PARAMS, bp.CASES, "hertz-impact", sets=[f"time.dt_fraction={frac}", f"precision={precision}",
+                                                           "output.samples=1000000", "output.render=false"])
+    summary, _, solver = bp.simulate(cfg)
+    R, E, nu = cfg["ball.radius"], cfg["material.youngs_modulus"], cfg["material.poisson_ratio"]
+    m = cfg["ball.density"] * 4 / 3 * math.pi * R**3
+    e_star = E / (2 * (1 - nu**2))
+    v = abs(cfg["ball.vz0"])
+    rows = [("t_c", summary["contact_time"], hertz_contact_time(e_star, R, m, v)),
+            ("x_max", summary["max_overlap"], (15 * m * v * v / (16 * e_star * math.sqrt(R))) ** 0.4),
+            ("cor", summary["restitution"], 1.0)]
+    return solver, summary["wall_time_s"], summary["steps"], rows
+
+
 def _ball_case(case, frac, precision):
     from ..params import resolve
     from ..scenes import ball_on_plate as bp
@@ -160,6 +182,11 @@ def run(out: Path, quick: bool = False, log=print) -> list[dict]:
                 for q, v, ref in res:
                     add(case, q, precision, solver, f, v, ref, wall, steps)
             log(f"{case} {precision}: done")
+        for f in fracs:
+            solver, wall, steps, res = _hertz_case(f, precision)
+            for q, v, ref in res:
+                add("hertz-impact", q, precision, solver, f, v, ref, wall, steps)
+        log(f"hertz-impact {precision}: done")
         for case in (("fig6", "cdt") if quick else ("fig5", "fig6", "fig7", "cdt", "epsd-elastic")):
             for f in fracs:
                 solver, wall, steps, res = _ball_case(case, f, precision)
@@ -202,8 +229,8 @@ def convergence_order(rows, case, quantity, precision, key="rel_error"):
     return float(np.polyfit(x, y, 1)[0])
 
 
-MAIN = {"impact-clip": "cor", "impact-tension": "cor", "fig5": "final_v", "fig6": "final_v", "fig7": "final_v",
-        "cdt": "stop_distance", "epsd": "stop_distance", "pile": "angle_deg"}
+MAIN = {"impact-clip": "cor", "impact-tension": "cor", "hertz-impact": "t_c", "fig5": "final_v", "fig6": "final_v",
+        "fig7": "final_v", "cdt": "stop_distance", "epsd": "stop_distance", "pile": "angle_deg"}
 EXPECTED = {("impact-clip", "cor"): "1 (damped, SE)", ("impact-tension", "cor"): "1 (damped, SE)",
             ("impact-clip", "t_c"): "1 (damped)", ("impact-tension", "t_c"): "1 (damped)",
             ("impact-clip", "x_max"): "1", ("impact-tension", "x_max"): "1"}
