@@ -19,7 +19,10 @@ and the cost are recorded:
 * ``fig5`` ``fig6`` ``fig7``: final velocity and time to pure rolling against
   v_f = (5 v0 + 2 w0 R)/7 and t_s = 2 |u0| / (7 mu g);
 * ``cdt`` and ``epsd`` (eta_r = 0): stopping distance against 7 v0^2 / (10 mu_r g);
-* ``pile``: the angle of repose of a small poured pile against the finest-dt run.
+* ``pile``: the angle of repose of a small poured pile, as an ensemble of ``PILE_SEEDS`` seeds per dt and
+  precision (a pile is chaotic: one realisation against another is scatter, not error): the mean
+  with its 95 % half-width, against the finest-dt float64 ensemble, and whether the two means differ
+  at 95 % (Welch's interval of the difference excludes 0).
 
 Outputs: accuracy.csv, accuracy.png (error against wall time, log-log: a
 work-precision diagram) and accuracy.md (the measured convergence orders, the errors
@@ -150,12 +153,15 @@ def _ball_case(case, frac, precision):
     return solver, summary["wall_time_s"], summary["steps"], rows
 
 
-def _pile(frac, precision, quick):
+PILE_SEEDS, QUICK_PILE_SEEDS = 4, 2
+
+
+def _pile(frac, precision, quick, seed=1):
     from ..params import resolve
     from ..scenes import poured_pile as pp
 
     sets = ["time.dt=auto", f"time.dt_fraction={frac}", f"precision={precision}", "output.render=false",
-            "output.frame_interval=0", "rolling.mu_r=0.3"]
+            "output.frame_interval=0", "rolling.mu_r=0.3", f"seed={seed}"]
     sets += (["pour.count=80", "base.radius=0.02", "settle.max_time=0.3"] if quick else
              ["pour.count=250", "base.radius=0.03", "settle.max_time=0.6"])
     cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=sets)
@@ -193,21 +199,32 @@ def run(out: Path, quick: bool = False, log=print) -> list[dict]:
                 for q, v, ref in res:
                     add(case.replace("-elastic", ""), q, precision, solver, f, v, ref, wall, steps)
             log(f"{case} {precision}: done")
-    # the pile: its own convergence (against the finest dt, float64)
+    # the pile: ensembles of seeds, against the finest-dt float64 ensemble
+    from ..stats import mean_ci
+    from .pile_size import welch
+
     pile_fracs = (0.4, 0.1) if quick else (0.5, 0.2, 0.1, 0.05)
+    seeds = QUICK_PILE_SEEDS if quick else PILE_SEEDS
     pile = []
     for precision in precisions:
         for f in pile_fracs:
-            solver, wall, summary, angle = _pile(f, precision, quick)
-            pile.append((precision, f, solver, wall, summary, angle))
-            log(f"pile {precision} dt/limit {f}: {angle:.2f} deg in {wall:.1f} s")
-    ref = next(a for p, f, *_, a in pile if p == "float64" and f == min(pile_fracs))
-    for precision, f, solver, wall, summary, angle in pile:
-        psteps = summary["particle_steps_per_s"] * wall if summary["particle_steps_per_s"] else 0
-        err = abs(angle - ref) / abs(ref) if ref else None
+            runs = [_pile(f, precision, quick, seed) for seed in range(1, seeds + 1)]
+            angles = [a for *_, a in runs]
+            pile.append((precision, f, runs[0][0], sum(r[1] for r in runs), runs, angles))
+            m, _, hw, _ = mean_ci(angles)
+            log(f"pile {precision} dt/limit {f}: {m:.2f} +- {hw:.2f} deg over {seeds} seeds")
+    ref_angles = next(a for p, f, *_, a in pile if p == "float64" and f == min(pile_fracs))
+    ref = mean_ci(ref_angles)[0]
+    for precision, f, solver, wall, runs, angles in pile:
+        psteps = sum((r[2]["particle_steps_per_s"] or 0) * r[1] for r in runs)
+        m, _, hw, n = mean_ci(angles)
+        is_ref = angles is ref_angles
+        diff, dhw = (0.0, 0.0) if is_ref else welch(angles, ref_angles)
         rows.append({"case": "pile", "quantity": "angle_deg", "precision": precision, "dt": solver.dt,
-                     "dt_over_limit": f, "value": angle, "reference": ref, "rel_error": err, "wall_s": wall,
-                     "particle_steps_per_s": psteps / wall if wall > 0 else None})
+                     "dt_over_limit": f, "value": m, "reference": ref,
+                     "rel_error": abs(m - ref) / abs(ref) if ref else None, "wall_s": wall,
+                     "particle_steps_per_s": psteps / wall if wall > 0 else None, "ci95": hw, "n": n,
+                     "diff_ci95": dhw, "differs": None if is_ref or dhw != dhw else bool(abs(diff) > dhw)})
     # self-convergence: the error against the finest dt of the same case, quantity and precision
     for r in rows:
         fin = min((q for q in rows if (q["case"], q["quantity"], q["precision"]) == (r["case"], r["quantity"],
@@ -246,7 +263,7 @@ def write(out: Path, rows, quick):
 
     out.mkdir(parents=True, exist_ok=True)
     cols = ["case", "quantity", "precision", "dt", "dt_over_limit", "value", "reference", "rel_error",
-            "rel_error_vs_finest", "wall_s", "particle_steps_per_s"]
+            "rel_error_vs_finest", "wall_s", "particle_steps_per_s", "ci95", "n", "diff_ci95", "differs"]
     import csv
     import io
 
@@ -254,7 +271,7 @@ def write(out: Path, rows, quick):
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
     for r in rows:
-        w.writerow(["" if r[c] is None else (f"{r[c]:.10g}" if isinstance(r[c], float) else r[c]) for c in cols])
+        w.writerow(["" if r.get(c) is None else (f"{r[c]:.10g}" if isinstance(r[c], float) else r[c]) for c in cols])
     write_text(out / "accuracy.csv", buf.getvalue())
     fig, ax = plt.subplots(figsize=(8, 5.5))
     for k, (case, q) in enumerate(MAIN.items()):
@@ -303,10 +320,17 @@ def write(out: Path, rows, quick):
            "last in-contact step as well, so it is not monotone in dt: the fitted order is that of its envelope.",
            "- fig5-7: the final velocity carries the residual stick oscillation of the finite tangential spring "
            "(mu g / w_t damped over the run, verification.md 1.3) and the lever arm R - d: a model floor near 2e-5, "
-           "reached already at 0.9x; t_roll is the first step with |slip| below the monitor's tolerance, 15-30 us "
-           "before the rigid-body t_s (the cap includes the dashpot): a floor near 9e-4.",
+           "reached already at 0.9x; t_roll is the contact point's first zero crossing of the slip (interpolated in the "
+           "step), about 30 us before the rigid-body t_s (the cap includes the dashpot): a floor near 9e-4.",
            "- cdt / epsd: 7 v0^2/(10 mu_r g) is the rigid-body distance; epsd adds the elastic rolling spring's "
            "rocking (R theta_y, about 0.36 %), so its floor is the model's, not dt's.",
-           "- pile: a poured pile is chaotic: runs at different dt are different realisations, so the angle differences "
-           "are realisation scatter (2-7 degrees between seeds, docs/pile-rough-mu_r.md), not a convergence error."]
+           "- pile: a poured pile is chaotic: runs at different dt are different realisations, so each row is an "
+           "ensemble of seeds; its mean ± 95 % half-width and whether it differs from the finest float64 "
+           "ensemble at 95 % (Welch):"]
+    for r in rows:
+        if r["case"] == "pile":
+            md.append(f"  - {r['precision']} at {r['dt_over_limit']:g}x: {r['value']:.2f} ± {r['ci95']:.2f}° "
+                      f"(n = {r['n']}), difference {r['value'] - r['reference']:+.2f} ± {r['diff_ci95']:.2f}°: "
+                      + ("the reference" if r["differs"] is None and r["diff_ci95"] == 0 else
+                         "differs at 95 %" if r["differs"] else "equal at 95 %"))
     write_text(out / "accuracy.md", "\n".join(md) + "\n")
