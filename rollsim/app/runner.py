@@ -18,6 +18,7 @@ from pathlib import Path
 from ..errors import ConfigError
 
 OUTPUT_KEYS = "output."  # the only settings a resumed run may change
+SOLVER_TO_SETTING = {"dt": "time.dt", "dt_fraction": "time.dt_fraction"}  # Solver argument -> scene setting
 
 
 def start(mod, cfg, case, out_dir: Path, interval, resume=None, resumed=None, progress=True, *, threads: int = 1,
@@ -129,13 +130,15 @@ def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, check
     try:
         write_text(out_dir / "config.toml", to_toml(cfg, mod.NAME, case))
         return start(mod, cfg, case, out_dir, interval, progress=progress, threads=threads, command_line=command_line)
-    except ConfigError:  # refused while setting up (e.g. dt above the limit): leave nothing behind
+    except ConfigError as exc:  # refused while setting up (e.g. dt above the limit): leave nothing behind
         import shutil
 
         if created:
             shutil.rmtree(out_dir, ignore_errors=True)
         else:
             (out_dir / "config.toml").unlink(missing_ok=True)
+        if exc.param in SOLVER_TO_SETTING and SOLVER_TO_SETTING[exc.param] in cfg:  # the setting the user wrote
+            raise ConfigError(SOLVER_TO_SETTING[exc.param], exc.value, exc.allowed) from None
         raise
     finally:
         lock.release()
