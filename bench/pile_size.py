@@ -9,11 +9,30 @@ finished so far (a study cut short says so in its run counts).
 """
 
 import argparse
+import json
 import shutil
 import sys
 from pathlib import Path
 
 from rollsim.studies import sweep
+
+
+def rate_section(out: Path, half_dir: Path) -> str:
+    """The pour-rate check: the preset's 4000-sphere mu_r = 0.1 runs against a sweep of the same point at
+    half the rate (``rollsim sweep poured-pile --case rough --grid pour.rate=<half> --set pour.count=4000
+    --set base.radius=... --set pour.radius=... --set rolling.mu_r=0.1 --seeds 3``)."""
+    from rollsim.studies.pile_size import rate_check
+
+    def runs(d):
+        return [json.loads(p.read_text()) for p in sorted(d.glob("points/*/summary.json"))]
+
+    chosen = [s for s in runs(out) if s["config"]["pour.count"] == 4000 and s["config"]["rolling.mu_r"] == 0.1]
+    half = runs(half_dir)
+    if not chosen or not half:
+        return ""
+    rate = chosen[0]["config"]["pour.rate"]
+    return rate_check([s["angle_of_repose_deg"] for s in chosen], [s["angle_of_repose_deg"] for s in half], 4000,
+                      "0.1", rate)
 
 
 def main():
@@ -22,6 +41,8 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--doc", default="docs/pile-size.md")
+    ap.add_argument("--rate-check", metavar="DIR", help="a sweep of the 4000-sphere, mu_r = 0.1 point at half the "
+                    "rate (same seeds): its section is added to the page")
     a = ap.parse_args()
     pr = sweep.PRESETS["pile-size"]
     defn = sweep.define(pr["scene"], pr["case"], pr["grid"], pr["zip"], pr["sets"], "pile-size", pr["seeds"])
@@ -35,6 +56,8 @@ def main():
     shutil.copyfile(out / "pile-size.png", image)
     text = (out / "report.md").read_text().replace("(pile-size.png)", f"({image.relative_to(doc.parent)})")
     head, rest = text.split("\n", 1)
+    if a.rate_check:
+        rest += "\n" + rate_section(out, Path(a.rate_check))
     cmd = "python bench/pile_size.py " + " ".join(sys.argv[1:])
     write_text(doc, f"{head} (`{cmd}`)\n{rest}")
     print(f"wrote {doc} and {image}")

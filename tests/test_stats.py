@@ -82,3 +82,12 @@ def test_the_converged_pile_size_is_the_smallest_within_one_degree_of_the_larges
     assert top == 10000 and n == 2000
     assert "20000 is measured at some mu_r only" in pile_size_report(no_top, {"seeds": 3}, 1.0)
     assert converged_size([r for r in rows if r["rolling.mu_r"] == "0.1"])[2] == 20000  # one mu_r: all complete
+
+
+def test_the_pour_rate_check_compares_the_shift_with_the_chosen_rates_half_width():
+    from rollsim.studies.pile_size import rate_check
+
+    calm = rate_check([24.0, 24.5, 23.5], [24.2, 24.6, 23.9], 4000, "0.1", 7084.0)
+    assert "does not set the angle" in calm and "7084 (the preset's)" in calm and "| 3542 |" in calm
+    moved = rate_check([24.0, 24.5, 23.5], [27.0, 27.5, 26.5], 4000, "0.1", 7084.0)
+    assert "the pour rate matters" in moved and "+3.00" in moved

@@ -156,3 +156,24 @@ def plot_pile_size(path, rows):
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
+
+
+def rate_check(chosen: list[float], half: list[float], n: int, mu: str, rate: float) -> str:
+    """Markdown: does halving the pour rate move the angle?  The criterion: the difference of the means
+    lies within the 95 % half-width of the chosen rate's mean (less than half the width of its interval);
+    beside it the difference's own 95 % interval (Welch)."""
+    mc, _, hc, kc = mean_ci(chosen)
+    mh, _, hh, kh = mean_ci(half)
+    d, dh = welch(half, chosen)
+    ok = abs(d) < hc
+    return "\n".join([
+        "## Does the pour rate set the angle?", "",
+        f"N = {n}, mu_r = {mu}: the preset's rate {rate:g}/s against half of it, same seeds.", "",
+        "| pour rate [1/s] | angle [deg] | n |", "|---|---|---|",
+        f"| {rate:g} (the preset's) | {mc:.2f} ± {hc:.2f} | {kc} |",
+        f"| {rate / 2:g} | {mh:.2f} ± {hh:.2f} | {kh} |", "",
+        f"Half the rate moves the mean by {d:+.2f} ± {dh:.2f}° (Welch, 95 %): "
+        + (f"less than the chosen rate's half-width {hc:.2f}°, so the rate does not set the angle at this "
+           "resolution." if ok else f"more than the chosen rate's half-width {hc:.2f}°: the pour rate matters, "
+           "and the study's piles are poured at the same feed per area so that they compare with each other."),
+        ""])
