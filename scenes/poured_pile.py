@@ -56,7 +56,7 @@ PARAMS = [
     Param("material.poisson_ratio", 0.3, "-", "hertz: Poisson's ratio nu", lo=-1, lo_open=True, hi=0.5),
     Param("contact.kn", 1e4, "N/m", "normal stiffness", lo=0, lo_open=True, hi=1e12),
     Param("contact.kt_over_kn", 2.0 / 7.0, "-", "tangential / normal stiffness", lo=0, hi=10),
-    Param("contact.restitution", 0.5, "-", "normal coefficient of restitution (sets c_n per pair, absolute damping)",
+    Param("contact.restitution", 0.5, "-", "normal coefficient of restitution (linear: sets c_n per pair; hertz: Tsuji's damping)",
           lo=0.01, hi=1.0),
     Param("contact.ct_over_cn", 0.0, "-", "tangential / normal damping coefficient", lo=0, hi=10),
     Param("contact.mu", 0.5, "-", "friction coefficient (particles, base and floor)", lo=0, hi=10),
