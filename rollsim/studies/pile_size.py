@@ -88,8 +88,10 @@ def pile_size_report(rows, state, wall) -> str:
     ref = top if top is not None else "largest"
     md = ["# Pile size: the angle of repose against the number of spheres", "",
           f"`rollsim sweep poured-pile --preset pile-size` ({len(done)} of {len(rows)} runs done, {seeds} seeds per "
-          f"point; sweep wall time {wall:.0f} s over every invocation, the runs' own wall times add up to "
-          f"{sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, r = 2 mm, epsd rolling resistance). "
+          f"point; " + (f"sweep wall time {wall:.0f} s over every invocation" if wall > 0 else
+                        "the sweep's own wall time was not recorded (its invocations were stopped before they ended)")
+          + f", the runs' own wall times add up to {sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, "
+          "r = 2 mm, epsd rolling resistance). "
           "Each N is the 600-sphere rough pour scaled by s = (N/600)^(1/3): base disc and insertion cylinder x s, "
           "rate x s^2 (the same feed per area), drop height kept (rollsim/studies/pile_size.py says why).", "",
           "Angle of repose [deg] (sector fits of the free surface): mean over the seeds ± 95 % confidence "
@@ -106,7 +108,8 @@ def pile_size_report(rows, state, wall) -> str:
             mean, _, hw, k = mean_ci(g.get((m, n), []))
             cells.append("not run" if k == 0 else f"{mean:.1f} ± {hw:.1f} (n = {k})" if k > 1 else f"{mean:.1f} (n = 1)")
             d, dh = diffs.get((m, n), (math.nan, math.nan))
-            cells.append("" if not math.isfinite(d) else f"{d:+.1f} ± {dh:.1f}" if math.isfinite(dh) else f"{d:+.1f}")
+            cells.append("reference" if n == top else "" if not math.isfinite(d) else
+                         f"{d:+.1f} ± {dh:.1f}" if math.isfinite(dh) else f"{d:+.1f}")
         hd = ", ".join(_fmt(mean_ci([_num(r['height_diameter_angle_deg']) for r in by.get((m, n), [])])[0], ".1f")
                        for m in mus)
         kept = mean_ci([_num(r["n_in_pile"]) / n for r in runs])[0] if runs else math.nan
@@ -125,6 +128,9 @@ def pile_size_report(rows, state, wall) -> str:
                + (f" The reference is the largest pile measured at every mu_r; "
                   f"{', '.join(str(n) for n in partial)} is measured at some mu_r only, shown but not used."
                   if partial else "")]
+    if len(done) < len(rows):
+        md += ["", f"{len(rows) - len(done)} of {len(rows)} runs are not done: the command without --report-only "
+               "runs them (each finished run is kept)."]
     md += ["", "![angle against N](pile-size.png)", ""]
     return "\n".join(md) + "\n"
 
