@@ -31,8 +31,12 @@ def rate_section(out: Path, half_dir: Path) -> str:
     if not chosen or not half:
         return ""
     rate = chosen[0]["config"]["pour.rate"]
+    c = chosen[0]["config"]
+    cmd = (f"rollsim sweep poured-pile --case rough --grid pour.rate={rate / 2:g} --set pour.count=4000 --set "
+           f"base.radius={c['base.radius']:g} --set pour.radius={c['pour.radius']:g} --set rolling.mu_r=0.1 --set "
+           f"output.frame_interval=0 --set output.render=false --seeds 3 --out {half_dir}")
     return rate_check([s["angle_of_repose_deg"] for s in chosen], [s["angle_of_repose_deg"] for s in half], 4000,
-                      "0.1", rate)
+                      "0.1", rate) + f"\nThe half-rate runs: `{cmd}`.\n"
 
 
 def main():
