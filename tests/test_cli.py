@@ -47,7 +47,7 @@ def test_run_writes_complete_outputs(tmp_path):
     header = (out / "timeseries.csv").read_text().splitlines()[0]
     assert header == "t,x,v,omega,slip,slip_r"
     data = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
-    assert data.shape[1] == 5 and data[0, 2] == 1.0
+    assert data.shape[1] == 6 and data[0, 2] == 1.0
     for png in ("velocity.png", "displacement.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     frames = sorted((out / "frames").glob("*.vtu"))

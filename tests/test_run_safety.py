@@ -160,7 +160,9 @@ def test_a_second_writer_is_refused_while_the_first_finishes_untouched(tmp_path,
     ref = tmp_path / "ref"
     assert main(["run", *LONGER, "--quiet", "--out", str(ref)]) == 0
     assert _outputs(d) == _outputs(ref)
-    # the holder is gone: its lock file is taken over by the next run
+    assert not (d / ".rollsim.lock").exists()  # a run that ends removes its lock file
+    # a holder killed with its lock file left behind: the next run takes the lock over
+    (d / ".rollsim.lock").write_text("999999\n")
     assert main(["run", *LONGER, "--quiet", "--overwrite", "--out", str(d)]) == 0
 
 

@@ -3,9 +3,11 @@ the whole run.
 
 The kernel drops a flock when its holder's file descriptor closes, so the lock dies with the process
 however it ends (exit, crash, kill -9): a lock file left by a dead process is simply taken over, and no
-stale-PID guessing is needed.  The file holds the holder's PID, so that a refusal can name it.  The file
-is kept after the run (removing it would let a process that opened it just before the removal lock a
-file nobody else sees); it is hidden and counts as nothing when a directory is checked for being empty.
+stale-PID guessing is needed.  The file holds the holder's PID, so that a refusal can name it.  A run
+that ends removes the file while it still holds the lock; a process that had opened the old file just
+before sees, once it has locked it, that the path no longer names that file, and starts again with the
+new one (the usual lock-file protocol), so two processes never both hold a directory.  The file is
+hidden and counts as nothing when a directory is checked for being empty.
 """
 
 from __future__ import annotations
@@ -46,20 +48,32 @@ class RunLock:
         self.fd: int | None = None
 
     def acquire(self, param: str = "--out") -> RunLock:
-        fd = os.open(self.dir / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            pid = _holder(fd)
-            os.close(fd)
-            raise DirectoryBusy(param, self.dir, pid) from None
+        path = self.dir / LOCK_NAME
+        while True:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = _holder(fd)
+                os.close(fd)
+                raise DirectoryBusy(param, self.dir, pid) from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # the holder removed the file as we opened it: lock the one that is there now
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self.fd = fd
         return self
 
     def release(self):
+        """Remove the lock file (still holding the lock, so no one else is between) and give the lock up."""
         if self.fd is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.dir / LOCK_NAME)
             with contextlib.suppress(OSError):
                 os.close(self.fd)
             self.fd = None
