@@ -120,8 +120,10 @@ def _hertz_case(frac, precision):
     from ..params import resolve
     from ..scenes import ball_on_plate as bp
 
+    # (force_dt: at 0.9 of the limit the ball's first step is 0.105 R, above the initial-speed guard's 0.1 R)
     cfg = resolve(bp.PARAMS, bp.CASES, "hertz-impact", sets=[f"time.dt_fraction={frac}", f"precision={precision}",
-                                                           "output.samples=1000000", "output.render=false"])
+                                                           "output.samples=1000000", "output.render=false",
+                                                           "time.force_dt=true"])
     summary, _, solver = bp.simulate(cfg)
     R, E, nu = cfg["ball.radius"], cfg["material.youngs_modulus"], cfg["material.poisson_ratio"]
     m = cfg["ball.density"] * 4 / 3 * math.pi * R**3
