@@ -442,18 +442,25 @@ class Solver:
         k0 = st.contact_id.shape[1]
         k = max(k0 + 2, int(math.ceil(1.25 * k0)))
         grid = m.grid
-        check_memory(estimate_bytes(m.law, m.particle_count, k, grid.cell_total, grid.capacity, self.way.owner_rows),
+        check_memory(estimate_bytes(m.law, m.particle_count, k, grid.cell_total, st.cell_particles.shape[1],
+                                    self.way.owner_rows),
                      f"{m.particle_count} particles with {k} contact slots each", device=m.device)
+        self._restart_chunk(lambda: st.resize_rows(k))
+        self.row_widenings += 1
+        return True
+
+    def _restart_chunk(self, grow):
+        """Put the state back to the chunk's start (``_good``), ``grow()`` the arrays that overflowed, clear
+        the flags and the captured graphs (they hold the old arrays) and rebuild the rows next step."""
+        st = self.state
         for name, a in self._good.items():
             wp.copy(getattr(st, name), a)
-        st.resize_rows(k)
+        grow()
         st.overflow.zero_()
         st.fault.zero_()
         self._good = None
         self._graphs.clear()
         self.request_rebuild()
-        self.row_widenings += 1
-        return True
 
     def _widen_cells(self) -> bool:
         """On a cell-slot overflow with estimated places (``GridSpec.auto_capacity``; rare, e.g. hash
@@ -471,14 +478,10 @@ class Solver:
         check_memory(estimate_bytes(m.law, m.particle_count, st.contact_id.shape[1], m.grid.cell_total, c,
                                     self.way.owner_rows),
                      f"{m.particle_count} particles and {m.grid.cell_total} cell slots of {c} places", device=m.device)
-        for name, a in self._good.items():
-            wp.copy(getattr(st, name), a)
-        st.cell_particles = wp.zeros((m.grid.cell_total, c), dtype=wp.int32, device=m.device)
-        st.overflow.zero_()
-        st.fault.zero_()
-        self._good = None
-        self._graphs.clear()
-        self.request_rebuild()
+        def grow():
+            st.cell_particles = wp.zeros((m.grid.cell_total, c), dtype=wp.int32, device=m.device)
+
+        self._restart_chunk(grow)
         self.cell_widenings += 1
         return True
 

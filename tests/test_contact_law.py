@@ -116,6 +116,26 @@ def _wrapper(law):
     return evaluate, PP, vec3, ft
 
 
+def _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases, hertz=None, dt=1e-5):
+    """Evaluate ``cases`` (``_case_arrays`` rows, their pair structs beside) in the wrapper kernel and
+    check every output against ``reference`` to 1e-9 relative (``hertz``: per case (E*, G*, rho_i, rho_j))."""
+    col = lambda k: np.array([c[k] for c in cases])  # noqa: E731
+    params = wp.array(structs, dtype=PP)
+    arrs = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in (1, 2, 3, 4)]
+    wall = wp.array(col(5).astype(np.int32), dtype=wp.int32)
+    rest = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in range(6, 13)]
+    outs = [wp.zeros(len(cases), dtype=vec3) for _ in range(5)]
+    wp.launch(kernel, len(cases), inputs=[params, *arrs, wall, *rest, dt, *outs])
+    got = [o.numpy() for o in outs]
+    for k, c in enumerate(cases):
+        ref = reference(*c, dt, law, hertz=None if hertz is None else hertz[k])
+        for name, g, e in zip(("F", "F_t", "M", "s", "r"), (x[k] for x in got), ref):
+            if name == "r" and not law.rolling_spring:
+                continue
+            scale = max(np.linalg.norm(e), 1e-300)
+            assert np.linalg.norm(g - e) <= 1e-9 * scale + 1e-300, (law.normal, name, k, c[0], g, e)
+
+
 def _random_params(rng, model):
     kn = 10 ** rng.uniform(3, 7)
     rolling = {
@@ -163,22 +183,8 @@ def test_contact_pair_matches_numpy(models, tangential):
     cases = _case_arrays(rng, 400, models)
     if not tangential:
         cases = [(rs.ContactParams(kn=c.kn, cn=c.cn, rolling=c.rolling),) + tuple(rest) for c, *rest in cases]
-    dt = 1e-5
-    col = lambda k: np.array([c[k] for c in cases])  # noqa: E731
-    params = wp.array([ModelBuilder._pair_struct(PP, ft, c[0]) for c in cases], dtype=PP)
-    arrs = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in (1, 2, 3, 4)]
-    wall = wp.array(col(5).astype(np.int32), dtype=wp.int32)
-    rest = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in range(6, 13)]
-    outs = [wp.zeros(len(cases), dtype=vec3) for _ in range(5)]
-    wp.launch(kernel, len(cases), inputs=[params, *arrs, wall, *rest, dt, *outs])
-    got = [o.numpy() for o in outs]
-    for k, c in enumerate(cases):
-        ref = reference(*c, dt, law)
-        for name, g, e in zip(("F", "F_t", "M", "s", "r"), (x[k] for x in got), ref):
-            if name == "r" and not law.rolling_spring:
-                continue
-            scale = max(np.linalg.norm(e), 1e-300)
-            assert np.linalg.norm(g - e) <= 1e-9 * scale + 1e-300, (name, k, c[0], g, e)
+    structs = [ModelBuilder._pair_struct(PP, ft, c[0]) for c in cases]
+    _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases)
 
 
 def test_coulomb_and_rolling_limits_hold():
@@ -337,22 +343,7 @@ def test_hertz_mindlin_contact_pair_matches_numpy(models):
             cases.append((c, *rest))
             structs.append(ModelBuilder._pair_struct(PP, ft, c, mats[0], mats[1], wall))
             moduli.append((e_star, g_star, mats[0].density, mats[1].density))
-        dt = 1e-5
-        col = lambda k: np.array([c[k] for c in cases])  # noqa: E731
-        params = wp.array(structs, dtype=PP)
-        arrs = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in (1, 2, 3, 4)]
-        wall = wp.array(col(5).astype(np.int32), dtype=wp.int32)
-        rest = [wp.array(col(k), dtype=vec3 if col(k).ndim == 2 else ft) for k in range(6, 13)]
-        outs = [wp.zeros(len(cases), dtype=vec3) for _ in range(5)]
-        wp.launch(kernel, len(cases), inputs=[params, *arrs, wall, *rest, dt, *outs])
-        got = [o.numpy() for o in outs]
-        for k, c in enumerate(cases):
-            ref = reference(*c, dt, law, hertz=moduli[k])
-            for name, g, e in zip(("F", "F_t", "M", "s", "r"), (x[k] for x in got), ref):
-                if name == "r" and not law.rolling_spring:
-                    continue
-                scale = max(np.linalg.norm(e), 1e-300)
-                assert np.linalg.norm(g - e) <= 1e-9 * scale + 1e-300, (normal, name, k, c[0], g, e)
+        _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases, moduli)
 
 
 def test_unused_features_are_not_compiled_or_allocated():

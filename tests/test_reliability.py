@@ -16,31 +16,9 @@ import numpy as np
 import pytest
 
 from rollsim.app.cli import main
+from runs import PILE, cli, outputs
 
-PILE = ["poured-pile", "--set", "pour.count=100", "--set", "base.radius=0.02", "--set", "settle.max_time=0.05",
-        "--set", "output.frame_interval=0.01", "--set", "output.render=false"]
 BALL = ["ball-on-plate", "--case", "fig14", "--set", "output.render=false", "--set", "output.frames=20"]
-# numbers that depend on the wall clock or on how the run was started
-NOT_COMPARED = {"wall_time_s", "particle_steps_per_s", "steps_per_s", "provenance", "resumed", "checkpoints"}
-
-
-def _cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "rollsim", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout)
-
-
-def _outputs(d: Path) -> dict:
-    """Every output file's bytes (summary.json: the numbers that must agree)."""
-    files = {}
-    for p in sorted(d.rglob("*")):
-        if p.is_file() and p.name != "config.toml" and "checkpoints" not in p.parts:
-            rel = str(p.relative_to(d))
-            if rel == "summary.json":
-                s = json.loads(p.read_text())
-                files[rel] = {k: v for k, v in s.items() if k not in NOT_COMPARED}
-            else:
-                files[rel] = p.read_bytes()
-    return files
 
 
 def _kill_during_run(args, out: Path, every: str, rng) -> None:
@@ -67,23 +45,23 @@ def test_sigkill_at_a_random_moment_then_resume_is_bitwise_the_uninterrupted_run
     killed = tmp_path / "killed"
     _kill_during_run(args, killed, every, random.Random())
     # an interrupted directory says so, and names its checkpoint
-    st = _cli("status", killed)
+    st = cli("status", killed)
     assert st.returncode == 1 and "INCOMPLETE" in st.stdout and "ckpt-" in st.stdout, st.stdout + st.stderr
     assert not (killed / "summary.json").exists()
     # a changed physical parameter is refused; an output setting may change
-    bad = _cli("run", "--resume", killed, "--set", "contact.mu=0.3")
+    bad = cli("run", "--resume", killed, "--set", "contact.mu=0.3")
     assert bad.returncode == 2 and "only output.* settings" in bad.stderr and "Traceback" not in bad.stderr
-    res = _cli("run", "--resume", killed)
+    res = cli("run", "--resume", killed)
     assert res.returncode == 0, res.stderr
     assert "resuming" in res.stderr
-    a, b = _outputs(ref), _outputs(killed)
+    a, b = outputs(ref), outputs(killed)
     assert a.keys() == b.keys()
     for name in a:
         assert a[name] == b[name], f"{scene}: {name} differs after kill and resume"
     s = json.loads((killed / "summary.json").read_text())
     assert s["resumed"] and s["resumed"][0]["from_step"] > 0
     assert not (killed / "checkpoints").exists()  # complete: the checkpoints are cleaned up
-    assert _cli("status", killed).returncode == 0
+    assert cli("status", killed).returncode == 0
 
 
 def test_status_and_resume_of_directories_that_are_not_runs(tmp_path, capsys):
@@ -100,7 +78,7 @@ def test_resume_of_a_directory_edited_by_hand_is_refused(tmp_path):
     _kill_during_run(PILE, d, "1000steps", random.Random(2))
     cfg = (d / "config.toml").read_text()
     (d / "config.toml").write_text(cfg.replace('"contact.mu" = 0.5', '"contact.mu" = 0.4'))
-    p = _cli("run", "--resume", d)
+    p = cli("run", "--resume", d)
     assert p.returncode == 2 and "checkpoint" in p.stderr and "contact.mu" in p.stderr, p.stderr
 
 
@@ -133,7 +111,7 @@ def test_a_full_disk_mid_run_stops_cleanly_with_the_last_checkpoint_intact(tmp_p
     assert main(["run", "--resume", str(d)]) == 0
     ref = tmp_path / "ref"
     assert main(["run", *PILE, "--checkpoint-every", "off", "--out", str(ref)]) == 0
-    assert _outputs(ref) == _outputs(d)
+    assert outputs(ref) == outputs(d)
 
 
 def _enospc(real, path, suffix):
@@ -173,7 +151,7 @@ def test_a_run_reproduced_from_its_config_toml_is_bitwise_the_same(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["run", *PILE, "--set", "seed=7", "--out", str(a)]) == 0
     assert main(["run", "poured-pile", "--config", str(a / "config.toml"), "--out", str(b)]) == 0
-    assert _outputs(a) == _outputs(b)
+    assert outputs(a) == outputs(b)
     prov = json.loads((a / "summary.json").read_text())["provenance"]
     for key in ("rollsim_version", "git_commit", "warp_version", "numpy_version", "device", "precision", "seed",
                 "command_line"):
@@ -186,7 +164,7 @@ def test_two_ball_runs_are_bitwise_identical(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for d in (a, b):
         assert main(["run", "ball-on-plate", "--case", "epsd", "--set", "output.render=false", "--out", str(d)]) == 0
-    assert _outputs(a) == _outputs(b)
+    assert outputs(a) == outputs(b)
     ts = np.loadtxt(a / "timeseries.csv", delimiter=",", skiprows=1)
     assert ts.shape[0] > 100  # a real time series was compared
 

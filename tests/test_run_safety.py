@@ -15,36 +15,14 @@ import pytest
 
 from rollsim.app.cli import main
 from rollsim.io.checkpoint import Checkpointer
-
-PILE = ["poured-pile", "--set", "pour.count=100", "--set", "base.radius=0.02", "--set", "settle.max_time=0.05",
-        "--set", "output.frame_interval=0.01", "--set", "output.render=false"]
-# numbers that depend on the wall clock or on how the run was started
-NOT_COMPARED = {"wall_time_s", "particle_steps_per_s", "steps_per_s", "provenance", "resumed", "checkpoints"}
-
-
-def _outputs(d: Path) -> dict:
-    files = {}
-    for p in sorted(d.rglob("*")):
-        if p.is_file() and p.name not in ("config.toml", ".rollsim.lock") and "checkpoints" not in p.parts:
-            rel = str(p.relative_to(d))
-            if rel == "summary.json":
-                s = json.loads(p.read_text())
-                files[rel] = {k: v for k, v in s.items() if k not in NOT_COMPARED}
-            else:
-                files[rel] = p.read_bytes()
-    return files
-
-
-def _cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "rollsim", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout)
+from runs import PILE, cli, outputs
 
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     ref = tmp_path_factory.mktemp("ref") / "run"
     assert main(["run", *PILE, "--checkpoint-every", "off", "--quiet", "--out", str(ref)]) == 0
-    return _outputs(ref)
+    return outputs(ref)
 
 
 def _stopped_after(d: Path, writes: int, monkeypatch, every="1000steps") -> int:
@@ -97,7 +75,7 @@ def test_a_corrupt_newest_checkpoint_falls_back_to_the_previous_one(tmp_path, mo
     line = [ln for ln in err.splitlines() if "corrupt" in ln]
     assert len(line) == 1 and "ckpt-000000003000.npz" in line[0] and "ckpt-000000002000.npz" in line[0], err
     assert "Traceback" not in err
-    assert _outputs(d) == reference
+    assert outputs(d) == reference
 
 
 def test_every_checkpoint_corrupt_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys):
@@ -108,7 +86,7 @@ def test_every_checkpoint_corrupt_is_one_line_and_exit_2(tmp_path, monkeypatch, 
     capsys.readouterr()
     assert main(["status", str(d)]) == 5
     assert "CORRUPT" in capsys.readouterr().out
-    p = _cli("run", "--resume", d)
+    p = cli("run", "--resume", d)
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and "corrupt" in p.stderr and "Traceback" not in p.stderr
 
@@ -159,7 +137,7 @@ def test_a_second_writer_is_refused_while_the_first_finishes_untouched(tmp_path,
     assert first.returncode == 0
     ref = tmp_path / "ref"
     assert main(["run", *LONGER, "--quiet", "--out", str(ref)]) == 0
-    assert _outputs(d) == _outputs(ref)
+    assert outputs(d) == outputs(ref)
     assert not (d / ".rollsim.lock").exists()  # a run that ends removes its lock file
     # a holder killed with its lock file left behind: the next run takes the lock over
     (d / ".rollsim.lock").write_text("999999\n")
@@ -178,11 +156,11 @@ def test_a_signal_writes_a_checkpoint_and_the_resume_is_bitwise_the_uninterrupte
     assert proc.returncode == code, err
     assert "checkpoint" in err and f"rollsim run --resume {d}" in err and "Traceback" not in err, err
     assert list((d / "checkpoints").glob("ckpt-*.npz")) and not (d / "summary.json").exists()
-    res = _cli("run", "--resume", d)
+    res = cli("run", "--resume", d)
     assert res.returncode == 0, res.stderr
     s = json.loads((d / "summary.json").read_text())
     assert s["checkpoints"]["interval"] == "700steps"  # the resumed run kept the interval it was started with
-    assert _outputs(d) == reference
+    assert outputs(d) == reference
 
 
 def test_a_second_signal_stops_at_once(tmp_path):

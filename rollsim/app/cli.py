@@ -85,9 +85,8 @@ def cmd_status(args) -> int:
 
     from ..io.checkpoint import scan
     from ..io.lock import holder
-    from ..params import read_toml
+    from ..params import configure, read_toml
     from .registry import get_scene
-    from ..params import configure
 
     d = Path(args.dir)
     stored = run_dir_config(d)
