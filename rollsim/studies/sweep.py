@@ -56,19 +56,40 @@ SCENE_AGGREGATES = {
 
 PILE_SIZES = (20000, 10000, 4000, 2000, 600)  # spheres poured, the pile-size preset
 
+PAPER_RADII = (0.0015, 0.002, 0.003)  # the paper-pile-study's particle radii [m]
+PAPER_N = 2000  # its spheres per pile: the converged size of docs/pile-size.md
+
+
+def _froude(r: float, ref: float = 0.002, n: int = PAPER_N) -> dict:
+    """The rough pour of ``n`` spheres of radius ``r``, Froude-similar to the pile-size preset's pour of
+    ``n`` spheres of radius ``ref``: every length scales as r (base disc, cylinder, gap), every time as
+    sqrt(r / g) (batch interval, settling hold and limit), speeds as sqrt(g r), the rate as 1 / time and the
+    settling energy as m g d (r^4).  The only dimensionless numbers that change with r are then the ones
+    that hold the physics of size: the stiffness k_n / (rho g d^2) and the damping time against the fall
+    time."""
+    q, s = r / ref, (n / 600) ** (1 / 3)  # s: pile-size's scaling of the 600-sphere rough pour to n
+    t = math.sqrt(q)
+    vals = {"particles.radius": r, "base.radius": 0.05 * s * q, "pour.radius": 0.015 * s * q,
+            "pour.height": 0.02 * q, "pour.gap": 0.02 * q, "pour.rate": 2000 * s**2 / t, "pour.interval": 0.01 * t,
+            "pour.speed": 0.3 * t, "settle.ke": 1e-10 * q**4, "settle.hold": 0.05 * t, "settle.max_time": 2.0 * t}
+    return {k: f"{v:.4g}" for k, v in vals.items()}
+
+
 PRESETS = {
     # the source paper's pile study: angle of repose vs rolling resistance and particle size, 4 seeds per
-    # point.  The three radii pour geometrically similar piles: the same 600 spheres onto a base, from a
-    # cylinder, with a gap, all scaled with the diameter, so that a pile's shape in diameters is the same
-    # for every radius and only the physics that depends on size (gravity against stiffness, the time
-    # scales) can change its angle -- the paper's claim under test.
+    # point, on the converged pile (2000 spheres: docs/pile-size.md finds its mean within 1 deg of the
+    # 10 000-sphere pile's at mu_r = 0.1 and 0.4).  The same N for every radius, poured Froude-similar
+    # (``_froude``): then the pile has the same shape in diameters, covers its base alike and is as far
+    # from the size-converged regime at every radius, so only the physics that depends on size (gravity
+    # against stiffness, the time scales of damping) can change its angle -- the paper's claim under test.
+    # The same pile height in diameters would be the same N here; the same feed rate for every radius
+    # (not Froude-similar) would make the pour rate, which moves the angle (docs/pile-size.md), a hidden
+    # second variable of the size effect.
     "paper-pile-study": {
         "scene": "poured-pile", "case": "rough",
         "grid": {"rolling.mu_r": ["0", "0.1", "0.2", "0.3", "0.4"]},
-        "zip": {"particles.radius": ["0.0015", "0.002", "0.003"], "base.radius": ["0.0375", "0.05", "0.075"],
-                "pour.radius": ["0.01125", "0.015", "0.0225"], "pour.height": ["0.015", "0.02", "0.03"],
-                "pour.gap": ["0.015", "0.02", "0.03"]},
-        "sets": ["pour.count=600", "output.frame_interval=0", "output.render=false"],
+        "zip": {k: [_froude(r)[k] for r in PAPER_RADII] for k in _froude(PAPER_RADII[0])},
+        "sets": [f"pour.count={PAPER_N}", "output.frame_interval=0", "output.render=false"],
         "seeds": 4,
         "report": "paper_study:paper_pile_report",
         "calibrate": None,
