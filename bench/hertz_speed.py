@@ -14,32 +14,16 @@ import statistics
 import sys
 from pathlib import Path
 
-from rollsim.builder import ModelBuilder
-from rollsim.materials import HertzMindlin, Material, Rolling
 from rollsim.scenes import speed_pack as sp
 from rollsim.solver import Solver
 from rollsim.studies.bench_speed import capture_chunks, check_sizes, liggghts_deck, run_liggghts
 
-E, NU, E_REST = 1e7, 0.3, 0.5
-
-
-def hertz_model(x, k):
-    b = ModelBuilder(orientation=False, sort=True)
-    g = b.add_material(Material("grain", sp.RHO, youngs_modulus=E, poisson_ratio=NU))
-    f = b.add_material(Material("floor", sp.RHO, youngs_modulus=E, poisson_ratio=NU))
-    c = HertzMindlin(restitution=E_REST, mu=sp.MU, rolling=Rolling("epsd", mu_r=sp.MU_R, eta_r=sp.ETA_R))
-    b.set_contact(g, g, c)
-    b.set_contact(g, f, c)
-    b.add_plane((0, 0, 0), (0, 0, 1), f)
-    kx, ky = sp.tile_grid(k)
-    b.set_domain((0, 0, -0.01), (sp.TILE * kx, sp.TILE * ky, float(x[:, 2].max()) + 0.02), periodic=(True, True, False))
-    b.add_spheres(x, sp.R, g)
-    return b.finalize()
+E, NU, E_REST = sp.E_HZ, sp.NU_HZ, sp.E_REST
 
 
 def ours(x, k, hertz: bool, steps: int) -> float:
     """Wall seconds of ``steps`` steps (after 200 untimed)."""
-    model, state = hertz_model(x, k) if hertz else sp.build(x, k)
+    model, state = sp.build(x, k, law="hertz" if hertz else "linear")
     solver = Solver(model, state, dt=sp.DT)
     solver.run(steps=200)
     capture_chunks(solver, steps)  # the step's graphs captured before the timing, as rollsim bench speed does
@@ -47,31 +31,8 @@ def ours(x, k, hertz: bool, steps: int) -> float:
 
 
 def hertz_deck(x, k, steps, workdir: Path) -> Path:
-    """The linear deck of ``rollsim bench speed`` with its contact model replaced by ``model hertz``."""
-    path = liggghts_deck(x, k, steps, 200, workdir, rolling=True)
-    keep = []
-    for ln in path.read_text().splitlines():
-        if ln.startswith("fix m") and "property/global" in ln:
-            continue  # the hooke/stiffness properties
-        if ln.startswith("pair_style"):
-            keep += [f"fix m1 all property/global youngsModulus peratomtype {E!r} {E!r}",
-                     f"fix m2 all property/global poissonsRatio peratomtype {NU!r} {NU!r}",
-                     f"fix m3 all property/global coefficientRestitution peratomtypepair 2 {E_REST} {E_REST} "
-                     f"{E_REST} {E_REST}",
-                     f"fix m4 all property/global coefficientFriction peratomtypepair 2 {sp.MU} {sp.MU} {sp.MU} {sp.MU}",
-                     f"fix m5 all property/global coefficientRollingFriction peratomtypepair 2 {sp.MU_R} {sp.MU_R} "
-                     f"{sp.MU_R} {sp.MU_R}",
-                     f"fix m6 all property/global coefficientRollingViscousDamping peratomtypepair 2 {sp.ETA_R} "
-                     f"{sp.ETA_R} {sp.ETA_R} {sp.ETA_R}",
-                     "pair_style gran model hertz tangential history rolling_friction epsd2 limitForce on"]
-            continue
-        if ln.startswith("fix floor"):
-            keep.append("fix floor all wall/gran model hertz tangential history rolling_friction epsd2 primitive type 2 "
-                        "zplane 0.0 limitForce on")
-            continue
-        keep.append(ln)
-    path.write_text("\n".join(keep) + "\n")
-    return path
+    """The deck of ``rollsim bench speed``'s Hertz row (``model hertz``, the same rolling and friction)."""
+    return liggghts_deck(x, k, steps, 200, workdir, rolling=True, law="hertz")
 
 
 def main():

@@ -1,21 +1,28 @@
-"""The poured pile side by side in rollsim and LIGGGHTS 3.8, from one scene configuration.
+"""The poured pile side by side in rollsim and LIGGGHTS 3.8, as ensembles, from one scene configuration.
 
-    python bench/liggghts_pile.py --case compare-rough --mu-r 0 0.1 0.3 --out out/peer
+    python bench/liggghts_pile.py --case compare-2000 --mu-r 0.1 0.4 --seeds 1 2 3 --out out/peer
 
-For each mu_r it resolves the rollsim configuration, writes the LIGGGHTS input deck generated
-from it (DIR/mu_r=X/liggghts/in.pile), runs LIGGGHTS (`liggghts`, one serial process) and
-rollsim one after the other on the same machine, measures both final piles with the same
-angle-of-repose code (rollsim.repose) and writes DIR/comparison.md and comparison.json.
+For each mu_r and seed it resolves the rollsim configuration, writes the LIGGGHTS input deck
+generated from it (DIR/mu_r=X-seed=K/liggghts/in.pile), and runs LIGGGHTS (`liggghts`, one serial
+process, in the background) and rollsim (one thread, in this process) at the same time, one core
+each, so that both see the same machine load.  Both final piles are measured with the same
+angle-of-repose code (rollsim.repose).  A finished point keeps its result.json and is not rerun
+(rerun the command to continue a comparison cut short).  DIR/comparison.md gives every run and, per
+mu_r, each code's mean angle and height with their 95 % confidence half-widths (Student t) and the
+difference of the means with its 95 % interval (Welch): the codes agree at 95 % where that interval
+holds 0.
 
 Same physics in both: linear spring-dashpot with absolute damping (hooke/stiffness,
-absolute_damping on: gamman_abs = c_n, gammat_abs = c_t), tangential history, EPSD rolling
-friction (LIGGGHTS `epsd`: k_r = 2.25 k_n mu_r^2 R*^2, damping eta_r 2 sqrt(I_r k_r) below the
-cap), the same c_n per pair (the base particles are atom type 2 with the grains' properties; a
-flat floor is a wall/gran of its own type 2), the same dt, particles, pour rate, cylinder and
-initial speed, and the same simulated time.  Differences that remain: LIGGGHTS inserts with its
-own random positions (insert/rate/region, overlap-checked Monte Carlo); it applies tangential
-damping only while sticking and checks Coulomb on the spring force alone; rollsim caps the
-spring+dashpot trial force (kernels/contact_law.py).
+absolute_damping on: gamman_abs = c_n, gammat_abs = c_t), or with ``--set contact.model=hertz``
+Hertz-Mindlin from E, nu and e (``model hertz``, Tsuji damping, ``limitForce on``: no tension, as
+rollsim's default), tangential history, EPSD rolling friction (LIGGGHTS `epsd`: k_r = 2.25 k_n
+mu_r^2 R*^2 with k_n the normal stiffness at the current overlap, damping eta_r 2 sqrt(I_r k_r) below
+the cap), the same damping per pair (the base particles are atom type 2 with the grains' properties;
+a flat floor is a wall/gran of its own type 2), the same dt, particles, pour rate, cylinder and
+initial speed, and the same simulated time.  Differences that remain: LIGGGHTS inserts with its own
+random positions (insert/rate/region, overlap-checked Monte Carlo); it applies tangential damping
+only while sticking and checks Coulomb on the spring force alone; rollsim caps the spring+dashpot
+trial force (kernels/contact_law.py).
 """
 
 from __future__ import annotations
@@ -35,7 +42,9 @@ from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.repose import angle_of_repose
 from rollsim.scenes import poured_pile as pp
-from rollsim.studies.liggghts import material_fixes, run_deck
+from rollsim.stats import mean_ci
+from rollsim.studies.liggghts import hertz_fixes, material_fixes, start_deck
+from rollsim.studies.pile_size import welch
 
 
 # LIGGGHTS wants large primes as random seeds; rollsim's seed k picks the k-th triple
@@ -71,6 +80,13 @@ def deck(cfg: dict, workdir: Path) -> Path:
     lo = (-rb - 4 * r0, -rb - 4 * r0, -0.02) if rough else (-rb, -rb, -4 * r0)
     hi = (rb + 4 * r0, rb + 4 * r0, z_ins + hc + 0.05)
     rolling = "rolling_friction epsd" if mu_r > 0 else "rolling_friction off"
+    if cfg["contact.model"] == "hertz":
+        law, law_opts = "hertz", " limitForce on"  # rollsim's Hertz law has no tension
+        fixes = hertz_fixes(cfg["material.youngs_modulus"], cfg["material.poisson_ratio"], cfg["contact.restitution"],
+                            mu, mu_r, eta_r)
+    else:
+        law, law_opts = "hooke/stiffness", " absolute_damping on"
+        fixes = material_fixes(kn, kt, (cn_pp, cn_2, cn_2), (ct * cn_pp, ct * cn_2, ct * cn_2), mu, mu_r, eta_r)
     k = (3 * cfg["seed"]) % (len(PRIMES) - 2)
     seed_tpl, seed_dist, seed_ins = PRIMES[k], PRIMES[k + 1], PRIMES[k + 2]
 
@@ -96,8 +112,8 @@ def deck(cfg: dict, workdir: Path) -> Path:
     lines += [
         f"neighbor {0.2 * r0:.10g} bin",
         "neigh_modify delay 0 every 1 check yes",
-        *material_fixes(kn, kt, (cn_pp, cn_2, cn_2), (ct * cn_pp, ct * cn_2, ct * cn_2), mu, mu_r, eta_r),
-        f"pair_style gran model hooke/stiffness tangential history {rolling} absolute_damping on",
+        *fixes,
+        f"pair_style gran model {law} tangential history {rolling}{law_opts}",
         "pair_coeff * *",
         f"timestep {dt:.10g}",
         "fix gravi all gravity 9.81 vector 0.0 0.0 -1.0",
@@ -105,7 +121,7 @@ def deck(cfg: dict, workdir: Path) -> Path:
     if rough:
         lines += ["group base type 2", "fix freeze base freeze"]
     else:
-        lines.append(f"fix floor all wall/gran model hooke/stiffness tangential history {rolling} absolute_damping on "
+        lines.append(f"fix floor all wall/gran model {law} tangential history {rolling}{law_opts} "
                      "primitive type 2 zplane 0.0")
     lines += [
         f"fix pts all particletemplate/sphere {seed_tpl} atom_type 1 density constant {rho:.10g} radius constant "
@@ -135,13 +151,73 @@ def read_dump(path: Path):
     return {c: data[:, j] for j, c in enumerate(cols)}
 
 
-def run_liggghts(workdir: Path) -> float:
-    return run_deck(workdir, "in.pile")
+def run_point(cfg: dict, d: Path) -> dict:
+    """One seed of one mu_r in both codes at once (LIGGGHTS in the background, rollsim here), or the
+    result.json a previous invocation left."""
+    res = d / "result.json"
+    if res.exists():
+        return json.loads(res.read_text())
+    wd = d / "liggghts"
+    deck(cfg, wd)
+    lg = start_deck(wd, "in.pile")
+    try:
+        t0 = time.perf_counter()
+        summary, rep, _ = pp.simulate(cfg)
+        t_r = time.perf_counter() - t0
+        t_l = lg.wait()
+    except BaseException:
+        lg.kill()
+        raise
+    dump = read_dump(wd / "final.dump")
+    grains = dump["type"] == 1
+    xl = np.column_stack([dump["x"], dump["y"], dump["z"]])[grains]
+    z0 = 0.0 if cfg["base.kind"] == "flat" else 2 * cfg["particles.radius"]
+    rep_l = angle_of_repose(xl, dump["radius"][grains], z0=z0)
+    row = {
+        "mu_r": cfg["rolling.mu_r"], "seed": cfg["seed"], "contact_model": cfg["contact.model"],
+        "rollsim_angle_deg": rep.angle_deg, "rollsim_sector_std_deg": rep.sector_std_deg,
+        "rollsim_height_m": rep.height, "rollsim_kept": summary["n_in_pile"], "rollsim_wall_s": t_r,
+        "liggghts_angle_deg": rep_l.angle_deg, "liggghts_sector_std_deg": rep_l.sector_std_deg,
+        "liggghts_height_m": rep_l.height, "liggghts_kept": int(grains.sum()), "liggghts_wall_s": t_l,
+        "sim_time": summary["sim_time"], "steps": summary["steps"],
+    }
+    tmp = res.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(row, indent=1))
+    tmp.replace(res)  # a point is finished only once its result is whole
+    return row
+
+
+def ensemble(rows, mu_r, code: str, key: str) -> tuple[float, float, int]:
+    """(mean, 95 % half-width, n) of one code's quantity over the seeds of one mu_r."""
+    m, _, hw, n = mean_ci([r[f"{code}_{key}"] for r in rows if r["mu_r"] == mu_r])
+    return m, hw, n
+
+
+def ensemble_table(rows, mus) -> list[str]:
+    md = ["| mu_r | n (ours / LIGGGHTS) | rollsim angle [deg] | LIGGGHTS angle [deg] | difference [deg] (Welch 95 %) | "
+          "at 95 % | rollsim height [mm] | LIGGGHTS height [mm] | height difference [mm] | "
+          "total wall ours / LIGGGHTS [s] | ratio |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for mu_r in mus:
+        sel = [r for r in rows if r["mu_r"] == mu_r]
+        if not sel:
+            continue
+        ra, rh, n = ensemble(sel, mu_r, "rollsim", "angle_deg")
+        la, lh, _ = ensemble(sel, mu_r, "liggghts", "angle_deg")
+        d, dh = welch([r["rollsim_angle_deg"] for r in sel], [r["liggghts_angle_deg"] for r in sel])
+        hr, hrh, _ = ensemble(sel, mu_r, "rollsim", "height_m")
+        hl, hlh, _ = ensemble(sel, mu_r, "liggghts", "height_m")
+        hd, hdh = welch([r["rollsim_height_m"] for r in sel], [r["liggghts_height_m"] for r in sel])
+        verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
+        tw_r, tw_l = sum(r["rollsim_wall_s"] for r in sel), sum(r["liggghts_wall_s"] for r in sel)
+        md.append(f"| {mu_r:g} | {n} / {n} | {ra:.2f} ± {rh:.2f} | {la:.2f} ± {lh:.2f} | {d:+.2f} ± {dh:.2f} | "
+                  f"{verdict} | {hr * 1e3:.1f} ± {hrh * 1e3:.1f} | {hl * 1e3:.1f} ± {hlh * 1e3:.1f} | "
+                  f"{hd * 1e3:+.1f} ± {hdh * 1e3:.1f} | {tw_r:.0f} / {tw_l:.0f} | {tw_r / tw_l:.2f} |")
+    return md
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    add_sweep_args(ap, case="compare-rough")
+    add_sweep_args(ap, case="compare-2000")
     a = ap.parse_args(argv)
     if shutil.which("liggghts") is None:
         sys.exit("liggghts is not on PATH (apt-get install liggghts)")
@@ -150,32 +226,23 @@ def main(argv=None):
     for mu_r, seed in [(m, s) for m in a.mu_r for s in a.seeds]:
         cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + [f"rolling.mu_r={mu_r}", f"seed={seed}",
                                                                     "output.render=false", "output.frame_interval=0"])
-        d = out / f"mu_r={mu_r:g}-seed={seed}"
-        wd = d / "liggghts"
-        deck(cfg, wd)
-        t_l = run_liggghts(wd)
-        dump = read_dump(wd / "final.dump")
-        grains = dump["type"] == 1
-        xl = np.column_stack([dump["x"], dump["y"], dump["z"]])[grains]
-        z0 = 0.0 if cfg["base.kind"] == "flat" else 2 * cfg["particles.radius"]
-        rep_l = angle_of_repose(xl, dump["radius"][grains], z0=z0)
-        t0 = time.perf_counter()
-        summary, rep, _ = pp.simulate(cfg)
-        t_r = time.perf_counter() - t0
-        rows.append({
-            "mu_r": mu_r, "seed": seed,
-            "rollsim_angle_deg": rep.angle_deg, "rollsim_sector_std_deg": rep.sector_std_deg,
-            "rollsim_height_m": rep.height, "rollsim_kept": summary["n_in_pile"], "rollsim_wall_s": t_r,
-            "liggghts_angle_deg": rep_l.angle_deg, "liggghts_sector_std_deg": rep_l.sector_std_deg,
-            "liggghts_height_m": rep_l.height, "liggghts_kept": int(grains.sum()), "liggghts_wall_s": t_l,
-            "sim_time": summary["sim_time"], "steps": summary["steps"],
-        })
+        rows.append(run_point(cfg, out / f"mu_r={mu_r:g}-seed={seed}"))
         print(json.dumps(rows[-1]), flush=True)
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(rows, indent=1))
+    law = ("Hertz-Mindlin (E = {:g} Pa, nu = {:g}, e = {:g}; LIGGGHTS `model hertz tangential history limitForce on`)"
+           .format(cfg["material.youngs_modulus"], cfg["material.poisson_ratio"], cfg["contact.restitution"])
+           if cfg["contact.model"] == "hertz" else
+           "linear spring-dashpot (LIGGGHTS `model hooke/stiffness tangential history absolute_damping on`)")
     md = [f"# Poured pile: rollsim vs LIGGGHTS 3.8 (`{' '.join(['python bench/liggghts_pile.py'] + sys.argv[1:])}`)",
-          "", f"Case `{a.case}`; same particles, law, dt, pour and simulated time; both run one after the other on "
-          "this machine, one core each; angles from rollsim.repose for both.", "",
+          "", f"Case `{a.case}` ({pp.CASES[a.case].description}); {cfg['pour.count']} spheres of r = "
+          f"{cfg['particles.radius'] * 1e3:g} mm; {law}, rolling `epsd` (eta_r = {cfg['rolling.eta_r']:g}); dt = "
+          f"{cfg['time.dt']:g} s. Same particles, law, dt, pour and simulated time in both codes; each seed runs "
+          "both at once on this 2-core machine, one core each; angles from rollsim.repose for both "
+          "(the sector fits of the free surface).", "",
+          "Per mu_r: each code's mean over the seeds ± 95 % confidence half-width (Student t), and the difference "
+          "of the means with its 95 % interval (Welch); \"agree\" where that interval holds 0.", "",
+          *ensemble_table(rows, a.mu_r), "", "Every run:", "",
           "| mu_r | seed | rollsim angle [deg] | ± sectors | LIGGGHTS angle [deg] | ± sectors | difference | "
           "rollsim height [mm] | LIGGGHTS height [mm] | kept (ours / LIGGGHTS) | wall time ours / LIGGGHTS [s] | "
           "ratio |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -186,17 +253,6 @@ def main(argv=None):
                   f"{r['liggghts_height_m'] * 1e3:.1f} | {r['rollsim_kept']} / {r['liggghts_kept']} | "
                   f"{r['rollsim_wall_s']:.0f} / {r['liggghts_wall_s']:.0f} | "
                   f"{r['rollsim_wall_s'] / r['liggghts_wall_s']:.2f} |")
-    md += ["", "Mean over seeds:", "", "| mu_r | rollsim angle [deg] | LIGGGHTS angle [deg] | difference | "
-           "rollsim height [mm] | LIGGGHTS height [mm] | total wall ours / LIGGGHTS [s] | ratio |",
-           "|---|---|---|---|---|---|---|---|"]
-    for mu_r in a.mu_r:
-        sel = [r for r in rows if r["mu_r"] == mu_r]
-        mean = lambda k: sum(r[k] for r in sel) / len(sel)  # noqa: E731
-        tw_r, tw_l = sum(r["rollsim_wall_s"] for r in sel), sum(r["liggghts_wall_s"] for r in sel)
-        md.append(f"| {mu_r:g} | {mean('rollsim_angle_deg'):.1f} | {mean('liggghts_angle_deg'):.1f} | "
-                  f"{mean('rollsim_angle_deg') - mean('liggghts_angle_deg'):+.1f} | "
-                  f"{mean('rollsim_height_m') * 1e3:.1f} | {mean('liggghts_height_m') * 1e3:.1f} | "
-                  f"{tw_r:.0f} / {tw_l:.0f} | {tw_r / tw_l:.2f} |")
     write_markdown(md, out / "comparison.md", a.doc)
 
 

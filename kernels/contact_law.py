@@ -129,7 +129,7 @@ def make_pair_params_struct(float_type):
     c_r [N m s/rad] (viscous, paper: absolute rolling damping); gamma [-] (paper
     stiffness coefficient); zeta_r [-] (paper limit factor); width_rule (code) and
     width [m] (paper contact width B when width_rule is fixed); kr_coef [-] (epsd rolling
-    stiffness k_r = kr_coef k_n R*^2: 2.25 mu_r^2 for LIGGGHTS epsd2, or k_t/k_n x a user factor).
+    stiffness k_r = kr_coef k_n R*^2: 2.25 mu_r^2 for LIGGGHTS epsd, or k_t/k_n x a user factor).
     Hertz-Mindlin (normal_model = NORMAL_HERTZ): e_star, g_star [Pa] (E*, G* of the pair), beta [-]
     (Tsuji's ln e / sqrt(ln^2 e + pi^2)), rho_i, rho_j [kg/m^3] (the densities of the row's particle
     and its partner: m* per contact from the radii; rho_j = 0 for a wall, of infinite mass); kn, kt,
@@ -338,8 +338,8 @@ def make_contact_law(law: ContactLaw):
 
     @wp.func
     def epsd_stiffness(p: PairParams, kn: ft, rstar: ft):
-        """epsd rolling stiffness k_r = kr_coef k_n R*^2 [N m/rad] (kr_coef = 2.25 mu_r^2: LIGGGHTS epsd2,
-        Ai et al. 2011 eq. 13 with k_t = k_n; or f k_t / k_n for a user k_r = f k_t R*^2, LIGGGHTS epsd);
+        """epsd rolling stiffness k_r = kr_coef k_n R*^2 [N m/rad] (kr_coef = 2.25 mu_r^2: LIGGGHTS epsd,
+        Ai et al. 2011 eq. 13 with k_t = k_n; or f k_t / k_n for a user k_r = f k_t R*^2, as LIGGGHTS epsd2);
         k_n = ``secant_stiffness`` (the pair's k_n, or Hertz's at the current overlap).
         Mirrored on the host by ``materials.ContactParams.rolling_stiffness`` (the time step)."""
         return p.kr_coef * kn * rstar * rstar
@@ -367,7 +367,7 @@ def make_contact_law(law: ContactLaw):
 
         r <- project(r) + w_roll dt;  M_k = -k_r r;  if |M_k| > M_max: M_k <- M_max M_k/|M_k|,
         r <- -M_k/k_r (plastic, damping off: Ai's f = 0);  else M = M_k - c_r w_roll.
-        k_r = kr_coef k_n R*^2 (kr_coef = 2.25 mu_r^2: LIGGGHTS epsd2; or a user k_r = f k_t R*^2),
+        k_r = kr_coef k_n R*^2 (kr_coef = 2.25 mu_r^2: LIGGGHTS epsd; or a user k_r = f k_t R*^2),
         c_r = eta_r 2 sqrt(I_r k_r), M_max = mu_r R* F_n (set by the caller).
         Returns (M on i, new r).
         """

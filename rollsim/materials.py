@@ -81,8 +81,8 @@ class Rolling:
     zeta_r  [-]         paper: limit (B zeta_r / 2) F_n; inf = no slider
     width   paper: contact width B: "chord" (overlap-lens diameter), "hertz" (2 sqrt(R* d)),
             or a length in metres (> 0)
-    kr_over_kt  epsd: None (default) k_r = 2.25 k_n mu_r^2 R*^2 (LIGGGHTS epsd2); a number f > 0:
-            k_r = f k_t R*^2 (LIGGGHTS epsd / Iwashita-Oda style stiffness)
+    kr_over_kt  epsd: None (default) k_r = 2.25 k_n mu_r^2 R*^2 (LIGGGHTS epsd); a number f > 0:
+            k_r = f k_t R*^2 (the Iwashita-Oda style stiffness of LIGGGHTS epsd2 at f = 1, which has no dashpot)
     """
 
     model: RollingModel = RollingModel.NONE
@@ -233,7 +233,7 @@ class HertzMindlin:
 
     def kr_coef(self, e_star: float, g_star: float) -> float:
         """epsd: k_r = kr_coef k_n R*^2 with k_n = (4/3) E* sqrt(R* d), the secant normal stiffness at the
-        current overlap (F_n = k_n d), as LIGGGHTS evaluates epsd2 on ``model hertz``: kr_coef = 2.25 mu_r^2;
+        current overlap (F_n = k_n d), as LIGGGHTS evaluates epsd on ``model hertz``: kr_coef = 2.25 mu_r^2;
         with kr_over_kt = f, k_r = f k_t R*^2 at the Mindlin k_t = 8 G* sqrt(R* d): kr_coef = 6 f G*/E*."""
         ro = self.rolling
         if ro.kr_over_kt is not None:

@@ -2,7 +2,9 @@
 
 A dense, settled pack of monodisperse spheres (r = 2 mm, 2500 kg/m^3) on a floor z = 0 in a box
 periodic in x and y; linear spring-dashpot (k_n = 1e4 N/m, restitution 0.5), tangential history
-(k_t = 2/7 k_n, mu = 0.5) and ``epsd`` rolling resistance (mu_r = 0.1, eta_r = 0.3); dt = 1e-5 s.  A
+(k_t = 2/7 k_n, mu = 0.5) and ``epsd`` rolling resistance (mu_r = 0.1, eta_r = 0.3); dt = 1e-5 s.  With
+``law="hertz"`` the same pack with Hertz-Mindlin contacts (E = 1e7 Pa, nu = 0.3, e = 0.5, the same mu and
+rolling resistance): the Hertz row of the benchmark.  A
 1000-particle tile (0.05 m x 0.05 m) is settled once (``settled_tile``: cached in ``$ROLLSIM_CACHE``
 or ~/.cache/rollsim) and tiled kx x ky (periodic, so the copies join seamlessly): N = any multiple of
 1000.  ``build(x, k)`` makes the model and state.  A benchmark workload, not a case of ``rollsim run``
@@ -19,13 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from rollsim.materials import ContactParams, Material, Rolling, damping_from_restitution
+from rollsim.materials import ContactParams, HertzMindlin, Material, Rolling, damping_from_restitution
 from rollsim.builder import ModelBuilder
 from rollsim.solver import Solver
 
 R, RHO, KN, E_REST, MU, MU_R, ETA_R, DT = 0.002, 2500.0, 1e4, 0.5, 0.5, 0.1, 0.3, 1e-5
 TILE, TILE_N = 0.05, 1000
 SKIN = 0.0004
+E_HZ, NU_HZ = 1e7, 0.3  # the Hertz pack's Young's modulus [Pa] and Poisson's ratio
+LAWS = ("linear", "hertz")
 
 
 def _contact(rolling: bool):
@@ -56,16 +60,25 @@ def tile_grid(k):
     return (k, k) if isinstance(k, int) else tuple(k)
 
 
-def build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False, device=None, cell_table="auto"):
-    """The pack as a model (``cell_table``: ``ModelBuilder.set_domain``'s).  ``all_models_compiled``: rolling off for every particle, but the law is
+def build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False, device=None, cell_table="auto",
+          law="linear"):
+    """The pack as a model (``cell_table``: ``ModelBuilder.set_domain``'s; ``law``: one of ``LAWS``).  ``all_models_compiled``: rolling off for every particle, but the law is
     built with all four rolling models behind the runtime switch (one extra material per model, each
     given one particle, then every particle set back to the rolling-free material): what a scene would
     pay if the kernels were not specialised to the models its pairs use."""
     # as LIGGGHTS: no quaternion, particles stored in spatial order (LIGGGHTS sorts its atoms by default)
     b = ModelBuilder(precision=precision, device=device, orientation=False, sort=True)
-    g = b.add_material(Material("grain", RHO))
-    f = b.add_material(Material("floor", RHO))
-    pair, wall = _contact(rolling)
+    if law == "hertz":
+        g = b.add_material(Material("grain", RHO, youngs_modulus=E_HZ, poisson_ratio=NU_HZ))
+        f = b.add_material(Material("floor", RHO, youngs_modulus=E_HZ, poisson_ratio=NU_HZ))
+        ro = Rolling("epsd", mu_r=MU_R, eta_r=ETA_R) if rolling else Rolling()
+        pair = wall = HertzMindlin(restitution=E_REST, mu=MU, rolling=ro)  # m* per contact, the wall's m* = m
+    elif law == "linear":
+        g = b.add_material(Material("grain", RHO))
+        f = b.add_material(Material("floor", RHO))
+        pair, wall = _contact(rolling)
+    else:
+        raise ValueError(f"law = {law!r}: one of {LAWS}")
     b.set_contact(g, g, pair)
     b.set_contact(g, f, wall)
     b.add_plane((0, 0, 0), (0, 0, 1), f)
@@ -75,6 +88,7 @@ def build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=Fal
     if not all_models_compiled:
         b.add_spheres(x, R, g)
         return b.finalize()
+    assert law == "linear", "the unused-terms pack is the linear one"
     extra = [b.add_material(Material(f"grain-{m}", RHO)) for m in UNUSED_MODELS]
     mats = [g, *extra]
     models = ["none", *UNUSED_MODELS]

@@ -37,3 +37,41 @@ def test_the_liggghts_pile_deck_is_written(tmp_path):
     deck = mod.deck(cfg, tmp_path)
     text = Path(deck).read_text()
     assert "rolling_friction epsd" in text and "pair_style gran" in text
+
+
+def test_the_hertz_pile_deck_states_the_materials_and_no_tension(tmp_path):
+    from rollsim.params import resolve
+    from rollsim.scenes import poured_pile as pp
+
+    mod = load(BENCH / "liggghts_pile.py")
+    cfg = resolve(pp.PARAMS, pp.CASES, "compare-2000", sets=["contact.model=hertz", "material.youngs_modulus=2e7",
+                                                             "material.poisson_ratio=0.25", "rolling.mu_r=0.4"])
+    text = Path(mod.deck(cfg, tmp_path)).read_text()
+    assert "pair_style gran model hertz tangential history rolling_friction epsd limitForce on" in text
+    assert "youngsModulus peratomtype 20000000 20000000" in text and "poissonsRatio peratomtype 0.25 0.25" in text
+    assert "coefficientRollingFriction peratomtypepair 2 0.4 0.4 0.4 0.4" in text
+    assert "hooke" not in text and "kn peratomtypepair" not in text
+    assert "nparticles 2000" in text and "particlerate 4463" in text
+
+
+def test_the_liggghts_ensemble_table_is_welch_on_the_seeds():
+    mod = load(BENCH / "liggghts_pile.py")
+    rows = [{"mu_r": 0.1, "seed": k, "rollsim_angle_deg": a, "liggghts_angle_deg": b, "rollsim_height_m": 0.02,
+             "liggghts_height_m": 0.021, "rollsim_wall_s": 10.0, "liggghts_wall_s": 20.0}
+            for k, (a, b) in enumerate([(20.0, 21.0), (22.0, 22.0), (24.0, 23.0)])]
+    line = mod.ensemble_table(rows, [0.1])[2]
+    # means 22 and 22, standard deviations 2 and 1: half-widths t(0.975, 2) s / sqrt(3); the difference
+    # t(0.975, 2.94) sqrt(4/3 + 1/3) (Welch-Satterthwaite: (5/3)^2 / ((4/3)^2 / 2 + (1/3)^2 / 2) = 2.94)
+    assert "| 22.00 ± 4.97 | 22.00 ± 2.48 | +0.00 ± 4.16 | agree |" in line, line
+    assert "| 30 / 60 | 0.50 |" in line
+    rows[0]["liggghts_angle_deg"], rows[1]["liggghts_angle_deg"], rows[2]["liggghts_angle_deg"] = 30.0, 31.0, 32.0
+    assert "| differ |" in mod.ensemble_table(rows, [0.1])[2]
+
+
+def test_a_finished_liggghts_point_is_not_rerun(tmp_path):
+    import json
+
+    mod = load(BENCH / "liggghts_pile.py")
+    row = {"mu_r": 0.1, "seed": 1, "rollsim_angle_deg": 20.0}
+    (tmp_path / "result.json").write_text(json.dumps(row))
+    assert mod.run_point({}, tmp_path) == row  # an empty configuration would fail to run anything

@@ -6,13 +6,14 @@ in x and y; linear spring-dashpot (k_n = 1e4 N/m, restitution 0.5), tangential
 history (k_t = 2/7 k_n, mu = 0.5) and ``epsd`` rolling resistance (mu_r = 0.1,
 eta_r = 0.3); dt = 1e-5 s.  A 1000-particle tile (0.05 m x 0.05 m) is settled once
 (cached in ``$ROLLSIM_CACHE`` or ~/.cache/rollsim, and copied to DIR/pack.npz) and
-tiled kx x ky (periodic, so the copies join seamlessly): N = 1k, 4k, 16k, 64k by default (any multiple of 1000).
+tiled kx x ky (periodic, so the copies join seamlessly): N = 1k, 4k, 32k, 64k by default (any multiple of 1000).
 
 For each N: particle-steps per second over a timed run (after a warm-up), contacts
 per particle, bytes per particle (device arrays), and the time share of each kernel
 (neighbour search, contact forces, integration, host overhead = the rest of a step),
-measured by timing each launcher alone; the same pack with rolling resistance off;
-and, when ``liggghts`` is on PATH, LIGGGHTS 3.8 (one serial process) on the same
+measured by timing each launcher alone; the same pack with rolling resistance off; the
+same pack with Hertz-Mindlin contacts (E = 1e7 Pa, nu = 0.3, e = 0.5; beside LIGGGHTS ``model
+hertz``); and, when ``liggghts`` is on PATH, LIGGGHTS 3.8 (one serial process) on the same
 particles, law, dt and floor, with skin 0.4 mm, timed from its own "Loop time" of the
 same number of steps, printed as the ratio ours / LIGGGHTS, with its peak RSS.
 Also the per-step cost at N = 1 (the ball scene, graph replay), and what a scene without
@@ -33,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from .liggghts import material_fixes, pair_table, run_deck
+from .liggghts import hertz_fixes, material_fixes, pair_table, run_deck
 
-from ..scenes.speed_pack import (DT, E_REST, ETA_R, KN, MU, MU_R, R, RHO, SKIN, TILE, TILE_N, build, settled_tile,
+from ..scenes.speed_pack import (DT, E_HZ, E_REST, ETA_R, KN, NU_HZ, MU, MU_R, R, RHO, SKIN, TILE, TILE_N, build, settled_tile,
                                  tile_grid, tiled, tiles)
 
 def _time(fn, steps, device):
@@ -101,13 +102,13 @@ def capture_chunks(solver, steps: int, chunk: int = 250):
 
 
 def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1, repeats=1,
-            between=None) -> dict:
+            between=None, law="linear") -> dict:
     """One row: ``repeats`` timed runs of ``steps`` steps each on the same solver (the best one is the
     row's figure, all are kept), ``between(r)`` called after run r (the side-by-side LIGGGHTS run, so
     that the two codes alternate and meet the same machine load); then the kernel profile."""
     from ..solver import Solver
 
-    model, state = build(x, k, rolling, precision, device=device)
+    model, state = build(x, k, rolling, precision, device=device, law=law)
     solver = Solver(model, state, dt=DT, threads=threads)
     solver.run(steps=warm)
     capture_chunks(solver, steps)
@@ -119,7 +120,7 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
     wall = min(walls)
     n = model.particle_count
     per_step = wall / steps
-    base = {"n_particles": n, "threads": solver.threads, "precision": precision,
+    base = {"n_particles": n, "law": law, "threads": solver.threads, "precision": precision,
             "rolling": "epsd" if rolling else "none", "steps": steps, "wall_s": wall, "wall_s_repeats": walls,
             "particle_steps_per_s": n * steps / wall, "contacts_per_particle": float(state.contact_count.numpy().mean()),
             "rebuilds_per_1000_steps": 1000 * solver.rebuilds / int(state.step.numpy()[0]),
@@ -184,8 +185,11 @@ def unused_terms(x1, k=2, steps=200, repeats=7, log=print) -> dict:
     return out
 
 
-def liggghts_deck(x, k, steps, warm, workdir: Path, rolling=True) -> Path:
-    """An input deck for LIGGGHTS 3.8 with the same particles, law, dt and floor (skin 0.4 mm)."""
+def liggghts_deck(x, k, steps, warm, workdir: Path, rolling=True, law="linear") -> Path:
+    """An input deck for LIGGGHTS 3.8 with the same particles, law, dt and floor (skin 0.4 mm): ``model
+    hooke/stiffness`` with absolute damping, or ``model hertz`` (``limitForce on``: no tension, as ours)
+    for law = "hertz"; rolling ``epsd`` (k_r = 2.25 k_n mu_r^2 R*^2 with its dashpot, as ours; LIGGGHTS'
+    ``epsd2`` would be k_t R*^2 without a dashpot)."""
     from ..materials import damping_from_restitution
 
     workdir.mkdir(parents=True, exist_ok=True)
@@ -198,20 +202,25 @@ def liggghts_deck(x, k, steps, warm, workdir: Path, rolling=True) -> Path:
     data += [f"{i + 1} 1 {2 * R:.10g} {RHO:.10g} {p[0]:.10g} {p[1]:.10g} {p[2]:.10g}" for i, p in enumerate(x)]
     (workdir / "pack.data").write_text("\n".join(data) + "\n")
     kt = 2 / 7 * KN
-    rf = "rolling_friction epsd2" if rolling else "rolling_friction off"
+    rf = "rolling_friction epsd" if rolling else "rolling_friction off"
+    if law == "hertz":
+        props = hertz_fixes(E_HZ, NU_HZ, E_REST, MU, MU_R, ETA_R)
+        pair = f"pair_style gran model hertz tangential history {rf} limitForce on"
+        floor = f"fix floor all wall/gran model hertz tangential history {rf} primitive type 2 zplane 0.0 limitForce on"
+    else:
+        props = [*material_fixes(KN, kt, (cn_pp, cn_w, cn_w), (0, 0, 0), MU, MU_R, ETA_R),
+                 # the wall/gran parser of 3.8 takes no absolute_damping keyword: its damping is gamman x m_eff,
+                 # and m_eff = m for a sphere on a wall, so gamman = c_n,wall / m gives the same c_n
+                 f"fix m3w all property/global gamman peratomtypepair {pair_table(cn_w / m, cn_w / m, cn_w / m)}",
+                 f"fix m4w all property/global gammat peratomtypepair {pair_table(0, 0, 0)}"]
+        pair = f"pair_style gran model hooke/stiffness tangential history {rf} absolute_damping on"
+        floor = f"fix floor all wall/gran model hooke/stiffness tangential history {rf} primitive type 2 zplane 0.0"
 
     lines = [
         "# generated by rollsim bench speed", "atom_style granular", "atom_modify map array", "boundary p p f",
         "newton off", "communicate single vel yes", "units si", "read_data pack.data",
-        f"neighbor {SKIN:.10g} bin", "neigh_modify delay 0",
-        *material_fixes(KN, kt, (cn_pp, cn_w, cn_w), (0, 0, 0), MU, MU_R, ETA_R),
-        # the wall/gran parser of 3.8 takes no absolute_damping keyword: its damping is gamman x m_eff, and
-        # m_eff = m for a sphere on a wall, so gamman = c_n,wall / m gives the same c_n
-        f"fix m3w all property/global gamman peratomtypepair {pair_table(cn_w / m, cn_w / m, cn_w / m)}",
-        f"fix m4w all property/global gammat peratomtypepair {pair_table(0, 0, 0)}",
-        f"pair_style gran model hooke/stiffness tangential history {rf} absolute_damping on", "pair_coeff * *",
-        f"timestep {DT:.10g}", "fix gravi all gravity 9.81 vector 0.0 0.0 -1.0",
-        f"fix floor all wall/gran model hooke/stiffness tangential history {rf} primitive type 2 zplane 0.0",
+        f"neighbor {SKIN:.10g} bin", "neigh_modify delay 0", *props, pair, "pair_coeff * *",
+        f"timestep {DT:.10g}", "fix gravi all gravity 9.81 vector 0.0 0.0 -1.0", floor,
         "fix integr all nve/sphere", "thermo 100000", f"run {warm}", f"run {steps}",
     ]
     path = workdir / "in.speed"
@@ -276,22 +285,23 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
         if threads > 1 and not threaded:
             log(f"N={n:6d}: no {threads}-thread row (below {Solver.MIN_PARTICLES_PER_THREAD} particles per thread "
                 f"the solver runs fewer threads)")
-        configs = [(True, 1, "float64"), (False, 1, "float64")] + (
-            [(True, threads, "float64")] if threaded else []) + ([] if quick else [(True, 1, "float32")])
-        for rolling, nt, prec in configs:
+        configs = [(True, 1, "float64", "linear"), (False, 1, "float64", "linear"), (True, 1, "float64", "hertz")] + (
+            [(True, threads, "float64", "linear")] if threaded else []) + (
+            [] if quick else [(True, 1, "float32", "linear")])
+        for rolling, nt, prec, law in configs:
             lg_runs = []
             between = None
             # LIGGGHTS beside ours: serial for the one-thread float64 rows, mpirun -np nt for the threaded
             # row (the honest many-core comparison); the float32 row reuses the serial double-precision runs
             if have_l and prec == "float64":
-                wd = out / "liggghts" / (f"n{n}-{'epsd2' if rolling else 'norolling'}" if nt == 1 else
-                                         f"n{n}-epsd2-np{nt}")
-                liggghts_deck(x, k, steps, 200, wd, rolling)
+                name = f"n{n}-{law}-{'epsd' if rolling else 'norolling'}" + (f"-np{nt}" if nt > 1 else "")
+                wd = out / "liggghts" / name
+                liggghts_deck(x, k, steps, 200, wd, rolling, law=law)
 
                 def between(r, wd=wd, nt=nt):
                     lg_runs.append(run_liggghts(wd, procs=nt))
 
-            row = measure(x, k, rolling, steps, threads=nt, precision=prec, repeats=repeats, between=between)
+            row = measure(x, k, rolling, steps, threads=nt, precision=prec, repeats=repeats, between=between, law=law)
             row["liggghts_particle_steps_per_s"] = None
             row["ratio_vs_liggghts"] = None
             if have_l:
@@ -301,17 +311,17 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
                 if prec != "float64":  # an extra row beside the same serial LIGGGHTS run (double precision)
                     pass
                 elif nt == 1:
-                    serial[rolling] = lg
+                    serial[(rolling, law)] = lg
                     row["liggghts_particle_steps_per_s_repeats"] = lg["particle_steps_per_s_repeats"]
                     row["liggghts_peak_rss_bytes_per_particle"] = lg["peak_rss_kb_children"] * 1024 / n
                 else:
                     row["liggghts_np_particle_steps_per_s"] = lg["particle_steps_per_s"]
                     row["liggghts_np_particle_steps_per_s_repeats"] = lg["particle_steps_per_s_repeats"]
                     row["ratio_vs_liggghts_np"] = row["particle_steps_per_s"] / lg["particle_steps_per_s"]
-                row["liggghts_particle_steps_per_s"] = serial[rolling]["particle_steps_per_s"]
-                row["ratio_vs_liggghts"] = row["particle_steps_per_s"] / serial[rolling]["particle_steps_per_s"]
+                row["liggghts_particle_steps_per_s"] = serial[(rolling, law)]["particle_steps_per_s"]
+                row["ratio_vs_liggghts"] = row["particle_steps_per_s"] / serial[(rolling, law)]["particle_steps_per_s"]
             rows.append(row)
-            log(f"N={n:6d} rolling={row['rolling']:5s} threads={row['threads']} {prec}: "
+            log(f"N={n:6d} {law:6s} rolling={row['rolling']:5s} threads={row['threads']} {prec}: "
                 f"{row['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s, "
                 f"{row['contacts_per_particle']:.2f} contacts/particle, {row['bytes_per_particle']:.0f} B/particle"
                 + (f", LIGGGHTS {row['liggghts_particle_steps_per_s'] / 1e6:.3f} M, ratio "
@@ -336,14 +346,17 @@ def _plot(out, rows):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    for roll, style in (("epsd", "-o"), ("none", "--s")):
-        sel = [r for r in rows if r["rolling"] == roll and r["threads"] == 1 and r["precision"] == "float64"]
+    for law, roll, style in (("linear", "epsd", "-o"), ("linear", "none", "--s"), ("hertz", "epsd", "-.d")):
+        sel = [r for r in rows if r["rolling"] == roll and r["threads"] == 1 and r["precision"] == "float64"
+               and r.get("law", "linear") == law]
+        if not sel:
+            continue
         ns = [r["n_particles"] for r in sel]
-        ax.loglog(ns, [r["wall_s"] / r["steps"] for r in sel], style, label=f"rollsim, rolling {roll}")
+        ax.loglog(ns, [r["wall_s"] / r["steps"] for r in sel], style, label=f"rollsim, {law}, rolling {roll}")
         lg = [(r["n_particles"], r["n_particles"] / r["liggghts_particle_steps_per_s"]) for r in sel
               if r["liggghts_particle_steps_per_s"]]
         if lg:
-            ax.loglog(*zip(*lg), style, color="grey", label=f"LIGGGHTS 3.8, rolling {'epsd2' if roll == 'epsd' else 'off'}")
+            ax.loglog(*zip(*lg), style, color="grey", label=f"LIGGGHTS 3.8, {law}, rolling {'epsd' if roll == 'epsd' else 'off'}")
     par = [r for r in rows if r["threads"] > 1]
     if par:
         ax.loglog([r["n_particles"] for r in par], [r["wall_s"] / r["steps"] for r in par], "-^", color="C2",
@@ -351,7 +364,7 @@ def _plot(out, rows):
         lg = [(r["n_particles"], r["n_particles"] / r["liggghts_np_particle_steps_per_s"]) for r in par
               if r.get("liggghts_np_particle_steps_per_s")]
         if lg:
-            ax.loglog(*zip(*lg), "-^", color="dimgrey", label=f"LIGGGHTS 3.8, epsd2, mpirun -np {par[0]['threads']}")
+            ax.loglog(*zip(*lg), "-^", color="dimgrey", label=f"LIGGGHTS 3.8, epsd, mpirun -np {par[0]['threads']}")
     ns = np.array(sorted({r["n_particles"] for r in rows}), dtype=float)
     ref = [r for r in rows if r["rolling"] == "epsd"][0]
     ax.loglog(ns, ref["wall_s"] / ref["steps"] * ns / ns[0], ":", color="k", lw=0.8, label="linear in N")
@@ -374,10 +387,10 @@ def _markdown(out, rows, ball, unused, quick, have_l):
           "run" + ("" if have_l else ": not on PATH, skipped") + "; 'LIGGGHTS [M]' is one serial process, the "
           "ratio is ours / LIGGGHTS serial; a threads > 1 row is also compared with LIGGGHTS under mpirun with "
           "as many processes)", "",
-          "| N | rolling | threads | precision | rollsim [M particle-steps/s] | LIGGGHTS [M] | ratio ours/LIGGGHTS | "
+          "| N | law | rolling | threads | precision | rollsim [M particle-steps/s] | LIGGGHTS [M] | ratio ours/LIGGGHTS | "
           "LIGGGHTS -np T [M] | ratio vs -np T | contacts/particle | rebuilds/1000 steps | bytes/particle (ours) | "
           "LIGGGHTS peak RSS/particle | shares: search / forces / step counter / host |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["kernel_shares"]
         shares = "-" if s is None else (f"{s['neighbour_search']:.0%} / {s['contact_forces']:.0%} / "
@@ -390,7 +403,7 @@ def _markdown(out, rows, ball, unused, quick, have_l):
         ratio = "-" if r["ratio_vs_liggghts"] is None else f"{r['ratio_vs_liggghts']:.2f}"
         rss = r.get("liggghts_peak_rss_bytes_per_particle")
         rss_txt = "-" if rss is None else f"{rss:.0f}"
-        md.append(f"| {r['n_particles']} | {r['rolling']} | {r['threads']} | {r['precision']} | "
+        md.append(f"| {r['n_particles']} | {r.get('law', 'linear')} | {r['rolling']} | {r['threads']} | {r['precision']} | "
                   f"{r['particle_steps_per_s'] / 1e6:.3f} | {lg_txt} | {ratio} | {lnp_txt} | {rnp} | "
                   f"{r['contacts_per_particle']:.2f} | {r['rebuilds_per_1000_steps']:.1f} | "
                   f"{r['bytes_per_particle']:.0f} | {rss_txt} | {shares} |")
@@ -399,22 +412,32 @@ def _markdown(out, rows, ball, unused, quick, have_l):
            "LIGGGHTS alternating (every run in speed.json: `wall_s_repeats`, `liggghts_*_repeats`); the spread "
            "of our runs (slowest / fastest) per row: " + ", ".join(
                f"{max(r['wall_s_repeats']) / min(r['wall_s_repeats']):.2f}" for r in rows) + ".",
+           "", "Hertz-Mindlin (E = " + f"{E_HZ:g} Pa, nu = {NU_HZ:g}, e = {E_REST:g}, the same friction and epsd; "
+           "LIGGGHTS `model hertz ... limitForce on`) against the linear law on the same pack, one thread, time per "
+           "step: " + ", ".join(
+        f"N = {n}: rollsim x{a['wall_s'] / b['wall_s']:.2f}" + (
+            f", LIGGGHTS x{b['liggghts_particle_steps_per_s'] / a['liggghts_particle_steps_per_s']:.2f}"
+            if a.get("liggghts_particle_steps_per_s") and b.get("liggghts_particle_steps_per_s") else "")
+        for n in sorted({r['n_particles'] for r in rows})
+        for a in rows if a["n_particles"] == n and a.get("law") == "hertz"
+        for b in rows if b["n_particles"] == n and b.get("law", "linear") == "linear" and b["rolling"] == "epsd"
+        and b["threads"] == 1 and b["precision"] == "float64") + ".",
            "", "Cost of rolling resistance (epsd vs none, same pack): " + ", ".join(
         f"N = {n}: {100 * (a['wall_s'] / b['wall_s'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
         for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
-        and a["precision"] == "float64"
+        and a["precision"] == "float64" and a.get("law", "linear") == "linear"
         for b in rows if b["n_particles"] == n and b["rolling"] == "none") + ".", "",
         "Threads (epsd): " + (", ".join(
             f"N = {n}: {b['threads']} threads x{b['particle_steps_per_s'] / a['particle_steps_per_s']:.2f} over one"
             for n in sorted({r['n_particles'] for r in rows})
             for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
-            and a["precision"] == "float64"
+            and a["precision"] == "float64" and a.get("law", "linear") == "linear"
             for b in rows if b["n_particles"] == n and b["threads"] > 1) or "one core only") + ".", "",
         "float32 (epsd, one thread): " + (", ".join(
             f"N = {n}: x{b['particle_steps_per_s'] / a['particle_steps_per_s']:.2f} over float64"
             for n in sorted({r['n_particles'] for r in rows})
             for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
-            and a["precision"] == "float64"
+            and a["precision"] == "float64" and a.get("law", "linear") == "linear"
             for b in rows if b["n_particles"] == n and b["precision"] == "float32") or "not measured (--quick)")
         + "; its errors against the references are in `rollsim bench accuracy` (float32 rows).", "",
         f"Unused terms (N = {unused['n_particles']}, rolling off for every contact, {unused['repeats']} interleaved "

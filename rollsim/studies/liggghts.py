@@ -30,12 +30,63 @@ def material_fixes(kn, kt, cn, ct, mu, mu_r, eta_r) -> list[str]:
     ]
 
 
-def run_deck(workdir: Path, deck: str, procs: int = 1) -> float:
-    """Run ``liggghts -in deck`` in workdir (screen output to screen.txt, log to log.liggghts); wall seconds."""
+def hertz_fixes(youngs, poisson, restitution, mu, mu_r, eta_r, types: int = 2) -> list[str]:
+    """``fix property/global`` lines of ``model hertz``: every type of the same material (youngs [Pa],
+    poisson [-]); restitution, mu, mu_r, eta_r the same for every pair.  LIGGGHTS derives E*, G*, beta
+    and the Tsuji damping from them as rollsim's ``materials.HertzMindlin`` does."""
+    def per_type(v):  # peratomtype takes one value per type, without the count
+        return " ".join([f"{v:.10g}"] * types)
+
+    def per_pair(v):
+        return f"{types} " + " ".join([f"{v:.10g}"] * types * types)
+
+    return [
+        f"fix m1 all property/global youngsModulus peratomtype {per_type(youngs)}",
+        f"fix m2 all property/global poissonsRatio peratomtype {per_type(poisson)}",
+        f"fix m3 all property/global coefficientRestitution peratomtypepair {per_pair(restitution)}",
+        f"fix m4 all property/global coefficientFriction peratomtypepair {per_pair(mu)}",
+        f"fix m5 all property/global coefficientRollingFriction peratomtypepair {per_pair(mu_r)}",
+        f"fix m6 all property/global coefficientRollingViscousDamping peratomtypepair {per_pair(eta_r)}",
+    ]
+
+
+def _command(deck: str, procs: int) -> list[str]:
     cmd = ["liggghts", "-in", deck, "-log", "log.liggghts"]
     if procs > 1:
         cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(procs)] + cmd
-    t = time.perf_counter()
-    with open(workdir / "screen.txt", "w") as screen:  # '-screen none' crashes this build during insertion
-        subprocess.run(cmd, cwd=workdir, stdout=screen, stderr=subprocess.STDOUT, check=True)
-    return time.perf_counter() - t
+    return cmd
+
+
+class Started:
+    """A LIGGGHTS run in the background (``start_deck``): ``wait()`` gives its wall seconds and raises
+    ``subprocess.CalledProcessError`` as ``run_deck`` does when it failed."""
+
+    def __init__(self, workdir: Path, deck: str, procs: int = 1):
+        self.cmd = _command(deck, procs)
+        self._screen = open(workdir / "screen.txt", "w")  # '-screen none' crashes this build during insertion
+        self.t0 = time.perf_counter()
+        self.proc = subprocess.Popen(self.cmd, cwd=workdir, stdout=self._screen, stderr=subprocess.STDOUT)
+
+    def wait(self) -> float:
+        rc = self.proc.wait()
+        wall = time.perf_counter() - self.t0
+        self._screen.close()
+        if rc != 0:
+            raise subprocess.CalledProcessError(rc, self.cmd)
+        return wall
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self._screen.close()
+
+
+def start_deck(workdir: Path, deck: str, procs: int = 1) -> Started:
+    """Start ``liggghts -in deck`` in workdir without waiting (to run beside a rollsim run, one core each)."""
+    return Started(workdir, deck, procs)
+
+
+def run_deck(workdir: Path, deck: str, procs: int = 1) -> float:
+    """Run ``liggghts -in deck`` in workdir (screen output to screen.txt, log to log.liggghts); wall seconds."""
+    return start_deck(workdir, deck, procs).wait()
