@@ -16,7 +16,10 @@ def test_quick_speed_bench(tmp_path, monkeypatch):
     assert main(["bench", "speed", "--quick", "--sizes", "1000", "--threads", "2", "--no-liggghts", "--out", str(out)]) == 0
     rows = json.loads((out / "speed.json").read_text())
     assert {r["rolling"] for r in rows} == {"epsd", "none"}
-    assert sorted(r["threads"] for r in rows) == [1, 1, 2]  # --threads 2: epsd on two threads too
+    assert sorted(r["threads"] for r in rows) == [1, 1, 1, 2]  # --threads 2: epsd on two threads too
+    assert [r["law"] for r in rows].count("hertz") == 1  # the Hertz-Mindlin row: one thread, epsd
+    hz = next(r for r in rows if r["law"] == "hertz")
+    assert hz["rolling"] == "epsd" and hz["threads"] == 1
     for r in rows:
         assert r["n_particles"] == 1000 and r["precision"] == "float64"
         assert r["particle_steps_per_s"] > 0 and 2.0 < r["contacts_per_particle"] < 8.0  # a settled pack
@@ -24,10 +27,11 @@ def test_quick_speed_bench(tmp_path, monkeypatch):
         if r["threads"] == 1:
             assert abs(sum(r["kernel_shares"].values()) - 1.0) < 1e-6
     # the threaded row ran the same pack: the same contacts
-    one, two = (next(r for r in rows if r["rolling"] == "epsd" and r["threads"] == t) for t in (1, 2))
+    one, two = (next(r for r in rows if r["rolling"] == "epsd" and r["threads"] == t and r["law"] == "linear")
+                for t in (1, 2))
     assert one["contacts_per_particle"] == two["contacts_per_particle"]
     # rolling resistance costs memory (the rolling spring per contact slot)
-    by = {r["rolling"]: r for r in rows if r["threads"] == 1}
+    by = {r["rolling"]: r for r in rows if r["threads"] == 1 and r["law"] == "linear"}
     assert by["epsd"]["bytes_per_particle"] > by["none"]["bytes_per_particle"]
     ball = json.loads((out / "ball.json").read_text())
     assert ball["builds_hash_grid"] is False and ball["cells"] == 1
@@ -37,6 +41,8 @@ def test_quick_speed_bench(tmp_path, monkeypatch):
     assert un["same_positions"] is True  # the runtime switch on "none" changes no bit of the result
     assert un["specialised_s_per_step"] > 0 and un["all_models_compiled_s_per_step"] > 0
     assert "Unused terms" in (out / "speed.md").read_text()
+    assert "Hertz-Mindlin (E = 1e+07 Pa" in (out / "speed.md").read_text()
+    assert "`rollsim bench speed --quick --sizes 1000 --threads 2`" in (out / "speed.md").read_text()
     assert (out / "speed.png").stat().st_size > 10_000 and "ratio ours/LIGGGHTS" in (out / "speed.md").read_text()
 
 

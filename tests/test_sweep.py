@@ -158,6 +158,7 @@ def _study(angle, seeds=4, noise=1.0):
         for r in ("0.0015", "0.002", "0.003"):
             for k in range(seeds):
                 rows.append({"id": "x", "rolling.mu_r": m, "particles.radius": r, "pour.count": "1", "seed": str(k),
+                             "base.radius": str(25 * float(r)), "pour.rate": str(4463 * (0.002 / float(r)) ** 0.5),
                              "status": "done", "sector_std_deg": 1.0,
                              "angle_of_repose_deg": angle(float(m), float(r)) + noise * rng.normal()})
     return rows
@@ -171,6 +172,7 @@ def test_the_paper_study_report_tests_the_conclusions_at_95_percent():
     good = paper_pile_report(_study(lambda m, r: 15 + 30 * m), {"seeds": 4}, 1.0)
     assert "**Confirmed at 95 %**" in part(good, 1) and "**Limited influence: confirmed at 95 %**" in part(good, 2)
     assert "size: supported" not in good and "| 0.4 |" in good and "(n = 4)" in good
+    assert "| r [mm] | base radius [mm] | pour rate [1/s] |" in good and "| 3 | 75 | 3644 |" in good
     # the angle falls with size by 8 deg over 1.5-3 mm and does not change with mu_r
     size = paper_pile_report(_study(lambda m, r: 30 - 8 * (r - 0.0015) / 0.0015), {"seeds": 4}, 1.0)
     assert "**Undecided at 95 %**" in part(size, 1)

@@ -68,7 +68,8 @@ def main():
         thr = Solver(model, state, dt=bs.DT, threads=2)
         thr.run(steps=300)
         acc = {}
-        rebuild0, on_threads0 = thr._rebuild_threaded, thr._on_threads
+        drv = thr._driver  # the thread driver (``threads.ThreadDriver``) the first run made: its methods are timed
+        rebuild0, on_threads0 = drv._rebuild_threaded, drv._on_threads
 
         def rebuild():
             t = time.perf_counter()
@@ -81,9 +82,9 @@ def main():
             on_threads0(fn)
             if fn.__name__ == "launch":
                 acc["kernels"] += time.perf_counter() - t
-                acc["busy"] += thr._busy.numpy() / hz
+                acc["busy"] += drv._busy.numpy() / hz
 
-        thr._rebuild_threaded, thr._on_threads = rebuild, on_threads
+        drv._rebuild_threaded, drv._on_threads = rebuild, on_threads
         for r in range(a.rounds):
             t = time.perf_counter()
             pair[0].run(steps=steps)
@@ -106,7 +107,7 @@ def main():
             t = time.perf_counter()
             thr.run(steps=steps)
             threaded = time.perf_counter() - t
-            per = acc["busy"] / (np.bincount(thr._part.numpy(), minlength=2) * steps) * 1e9
+            per = acc["busy"] / (np.bincount(drv._part.numpy(), minlength=2) * steps) * 1e9
             print(f"N = {n}, round {r + 1}: one thread {n * steps / alone / 1e6:.2f} M ({alone / (n * steps) * 1e9:.0f} "
                   f"ns/particle-step); two independent solvers {2 * n * steps / together / 1e6:.2f} M together; "
                   f"pair_threads {n * steps / threaded / 1e6:.2f} M: wall {threaded * 1e3:.0f} ms = host rebuilds "

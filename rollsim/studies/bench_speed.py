@@ -268,6 +268,7 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
     from ..io.output import write_json
     from ..solver import Solver
 
+    sizes_given, threads_given, repeats_given = sizes, threads, repeats
     sizes = check_sizes(sizes, quick)
     cores = os.cpu_count() or 1
     threads = cores if threads is None else threads
@@ -335,7 +336,7 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
     write_json(out / "ball.json", ball)
     write_json(out / "unused_terms.json", unused)
     _plot(out, rows)
-    _markdown(out, rows, ball, unused, quick, have_l)
+    _markdown(out, rows, ball, unused, quick, have_l, command=_command(quick, sizes_given, threads_given, repeats_given))
     return rows
 
 
@@ -380,10 +381,17 @@ def _plot(out, rows):
     tmp.replace(out / "speed.png")
 
 
-def _markdown(out, rows, ball, unused, quick, have_l):
+def _command(quick, sizes, threads, repeats) -> str:
+    """The command line that reproduces the page (``--out`` aside)."""
+    return "rollsim bench speed" + (" --quick" if quick else "") + (
+        " --sizes " + " ".join(str(n) for n in sizes) if sizes else "") + (
+        f" --threads {threads}" if threads is not None else "") + (f" --repeats {repeats}" if repeats is not None else "")
+
+
+def _markdown(out, rows, ball, unused, quick, have_l, command="rollsim bench speed"):
     from ..io.output import write_text
 
-    md = ["# Speed", "", f"`rollsim bench speed{' --quick' if quick else ''}` (LIGGGHTS 3.8 side by side in the same "
+    md = ["# Speed", "", f"`{command}` (LIGGGHTS 3.8 side by side in the same "
           "run" + ("" if have_l else ": not on PATH, skipped") + "; 'LIGGGHTS [M]' is one serial process, the "
           "ratio is ours / LIGGGHTS serial; a threads > 1 row is also compared with LIGGGHTS under mpirun with "
           "as many processes)", "",

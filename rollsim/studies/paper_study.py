@@ -24,6 +24,25 @@ def _verdict(lo: float, hi: float, positive_means_yes: bool = True) -> str:
     return "undecided"
 
 
+DESIGN_KEYS = [("base.radius", "base radius [mm]", 1e3), ("pour.radius", "cylinder radius [mm]", 1e3),
+               ("pour.gap", "drop gap [mm]", 1e3), ("pour.rate", "pour rate [1/s]", 1.0),
+               ("pour.interval", "batch interval [ms]", 1e3), ("pour.speed", "insertion speed [m/s]", 1.0),
+               ("settle.ke", "settled below [J]", 1.0)]
+
+
+def _design(rows, radii) -> list[str]:
+    """The pour of each radius, as the sweep ran it (the keys swept with the radius)."""
+    keys = [k for k in DESIGN_KEYS if rows and k[0] in rows[0]]
+    if not keys:
+        return []
+    md = ["How each radius is poured (swept with it):", "", "| r [mm] | " + " | ".join(k[1] for k in keys) + " |",
+          "|---|" + "---|" * len(keys)]
+    for rad in radii:
+        r0 = next(r for r in rows if r["particles.radius"] == rad)
+        md.append(f"| {_num(rad) * 1e3:g} | " + " | ".join(f"{_num(r0[k]) * f:.4g}" for k, _, f in keys) + " |")
+    return md + [""]
+
+
 def paper_pile_report(rows, state, wall) -> str:
     """report.md of the paper-pile-study preset: each of the paper's two conclusions tested at 95 %
     confidence on every run of the sweep (all seeds).
@@ -57,6 +76,7 @@ def paper_pile_report(rows, state, wall) -> str:
           f"up to {sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, epsd rolling resistance"
           + (f"; spheres per radius {counts}" if counts else "")
           + (f"; common settings {', '.join(state['sets'])}" if state.get("sets") else "") + ").", "",
+          *_design(rows, radii),
           "Angle of repose [deg]: mean over the seeds ± 95 % confidence half-width (Student t).", "",
           "| mu_r | " + " | ".join(f"r = {_num(r) * 1e3:g} mm" for r in radii) + " |",
           "|---|" + "---|" * len(radii)]

@@ -1,0 +1,148 @@
+"""Two threads against one on a real pour: where the threaded step's time goes on a pile.
+
+    python bench/pile_threads.py --run DIR [--steps 1000] [--rounds 3] [--doc docs/bench/pile-threads.md]
+
+DIR is a poured-pile run directory with a checkpoint (a run in progress, or one stopped with Ctrl-C:
+the 20 000-sphere points of ``rollsim sweep poured-pile --preset pile-size`` checkpoint every minute).
+Its newest valid checkpoint is restored three times, and in interleaved rounds of ``--steps`` steps
+(no insertion: the pour's stream and heap as they are) the script times
+
+* one thread alone;
+* two independent one-thread solvers on two Python threads at once (both cores busy, nothing shared:
+  the bound of two threads without any traffic between them, which memory bandwidth and the second
+  core's availability set);
+* the threaded step on two threads, its wall time split into the host work of its list rebuilds and
+  the kernels, each thread's busy time inside the kernels (the time-stamp counter), its particle
+  split and the share of deferred particles (``kernels/step_threads.py``).
+
+It checks that the one- and two-thread solvers end bitwise equal.  The same split as
+``bench/dev/thread_profile.py`` gives on the speed pack, so the two can be set side by side.
+"""
+
+import argparse
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _restored(cfg, arrays, meta, threads):
+    from rollsim.io.checkpoint import restore_state
+    from rollsim.scenes import poured_pile as pp
+
+    solver = pp.build(cfg, threads)[0]
+    restore_state(solver.state, arrays, solver.model)
+    solver.steps_done = int(meta["steps_done"])
+    return solver
+
+
+def main(argv=None):
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "dev"))
+    from thread_profile import tsc_hz
+
+    from rollsim.app.runner import run_dir_config
+    from rollsim.flags import is_active
+    from rollsim.io.checkpoint import scan
+    from rollsim.params import configure
+    from rollsim.app.registry import get_scene
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--run", required=True, help="a poured-pile run directory with a checkpoint")
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--doc", help="also write the result to this markdown file")
+    a = ap.parse_args(argv)
+    d = Path(a.run)
+    stored = run_dir_config(d)
+    cfg = configure(get_scene(stored.get("scene")), None, stored)
+    found, _ = scan(d)
+    if found is None:
+        sys.exit(f"{d} has no valid checkpoint")
+    path, arrays, meta = found
+    hz = tsc_hz()
+    pair = [_restored(cfg, arrays, meta, 1) for _ in range(2)]
+    thr = _restored(cfg, arrays, meta, 2)
+    flags = thr.state.particle_flags.numpy()
+    n_active = int(np.count_nonzero(is_active(flags)))
+    acc = {}
+    thr.run(steps=1)  # makes the thread driver (``threads.ThreadDriver``), whose methods are timed below
+    drv = thr._driver
+    rebuild0, on_threads0 = drv._rebuild_threaded, drv._on_threads
+
+    def rebuild():
+        t = time.perf_counter()
+        rebuild0()
+        acc["rebuild"] += time.perf_counter() - t
+        acc["rebuilds"] += 1
+
+    def on_threads(fn):
+        t = time.perf_counter()
+        on_threads0(fn)
+        if fn.__name__ == "launch":
+            acc["kernels"] += time.perf_counter() - t
+            acc["busy"] += drv._busy.numpy() / hz
+
+    drv._rebuild_threaded, drv._on_threads = rebuild, on_threads
+    steps = a.steps
+    lines = [f"Run {d.name} ({cfg['pour.count']} spheres to pour, rolling.mu_r = {cfg['rolling.mu_r']:g}), checkpoint "
+             f"{path.name}: {meta.get('progress', '')}; {n_active} active particles (base included). {steps} steps "
+             f"per run, {a.rounds} interleaved rounds; time-stamp counter {hz / 1e9:.2f} GHz.", ""]
+    ratios, bounds = [], []
+    for r in range(a.rounds):
+        t = time.perf_counter()
+        pair[0].run(steps=steps)
+        alone = time.perf_counter() - t
+        walls = [0.0, 0.0]
+
+        def go(i):
+            t1 = time.perf_counter()
+            pair[i].run(steps=steps)
+            walls[i] = time.perf_counter() - t1
+
+        both = [threading.Thread(target=go, args=(i,)) for i in range(2)]
+        t = time.perf_counter()
+        for th in both:
+            th.start()
+        for th in both:
+            th.join()
+        together = time.perf_counter() - t
+        acc.update(rebuild=0.0, rebuilds=0, kernels=0.0, busy=np.zeros(2))
+        t = time.perf_counter()
+        thr.run(steps=steps)
+        threaded = time.perf_counter() - t
+        active = is_active(thr.state.particle_flags.numpy())  # the slots of particles not yet poured idle
+        part = np.bincount(drv._part.numpy()[active], minlength=2)
+        per = acc["busy"] / (part * steps) * 1e9
+        ratios.append(alone / threaded)
+        bounds.append(2 * alone / together)
+        lines.append(
+            f"round {r + 1}: one thread {n_active * steps / alone / 1e6:.2f} M particle-steps/s "
+            f"({alone / (n_active * steps) * 1e9:.0f} ns each); two independent solvers together "
+            f"{2 * n_active * steps / together / 1e6:.2f} M (x{2 * alone / together:.2f}: the bound); two threads "
+            f"{n_active * steps / threaded / 1e6:.2f} M (x{alone / threaded:.2f}): wall {threaded * 1e3:.0f} ms = host "
+            f"rebuilds {acc['rebuild'] * 1e3:.0f} ms ({acc['rebuilds']}) + kernels {acc['kernels'] * 1e3:.0f} ms, "
+            f"threads busy {acc['busy'][0] * 1e3:.0f} / {acc['busy'][1] * 1e3:.0f} ms for {part[0]} / {part[1]} "
+            f"particles ({per[0]:.0f} / {per[1]:.0f} ns per particle-step), "
+            f"{100 * float(thr.state.defer.numpy()[active].astype(bool).mean()):.1f} % of them deferred")
+        print(lines[-1], flush=True)
+    # the copies ran different numbers of steps (the first one twice per round): bring the threaded one
+    # to the first one's step and compare
+    thr.run(steps=pair[0].steps_done - thr.steps_done)
+    same = all(np.array_equal(getattr(pair[0].state, f).numpy(), getattr(thr.state, f).numpy())
+               for f in ("particle_x", "particle_v", "particle_omega"))
+    lines += ["", f"Two threads over one (median of the rounds): x{float(np.median(ratios)):.2f}; two independent "
+              f"solvers' bound x{float(np.median(bounds)):.2f}. One and two threads end bitwise equal: "
+              f"{'yes' if same else 'NO'}."]
+    print(lines[-1])
+    if a.doc:
+        from rollsim.io.output import write_text
+
+        cmd = "python bench/pile_threads.py " + " ".join(sys.argv[1:] if argv is None else argv)
+        write_text(a.doc, f"# Two threads on a pour (`{cmd}`)\n\n" + "\n".join(lines) + "\n")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
