@@ -185,6 +185,7 @@ def test_the_paper_study_report_tests_the_conclusions_at_95_percent():
     law = paper_pile_report(_study(lambda m, r: 40 * max(m, 1e-9) ** 0.1 * (2e3 * r) ** -0.3, noise=0.0),
                             {"seeds": 4}, 1.0)
     assert "alpha = 0.100" in law and "beta = -0.300" in law
+    assert "beta - alpha = -0.400" in law and "the angle falls with size at 95 %" in law  # as a length: -0.3 - 0.1
 
 
 @pytest.mark.parametrize("args,needle", [

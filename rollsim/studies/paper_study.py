@@ -131,11 +131,23 @@ def paper_pile_report(rows, state, wall) -> str:
     if len(pl) > 3 and len({p[1] for p in pl}) > 1 and len({p[2] for p in pl}) > 1:
         Xp = [(1.0, math.log(p[1]), math.log(p[2])) for p in pl]
         beta, hw, dof = ols(Xp, [math.log(p[3]) for p in pl])
+        # the same fit with rolling friction as a length (mu_r R = mu_r d / 2): ln phi = ln A' + alpha
+        # ln(mu_r d) + (beta - alpha) ln d, so the last coefficient is Zhou's d exponent, with its interval
+        Xl = [(1.0, math.log(p[1] * p[2]), math.log(p[2])) for p in pl]
+        bl, hl, _ = ols(Xl, [math.log(p[3]) for p in pl])
         md += [f"ln phi = ln A + alpha ln mu_r + beta ln d over the {len(pl)} runs with mu_r > 0: alpha = "
                f"{beta[1]:.3f} ± {hw[1]:.3f}, beta = {beta[2]:.3f} ± {hw[2]:.3f} (95 %); with rolling friction as a "
-               f"length (mu_r R), as Zhou et al. write it, the d exponent is beta - alpha = {beta[2] - beta[1]:.3f}. "
+               f"length (mu_r R), as Zhou et al. write it, the d exponent is beta - alpha = {bl[2]:.3f} ± {hl[2]:.3f} "
+               "(95 %, the fit on ln(mu_r d) and ln d). "
                "Theirs: mu_r,pp^0.06 mu_r,pw^0.12 (0.18 together for one rolling coefficient on particles and "
                "base) and d^-0.2. Their set-up differs (piles formed in a container between two walls, whose "
                "spacing also changes the angle, other friction coefficients and sizes), so the exponents "
                "compare in sign and order, not digit for digit."]
+        zhou_d = ("falls with size" if bl[2] + hl[2] < 0 else "rises with size" if bl[2] - hl[2] > 0 else
+                  "does not change with size")
+        md += ["", "The two conclusions about size answer different questions. At a fixed dimensionless mu_r (the "
+               "torque limit mu_r R* F_n, the paper's and rollsim's law) the exponent of d is beta = "
+               f"{beta[2]:.3f} ± {hw[2]:.3f}. At a fixed rolling friction length (Zhou et al.'s law: the torque limit "
+               f"a length times F_n), a larger sphere has a smaller mu_r, so the angle {zhou_d} at 95 %: d exponent "
+               f"{bl[2]:.3f} ± {hl[2]:.3f}, against Zhou et al.'s -0.2."]
     return "\n".join(md) + "\n"
