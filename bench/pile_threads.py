@@ -89,7 +89,7 @@ def main(argv=None):
     lines = [f"Run {d.name} ({cfg['pour.count']} spheres to pour, rolling.mu_r = {cfg['rolling.mu_r']:g}), checkpoint "
              f"{path.name}: {meta.get('progress', '')}; {n_active} active particles (base included). {steps} steps "
              f"per run, {a.rounds} interleaved rounds; time-stamp counter {hz / 1e9:.2f} GHz.", ""]
-    ratios, bounds = [], []
+    ratios, bounds, losses = [], [], []
     for r in range(a.rounds):
         t = time.perf_counter()
         pair[0].run(steps=steps)
@@ -117,6 +117,10 @@ def main(argv=None):
         per = acc["busy"] / (part * steps) * 1e9
         ratios.append(alone / threaded)
         bounds.append(2 * alone / together)
+        # where two threads lose against alone / 2: more work in all (the busy time of both over one
+        # thread's), the serial host rebuilds, and the rest of the kernels' wall (barrier waits, launches)
+        losses.append((float(acc["busy"].sum()) / alone - 1.0, acc["rebuild"] / threaded,
+                       (acc["kernels"] - float(acc["busy"].max())) / threaded))
         lines.append(
             f"round {r + 1}: one thread {n_active * steps / alone / 1e6:.2f} M particle-steps/s "
             f"({alone / (n_active * steps) * 1e9:.0f} ns each); two independent solvers together "
@@ -132,6 +136,11 @@ def main(argv=None):
     thr.run(steps=pair[0].steps_done - thr.steps_done)
     same = all(np.array_equal(getattr(pair[0].state, f).numpy(), getattr(thr.state, f).numpy())
                for f in ("particle_x", "particle_v", "particle_omega"))
+    inflation, serial, waits = (float(np.median([x[i] for x in losses])) for i in range(3))
+    lines += ["", f"Where two threads lose (medians of the rounds): together they are busy {100 * inflation:+.0f} % "
+              "longer than one thread alone (the deferred particles' second pass, the partners' state crossing "
+              f"between the cores' caches); the serial host work of the list rebuilds takes {100 * serial:.0f} % "
+              f"of the two-thread wall; barrier waits and launches take {100 * waits:.0f} %."]
     lines += ["", f"Two threads over one (median of the rounds): x{float(np.median(ratios)):.2f}; two independent "
               f"solvers' bound x{float(np.median(bounds)):.2f}. One and two threads end bitwise equal: "
               f"{'yes' if same else 'NO'}."]
