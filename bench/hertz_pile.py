@@ -75,13 +75,15 @@ def main(argv=None):
     if not es:
         sys.exit("no finished runs in " + ", ".join(a.sweeps))
     ref = [float(r["angle_of_repose_deg"]) for r in allrows if r["E"] == es[0]]
+    top = [float(r["angle_of_repose_deg"]) for r in allrows if r["E"] == es[-1]]
     md = [f"# Hertz-Mindlin pile against Young's modulus (`python bench/hertz_pile.py {' '.join(sys.argv[1:] if argv is None else argv)}`)",
           "", "The sweeps, each resumable with its own command:", ""] + [f"    {c}" for c in cmds] + [
           "", "Angles [deg]: mean over the seeds ± 95 % confidence half-width (Student t); the last column is the "
-          f"difference of the sector-fit mean to E = {es[0]:g} Pa's with its 95 % interval (Welch).", "",
+          f"differences of the sector-fit mean to the softest E's ({es[0]:g} Pa) and to the stiffest E's ({es[-1]:g} "
+          "Pa: how far a reduced modulus moves the angle from the material's) with their 95 % intervals (Welch).", "",
           "| E [Pa] | nu | dt [s] | n | " + " | ".join(m for _, m in METHODS)
-          + " | kept in the pile | wall time per run [s] | sector angle vs softest |",
-          "|---|---|---|---|" + "---|" * len(METHODS) + "---|---|---|"]
+          + " | kept in the pile | wall time per run [s] | sector angle vs softest | vs stiffest |",
+          "|---|---|---|---|" + "---|" * len(METHODS) + "---|---|---|---|"]
     for e in es:
         sel = [r for r in allrows if r["E"] == e]
         cells = []
@@ -90,11 +92,15 @@ def main(argv=None):
             cells.append(f"{m:.2f} ± {hw:.2f}" if math.isfinite(hw) else f"{m:.2f}")
         kept, _, _, _ = mean_ci([float(r["n_in_pile"]) for r in sel])
         wall, _, _, _ = mean_ci([float(r["wall_time_s"]) for r in sel])
-        diff, dh = welch([float(r["angle_of_repose_deg"]) for r in sel], ref)
-        vs = "reference" if e == es[0] else (f"{diff:+.2f} ± {dh:.2f}" + ("" if not math.isfinite(dh) else
-                                                                            (" (differs)" if abs(diff) > dh else " (equal)")))
+        def vs(other, is_ref):
+            if is_ref:
+                return "reference"
+            diff, dh = welch([float(r["angle_of_repose_deg"]) for r in sel], other)
+            return f"{diff:+.2f} ± {dh:.2f}" + ("" if not math.isfinite(dh) else
+                                                (" (differs)" if abs(diff) > dh else " (equal)"))
+
         md.append(f"| {e:g} | {sel[0]['nu']:g} | {sel[0]['dt']:g} | {len(sel)} | " + " | ".join(cells)
-                  + f" | {kept:.0f} | {wall:.0f} | {vs} |")
+                  + f" | {kept:.0f} | {wall:.0f} | {vs(ref, e == es[0])} | {vs(top, e == es[-1])} |")
     text = "\n".join(md) + "\n"
     print(text)
     if a.doc:

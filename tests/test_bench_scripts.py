@@ -95,4 +95,5 @@ def test_the_hertz_pile_page_compares_each_modulus_with_the_softest(tmp_path, ca
     out = capsys.readouterr().out
     assert "rollsim sweep poured-pile --case rough --set contact.model=hertz --set material.youngs_modulus=63e9" in out
     # equal spreads (s = 1, n = 3): the difference 4 +- t(0.975, 4) sqrt(2/3) = 4 +- 2.27
-    assert "| 6.3e+10 | 0.3 | 1e-06 | 3 | 23.00 ± 2.48 |" in out and "+4.00 ± 2.27 (differs)" in out
+    assert "| 6.3e+10 | 0.3 | 1e-06 | 3 | 23.00 ± 2.48 |" in out and "+4.00 ± 2.27 (differs) | reference |" in out
+    assert "| reference | -4.00 ± 2.27 (differs) |" in out
