@@ -62,7 +62,7 @@ def converged_size(rows) -> tuple[int | None, dict, int | None]:
     if not complete:
         return None, {}, None
     top = complete[-1]
-    diffs = {(m, n): welch(g[(m, n)], g[(m, top)]) for (m, n) in g if n <= top}
+    diffs = {(m, n): welch(g[(m, n)], g[(m, top)]) for (m, n) in g}  # a larger pile measured at some mu_r only too
     for n in complete:
         if all(abs(diffs[(m, n)][0]) <= TOLERANCE_DEG for m in mus):
             return n, diffs, top
