@@ -137,10 +137,12 @@ def main(argv=None):
     same = all(np.array_equal(getattr(pair[0].state, f).numpy(), getattr(thr.state, f).numpy())
                for f in ("particle_x", "particle_v", "particle_omega"))
     inflation, serial, waits = (float(np.median([x[i] for x in losses])) for i in range(3))
-    lines += ["", f"Where two threads lose (medians of the rounds): together they are busy {100 * inflation:+.0f} % "
-              "longer than one thread alone (the deferred particles' second pass, the partners' state crossing "
-              f"between the cores' caches); the serial host work of the list rebuilds takes {100 * serial:.0f} % "
-              f"of the two-thread wall; barrier waits and launches take {100 * waits:.0f} %."]
+    lines += ["", "Where two threads lose (medians of the rounds): the two threads' busy time inside the step kernels "
+              f"adds up to {100 * (1 + inflation):.0f} % of one thread's whole wall (one thread's wall also holds its "
+              "list rebuilds; above 100 % the threads do extra work: the deferred particles' second pass, the "
+              f"partners' state crossing between the cores' caches); the serial host work of the threaded list "
+              f"rebuilds takes {100 * serial:.0f} % of the two-thread wall; barrier waits and launches take "
+              f"{100 * waits:.0f} %."]
     lines += ["", f"Two threads over one (median of the rounds): x{float(np.median(ratios)):.2f}; two independent "
               f"solvers' bound x{float(np.median(bounds)):.2f}. One and two threads end bitwise equal: "
               f"{'yes' if same else 'NO'}."]
