@@ -21,11 +21,26 @@ It checks that the one- and two-thread solvers end bitwise equal.  The same spli
 
 import argparse
 import sys
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
+
+
+def load_run(run_dir) -> tuple[dict, Path, dict, dict]:
+    """(configuration, checkpoint path, arrays, meta) of a run directory's newest valid checkpoint; exits
+    with a message when it has none."""
+    from rollsim.app.registry import get_scene
+    from rollsim.app.runner import run_dir_config
+    from rollsim.io.checkpoint import scan
+    from rollsim.params import configure
+
+    d = Path(run_dir)
+    stored = run_dir_config(d)
+    cfg = configure(get_scene(stored.get("scene")), None, stored)
+    found, _ = scan(d)
+    if found is None:
+        sys.exit(f"{d} has no valid checkpoint")
+    return (cfg, *found)
 
 
 def _restored(cfg, arrays, meta, threads):
@@ -40,13 +55,9 @@ def _restored(cfg, arrays, meta, threads):
 
 def main(argv=None):
     sys.path.insert(0, str(Path(__file__).resolve().parent / "dev"))
-    from thread_profile import tsc_hz
+    from thread_profile import instrument, timed_round, tsc_hz
 
-    from rollsim.app.runner import run_dir_config
     from rollsim.flags import is_active
-    from rollsim.io.checkpoint import scan
-    from rollsim.params import configure
-    from rollsim.app.registry import get_scene
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--run", required=True, help="a poured-pile run directory with a checkpoint")
@@ -55,63 +66,22 @@ def main(argv=None):
     ap.add_argument("--doc", help="also write the result to this markdown file")
     a = ap.parse_args(argv)
     d = Path(a.run)
-    stored = run_dir_config(d)
-    cfg = configure(get_scene(stored.get("scene")), None, stored)
-    found, _ = scan(d)
-    if found is None:
-        sys.exit(f"{d} has no valid checkpoint")
-    path, arrays, meta = found
+    cfg, path, arrays, meta = load_run(d)
     hz = tsc_hz()
     pair = [_restored(cfg, arrays, meta, 1) for _ in range(2)]
     thr = _restored(cfg, arrays, meta, 2)
     flags = thr.state.particle_flags.numpy()
     n_active = int(np.count_nonzero(is_active(flags)))
-    acc = {}
     thr.run(steps=1)  # makes the thread driver (``threads.ThreadDriver``), whose methods are timed below
     drv = thr._driver
-    rebuild0, on_threads0 = drv._rebuild_threaded, drv._on_threads
-
-    def rebuild():
-        t = time.perf_counter()
-        rebuild0()
-        acc["rebuild"] += time.perf_counter() - t
-        acc["rebuilds"] += 1
-
-    def on_threads(fn):
-        t = time.perf_counter()
-        on_threads0(fn)
-        if fn.__name__ == "launch":
-            acc["kernels"] += time.perf_counter() - t
-            acc["busy"] += drv._busy.numpy() / hz
-
-    drv._rebuild_threaded, drv._on_threads = rebuild, on_threads
+    acc = instrument(drv, hz)
     steps = a.steps
     lines = [f"Run {d.name} ({cfg['pour.count']} spheres to pour, rolling.mu_r = {cfg['rolling.mu_r']:g}), checkpoint "
              f"{path.name}: {meta.get('progress', '')}; {n_active} active particles (base included). {steps} steps "
              f"per run, {a.rounds} interleaved rounds; time-stamp counter {hz / 1e9:.2f} GHz.", ""]
     ratios, bounds, losses = [], [], []
     for r in range(a.rounds):
-        t = time.perf_counter()
-        pair[0].run(steps=steps)
-        alone = time.perf_counter() - t
-        walls = [0.0, 0.0]
-
-        def go(i):
-            t1 = time.perf_counter()
-            pair[i].run(steps=steps)
-            walls[i] = time.perf_counter() - t1
-
-        both = [threading.Thread(target=go, args=(i,)) for i in range(2)]
-        t = time.perf_counter()
-        for th in both:
-            th.start()
-        for th in both:
-            th.join()
-        together = time.perf_counter() - t
-        acc.update(rebuild=0.0, rebuilds=0, kernels=0.0, busy=np.zeros(2))
-        t = time.perf_counter()
-        thr.run(steps=steps)
-        threaded = time.perf_counter() - t
+        alone, together, threaded = timed_round(pair, thr, acc, steps)
         active = is_active(thr.state.particle_flags.numpy())  # the slots of particles not yet poured idle
         part = np.bincount(drv._part.numpy()[active], minlength=2)
         per = acc["busy"] / (part * steps) * 1e9

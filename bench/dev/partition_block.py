@@ -20,13 +20,9 @@ import numpy as np
 
 def main(argv=None):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from pile_threads import _restored
+    from pile_threads import _restored, load_run
 
-    from rollsim.app.registry import get_scene
-    from rollsim.app.runner import run_dir_config
     from rollsim.flags import is_active
-    from rollsim.io.checkpoint import scan
-    from rollsim.params import configure
     from rollsim.threads import ThreadDriver
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -35,13 +31,7 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args(argv)
-    d = Path(a.run)
-    stored = run_dir_config(d)
-    cfg = configure(get_scene(stored.get("scene")), None, stored)
-    found, _ = scan(d)
-    if found is None:
-        sys.exit(f"{d} has no valid checkpoint")
-    _, arrays, meta = found
+    cfg, _, arrays, meta = load_run(a.run)
     one = _restored(cfg, arrays, meta, 1)
     one.run(steps=1)
     thr = {}

@@ -17,12 +17,11 @@ from pathlib import Path
 
 
 def main(argv=None):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from pile_threads import load_run
+
     import rollsim as rs
-    from rollsim.app.registry import get_scene
-    from rollsim.app.runner import run_dir_config
     from rollsim.flags import is_active, is_fixed
-    from rollsim.io.checkpoint import scan
-    from rollsim.params import configure
     from rollsim.scenes import poured_pile as pp
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -30,13 +29,7 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args(argv)
-    d = Path(a.run)
-    stored = run_dir_config(d)
-    cfg = configure(get_scene(stored.get("scene")), None, stored)
-    found, _ = scan(d)
-    if found is None:
-        sys.exit(f"{d} has no valid checkpoint")
-    path, arrays, meta = found
+    cfg, path, arrays, meta = load_run(a.run)
     x, v, w = arrays["state/particle_x"], arrays["state/particle_v"], arrays["state/particle_omega"]
     f = arrays["state/particle_flags"]
     scene = pp.build(cfg, 1)[0]

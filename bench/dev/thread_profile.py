@@ -44,6 +44,53 @@ def tsc_hz() -> float:
     return (int(buf.numpy()[0]) - c0) / (time.perf_counter() - t0)
 
 
+def instrument(drv, hz) -> dict:
+    """Time a thread driver's list rebuilds (host) and kernel launches, and read its threads' busy time;
+    the returned dict accumulates them (``reset`` clears it before a timed run)."""
+    acc = {}
+    rebuild0, on_threads0 = drv._rebuild_threaded, drv._on_threads
+
+    def rebuild():
+        t = time.perf_counter()
+        rebuild0()
+        acc["rebuild"] += time.perf_counter() - t
+        acc["rebuilds"] += 1
+
+    def on_threads(fn):
+        t = time.perf_counter()
+        on_threads0(fn)
+        if fn.__name__ == "launch":
+            acc["kernels"] += time.perf_counter() - t
+            acc["busy"] += drv._busy.numpy() / hz
+
+    drv._rebuild_threaded, drv._on_threads = rebuild, on_threads
+    reset(acc, drv)
+    return acc
+
+
+def reset(acc: dict, drv):
+    acc.update(rebuild=0.0, rebuilds=0, kernels=0.0, busy=np.zeros(drv.threads))
+
+
+def timed_round(pair, thr, acc, steps) -> tuple[float, float, float]:
+    """One interleaved round: ``pair[0]`` alone, both of ``pair`` at once on two Python threads, then the
+    threaded solver ``thr`` (``acc`` reset just before it): their wall seconds (alone, together, threaded)."""
+    t = time.perf_counter()
+    pair[0].run(steps=steps)
+    alone = time.perf_counter() - t
+    both = [threading.Thread(target=pair[i].run, kwargs={"steps": steps}) for i in range(2)]
+    t = time.perf_counter()
+    for th in both:
+        th.start()
+    for th in both:
+        th.join()
+    together = time.perf_counter() - t
+    reset(acc, thr._driver)
+    t = time.perf_counter()
+    thr.run(steps=steps)
+    return alone, together, time.perf_counter() - t
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[4000, 32000])
@@ -67,46 +114,10 @@ def main():
         model, state = bs.build(x, k)
         thr = Solver(model, state, dt=bs.DT, threads=2)
         thr.run(steps=300)
-        acc = {}
         drv = thr._driver  # the thread driver (``threads.ThreadDriver``) the first run made: its methods are timed
-        rebuild0, on_threads0 = drv._rebuild_threaded, drv._on_threads
-
-        def rebuild():
-            t = time.perf_counter()
-            rebuild0()
-            acc["rebuild"] += time.perf_counter() - t
-            acc["rebuilds"] += 1
-
-        def on_threads(fn):
-            t = time.perf_counter()
-            on_threads0(fn)
-            if fn.__name__ == "launch":
-                acc["kernels"] += time.perf_counter() - t
-                acc["busy"] += drv._busy.numpy() / hz
-
-        drv._rebuild_threaded, drv._on_threads = rebuild, on_threads
+        acc = instrument(drv, hz)
         for r in range(a.rounds):
-            t = time.perf_counter()
-            pair[0].run(steps=steps)
-            alone = time.perf_counter() - t
-            walls = [0.0, 0.0]
-
-            def go(i):
-                t1 = time.perf_counter()
-                pair[i].run(steps=steps)
-                walls[i] = time.perf_counter() - t1
-
-            both = [threading.Thread(target=go, args=(i,)) for i in range(2)]
-            t = time.perf_counter()
-            for th in both:
-                th.start()
-            for th in both:
-                th.join()
-            together = time.perf_counter() - t
-            acc.update(rebuild=0.0, rebuilds=0, kernels=0.0, busy=np.zeros(2))
-            t = time.perf_counter()
-            thr.run(steps=steps)
-            threaded = time.perf_counter() - t
+            alone, together, threaded = timed_round(pair, thr, acc, steps)
             per = acc["busy"] / (np.bincount(drv._part.numpy(), minlength=2) * steps) * 1e9
             print(f"N = {n}, round {r + 1}: one thread {n * steps / alone / 1e6:.2f} M ({alone / (n * steps) * 1e9:.0f} "
                   f"ns/particle-step); two independent solvers {2 * n * steps / together / 1e6:.2f} M together; "
