@@ -30,15 +30,16 @@ def material_fixes(kn, kt, cn, ct, mu, mu_r, eta_r) -> list[str]:
     ]
 
 
-def hertz_fixes(youngs, poisson, restitution, mu, mu_r, eta_r, types: int = 2) -> list[str]:
-    """``fix property/global`` lines of ``model hertz``: every type of the same material (youngs [Pa],
-    poisson [-]); restitution, mu, mu_r, eta_r the same for every pair.  LIGGGHTS derives E*, G*, beta
-    and the Tsuji damping from them as rollsim's ``materials.HertzMindlin`` does."""
-    def per_type(v):  # peratomtype takes one value per type, without the count
-        return " ".join([f"{v:.10g}"] * types)
+def hertz_fixes(youngs, poisson, restitution, mu, mu_r, eta_r) -> list[str]:
+    """``fix property/global`` lines of ``model hertz``: both types of the same material (youngs [Pa],
+    poisson [-]; ``peratomtype`` takes one value per type, without the count); restitution, mu, mu_r, eta_r
+    the same for every pair.  LIGGGHTS derives E*, G*, beta and the Tsuji damping from them as rollsim's
+    ``materials.HertzMindlin`` does."""
+    def per_type(v):
+        return f"{v:.10g} {v:.10g}"
 
     def per_pair(v):
-        return f"{types} " + " ".join([f"{v:.10g}"] * types * types)
+        return pair_table(v, v, v)
 
     return [
         f"fix m1 all property/global youngsModulus peratomtype {per_type(youngs)}",
