@@ -268,3 +268,53 @@ def test_seeded_points_are_replicates_of_each_grid_point():
     assert [p["seed"] for p in pts] == ["7", "8", "9", "7", "8", "9"]
     assert [p["rolling.mu_r"] for p in pts] == ["0"] * 3 + ["0.1"] * 3
     assert make_points({"rolling.mu_r": ["0"]}, {}) == [{"rolling.mu_r": "0"}]
+
+
+@pytest.mark.slow
+def test_seeds_alone_are_an_ensemble_and_status_reads_a_sweep_directory(tmp_path, capsys):
+    """--seeds 3 with no grid: three replicates of one configuration, one row in points.csv whose mean and
+    half-width the command prints; ``rollsim status SWEEPDIR`` gives each point's state (complete,
+    incomplete, not started, running) with the most urgent exit code, and the command it prints to
+    continue is this sweep's (rerun, it ends with the same points.csv)."""
+    import shlex
+
+    from rollsim.io.lock import RunLock
+    from rollsim.stats import mean_ci
+
+    out = tmp_path / "ens"
+    args = ["sweep", "poured-pile", "--case", "rough", "--seeds", "3", *TINY, "--workers", "1"]
+    assert main([*args, "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    runs, points = _rows(out), _points(out)
+    assert [r["seed"] for r in runs] == ["1", "2", "3"] and len(points) == 1 and points[0]["n"] == "3"
+    m, sd, hw, _ = mean_ci([float(r["angle_of_repose_deg"]) for r in runs])
+    assert float(points[0]["angle_mean"]) == pytest.approx(m, abs=1e-12)
+    assert f"angle_of_repose_deg = {m:.4g} +- {hw:.2g} (std {sd:.2g})" in printed
+    ref = (out / "points.csv").read_text()
+
+    assert main(["status", str(out)]) == 0
+    assert "3 points: 3 complete" in capsys.readouterr().out
+    (out / "points" / "p001" / "summary.json").unlink()  # as if killed before it finished
+    import shutil
+
+    shutil.rmtree(out / "points" / "p002")  # as if never started
+    assert main(["status", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "1 complete, 1 incomplete, 1 not started" in text
+    assert "p001 (seed=2): INCOMPLETE" in text and "p002 (seed=3): not started" in text
+    with RunLock(out / "points" / "p001").acquire():  # another process computing it
+        assert main(["status", str(out)]) == 7
+        assert "p001 (seed=2): RUNNING" in capsys.readouterr().out
+    assert main(["status", str(out)]) == 1
+    cont = capsys.readouterr().out.splitlines()[-1]
+    assert cont.startswith("continue with: rollsim sweep poured-pile --case rough --set ")
+    assert main(shlex.split(cont.removeprefix("continue with: "))[1:]) == 0
+    assert (out / "points.csv").read_text() == ref
+
+
+def test_a_sweep_without_a_grid_needs_seeds(tmp_path, capsys):
+    assert main(["sweep", "poured-pile", "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "--grid" in err and "--seeds K > 1" in err and not (tmp_path / "a").exists()
+    assert main(["sweep", "poured-pile", "--seeds", "1", "--out", str(tmp_path / "a")]) == 2
+    assert not (tmp_path / "a").exists()

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .entry import Parser, add_run_args, guard, threads_option
-from .runner import resume, run_dir_config, run_scene
+from .runner import resume, run_scene
 
 
 def _fmt(v) -> str:
@@ -71,67 +71,11 @@ def cmd_run(args) -> int:
                      not args.quiet, args.checkpoint_every, threads=threads, command_line=args.command_line)
 
 
-# ``rollsim status`` exit codes (documented in docs/running.md)
-STATUS_COMPLETE, STATUS_RESUMABLE, STATUS_NOT_A_RUN, STATUS_CORRUPT, STATUS_EDITED, STATUS_RUNNING = 0, 1, 2, 5, 6, 7
-
-
 def cmd_status(args) -> int:
-    """Where a run directory stands, each with its own exit code: complete (0), incomplete and resumable
-    (1), not a run directory (2), every checkpoint corrupt (5), config.toml edited since the run wrote its
-    checkpoint (6), still running: another process holds its lock (7).  Checkpoints are verified whole
-    (their checksum), not only listed."""
-    import json
-    import time as _time
+    """``rollsim status DIR`` (``rollsim/app/status.py``)."""
+    from .status import status
 
-    from ..io.checkpoint import scan
-    from ..io.lock import holder
-    from ..params import configure, read_toml
-    from .registry import get_scene
-
-    d = Path(args.dir)
-    stored = run_dir_config(d)
-    head = f"{d}: {stored.get('scene')}" + (f" --case {stored['case']}" if stored.get("case") else "")
-    pid = holder(d)
-    if pid is not None:
-        print(f"{head}: RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock); 'rollsim status {d}' again later")
-        return STATUS_RUNNING
-    if (d / "summary.json").is_file():
-        try:
-            s = json.loads((d / "summary.json").read_text())
-        except (OSError, ValueError):
-            s = None
-        if s is not None:
-            prov = s.get("provenance", {})
-            print(f"{head}: complete; {s.get('steps')} steps, {s.get('sim_time')} s simulated in "
-                  f"{s.get('wall_time_s', 0):.1f} s wall; rollsim {prov.get('rollsim_version')} "
-                  f"({prov.get('git_commit') or 'no git commit'})" +
-                  (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
-            return STATUS_COMPLETE
-    found, bad = scan(d)
-    notes = "".join(f"; checkpoint {b}" for b in bad)
-    if found is None and bad:
-        print(f"{head}: CORRUPT: no valid checkpoint{notes}; 'rollsim run ... --overwrite --out {d}' starts "
-              f"it again")
-        return STATUS_CORRUPT
-    if found is None:
-        print(f"{head}: INCOMPLETE, no checkpoint yet (killed before the first one); "
-              f"'rollsim run --resume {d}' starts it again")
-        return STATUS_RESUMABLE
-    path, _, meta = found
-    try:
-        now = configure(get_scene(stored.get("scene")), None, read_toml(str(d / "config.toml")))
-    except ConfigError as exc:
-        print(f"{head}: EDITED: config.toml is no longer valid ({exc}); restore it or start again")
-        return STATUS_EDITED
-    diff = sorted(k for k in now if not k.startswith("output.") and meta["config"].get(k) != now[k])
-    if diff:
-        print(f"{head}: EDITED: config.toml differs from the configuration of {path.name} in "
-              f"{', '.join(diff[:5])}; restore it, or start again with --overwrite")
-        return STATUS_EDITED
-    age = _time.time() - meta.get("written_unix", _time.time())
-    print(f"{head}: INCOMPLETE; last valid checkpoint {path.name} written {age:.0f} s ago: "
-          f"{meta.get('progress', '')}{notes}; 'rollsim run --resume {d}' continues from it")
-    return STATUS_RESUMABLE
+    return status(Path(args.dir))
 
 
 def cmd_angle(args) -> int:
@@ -270,8 +214,9 @@ def cmd_sweep(args) -> int:
         both = set(grid) & set(zipped)
         if both:
             raise ConfigError("--zip", sorted(both)[0], "a key not also in --grid")
-        if not grid and not zipped:
-            raise ConfigError("--grid", "(none given)", "at least one --grid KEY=V1,V2,... (or --zip)")
+        if not grid and not zipped and not (args.seeds or 1) > 1:
+            raise ConfigError("--grid", "(none given)", "at least one --grid KEY=V1,V2,... (or --zip; or "
+                              "--seeds K > 1 alone: K replicates of one configuration)")
         defn = define(mod.NAME, args.case, grid, zipped, args.set, seeds=args.seeds or 1)
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", args.workers, "an integer >= 1")
@@ -297,6 +242,9 @@ def cmd_sweep(args) -> int:
           f"(wall); tables {Path(args.out) / 'sweep.csv'}, points.csv" + "".join(f", {p.name}" for p in res["plots"]))
     for r in failed:
         print(f"  {r['id']} failed: {r['error']}")
+    if res.get("seeds", 1) > 1 and len(res["points"]) == 1:  # an ensemble of one configuration: its statistics
+        for line in _ensemble_lines(res["points"][0], res["aggregates"]):
+            print(line)
     cal = res.get("calibration")
     if cal:
         for c in cal["results"]:
@@ -314,6 +262,21 @@ def cmd_sweep(args) -> int:
               file=sys.stderr)
         return 130
     return 1 if failed else 0
+
+
+def _ensemble_lines(point: dict, aggregates) -> list[str]:
+    """The mean, sample standard deviation and 95 % half-width (Student t) of each averaged quantity of an
+    ensemble of one configuration (its row of points.csv)."""
+    import math
+
+    lines = [f"ensemble of {point['n']} seeds ({point['seeds'].replace(';', ', ')}): mean +- 95 % half-width "
+             "(Student t), standard deviation"]
+    for key, prefix in aggregates:
+        m, sd, hw = (point[f"{prefix}_{s}"] for s in ("mean", "std", "ci95"))
+        if math.isfinite(m):
+            lines.append(f"  {key} = {m:.4g} +- {hw:.2g} (std {sd:.2g})" if math.isfinite(hw)
+                         else f"  {key} = {m:.4g} (one seed: no interval)")
+    return lines
 
 
 def _fmt_opt(v):
@@ -356,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report-only", action="store_true", help="run nothing: the tables, plots and report of the "
                    "points finished so far (a sweep cut short)")
     p.set_defaults(func=cmd_sweep)
-    p = sub.add_parser("status", help="is a run directory complete, or where can it resume")
+    p = sub.add_parser("status", help="is a run (or sweep) directory complete, or where can it resume")
     p.add_argument("dir")
     p.set_defaults(func=cmd_status)
     p = sub.add_parser("angle", help="the angle of repose of a pile file (.vtu, .pvd, LIGGGHTS dump, CSV) by "

@@ -2,9 +2,10 @@
 
 Points: the Cartesian product of the ``--grid`` lists, times the ``--zip`` lists taken together
 (all of one length: paired values such as a radius and the particle count that keeps the pile
-volume).  Each point is a normal ``rollsim run`` in ``DIR/points/<id>/`` (its own config.toml,
-checkpoints, outputs and summary.json), executed as one Dask task on a worker process with one
-thread (the Warp CPU kernels are single-threaded): a ``distributed.LocalCluster`` with one worker per
+volume); with ``--seeds K``, each point K times (seeds S, S + 1, ...), and ``--seeds K`` alone is an
+ensemble of K replicates of one configuration.  Each point is a normal ``rollsim run`` in
+``DIR/points/<id>/`` (its own config.toml, checkpoints, outputs and summary.json), executed as one Dask
+task on a worker process with one thread (the Warp CPU kernels are single-threaded): a ``distributed.LocalCluster`` with one worker per
 core by default, or the cluster at ``--scheduler ADDRESS`` (its workers must see DIR: a shared file
 system).
 
@@ -226,8 +227,10 @@ def _cluster(workers: int | None, scheduler: str | None):
     if scheduler:
         return Client(scheduler, timeout="20s"), None
     n = workers or os.cpu_count() or 1
+    # no dashboard; the scheduler's HTTP server (health routes) still starts, on a free port rather than
+    # 8787, so that a second sweep on the machine does not warn that the port is taken
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=50)
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, silence_logs=50)
     return Client(cluster), cluster
 
 
@@ -324,7 +327,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
 
                 bar = tqdm(total=len(todo), unit="point", leave=True, file=sys.stderr, mininterval=0.5,
                            disable=not sys.stderr.isatty())
-            done = failed = 0
+            done = failed = busy = 0
             cost_todo, cost_finished = sum(cost[p["id"]] for p in todo), 0.0
             for fut in as_completed(list(futures)):
                 p = futures[fut]
@@ -332,12 +335,18 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
                 p.update(status=res["status"], error=res["error"], wall_time_s=res["wall_time_s"])
                 done += res["status"] == "done"
                 failed += res["status"] == "failed"
-                cost_finished += cost[p["id"]]
-                running = min(nworkers, len(todo) - done - failed)
+                busy += res["status"] == "busy"  # another process is computing it: not this sweep's time
+                if res["status"] == "busy":
+                    cost_todo -= cost[p["id"]]
+                else:
+                    cost_finished += cost[p["id"]]
+                running = min(nworkers, len(todo) - done - failed - busy)
                 write_json(out / "sweep.json", state)
                 msg = (f"{p['id']} {res['status']}" + (f" ({res['error']})" if res["error"] else "") +
-                       f" [{done} done, {running} running, {failed} failed, {len(todo) - done - failed - running} "
-                       f"queued; ETA {_eta(t_start, cost_finished, cost_todo)}]")
+                       f" [{done} done, {running} running, {failed} failed, " +
+                       (f"{busy} running elsewhere, " if busy else "") +
+                       f"{len(todo) - done - failed - busy - running} queued; "
+                       f"ETA {_eta(t_start, cost_finished, cost_todo)}]")
                 if bar is not None and not bar.disable:
                     bar.set_postfix_str(f"done {done} running {running} failed {failed}")
                     bar.update(1)
@@ -371,7 +380,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     points = write_points(out, state, rows)
     plots = write_plots(out, state, points if state.get("seeds", 1) > 1 else rows)
     result = {"rows": rows, "points": points, "plots": plots, "wall_time_s": wall, "interrupted": interrupted,
-              "reused": reused}
+              "reused": reused, "seeds": state.get("seeds", 1), "aggregates": SCENE_AGGREGATES.get(defn["scene"], [])}
     if calibrate and not interrupted:
         if state.get("seeds", 1) > 1:  # on the means, the interval from their 95 % half-widths
             prefix = dict(SCENE_AGGREGATES[defn["scene"]])[qty] if qty in dict(SCENE_AGGREGATES[defn["scene"]]) \

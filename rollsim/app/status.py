@@ -1,0 +1,164 @@
+"""``rollsim status DIR``: where a run directory, or every point of a sweep directory, stands (complete,
+resumable, corrupt, edited, running), each with its own exit code (documented in docs/running.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ConfigError
+from .runner import run_dir_config
+
+# ``rollsim status`` exit codes (documented in docs/running.md)
+STATUS_COMPLETE, STATUS_RESUMABLE, STATUS_NOT_A_RUN, STATUS_CORRUPT, STATUS_EDITED, STATUS_RUNNING = 0, 1, 2, 5, 6, 7
+
+
+def status(d: Path) -> int:
+    """Where a run directory stands, each with its own exit code: complete (0), incomplete and resumable
+    (1), not a run directory (2), every checkpoint corrupt (5), config.toml edited since the run wrote its
+    checkpoint (6), still running: another process holds its lock (7).  Checkpoints are verified whole
+    (their checksum), not only listed.  A sweep directory (one with sweep.json) gets one line per point
+    that is not complete, a count of each state, and the most urgent point's code (7, 6, 5, then 1)."""
+    if (d / "sweep.json").is_file() and not (d / "config.toml").is_file():
+        return _sweep_status(d)
+    if not ((d / "config.toml").is_file() or (d / "summary.json").is_file()):
+        raise ConfigError("DIR", str(d), "a run directory of 'rollsim run' (one with config.toml) or of "
+                          "'rollsim sweep' (one with sweep.json)")
+    code, text = _run_status(d)
+    print(text)
+    return code
+
+
+def _run_status(d: Path, resume_hint: bool = True) -> tuple[int, str]:
+    """(exit code, one line) of a run directory (``status``); ``resume_hint`` False leaves out what to
+    type next (a sweep point continues with its sweep's command, not with ``rollsim run --resume``)."""
+    import time as _time
+
+    from ..io.checkpoint import scan
+    from ..io.lock import holder
+    from ..params import configure, read_toml
+    from .registry import get_scene
+
+    if not (d / "config.toml").is_file() and (d / "summary.json").is_file():
+        stored = _summary_or_empty(d)  # a finished run whose other files were cleared: its summary says
+    else:
+        stored = run_dir_config(d)
+    head = f"{d}: {stored.get('scene')}" + (f" --case {stored['case']}" if stored.get("case") else "")
+    pid = holder(d)
+    if pid is not None:
+        found, _ = scan(d)  # (written atomically: a checkpoint being written is not seen half-way)
+        where = "" if found is None else (f"; last checkpoint {_time.time() - found[2].get('written_unix', 0):.0f} s "
+                                          f"ago: {found[2].get('progress', '')}")
+        return STATUS_RUNNING, (f"{head}: RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock){where}" +
+                                (f"; 'rollsim status {d}' again later" if resume_hint else ""))
+    if (d / "summary.json").is_file():
+        s = _summary_or_empty(d) or None
+        if s is not None:
+            prov = s.get("provenance", {})
+            return STATUS_COMPLETE, (f"{head}: complete; {s.get('steps')} steps, {s.get('sim_time')} s simulated "
+                                     f"in {s.get('wall_time_s', 0):.1f} s wall; rollsim {prov.get('rollsim_version')} "
+                                     f"({prov.get('git_commit') or 'no git commit'})" +
+                                     (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
+    found, bad = scan(d)
+    notes = "".join(f"; checkpoint {b}" for b in bad)
+    if found is None and bad:
+        return STATUS_CORRUPT, (f"{head}: CORRUPT: no valid checkpoint{notes}" +
+                                (f"; 'rollsim run ... --overwrite --out {d}' starts it again" if resume_hint else ""))
+    if found is None:
+        return STATUS_RESUMABLE, (f"{head}: INCOMPLETE, no checkpoint yet (killed before the first one)" +
+                                  (f"; 'rollsim run --resume {d}' starts it again" if resume_hint else ""))
+    path, _, meta = found
+    try:
+        now = configure(get_scene(stored.get("scene")), None, read_toml(str(d / "config.toml")))
+    except ConfigError as exc:
+        return STATUS_EDITED, f"{head}: EDITED: config.toml is no longer valid ({exc}); restore it or start again"
+    diff = sorted(k for k in now if not k.startswith("output.") and meta["config"].get(k) != now[k])
+    if diff:
+        return STATUS_EDITED, (f"{head}: EDITED: config.toml differs from the configuration of {path.name} in "
+                               f"{', '.join(diff[:5])}; restore it, or start again with --overwrite")
+    age = _time.time() - meta.get("written_unix", _time.time())
+    return STATUS_RESUMABLE, (f"{head}: INCOMPLETE; last valid checkpoint {path.name} written {age:.0f} s ago: "
+                              f"{meta.get('progress', '')}{notes}" +
+                              (f"; 'rollsim run --resume {d}' continues from it" if resume_hint else ""))
+
+
+def _summary_or_empty(d: Path) -> dict:
+    import json
+
+    try:
+        s = json.loads((d / "summary.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return s if isinstance(s, dict) else {}
+
+
+def _sweep_command(d: Path, state: dict) -> str:
+    """The ``rollsim sweep`` command that continues the sweep in ``d`` (its definition, from sweep.json)."""
+    import shlex
+
+    parts = ["rollsim", "sweep", state["scene"]]
+    if state.get("preset"):
+        parts += ["--preset", state["preset"]]
+        from ..studies.sweep import PRESETS
+
+        common = PRESETS.get(state["preset"], {}).get("sets", [])
+        sets = list(state.get("sets", []))[len(common):]  # what the command line added to the preset's
+    else:
+        parts += ["--case", state["case"]] if state.get("case") else []
+        for flag in ("grid", "zip"):
+            for k, vals in state.get(flag, {}).items():
+                parts += [f"--{flag}", f"{k}={','.join(vals)}"]
+        sets = list(state.get("sets", []))
+    for kv in sets:
+        parts += ["--set", kv]
+    if state.get("seeds", 1) > 1 and not (state.get("preset") and
+                                          state["seeds"] == _preset_seeds(state["preset"])):
+        parts += ["--seeds", str(state["seeds"])]
+    return " ".join(shlex.quote(a) for a in [*parts, "--out", str(d)])
+
+
+def _preset_seeds(preset: str) -> int:
+    from ..studies.sweep import PRESETS
+
+    return PRESETS.get(preset, {}).get("seeds", 1)
+
+
+def _sweep_status(d: Path) -> int:
+    """``rollsim status SWEEPDIR``: each point's state from its own directory (``_run_status``; a point with
+    no directory has not started; a failed one carries the error sweep.json recorded)."""
+    import json
+
+    try:
+        state = json.loads((d / "sweep.json").read_text())
+        points = state["points"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise ConfigError("DIR", str(d), "a run directory or a sweep directory with a readable sweep.json") from None
+    names = {STATUS_COMPLETE: "complete", STATUS_RESUMABLE: "incomplete", STATUS_CORRUPT: "corrupt",
+             STATUS_EDITED: "edited", STATUS_RUNNING: "running"}
+    counts, lines, codes = {}, [], set()
+    for p in points:
+        pd = d / "points" / p["id"]
+        values = ", ".join(f"{k}={v}" for k, v in p.get("values", {}).items())
+        if (pd / "config.toml").is_file() or (pd / "summary.json").is_file():
+            code, text = _run_status(pd, resume_hint=False)
+            name = names[code]
+            text = text.split(": ", 1)[1].split(": ", 1)[1] if ": " in text else text  # without the head
+        else:
+            code, name, text = STATUS_RESUMABLE, "not started", "not started"
+        if code != STATUS_COMPLETE and p.get("status") == "failed":
+            name, text = "failed", f"FAILED: {p.get('error')}" + (f" ({text})" if text != "not started" else "")
+        counts[name] = counts.get(name, 0) + 1
+        codes.add(code)
+        if code != STATUS_COMPLETE:
+            lines.append(f"  {p['id']} ({values}): {text}")
+    order = ["complete", "running", "incomplete", "not started", "failed", "edited", "corrupt"]
+    what = f"sweep {state.get('scene')}" + (f" --preset {state['preset']}" if state.get("preset") else "")
+    print(f"{d}: {what}, {len(points)} points: " + ", ".join(f"{counts[k]} {k}" for k in order if k in counts))
+    for line in lines:
+        print(line)
+    code = next((c for c in (STATUS_RUNNING, STATUS_EDITED, STATUS_CORRUPT, STATUS_RESUMABLE) if c in codes),
+                STATUS_COMPLETE)
+    if code == STATUS_RUNNING:
+        print("a sweep is computing it: 'rollsim status' again later")
+    elif code != STATUS_COMPLETE:
+        print(f"continue with: {_sweep_command(d, state)}")
+    return code
