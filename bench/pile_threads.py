@@ -11,8 +11,8 @@ Its newest valid checkpoint is restored three times, and in interleaved rounds o
 * two independent one-thread solvers on two Python threads at once (both cores busy, nothing shared:
   the bound of two threads without any traffic between them, which memory bandwidth and the second
   core's availability set);
-* the threaded step on two threads, its wall time split into the host work of its list rebuilds and
-  the kernels, each thread's busy time inside the kernels (the time-stamp counter), its particle
+* the threaded step on two threads, its wall time split into its list rebuilds (their row build on
+  both threads, and their serial rest: cells, partition, deferred marking) and the kernels, each thread's busy time inside the kernels (the time-stamp counter), its particle
   split and the share of deferred particles (``kernels/step_threads.py``).
 
 It checks that the one- and two-thread solvers end bitwise equal.  The same split as
@@ -88,15 +88,17 @@ def main(argv=None):
         ratios.append(alone / threaded)
         bounds.append(2 * alone / together)
         # where two threads lose against alone / 2: more work in all (the busy time of both over one
-        # thread's), the serial host rebuilds, and the rest of the kernels' wall (barrier waits, launches)
-        losses.append((float(acc["busy"].sum()) / alone - 1.0, acc["rebuild"] / threaded,
-                       (acc["kernels"] - float(acc["busy"].max())) / threaded))
+        # thread's), the list rebuilds (their rows on both threads, their serial rest), and the rest of the
+        # kernels' wall (barrier waits, launches)
+        losses.append((float(acc["busy"].sum()) / alone - 1.0, acc["rebuild"] / threaded, acc["rows"] / threaded,
+                       (acc["rebuild"] - acc["rows"]) / threaded, (acc["kernels"] - float(acc["busy"].max())) / threaded))
         lines.append(
             f"round {r + 1}: one thread {n_active * steps / alone / 1e6:.2f} M particle-steps/s "
             f"({alone / (n_active * steps) * 1e9:.0f} ns each); two independent solvers together "
             f"{2 * n_active * steps / together / 1e6:.2f} M (x{2 * alone / together:.2f}: the bound); two threads "
-            f"{n_active * steps / threaded / 1e6:.2f} M (x{alone / threaded:.2f}): wall {threaded * 1e3:.0f} ms = host "
-            f"rebuilds {acc['rebuild'] * 1e3:.0f} ms ({acc['rebuilds']}) + kernels {acc['kernels'] * 1e3:.0f} ms, "
+            f"{n_active * steps / threaded / 1e6:.2f} M (x{alone / threaded:.2f}): wall {threaded * 1e3:.0f} ms = list "
+            f"rebuilds {acc['rebuild'] * 1e3:.0f} ms ({acc['rebuilds']}: rows on both threads {acc['rows'] * 1e3:.0f} "
+            f"ms, serial {(acc['rebuild'] - acc['rows']) * 1e3:.0f} ms) + kernels {acc['kernels'] * 1e3:.0f} ms, "
             f"threads busy {acc['busy'][0] * 1e3:.0f} / {acc['busy'][1] * 1e3:.0f} ms for {part[0]} / {part[1]} "
             f"particles ({per[0]:.0f} / {per[1]:.0f} ns per particle-step), "
             f"{100 * float(thr.state.defer.numpy()[active].astype(bool).mean()):.1f} % of them deferred")
@@ -106,12 +108,13 @@ def main(argv=None):
     thr.run(steps=pair[0].steps_done - thr.steps_done)
     same = all(np.array_equal(getattr(pair[0].state, f).numpy(), getattr(thr.state, f).numpy())
                for f in ("particle_x", "particle_v", "particle_omega"))
-    inflation, serial, waits = (float(np.median([x[i] for x in losses])) for i in range(3))
+    inflation, rebuilds, rows, serial, waits = (float(np.median([x[i] for x in losses])) for i in range(5))
     lines += ["", "Where two threads lose (medians of the rounds): the two threads' busy time inside the step kernels "
               f"adds up to {100 * (1 + inflation):.0f} % of one thread's whole wall (one thread's wall also holds its "
               "list rebuilds; above 100 % the threads do extra work: the deferred particles' second pass, the "
-              f"partners' state crossing between the cores' caches); the serial host work of the threaded list "
-              f"rebuilds takes {100 * serial:.0f} % of the two-thread wall; barrier waits and launches take "
+              f"partners' state crossing between the cores' caches); the list rebuilds take {100 * rebuilds:.0f} % of "
+              f"the two-thread wall: their row build on both threads {100 * rows:.0f} %, their serial rest (cells, "
+              f"partition, deferred marking) {100 * serial:.0f} %; barrier waits and launches take "
               f"{100 * waits:.0f} %."]
     lines += ["", f"Two threads over one (median of the rounds): x{float(np.median(ratios)):.2f}; two independent "
               f"solvers' bound x{float(np.median(bounds)):.2f}. One and two threads end bitwise equal: "

@@ -4,8 +4,9 @@ rounds of 1000 steps of
 * one thread alone (``pair_step``),
 * two independent one-thread solvers on two Python threads at once (each on its own copy of the pack:
   both cores busy, nothing shared: the bound for two threads without any cross-thread traffic),
-* the threaded step on two threads (``pair_threads``), with its wall time split into the host work of
-  its list rebuilds and the kernels, and each thread's busy time inside the kernels (phases 1 and 2,
+* the threaded step on two threads (``pair_threads``), with its wall time split into its list rebuilds
+  (their row build, on both threads, and their serial rest: cells, partition, deferred marking) and the
+  kernels, and each thread's busy time inside the kernels (phases 1 and 2,
   timed by the threads themselves with the time-stamp counter; the rest of a launch is barrier waits).
 
     python bench/dev/thread_profile.py [--sizes 4000 32000] [--rounds 3] [--steps 1000]
@@ -45,8 +46,9 @@ def tsc_hz() -> float:
 
 
 def instrument(drv, hz) -> dict:
-    """Time a thread driver's list rebuilds (host) and kernel launches, and read its threads' busy time;
-    the returned dict accumulates them (``reset`` clears it before a timed run)."""
+    """Time a thread driver's list rebuilds (``rebuild``; of it, ``rows``: the row build on every thread,
+    the rest is serial: cells, partition, deferred marking) and kernel launches, and read its threads'
+    busy time; the returned dict accumulates them (``reset`` clears it before a timed run)."""
     acc = {}
     rebuild0, on_threads0 = drv._rebuild_threaded, drv._on_threads
 
@@ -62,6 +64,8 @@ def instrument(drv, hz) -> dict:
         if fn.__name__ == "launch":
             acc["kernels"] += time.perf_counter() - t
             acc["busy"] += drv._busy.numpy() / hz
+        elif fn.__name__ == "rows":  # a rebuild's row build, on every thread (the rest of it is serial)
+            acc["rows"] += time.perf_counter() - t
 
     drv._rebuild_threaded, drv._on_threads = rebuild, on_threads
     reset(acc, drv)
@@ -69,7 +73,7 @@ def instrument(drv, hz) -> dict:
 
 
 def reset(acc: dict, drv):
-    acc.update(rebuild=0.0, rebuilds=0, kernels=0.0, busy=np.zeros(drv.threads))
+    acc.update(rebuild=0.0, rows=0.0, rebuilds=0, kernels=0.0, busy=np.zeros(drv.threads))
 
 
 def timed_round(pair, thr, acc, steps) -> tuple[float, float, float]:
@@ -121,8 +125,9 @@ def main():
             per = acc["busy"] / (np.bincount(drv._part.numpy(), minlength=2) * steps) * 1e9
             print(f"N = {n}, round {r + 1}: one thread {n * steps / alone / 1e6:.2f} M ({alone / (n * steps) * 1e9:.0f} "
                   f"ns/particle-step); two independent solvers {2 * n * steps / together / 1e6:.2f} M together; "
-                  f"pair_threads {n * steps / threaded / 1e6:.2f} M: wall {threaded * 1e3:.0f} ms = host rebuilds "
-                  f"{acc['rebuild'] * 1e3:.1f} ms ({acc['rebuilds']}) + kernels {acc['kernels'] * 1e3:.0f} ms, "
+                  f"pair_threads {n * steps / threaded / 1e6:.2f} M: wall {threaded * 1e3:.0f} ms = list rebuilds "
+                  f"{acc['rebuild'] * 1e3:.1f} ms ({acc['rebuilds']}; rows on both threads {acc['rows'] * 1e3:.1f} ms, "
+                  f"serial {(acc['rebuild'] - acc['rows']) * 1e3:.1f} ms) + kernels {acc['kernels'] * 1e3:.0f} ms, "
                   f"busy {acc['busy'][0] * 1e3:.0f} / {acc['busy'][1] * 1e3:.0f} ms ({per[0]:.0f} / {per[1]:.0f} "
                   f"ns/particle-step), {100 * float(thr.state.defer.numpy().mean()):.1f} % deferred", flush=True)
 
