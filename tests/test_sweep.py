@@ -318,3 +318,50 @@ def test_a_sweep_without_a_grid_needs_seeds(tmp_path, capsys):
     assert "--grid" in err and "--seeds K > 1" in err and not (tmp_path / "a").exists()
     assert main(["sweep", "poured-pile", "--seeds", "1", "--out", str(tmp_path / "a")]) == 2
     assert not (tmp_path / "a").exists()
+
+
+@pytest.mark.slow
+def test_a_point_another_process_finishes_meanwhile_is_done_in_this_sweeps_tables(tmp_path):
+    """Two writers on one sweep directory: the point another process holds is recorded busy and left to it;
+    when that process finishes it before this sweep ends, this sweep's sweep.csv and points.csv count it
+    done (its own run, read from its summary), not busy."""
+    import threading
+
+    from rollsim.io.lock import RunLock
+    from rollsim.studies.sweep import define, prepare, run_point
+
+    out = tmp_path / "two"
+    sets = [s for s in TINY if s != "--set"]
+    args = ["sweep", "poured-pile", "--case", "rough", "--grid", "pour.count=30,150", *TINY, "--workers", "2",
+            "--out", str(out)]
+    # the sweep's directory as the command makes it, then "another process" takes p000 before the sweep runs
+    prepare(out, define("poured-pile", "rough", {"pour.count": ["30", "150"]}, {}, sets), False)
+    (out / "points" / "p000").mkdir(parents=True)
+    lock = RunLock(out / "points" / "p000")
+    lock.acquire()
+    other = {}
+
+    def the_other_process():
+        t0 = time.time()
+        while time.time() - t0 < 120:  # until the sweep has found p000 busy
+            try:
+                state = json.loads((out / "sweep.json").read_text())
+            except (OSError, ValueError):
+                state = {}
+            if any(p["id"] == "p000" and p["status"] == "busy" for p in state.get("points", [])):
+                break
+            time.sleep(0.05)
+        lock.release()
+        other.update(run_point("poured-pile", "rough", [*sets, "pour.count=30"], str(out / "points" / "p000"),
+                               None))
+
+    th = threading.Thread(target=the_other_process)
+    th.start()
+    code = main(args)
+    th.join()
+    assert other["status"] == "done"
+    assert code == 0
+    rows = {r["id"]: r for r in _rows(out)}
+    assert rows["p000"]["status"] == "done" and rows["p001"]["status"] == "done"
+    summary = json.loads((out / "points" / "p000" / "summary.json").read_text())
+    assert float(rows["p000"]["angle_of_repose_deg"]) == summary["angle_of_repose_deg"]

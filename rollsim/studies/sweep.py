@@ -372,6 +372,9 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
                 with contextlib.suppress(Exception):
                     cluster.close(timeout=10)
     wall = time.perf_counter() - t_start
+    for p in state["points"]:  # a point another sweep finished meanwhile (recorded busy here) is done
+        if p["status"] != "done" and (out / "points" / p["id"] / "summary.json").is_file():
+            p.update(status="done", error=None, wall_time_s=_summary(out / "points" / p["id"]).get("wall_time_s"))
     if not report_only:
         state["wall_time_s"] = wall  # this invocation
         state["wall_time_total_s"] = state.get("wall_time_total_s", 0.0) + wall  # every invocation of this sweep
