@@ -82,6 +82,11 @@ def test_the_converged_pile_size_is_the_smallest_within_one_degree_of_the_larges
     assert top == 10000 and n == 2000
     assert "20000 is measured at some mu_r only" in pile_size_report(no_top, {"seeds": 3}, 1.0)
     assert converged_size([r for r in rows if r["rolling.mu_r"] == "0.1"])[2] == 20000  # one mu_r: all complete
+    # the sweep's wall time: every invocation's, or, where runs were resumed, only what the ended ones recorded
+    assert "sweep wall time 100 s over every invocation" in pile_size_report(rows, {"seeds": 3}, 100.0)
+    resumed = [r | {"resumed": 1 if k < 2 else 0} for k, r in enumerate(rows)]
+    assert ("sweep wall time 100 s recorded by the invocations that ran to their end; 2 runs were resumed"
+            in pile_size_report(resumed, {"seeds": 3}, 100.0))
 
 
 def test_the_pour_rate_check_compares_the_shift_with_the_chosen_rates_half_width():

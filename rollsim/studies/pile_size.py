@@ -73,6 +73,18 @@ def _fmt(v: float, spec: str) -> str:
     return format(v, spec) if math.isfinite(v) else "–"
 
 
+def sweep_wall(wall: float, done_rows) -> str:
+    """The sweep's wall time as far as it is known, for a report: an invocation stopped before it ended (a
+    run resumed from a checkpoint shows one) did not record its time."""
+    resumed = sum(1 for r in done_rows if _num(r.get("resumed")) > 0)
+    if wall <= 0:
+        return "the sweep's own wall time was not recorded (its invocations were stopped before they ended)"
+    if resumed:
+        return (f"sweep wall time {wall:.0f} s recorded by the invocations that ran to their end; {resumed} runs "
+                "were resumed from a checkpoint after an invocation was stopped, whose time is not in it")
+    return f"sweep wall time {wall:.0f} s over every invocation"
+
+
 def pile_size_report(rows, state, wall) -> str:
     """report.md of the pile-size preset: per N and mu_r the angle's mean and 95 % half-width, the other
     methods' means, the spheres kept, the difference to the largest pile, and the converged size."""
@@ -88,9 +100,8 @@ def pile_size_report(rows, state, wall) -> str:
     ref = top if top is not None else "largest"
     md = ["# Pile size: the angle of repose against the number of spheres", "",
           f"`rollsim sweep poured-pile --preset pile-size` ({len(done)} of {len(rows)} runs done, {seeds} seeds per "
-          f"point; " + (f"sweep wall time {wall:.0f} s over every invocation" if wall > 0 else
-                        "the sweep's own wall time was not recorded (its invocations were stopped before they ended)")
-          + f", the runs' own wall times add up to {sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, "
+          f"point; " + sweep_wall(wall, done)
+          + f"; the runs' own wall times add up to {sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, "
           "r = 2 mm, epsd rolling resistance). "
           "Each N is the 600-sphere rough pour scaled by s = (N/600)^(1/3): base disc and insertion cylinder x s, "
           "rate x s^2 (the same feed per area), drop height kept (rollsim/studies/pile_size.py says why).", "",

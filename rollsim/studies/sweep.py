@@ -18,7 +18,7 @@ checkpoint), closes the cluster, writes the tables and exits 130; rerun to conti
 ``--scheduler`` the remote workers finish the points they are running; the queued ones are cancelled.)
 
 Results: ``DIR/sweep.csv`` (one row per point: id, every swept key, status, wall time, the scene's
-key numbers, error), ``DIR/<quantity>_vs_<key>.png`` per swept key (one curve per value of the next
+key numbers, how many times the run was resumed from a checkpoint, error), ``DIR/<quantity>_vs_<key>.png`` per swept key (one curve per value of the next
 swept key, error bars from the scene's scatter column), ``--calibrate QTY=TARGET --over KEY`` writes
 ``DIR/calibration.json`` (KEY where QTY reaches TARGET, by linear interpolation, with the interval
 from QTY +- its scatter), and a preset may write ``DIR/report.md``.
@@ -79,7 +79,7 @@ def _froude(r: float, ref: float = 0.002, n: int = PAPER_N) -> dict:
 PRESETS = {
     # the source paper's pile study: angle of repose vs rolling resistance and particle size, 4 seeds per
     # point, on the converged pile (2000 spheres: docs/pile-size.md finds its mean within 1 deg of the
-    # 10 000-sphere pile's at mu_r = 0.1 and 0.4).  The same N for every radius, poured Froude-similar
+    # 20 000-sphere pile's at mu_r = 0.1 and 0.4).  The same N for every radius, poured Froude-similar
     # (``_froude``): then the pile has the same shape in diameters, covers its base alike and is as far
     # from the size-converged regime at every radius, so only the physics that depends on size (gravity
     # against stiffness, the time scales of damping) can change its angle -- the paper's claim under test.
@@ -453,6 +453,7 @@ def write_table(out: Path, state: dict, mod) -> list[dict]:
                "wall_time_s": s.get("wall_time_s", p.get("wall_time_s"))}
         for r in results:
             row[r] = s.get(r)
+        row["resumed"] = len(s.get("resumed") or []) if s else None  # times the run went on from a checkpoint
         row["error"] = p.get("error") or ""
         rows.append(row)
     cols = list(rows[0]) if rows else ["id"]
