@@ -79,6 +79,11 @@ def main(argv=None):
     lines = [f"Run {d.name} ({cfg['pour.count']} spheres to pour, rolling.mu_r = {cfg['rolling.mu_r']:g}), checkpoint "
              f"{path.name}: {meta.get('progress', '')}; {n_active} active particles (base included). {steps} steps "
              f"per run, {a.rounds} interleaved rounds; time-stamp counter {hz / 1e9:.2f} GHz.", ""]
+    made = meta.get("provenance", {}).get("command_line")
+    if made:  # how the run was started (any copy of its directory restores the same state)
+        made = [*made[:made.index("--out")], "--out", "DIR"] if "--out" in made else made
+        lines[-1:-1] = ["", f"The run was started as `{' '.join(made)}`; this is its state at step {meta['steps_done']} "
+                            "(a run is deterministic: the same command reaches the same state at that step)."]
     ratios, bounds, losses = [], [], []
     for r in range(a.rounds):
         alone, together, threaded = timed_round(pair, thr, acc, steps)
