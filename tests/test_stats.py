@@ -89,6 +89,27 @@ def test_the_converged_pile_size_is_the_smallest_within_one_degree_of_the_larges
             in pile_size_report(resumed, {"seeds": 3}, 100.0))
 
 
+def test_more_seeds_tell_a_firm_converged_size_from_a_loose_one_and_a_failed_one():
+    from rollsim.stats import t_quantile
+    from rollsim.studies.pile_size import more_seeds_check, welch
+
+    ref = {"0.1": [24.0, 24.2, 24.1], "0.4": [30.8, 30.9, 30.7]}
+    firm = {"0.1": [24.0 + e for e in (-0.1, 0.0, 0.1) * 3], "0.4": [30.5 + e for e in (-0.1, 0.0, 0.1) * 3]}
+    text = more_seeds_check({2000: firm}, ref, 20000)
+    assert "N = 2000 is within 1° of the 20000-sphere pile at every mu_r, with the whole 95 % interval" in text
+    d, hw = welch(firm["0.4"], ref["0.4"])
+    assert "| 2000 | 0.4 | 30.50 ± " in text and f"{d:+.2f} ± {hw:.2f}" in text
+    # the same gap as the Welch formula by hand (equal n and variance: t with the Welch dof)
+    va, vb = 0.1**2 * 6 / 8 / 9, 0.01 / 3
+    dof = (va + vb) ** 2 / (va**2 / 8 + vb**2 / 2)
+    assert abs(hw - t_quantile(0.975, dof) * (va + vb) ** 0.5) < 1e-12
+    loose = firm | {"0.4": [29.9 + e for e in (-1.0, 0.0, 1.0) * 3]}
+    assert "the interval reaches past 1°" in more_seeds_check({2000: loose}, ref, 20000)
+    failed = firm | {"0.4": [29.6 + e for e in (-0.1, 0.0, 0.1) * 3]}
+    both = more_seeds_check({2000: failed, 4000: firm}, ref, 20000)
+    assert "N = 2000 is **not** within 1°" in both and "N = 4000 is within 1° of the 20000" in both
+
+
 def test_the_pour_rate_check_compares_the_shift_with_the_chosen_rates_half_width():
     from rollsim.studies.pile_size import rate_check
 

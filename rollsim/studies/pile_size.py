@@ -95,7 +95,9 @@ def pile_size_report(rows, state, wall) -> str:
     by = {}
     for r in done:
         by.setdefault((r[KEY_MU], int(_num(r[KEY_N]))), []).append(r)
-    seeds = state.get("seeds", 1)
+    counts = sorted({len(a) for a in g.values()})
+    seeds = (f"{counts[0]}" if counts[0] == counts[-1] else f"{counts[0]}–{counts[-1]}") if counts else \
+        f"{state.get('seeds', 1)}"
     n_conv, diffs, top = converged_size(rows)
     ref = top if top is not None else "largest"
     md = ["# Pile size: the angle of repose against the number of spheres", "",
@@ -194,3 +196,41 @@ def rate_check(chosen: list[float], half: list[float], n: int, mu: str, rate: fl
            "resolution." if ok else f"more than the chosen rate's half-width {hc:.2f}°: the pour rate matters, "
            "and the study's piles are poured at the same feed per area so that they compare with each other."),
         ""])
+
+
+def more_seeds_check(pooled: dict, reference: dict, n_ref: int) -> str:
+    """Markdown: the sizes measured with more seeds, each against the largest pile.  ``pooled`` {N: {mu_r
+    text: angles of every run at N (the preset's seeds and the extra ones)}}, ``reference`` {mu_r text:
+    the largest pile's angles}.  Per N and mu_r the difference of the means with its 95 % interval
+    (Welch), whether the means lie within ``TOLERANCE_DEG`` (the preset's criterion) and whether the whole
+    interval does (the firm version: the data then exclude a larger gap at 95 %)."""
+    md = ["## The sizes with more seeds", "",
+          f"Further seeds pooled with the preset's, against the {n_ref}-sphere piles.", "",
+          f"| N | mu_r | angle (n) | N = {n_ref}: angle (n) | difference (Welch, 95 %) | means within "
+          f"{TOLERANCE_DEG:g}° | interval within ±{TOLERANCE_DEG:g}° |", "|---|---|---|---|---|---|---|"]
+    lines = []
+    for n in sorted(pooled):
+        verdicts = []
+        for mu in sorted(pooled[n], key=_num):
+            a, b = pooled[n][mu], reference.get(mu, [])
+            ma, _, ha, ka = mean_ci(a)
+            mb, _, hb, kb = mean_ci(b)
+            d, dh = welch(a, b)
+            means_ok = abs(d) <= TOLERANCE_DEG
+            firm = math.isfinite(dh) and abs(d) + dh <= TOLERANCE_DEG
+            verdicts.append((mu, d, dh, means_ok, firm))
+            md.append(f"| {n} | {mu} | {ma:.2f} ± {_fmt(ha, '.2f')} ({ka}) | {mb:.2f} ± {_fmt(hb, '.2f')} ({kb}) | "
+                      f"{d:+.2f} ± {_fmt(dh, '.2f')} | {'yes' if means_ok else 'no'} | {'yes' if firm else 'no'} |")
+        bad = [v for v in verdicts if not v[3]]
+        loose = [v for v in verdicts if v[3] and not v[4]]
+        if bad:
+            lines.append(f"N = {n} is **not** within {TOLERANCE_DEG:g}° of the {n_ref}-sphere pile at mu_r = "
+                         + ", ".join(f"{mu} ({d:+.2f} ± {dh:.2f}°)" for mu, d, dh, _, _ in bad) + ".")
+        elif loose:
+            lines.append(f"N = {n} is within {TOLERANCE_DEG:g}° on the means at every mu_r, but at mu_r = "
+                         + ", ".join(f"{mu} ({d:+.2f} ± {dh:.2f}°)" for mu, d, dh, _, _ in loose)
+                         + f" the interval reaches past {TOLERANCE_DEG:g}°: the data do not exclude a larger gap there.")
+        else:
+            lines.append(f"N = {n} is within {TOLERANCE_DEG:g}° of the {n_ref}-sphere pile at every mu_r, with the "
+                         "whole 95 % interval.")
+    return "\n".join(md + [""] + lines) + "\n"

@@ -58,7 +58,7 @@ SCENE_AGGREGATES = {
 PILE_SIZES = (20000, 10000, 4000, 2000, 600)  # spheres poured, the pile-size preset
 
 PAPER_RADII = (0.0015, 0.002, 0.003)  # the paper-pile-study's particle radii [m]
-PAPER_N = 2000  # its spheres per pile: the converged size of docs/pile-size.md
+PAPER_N = 4000  # its spheres per pile: the converged size of docs/pile-size.md
 
 
 def _froude(r: float, ref: float = 0.002, n: int = PAPER_N) -> dict:
@@ -78,8 +78,9 @@ def _froude(r: float, ref: float = 0.002, n: int = PAPER_N) -> dict:
 
 PRESETS = {
     # the source paper's pile study: angle of repose vs rolling resistance and particle size, 4 seeds per
-    # point, on the converged pile (2000 spheres: docs/pile-size.md finds its mean within 1 deg of the
-    # 20 000-sphere pile's at mu_r = 0.1 and 0.4).  The same N for every radius, poured Froude-similar
+    # point, on the converged pile (4000 spheres: docs/pile-size.md finds its mean within 1 deg of the
+    # 20 000-sphere pile's at mu_r = 0.1 and 0.4, with 10 seeds and the whole 95 % interval; 2000 reads
+    # 1.1 deg low at mu_r = 0.4).  The same N for every radius, poured Froude-similar
     # (``_froude``): then the pile has the same shape in diameters, covers its base alike and is as far
     # from the size-converged regime at every radius, so only the physics that depends on size (gravity
     # against stiffness, the time scales of damping) can change its angle -- the paper's claim under test.
