@@ -108,8 +108,8 @@ CASES = {
                                                               "pour.count": 600, "pour.follow": False,
                                                               "pour.z": 0.05, "settle.ke": 1e-30,
                                                               "settle.hold": 1.0, "settle.max_time": 1.0}),
-    "compare-2000": Case("the LIGGGHTS comparison on the converged pile (docs/pile-size.md): 2000 spheres poured as "
-                         "the pile-size preset pours them (base 74.7 mm, cylinder 22.4 mm, 4463/s), from a fixed "
+    "compare-2000": Case("the LIGGGHTS comparison on a 2000-sphere pile: poured as the pile-size preset pours its "
+                         "N = 2000 (base 74.7 mm, cylinder 22.4 mm, 4463/s), from a fixed "
                          "cylinder 55 mm above the floor (20 mm above the tallest pile's top); exactly 1 s of settling",
                          {"base.kind": "rough", "base.radius": 0.0747, "pour.count": 2000, "pour.radius": 0.0224,
                           "pour.rate": 4463.0, "pour.follow": False, "pour.z": 0.055, "settle.ke": 1e-30,

@@ -91,7 +91,9 @@ PRESETS = {
         "scene": "poured-pile", "case": "rough",
         "grid": {"rolling.mu_r": ["0", "0.1", "0.2", "0.3", "0.4"]},
         "zip": {k: [_froude(r)[k] for r in PAPER_RADII] for k in _froude(PAPER_RADII[0])},
-        "sets": [f"pour.count={PAPER_N}", "output.frame_interval=0", "output.render=false"],
+        # dt = 2e-5 s: 0.29 of the stability limit at r = 1.5 mm, and the angle there moves by less than
+        # the 1e-5 s ensemble's 95 % half-width (docs/pile-dt.md: bench/pile_dt.py); about x1.5 faster
+        "sets": [f"pour.count={PAPER_N}", "time.dt=2e-5", "output.frame_interval=0", "output.render=false"],
         "seeds": 4,
         "report": "paper_study:paper_pile_report",
         "calibrate": None,
