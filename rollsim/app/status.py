@@ -29,8 +29,14 @@ def status(d: Path) -> int:
 
 
 def _run_status(d: Path, resume_hint: bool = True) -> tuple[int, str]:
-    """(exit code, one line) of a run directory (``status``); ``resume_hint`` False leaves out what to
-    type next (a sweep point continues with its sweep's command, not with ``rollsim run --resume``)."""
+    """(exit code, one line) of a run directory (``status``)."""
+    code, head, body = _run_state(d, resume_hint)
+    return code, f"{head}: {body}"
+
+
+def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
+    """(exit code, the directory and its scene, its state) of a run directory; ``resume_hint`` False leaves
+    out what to type next (a sweep point continues with its sweep's command, not ``rollsim run --resume``)."""
     import time as _time
 
     from ..io.checkpoint import scan
@@ -48,35 +54,35 @@ def _run_status(d: Path, resume_hint: bool = True) -> tuple[int, str]:
         found, _ = scan(d)  # (written atomically: a checkpoint being written is not seen half-way)
         where = "" if found is None else (f"; last checkpoint {_time.time() - found[2].get('written_unix', 0):.0f} s "
                                           f"ago: {found[2].get('progress', '')}")
-        return STATUS_RUNNING, (f"{head}: RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock){where}" +
+        return STATUS_RUNNING, head, (f"RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock){where}" +
                                 (f"; 'rollsim status {d}' again later" if resume_hint else ""))
     if (d / "summary.json").is_file():
         s = _summary_or_empty(d) or None
         if s is not None:
             prov = s.get("provenance", {})
-            return STATUS_COMPLETE, (f"{head}: complete; {s.get('steps')} steps, {s.get('sim_time')} s simulated "
+            return STATUS_COMPLETE, head, (f"complete; {s.get('steps')} steps, {s.get('sim_time')} s simulated "
                                      f"in {s.get('wall_time_s', 0):.1f} s wall; rollsim {prov.get('rollsim_version')} "
                                      f"({prov.get('git_commit') or 'no git commit'})" +
                                      (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
     found, bad = scan(d)
     notes = "".join(f"; checkpoint {b}" for b in bad)
     if found is None and bad:
-        return STATUS_CORRUPT, (f"{head}: CORRUPT: no valid checkpoint{notes}" +
+        return STATUS_CORRUPT, head, (f"CORRUPT: no valid checkpoint{notes}" +
                                 (f"; 'rollsim run ... --overwrite --out {d}' starts it again" if resume_hint else ""))
     if found is None:
-        return STATUS_RESUMABLE, (f"{head}: INCOMPLETE, no checkpoint yet (killed before the first one)" +
+        return STATUS_RESUMABLE, head, ("INCOMPLETE, no checkpoint yet (killed before the first one)" +
                                   (f"; 'rollsim run --resume {d}' starts it again" if resume_hint else ""))
     path, _, meta = found
     try:
         now = configure(get_scene(stored.get("scene")), None, read_toml(str(d / "config.toml")))
     except ConfigError as exc:
-        return STATUS_EDITED, f"{head}: EDITED: config.toml is no longer valid ({exc}); restore it or start again"
+        return STATUS_EDITED, head, f"EDITED: config.toml is no longer valid ({exc}); restore it or start again"
     diff = sorted(k for k in now if not k.startswith("output.") and meta["config"].get(k) != now[k])
     if diff:
-        return STATUS_EDITED, (f"{head}: EDITED: config.toml differs from the configuration of {path.name} in "
+        return STATUS_EDITED, head, (f"EDITED: config.toml differs from the configuration of {path.name} in "
                                f"{', '.join(diff[:5])}; restore it, or start again with --overwrite")
     age = _time.time() - meta.get("written_unix", _time.time())
-    return STATUS_RESUMABLE, (f"{head}: INCOMPLETE; last valid checkpoint {path.name} written {age:.0f} s ago: "
+    return STATUS_RESUMABLE, head, (f"INCOMPLETE; last valid checkpoint {path.name} written {age:.0f} s ago: "
                               f"{meta.get('progress', '')}{notes}" +
                               (f"; 'rollsim run --resume {d}' continues from it" if resume_hint else ""))
 
@@ -123,7 +129,7 @@ def _preset_seeds(preset: str) -> int:
 
 
 def _sweep_status(d: Path) -> int:
-    """``rollsim status SWEEPDIR``: each point's state from its own directory (``_run_status``; a point with
+    """``rollsim status SWEEPDIR``: each point's state from its own directory (``_run_state``; a point with
     no directory has not started; a failed one carries the error sweep.json recorded)."""
     import json
 
@@ -139,9 +145,8 @@ def _sweep_status(d: Path) -> int:
         pd = d / "points" / p["id"]
         values = ", ".join(f"{k}={v}" for k, v in p.get("values", {}).items())
         if (pd / "config.toml").is_file() or (pd / "summary.json").is_file():
-            code, text = _run_status(pd, resume_hint=False)
+            code, _, text = _run_state(pd, resume_hint=False)
             name = names[code]
-            text = text.split(": ", 1)[1].split(": ", 1)[1] if ": " in text else text  # without the head
         else:
             code, name, text = STATUS_RESUMABLE, "not started", "not started"
         if code != STATUS_COMPLETE and p.get("status") == "failed":
