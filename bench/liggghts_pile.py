@@ -1,6 +1,6 @@
 """The poured pile side by side in rollsim and LIGGGHTS 3.8, as ensembles, from one scene configuration.
 
-    python bench/liggghts_pile.py --case compare-2000 --mu-r 0.1 0.4 --seeds 1 2 3 --out out/peer
+    python bench/liggghts_pile.py --case compare-4000 --mu-r 0.1 0.4 --seeds 1 2 3 --out out/peer
 
 For each mu_r and seed it resolves the rollsim configuration, writes the LIGGGHTS input deck
 generated from it (DIR/mu_r=X-seed=K/liggghts/in.pile), and runs LIGGGHTS (`liggghts`, one serial
@@ -217,7 +217,7 @@ def ensemble_table(rows, mus) -> list[str]:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    add_sweep_args(ap, case="compare-2000")
+    add_sweep_args(ap, case="compare-4000")
     a = ap.parse_args(argv)
     if shutil.which("liggghts") is None:
         sys.exit("liggghts is not on PATH (apt-get install liggghts)")

@@ -54,6 +54,21 @@ def test_the_hertz_pile_deck_states_the_materials_and_no_tension(tmp_path):
     assert "nparticles 2000" in text and "particlerate 4463" in text
 
 
+def test_the_converged_pile_deck_pours_the_pile_size_presets_4000(tmp_path):
+    from rollsim.params import resolve
+    from rollsim.scenes import poured_pile as pp
+    from rollsim.studies.sweep import PRESETS
+
+    mod = load(BENCH / "liggghts_pile.py")
+    cfg = resolve(pp.PARAMS, pp.CASES, "compare-4000", sets=["rolling.mu_r=0.4"])
+    zipped = PRESETS["pile-size"]["zip"]
+    k = zipped["pour.count"].index("4000")
+    assert (cfg["base.radius"], cfg["pour.radius"], cfg["pour.rate"]) == tuple(
+        float(zipped[key][k]) for key in ("base.radius", "pour.radius", "pour.rate"))
+    text = Path(mod.deck(cfg, tmp_path)).read_text()
+    assert "nparticles 4000" in text and "particlerate 7084" in text and "rolling_friction epsd" in text
+
+
 def test_the_liggghts_ensemble_table_is_welch_on_the_seeds():
     mod = load(BENCH / "liggghts_pile.py")
     rows = [{"mu_r": 0.1, "seed": k, "rollsim_angle_deg": a, "liggghts_angle_deg": b, "rollsim_height_m": 0.02,
