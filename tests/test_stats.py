@@ -87,6 +87,8 @@ def test_the_converged_pile_size_is_the_smallest_within_one_degree_of_the_larges
     resumed = [r | {"resumed": 1 if k < 2 else 0} for k, r in enumerate(rows)]
     assert ("sweep wall time 100 s recorded by the invocations that ran to their end; 2 runs were resumed"
             in pile_size_report(resumed, {"seeds": 3}, 100.0))
+    assert ("sweep wall time 100 s over every invocation, 1 of them killed"
+            in pile_size_report(resumed, {"seeds": 3, "stopped_invocations": 1}, 100.0))
 
 
 def test_more_seeds_tell_a_firm_converged_size_from_a_loose_one_and_a_failed_one():

@@ -243,14 +243,25 @@ def test_seeds_are_replicates_with_a_mean_and_a_confidence_half_width_and_resume
     cmd = [sys.executable, "-m", "rollsim", *args, "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     t0 = time.time()
-    while time.time() - t0 < 300 and not list(out.glob("points/*/summary.json")) and proc.poll() is None:
+
+    def recorded():  # the sweep has recorded a finished point (and the time it had taken so far)
+        try:
+            return "wall_time_open_s" in json.loads((out / "sweep.json").read_text())
+        except (OSError, ValueError):
+            return False
+
+    while time.time() - t0 < 300 and not recorded() and proc.poll() is None:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert len(list(out.glob("points/*/summary.json"))) < 6
+    killed_wall = json.loads((out / "sweep.json").read_text())["wall_time_open_s"]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stdout + p.stderr
     assert (out / "points.csv").read_text() == (ref / "points.csv").read_text()
+    state = json.loads((out / "sweep.json").read_text())  # the killed invocation's time is in the total
+    assert state["stopped_invocations"] == 1 and "wall_time_open_s" not in state
+    assert state["wall_time_total_s"] == pytest.approx(killed_wall + state["wall_time_s"], rel=1e-12)
 
 
 def test_seeds_refuse_a_seed_grid_and_a_bad_count(tmp_path, capsys):

@@ -73,7 +73,7 @@ def paper_pile_report(rows, state, wall) -> str:
                        for rad in radii) if "pour.count" in (rows[0] if rows else {}) else ""
     md = ["# Paper pile study: angle of repose vs rolling resistance and particle size", "",
           f"`rollsim sweep poured-pile --preset paper-pile-study` ({len(done)} of {len(rows)} runs done, {seeds} "
-          f"seed(s) per point; {sweep_wall(wall, done)}; the runs' own wall times add "
+          f"seed(s) per point; {sweep_wall(wall, done, state.get('stopped_invocations', 0))}; the runs' own wall times add "
           f"up to {sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, epsd rolling resistance"
           + (f"; spheres per radius {counts}" if counts else "")
           + (f"; common settings {', '.join(state['sets'])}" if state.get("sets") else "") + ").", "",

@@ -73,10 +73,14 @@ def _fmt(v: float, spec: str) -> str:
     return format(v, spec) if math.isfinite(v) else "–"
 
 
-def sweep_wall(wall: float, done_rows) -> str:
-    """The sweep's wall time as far as it is known, for a report: an invocation stopped before it ended (a
-    run resumed from a checkpoint shows one) did not record its time."""
+def sweep_wall(wall: float, done_rows, stopped: int = 0) -> str:
+    """The sweep's wall time as far as it is known, for a report.  ``stopped``: invocations that were killed
+    (each recorded its time up to its last finished point, ``sweep.run``); a run resumed from a checkpoint
+    where no stopped invocation is recorded shows an older one that recorded nothing."""
     resumed = sum(1 for r in done_rows if _num(r.get("resumed")) > 0)
+    if stopped:
+        return (f"sweep wall time {wall:.0f} s over every invocation, {stopped} of them killed (each counted to "
+                "its last finished point)")
     if wall <= 0:
         return "the sweep's own wall time was not recorded (its invocations were stopped before they ended)"
     if resumed:
@@ -102,7 +106,7 @@ def pile_size_report(rows, state, wall) -> str:
     ref = top if top is not None else "largest"
     md = ["# Pile size: the angle of repose against the number of spheres", "",
           f"`rollsim sweep poured-pile --preset pile-size` ({len(done)} of {len(rows)} runs done, {seeds} seeds per "
-          f"point; " + sweep_wall(wall, done)
+          f"point; " + sweep_wall(wall, done, state.get("stopped_invocations", 0))
           + f"; the runs' own wall times add up to {sum(_num(r.get('wall_time_s')) for r in done):.0f} s; rough base, "
           "r = 2 mm, epsd rolling resistance). "
           "Each N is the 600-sphere rough pour scaled by s = (N/600)^(1/3): base disc and insertion cylinder x s, "

@@ -289,6 +289,10 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     if defn.get("seeds", 1) > 1 and any(k == "seed" for k in swept_keys(defn)):
         raise ConfigError("--seeds", defn["seeds"], "without seed among the --grid / --zip keys")
     state = prepare(out, defn, overwrite)
+    if "wall_time_open_s" in state and not report_only:
+        # an invocation that was killed: its time up to its last finished point (all that it could record)
+        state["wall_time_total_s"] = state.get("wall_time_total_s", 0.0) + state.pop("wall_time_open_s")
+        state["stopped_invocations"] = state.get("stopped_invocations", 0) + 1
     (out / "points").mkdir(exist_ok=True)
     todo = []
     for p in state["points"]:
@@ -344,6 +348,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
                 else:
                     cost_finished += cost[p["id"]]
                 running = min(nworkers, len(todo) - done - failed - busy)
+                state["wall_time_open_s"] = time.perf_counter() - t_start  # kept if this invocation is killed
                 write_json(out / "sweep.json", state)
                 msg = (f"{p['id']} {res['status']}" + (f" ({res['error']})" if res["error"] else "") +
                        f" [{done} done, {running} running, {failed} failed, " +
@@ -379,6 +384,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
         if p["status"] != "done" and (out / "points" / p["id"] / "summary.json").is_file():
             p.update(status="done", error=None, wall_time_s=_summary(out / "points" / p["id"]).get("wall_time_s"))
     if not report_only:
+        state.pop("wall_time_open_s", None)
         state["wall_time_s"] = wall  # this invocation
         state["wall_time_total_s"] = state.get("wall_time_total_s", 0.0) + wall  # every invocation of this sweep
         write_json(out / "sweep.json", state)
