@@ -116,8 +116,10 @@ def main():
     if extra:  # the table, the criterion and the figure on every seed
         state = json.loads((out / "sweep.json").read_text())
         text = pile_size_report(res["rows"] + extra, state, state.get("wall_time_total_s", 0.0))
-        text = text.replace("\n\nAngle of repose [deg]", f"\n\nThe table pools the preset's runs with {len(extra)} "
-                            "runs of further seeds (the section below the figure names their sweeps).\n\n"
+        text = text.replace("\n\nAngle of repose [deg]", f"\n\nThe table pools the preset's {len(res['rows'])} "
+                            f"runs with {len(extra)} runs of further seeds (the section below the figure names their "
+                            "sweeps): the run counts and the runs' wall times above include them; the sweep wall "
+                            "time is the preset's.\n\n"
                             "Angle of repose [deg]", 1)
         text = text.replace("(pile-size.png)", f"({image.relative_to(doc.parent)})")
         plot_pile_size(image, res["rows"] + extra)
