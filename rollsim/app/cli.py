@@ -307,7 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keys swept together (equal-length lists, one point per position)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting common to every point")
     p.add_argument("--seeds", type=int, metavar="K", help="K realisations of every point (seeds S, S+1, ...; S the "
-                   "common seed): points.csv gives each point's mean and 95 %% confidence half-width")
+                   "common seed): points.csv gives each point's mean and 95 %% confidence half-width; without "
+                   "--grid, an ensemble of one configuration")
     p.add_argument("--preset", help="a documented sweep: paper-pile-study, pile-size")
     p.add_argument("--out", required=True, metavar="DIR", help="sweep directory (rerun the command to resume)")
     p.add_argument("--overwrite", action="store_true", help="clear DIR and start again")
