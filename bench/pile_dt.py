@@ -10,7 +10,6 @@ The runs are one ``rollsim sweep`` (printed at the top of the page); rerun to re
 """
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -39,12 +38,11 @@ def main(argv=None):
     out = Path(a.out)
     res = sweep.run(defn, out, workers=a.workers)
     by = {dt: [] for dt in a.dt}
-    limits = {}
-    for row in res["rows"]:
-        if row["status"] == "done":
-            by[row["time.dt"]].append(float(row["angle_of_repose_deg"]))
-            s = json.loads((out / "points" / row["id"] / "summary.json").read_text())
-            limits[row["time.dt"]] = s["dt_limit"]
+    done = [row for row in res["rows"] if row["status"] == "done"]
+    for row in done:
+        by[row["time.dt"]].append(float(row["angle_of_repose_deg"]))
+    # the stability limit does not depend on dt: any finished run's
+    limit = sweep.read_summary(out / "points" / done[0]["id"]).get("dt_limit", float("nan")) if done else float("nan")
     fine, coarse = a.dt
     mf, _, hf, nf = mean_ci(by[fine])
     mc, _, hc, nc = mean_ci(by[coarse])
@@ -52,7 +50,6 @@ def main(argv=None):
     ok = abs(d) < hf
     cmd = ("rollsim sweep poured-pile --case rough --grid time.dt=" + ",".join(a.dt) + " "
            + " ".join(f"--set {s}" for s in sets) + f" --seeds {a.seeds} --out {out}")
-    limit = next(iter(limits.values()), float("nan"))
     lines = [f"# Does the time step set the angle? (`python bench/pile_dt.py {' '.join(sys.argv[1:] if argv is None else argv)}`)",
              "", f"The paper study's pile at r = {r * 1e3:g} mm (its smallest radius: the time step is the largest "
              f"fraction of the stability limit there), mu_r = {a.mu_r}, {pr['sets'][0].split('=')[1]} spheres, the same "

@@ -18,14 +18,16 @@ from pathlib import Path
 from rollsim.studies import sweep
 
 
+def runs(d: Path) -> list[dict]:
+    """The summaries of a sweep directory's finished runs."""
+    return [json.loads(p.read_text()) for p in sorted(d.glob("points/*/summary.json"))]
+
+
 def rate_section(out: Path, half_dir: Path) -> str:
     """The pour-rate check: the preset's 4000-sphere mu_r = 0.1 runs against a sweep of the same point at
     half the rate (``rollsim sweep poured-pile --case rough --grid pour.rate=<half> --set pour.count=4000
     --set base.radius=... --set pour.radius=... --set rolling.mu_r=0.1 --seeds 3``)."""
     from rollsim.studies.pile_size import rate_check
-
-    def runs(d):
-        return [json.loads(p.read_text()) for p in sorted(d.glob("points/*/summary.json"))]
 
     chosen = [s for s in runs(out) if s["config"]["pour.count"] == 4000 and s["config"]["rolling.mu_r"] == 0.1]
     half = runs(half_dir)
@@ -48,9 +50,6 @@ def extra_rows(out: Path, more_dirs: list[Path], rows) -> tuple[list[dict], str]
     from rollsim.params import configure
     from rollsim.scenes import poured_pile
     from rollsim.studies.pile_size import KEY_MU, KEY_N, converged_size, groups, more_seeds_check
-
-    def runs(d):
-        return [json.loads(p.read_text()) for p in sorted(d.glob("points/*/summary.json"))]
 
     def same(c):  # (with today's defaults for keys a run's configuration predates)
         c = configure(poured_pile, None, c)

@@ -190,7 +190,7 @@ def cmd_sweep(args) -> int:
     """A parameter sweep on Dask (rollsim/sweep.py); exit 1 if a point failed, 130 if interrupted."""
     from ..params import specs_of
     from .registry import get_scene
-    from ..studies.sweep import PRESETS, define, parse_lists, run
+    from ..studies.sweep import PRESETS, SCENE_AGGREGATES, define, parse_lists, run
 
     if args.preset:
         if args.preset not in PRESETS:
@@ -242,8 +242,8 @@ def cmd_sweep(args) -> int:
           f"(wall); tables {Path(args.out) / 'sweep.csv'}, points.csv" + "".join(f", {p.name}" for p in res["plots"]))
     for r in failed:
         print(f"  {r['id']} failed: {r['error']}")
-    if res.get("seeds", 1) > 1 and len(res["points"]) == 1:  # an ensemble of one configuration: its statistics
-        for line in _ensemble_lines(res["points"][0], res["aggregates"]):
+    if defn.get("seeds", 1) > 1 and len(res["points"]) == 1:  # an ensemble of one configuration: its statistics
+        for line in _ensemble_lines(res["points"][0], SCENE_AGGREGATES.get(defn["scene"], [])):
             print(line)
     cal = res.get("calibration")
     if cal:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..studies.sweep import read_summary
 from .runner import run_dir_config
 
 # ``rollsim status`` exit codes (documented in docs/running.md)
@@ -45,7 +46,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
     from .registry import get_scene
 
     if not (d / "config.toml").is_file() and (d / "summary.json").is_file():
-        stored = _summary_or_empty(d)  # a finished run whose other files were cleared: its summary says
+        stored = read_summary(d)  # a finished run whose other files were cleared: its summary says
     else:
         stored = run_dir_config(d)
     head = f"{d}: {stored.get('scene')}" + (f" --case {stored['case']}" if stored.get("case") else "")
@@ -57,7 +58,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
         return STATUS_RUNNING, head, (f"RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock){where}" +
                                 (f"; 'rollsim status {d}' again later" if resume_hint else ""))
     if (d / "summary.json").is_file():
-        s = _summary_or_empty(d) or None
+        s = read_summary(d) or None
         if s is not None:
             prov = s.get("provenance", {})
             return STATUS_COMPLETE, head, (f"complete; {s.get('steps')} steps, {s.get('sim_time')} s simulated "
@@ -87,27 +88,17 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
                               (f"; 'rollsim run --resume {d}' continues from it" if resume_hint else ""))
 
 
-def _summary_or_empty(d: Path) -> dict:
-    import json
-
-    try:
-        s = json.loads((d / "summary.json").read_text())
-    except (OSError, ValueError):
-        return {}
-    return s if isinstance(s, dict) else {}
-
-
 def _sweep_command(d: Path, state: dict) -> str:
     """The ``rollsim sweep`` command that continues the sweep in ``d`` (its definition, from sweep.json)."""
     import shlex
 
-    parts = ["rollsim", "sweep", state["scene"]]
-    if state.get("preset"):
-        parts += ["--preset", state["preset"]]
-        from ..studies.sweep import PRESETS
+    from ..studies.sweep import PRESETS
 
-        common = PRESETS.get(state["preset"], {}).get("sets", [])
-        sets = list(state.get("sets", []))[len(common):]  # what the command line added to the preset's
+    parts = ["rollsim", "sweep", state["scene"]]
+    preset = PRESETS.get(state.get("preset") or "")
+    if preset is not None:
+        parts += ["--preset", state["preset"]]
+        sets = list(state.get("sets", []))[len(preset.get("sets", [])):]  # what the command line added to the preset's
     else:
         parts += ["--case", state["case"]] if state.get("case") else []
         for flag in ("grid", "zip"):
@@ -116,16 +107,9 @@ def _sweep_command(d: Path, state: dict) -> str:
         sets = list(state.get("sets", []))
     for kv in sets:
         parts += ["--set", kv]
-    if state.get("seeds", 1) > 1 and not (state.get("preset") and
-                                          state["seeds"] == _preset_seeds(state["preset"])):
+    if state.get("seeds", 1) > 1 and state["seeds"] != (preset or {}).get("seeds", 1):
         parts += ["--seeds", str(state["seeds"])]
     return " ".join(shlex.quote(a) for a in [*parts, "--out", str(d)])
-
-
-def _preset_seeds(preset: str) -> int:
-    from ..studies.sweep import PRESETS
-
-    return PRESETS.get(preset, {}).get("seeds", 1)
 
 
 def _sweep_status(d: Path) -> int:

@@ -186,7 +186,7 @@ def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, check
     try:
         with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
             if (d / "summary.json").is_file():
-                return {"status": "done", "error": None, "wall_time_s": _summary(d).get("wall_time_s"),
+                return {"status": "done", "error": None, "wall_time_s": read_summary(d).get("wall_time_s"),
                         "reused": True}
             if (d / "config.toml").is_file():
                 resume(d, [], checkpoint_every, command_line=command_line, progress=False)
@@ -210,11 +210,13 @@ def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, check
     return {"status": status, "error": error, "wall_time_s": time.perf_counter() - t0, "reused": False}
 
 
-def _summary(d: Path) -> dict:
+def read_summary(d: Path) -> dict:
+    """A run directory's summary.json, {} when it is missing or unreadable."""
     try:
-        return json.loads((d / "summary.json").read_text())
+        s = json.loads((d / "summary.json").read_text())
     except (OSError, ValueError):
         return {}
+    return s if isinstance(s, dict) else {}
 
 
 # ---- the sweep, on the client -------------------------------------------------------------------
@@ -382,7 +384,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     wall = time.perf_counter() - t_start
     for p in state["points"]:  # a point another sweep finished meanwhile (recorded busy here) is done
         if p["status"] != "done" and (out / "points" / p["id"] / "summary.json").is_file():
-            p.update(status="done", error=None, wall_time_s=_summary(out / "points" / p["id"]).get("wall_time_s"))
+            p.update(status="done", error=None, wall_time_s=read_summary(out / "points" / p["id"]).get("wall_time_s"))
     if not report_only:
         state.pop("wall_time_open_s", None)
         state["wall_time_s"] = wall  # this invocation
@@ -392,7 +394,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     points = write_points(out, state, rows)
     plots = write_plots(out, state, points if state.get("seeds", 1) > 1 else rows)
     result = {"rows": rows, "points": points, "plots": plots, "wall_time_s": wall, "interrupted": interrupted,
-              "reused": reused, "seeds": state.get("seeds", 1), "aggregates": SCENE_AGGREGATES.get(defn["scene"], [])}
+              "reused": reused}
     if calibrate and not interrupted:
         if state.get("seeds", 1) > 1:  # on the means, the interval from their 95 % half-widths
             prefix = dict(SCENE_AGGREGATES[defn["scene"]])[qty] if qty in dict(SCENE_AGGREGATES[defn["scene"]]) \
@@ -457,7 +459,7 @@ def write_table(out: Path, state: dict, mod) -> list[dict]:
     results = SCENE_RESULTS.get(state["scene"], ([], None))[0]
     rows = []
     for p in state["points"]:
-        s = _summary(out / "points" / p["id"]) if p["status"] == "done" else {}
+        s = read_summary(out / "points" / p["id"]) if p["status"] == "done" else {}
         row = {"id": p["id"], **{k: p["values"][k] for k in keys}, "status": p["status"],
                "wall_time_s": s.get("wall_time_s", p.get("wall_time_s"))}
         for r in results:
