@@ -463,6 +463,10 @@ def make_contact_law(law: ContactLaw):
     ):
         """Evaluate one contact: normal, then tangential, then rolling.
 
+        The slider limits mu F_n and M_max take F_n >= 0 (the default, no tension); with law.tension they
+        take |F_n|, so that a contact whose dashpot pulls keeps friction of the right sign (LIGGGHTS
+        ``hooke/stiffness`` without ``limitForce``: ``xmu * fabs(Fn)``, ``fabs(Fn) * reff * rmu``).
+
         Returns (F on i, F_t on i, M on i, new shear spring s, new rolling spring r, a_i, a_j).
         The torque on i is (-a_i n) x F_t + M = M - a_i (n x F_t); on j, (-a_j n) x F_t - M =
         -a_j (n x F_t) - M (``torques``: one cross product for both).
@@ -493,18 +497,21 @@ def make_contact_law(law: ContactLaw):
             if wp.static(single_normal) or p.normal_model == NORMAL_HERTZ:
                 fn, kn, kt, ct = normal_hertz(d, vn, rstar, pair_mass(p, ri, rj, is_wall), p.e_star, p.g_star, p.beta)
         f = fn * n
+        f_lim = fn  # the normal force the Coulomb and rolling limits scale with
+        if wp.static(law.tension):
+            f_lim = wp.abs(fn)  # a pulling contact still has friction, mu |F_n| (LIGGGHTS' fabs(Fn))
         f_t = vec3(ft(0.0), ft(0.0), ft(0.0))
         m = vec3(ft(0.0), ft(0.0), ft(0.0))
         s1 = s
         r1 = r
         if wp.static(law.tangential):
             vt = v_rel - vn * n
-            f_t, s1 = tangential_history(s, n, vt, dt, kt, ct, p.mu, fn)
+            f_t, s1 = tangential_history(s, n, vt, dt, kt, ct, p.mu, f_lim)
             f = f + f_t
         if wp.static(len(models) > 0):
             w_rel = wi - wj
             w_roll = w_rel - wp.dot(w_rel, n) * n
-            m, r1 = rolling_torque(p, r, n, w_roll, dt, d, fn, ri, rj, is_wall, rstar, inertia_r, kn)
+            m, r1 = rolling_torque(p, r, n, w_roll, dt, d, f_lim, ri, rj, is_wall, rstar, inertia_r, kn)
         return f, f_t, m, s1, r1, ai, aj
 
     @wp.func

@@ -35,7 +35,7 @@ def reference(c, n, d, ri, rj, wall, vi, wi, vj, wj, inertia_r, s, r, dt, law, h
     vn = vrel @ n
     if hertz is None:
         kn, kt, ct = c.kn, c.kt, c.ct
-        fn = max(0.0, c.kn * d - c.cn * vn)
+        fn = c.kn * d - c.cn * vn if law.tension else max(0.0, c.kn * d - c.cn * vn)
     else:  # Hertz 1882 with Tsuji et al. 1992's damping; Mindlin 1949 (LIGGGHTS model hertz, EDEM)
         e_star, g_star, rho_i, rho_j = hertz
         mi = rho_i * 4 / 3 * math.pi * ri**3
@@ -46,6 +46,8 @@ def reference(c, n, d, ri, rj, wall, vi, wi, vj, wj, inertia_r, s, r, dt, law, h
         kn = 4 / 3 * e_star * math.sqrt(rstar * d)  # secant: F_el = kn d
         ct = -2 * math.sqrt(5 / 6) * beta * math.sqrt(kt * mstar)
         fn = max(0.0, 4 / 3 * e_star * math.sqrt(rstar) * d**1.5 + 2 * math.sqrt(5 / 6) * beta * math.sqrt(s_n * mstar) * vn)
+    f_n = fn
+    fn = abs(fn)  # the limits below: mu |F_n|, as LIGGGHTS (with tension F_n may be negative)
     ft = np.zeros(3)
     s1 = s.copy()
     if law.tangential:
@@ -89,7 +91,7 @@ def reference(c, n, d, ri, rj, wall, vi, wi, vj, wj, inertia_r, s, r, dt, law, h
         m, slid = _cap(-kr * r1 - ro.c_r * wroll, 0.5 * b * zeta * fn)
         if slid and kr > 0:
             r1 = -m / kr
-    return fn * n + ft, ft, m, s1, r1
+    return f_n * n + ft, ft, m, s1, r1
 
 
 # ---------------------------------------------------------------- wrapper kernel
@@ -185,6 +187,35 @@ def test_contact_pair_matches_numpy(models, tangential):
         cases = [(rs.ContactParams(kn=c.kn, cn=c.cn, rolling=c.rolling),) + tuple(rest) for c, *rest in cases]
     structs = [ModelBuilder._pair_struct(PP, ft, c[0]) for c in cases]
     _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases)
+
+
+@pytest.mark.parametrize("tangential", [True, False])
+def test_contact_pair_with_tension_matches_numpy(tangential):
+    """law.tension: F_n = k_n d - c_n v_n unclipped, and the Coulomb and rolling limits on |F_n| (LIGGGHTS
+    hooke/stiffness without limitForce); the random set holds pulling contacts, and there the friction
+    still opposes the slip."""
+    rng = np.random.default_rng(11 + tangential)
+    law = ContactLaw(precision="float64", tangential=tangential, rolling=ALL_MODELS, pairs=True, tension=True)
+    kernel, PP, vec3, ft = _wrapper(law)
+    cases = _case_arrays(rng, 800, ALL_MODELS)
+    if not tangential:
+        cases = [(rs.ContactParams(kn=c.kn, cn=c.cn, rolling=c.rolling),) + tuple(rest) for c, *rest in cases]
+    structs = [ModelBuilder._pair_struct(PP, ft, c[0]) for c in cases]
+    _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases)
+    pulling = [c for c in cases if reference(*c, 1e-5, law)[0] @ c[1] < 0]
+    assert len(pulling) > 50
+    if tangential:  # a sliding, pulling contact: F_t against the slip velocity, |F_t| = mu |F_n|
+        against = sliding = 0
+        for c in pulling:
+            f, f_t, *_ = reference(*c, 1e-5, law)
+            p, n = c[0], c[1]
+            if np.linalg.norm(f_t) >= p.mu * abs(f @ n) * (1 - 1e-12) and np.linalg.norm(c[11]) == 0:
+                ai = c[3] - c[2] / 2
+                aj = 0.0 if c[5] else c[4] - c[2] / 2
+                vrel = c[6] - c[8] + np.cross(c[7], -ai * n) - np.cross(c[9], aj * n)
+                sliding += 1
+                against += f_t @ (vrel - (vrel @ n) * n) < 0
+        assert sliding > 10 and against == sliding
 
 
 def test_coulomb_and_rolling_limits_hold():
