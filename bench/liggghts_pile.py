@@ -13,7 +13,8 @@ difference of the means with its 95 % interval (Welch): the codes agree at 95 % 
 holds 0.
 
 Same physics in both: linear spring-dashpot with absolute damping (hooke/stiffness,
-absolute_damping on: gamman_abs = c_n, gammat_abs = c_t), or with ``--set contact.model=hertz``
+absolute_damping on: gamman_abs = c_n, gammat_abs = c_t; ``limitForce on``: no tension, as rollsim's
+pile, ``--liggghts-tension`` leaves it off as LIGGGHTS' default does), or with ``--set contact.model=hertz``
 Hertz-Mindlin from E, nu and e (``model hertz``, Tsuji damping, ``limitForce on``: no tension, as
 rollsim's default), tangential history, EPSD rolling friction (LIGGGHTS `epsd`: k_r = 2.25 k_n
 mu_r^2 R*^2 with k_n the normal stiffness at the current overlap, damping eta_r 2 sqrt(I_r k_r) below
@@ -32,12 +33,15 @@ import json
 import math
 import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from pile_mu_r import add_sweep_args, write_markdown  # bench/ is the script's folder, so it is on sys.path
+from rollsim.flags import is_moving
+from rollsim.io.output import write_csv
 from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.repose import angle_of_repose
@@ -52,8 +56,12 @@ PRIMES = [15485863, 15485867, 32452843, 32452867, 49979687, 49979693, 67867967, 
           104395301, 104395303, 122949823, 122949829, 141650939, 141650963, 160481183, 160481219]
 
 
-def deck(cfg: dict, workdir: Path) -> Path:
-    """Write in.pile (and base.data for a rough base) for LIGGGHTS from a resolved pile configuration."""
+def deck(cfg: dict, workdir: Path, tension: bool = False) -> Path:
+    """Write in.pile (and base.data for a rough base) for LIGGGHTS from a resolved pile configuration.
+
+    tension: True leaves out ``limitForce on`` of the linear law, so that LIGGGHTS' normal force
+    k_n d - c_n v_n may pull (negative) at the end of a contact, and its Coulomb and rolling limits
+    take |F_n| (LIGGGHTS' default); rollsim's pile clips F_n at zero."""
     workdir.mkdir(parents=True, exist_ok=True)
     r0 = cfg["particles.radius"]
     rho = cfg["particles.density"]
@@ -85,7 +93,7 @@ def deck(cfg: dict, workdir: Path) -> Path:
         fixes = hertz_fixes(cfg["material.youngs_modulus"], cfg["material.poisson_ratio"], cfg["contact.restitution"],
                             mu, mu_r, eta_r)
     else:
-        law, law_opts = "hooke/stiffness", " absolute_damping on"
+        law, law_opts = "hooke/stiffness", " absolute_damping on" + ("" if tension else " limitForce on")
         fixes = material_fixes(kn, kt, (cn_pp, cn_2, cn_2), (ct * cn_pp, ct * cn_2, ct * cn_2), mu, mu_r, eta_r)
     k = (3 * cfg["seed"]) % (len(PRIMES) - 2)
     seed_tpl, seed_dist, seed_ins = PRIMES[k], PRIMES[k + 1], PRIMES[k + 2]
@@ -151,23 +159,44 @@ def read_dump(path: Path):
     return {c: data[:, j] for j, c in enumerate(cols)}
 
 
-def run_point(cfg: dict, d: Path) -> dict:
+def estimators(rep, prefix: str) -> dict:
+    """The angle report's four estimates (sector fits, their scatter, 2H/D, silhouette) and height."""
+    return {f"{prefix}_angle_deg": rep.angle_deg, f"{prefix}_sector_std_deg": rep.sector_std_deg,
+            f"{prefix}_height_m": rep.height, f"{prefix}_hd_angle_deg": rep.height_diameter_angle_deg,
+            f"{prefix}_silhouette_deg": rep.silhouette_angle_deg}
+
+
+def run_point(cfg: dict, d: Path, tension: bool = False) -> dict:
     """One seed of one mu_r in both codes at once (LIGGGHTS in the background, rollsim here), or the
-    result.json a previous invocation left."""
+    result.json a previous invocation left (refused where that point's deck is not the one this
+    configuration writes now: a changed deck must go to another DIR).  Both final piles stay in the
+    point's folder (liggghts/final.dump; rollsim/final.csv: x, y, z, r of the grains), for
+    ``rollsim angle``."""
     res = d / "result.json"
-    if res.exists():
-        return json.loads(res.read_text())
     wd = d / "liggghts"
-    deck(cfg, wd)
+    if res.exists():
+        old = (wd / "in.pile").read_text() if (wd / "in.pile").exists() else None
+        with tempfile.TemporaryDirectory() as tmp:
+            now = deck(cfg, Path(tmp), tension).read_text()
+        if old != now:
+            raise SystemExit(f"{d} was run with another LIGGGHTS deck than this configuration writes now "
+                             f"(compare {wd / 'in.pile'} with a fresh one): give another --out")
+        return json.loads(res.read_text())
+    deck(cfg, wd, tension)
     lg = start_deck(wd, "in.pile")
     try:
         t0 = time.perf_counter()
-        summary, rep, _ = pp.simulate(cfg)
+        summary, rep, solver = pp.simulate(cfg)
         t_r = time.perf_counter() - t0
         t_l = lg.wait()
     except BaseException:
         lg.kill()
         raise
+    moving = is_moving(solver.state.particle_flags.numpy())
+    x = solver.state.particle_x.numpy().astype(float)[moving]
+    (d / "rollsim").mkdir(parents=True, exist_ok=True)
+    write_csv(d / "rollsim" / "final.csv", {"x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
+                                            "r": solver.model.radius_np[moving]})
     dump = read_dump(wd / "final.dump")
     grains = dump["type"] == 1
     xl = np.column_stack([dump["x"], dump["y"], dump["z"]])[grains]
@@ -175,10 +204,9 @@ def run_point(cfg: dict, d: Path) -> dict:
     rep_l = angle_of_repose(xl, dump["radius"][grains], z0=z0)
     row = {
         "mu_r": cfg["rolling.mu_r"], "seed": cfg["seed"], "contact_model": cfg["contact.model"],
-        "rollsim_angle_deg": rep.angle_deg, "rollsim_sector_std_deg": rep.sector_std_deg,
-        "rollsim_height_m": rep.height, "rollsim_kept": summary["n_in_pile"], "rollsim_wall_s": t_r,
-        "liggghts_angle_deg": rep_l.angle_deg, "liggghts_sector_std_deg": rep_l.sector_std_deg,
-        "liggghts_height_m": rep_l.height, "liggghts_kept": int(grains.sum()), "liggghts_wall_s": t_l,
+        "liggghts_tension": tension,
+        **estimators(rep, "rollsim"), "rollsim_kept": summary["n_in_pile"], "rollsim_wall_s": t_r,
+        **estimators(rep_l, "liggghts"), "liggghts_kept": int(grains.sum()), "liggghts_wall_s": t_l,
         "sim_time": summary["sim_time"], "steps": summary["steps"],
     }
     tmp = res.with_suffix(".json.tmp")
@@ -215,25 +243,84 @@ def ensemble_table(rows, mus) -> list[str]:
     return md
 
 
+ESTIMATORS = [("hd_angle_deg", "height and base, atan(2H/D)"), ("silhouette_deg", "side-view silhouette")]
+
+
+def estimator_table(rows, mus) -> list[str]:
+    """Per mu_r and estimator (besides the sector fits): both codes' means and the Welch difference, over the
+    seeds whose result.json has it)."""
+    md = ["| mu_r | estimator | n | rollsim [deg] | LIGGGHTS [deg] | difference [deg] (Welch 95 %) | at 95 % |",
+          "|---|---|---|---|---|---|---|"]
+    for mu_r in mus:
+        for key, label in ESTIMATORS:
+            sel = [r for r in rows if r["mu_r"] == mu_r and f"rollsim_{key}" in r]
+            if not sel:
+                continue
+            a, b = [r[f"rollsim_{key}"] for r in sel], [r[f"liggghts_{key}"] for r in sel]
+            (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
+            d, dh = welch(a, b)
+            verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
+            md.append(f"| {mu_r:g} | {label} | {n} | {ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | {d:+.2f} ± {dh:.2f} | "
+                      f"{verdict} |")
+    return md
+
+
+def deck_effect(rows, others, mus, other_dir: str, tension: bool) -> list[str]:
+    """LIGGGHTS with this deck against LIGGGHTS with the other (tension toggled) on the same seeds, and
+    whether rollsim's piles, which do not depend on the deck, came out bitwise the same in both."""
+    this, that = ("with tension", "without") if tension else ("without tension", "with")
+    md = [f"LIGGGHTS {this} (this page) against LIGGGHTS {that} tension (`{other_dir}`, the same seeds and insertion "
+          "random streams, the deck otherwise the same): what the tension changes in LIGGGHTS' angle.", "",
+          f"| mu_r | n | LIGGGHTS {this} [deg] | LIGGGHTS {that} tension [deg] | difference [deg] (Welch 95 %) | "
+          "at 95 % | height difference [mm] | rollsim the same in both |", "|---|---|---|---|---|---|---|---|"]
+    for mu_r in mus:
+        pairs = [(r, o) for r in rows for o in others if r["mu_r"] == o["mu_r"] == mu_r and r["seed"] == o["seed"]]
+        if not pairs:
+            continue
+        a, b = [r["liggghts_angle_deg"] for r, _ in pairs], [o["liggghts_angle_deg"] for _, o in pairs]
+        (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
+        d, dh = welch(a, b)
+        hd, hdh = welch([r["liggghts_height_m"] for r, _ in pairs], [o["liggghts_height_m"] for _, o in pairs])
+        same = sum(r["rollsim_angle_deg"] == o["rollsim_angle_deg"] and r["rollsim_height_m"] == o["rollsim_height_m"]
+                   for r, o in pairs)
+        verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
+        md.append(f"| {mu_r:g} | {n} | {ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | {d:+.2f} ± {dh:.2f} | {verdict} | "
+                  f"{hd * 1e3:+.1f} ± {hdh * 1e3:.1f} | {same} of {n} seeds |")
+    return md + [""]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_sweep_args(ap, case="compare-4000")
+    ap.add_argument("--liggghts-tension", action="store_true",
+                    help="the linear law without limitForce in LIGGGHTS (its default: the damped normal force "
+                         "may pull), to measure what that changes; rollsim's pile never pulls")
+    ap.add_argument("--other-deck", metavar="DIR",
+                    help="a comparison of the same case and seeds run with the other LIGGGHTS deck "
+                         "(--liggghts-tension the other way): nothing is run there; the page sets the two LIGGGHTS "
+                         "ensembles side by side and checks that rollsim's piles are the same in both")
     a = ap.parse_args(argv)
     if shutil.which("liggghts") is None:
         sys.exit("liggghts is not on PATH (apt-get install liggghts)")
     out = Path(a.out)
-    rows = []
+    rows, others = [], []
     for mu_r, seed in [(m, s) for m in a.mu_r for s in a.seeds]:
         cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + [f"rolling.mu_r={mu_r}", f"seed={seed}",
                                                                     "output.render=false", "output.frame_interval=0"])
-        rows.append(run_point(cfg, out / f"mu_r={mu_r:g}-seed={seed}"))
+        name = f"mu_r={mu_r:g}-seed={seed}"
+        rows.append(run_point(cfg, out / name, a.liggghts_tension))
         print(json.dumps(rows[-1]), flush=True)
+        if a.other_deck and (Path(a.other_deck) / name / "result.json").exists():
+            others.append(run_point(cfg, Path(a.other_deck) / name, not a.liggghts_tension))  # read, checked
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(rows, indent=1))
     law = ("Hertz-Mindlin (E = {:g} Pa, nu = {:g}, e = {:g}; LIGGGHTS `model hertz tangential history limitForce on`)"
            .format(cfg["material.youngs_modulus"], cfg["material.poisson_ratio"], cfg["contact.restitution"])
            if cfg["contact.model"] == "hertz" else
-           "linear spring-dashpot (LIGGGHTS `model hooke/stiffness tangential history absolute_damping on`)")
+           "linear spring-dashpot (LIGGGHTS `model hooke/stiffness tangential history absolute_damping on{}`)".format(
+               "" if a.liggghts_tension else " limitForce on") + (
+               "; in LIGGGHTS without limitForce (its default): its normal force may pull at the end of a contact, "
+               "rollsim's does not" if a.liggghts_tension else ": no tension in either code"))
     md = [f"# Poured pile: rollsim vs LIGGGHTS 3.8 (`{' '.join(['python bench/liggghts_pile.py'] + sys.argv[1:])}`)",
           "", f"Case `{a.case}` ({pp.CASES[a.case].description}); {cfg['pour.count']} spheres of r = "
           f"{cfg['particles.radius'] * 1e3:g} mm; {law}, rolling `epsd` (eta_r = {cfg['rolling.eta_r']:g}); dt = "
@@ -242,7 +329,11 @@ def main(argv=None):
           "(the sector fits of the free surface).", "",
           "Per mu_r: each code's mean over the seeds ± 95 % confidence half-width (Student t), and the difference "
           "of the means with its 95 % interval (Welch); \"agree\" where that interval holds 0.", "",
-          *ensemble_table(rows, a.mu_r), "", "Every run:", "",
+          *ensemble_table(rows, a.mu_r), "",
+          "The same piles by the other two estimators of rollsim.repose (both codes' final piles are kept in "
+          "each point's folder, for `rollsim angle`):", "", *estimator_table(rows, a.mu_r), "",
+          *(deck_effect(rows, others, a.mu_r, a.other_deck, a.liggghts_tension) if a.other_deck else []),
+          "Every run:", "",
           "| mu_r | seed | rollsim angle [deg] | ± sectors | LIGGGHTS angle [deg] | ± sectors | difference | "
           "rollsim height [mm] | LIGGGHTS height [mm] | kept (ours / LIGGGHTS) | wall time ours / LIGGGHTS [s] | "
           "ratio |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -37,6 +37,10 @@ def test_the_liggghts_pile_deck_is_written(tmp_path):
     deck = mod.deck(cfg, tmp_path)
     text = Path(deck).read_text()
     assert "rolling_friction epsd" in text and "pair_style gran" in text
+    # no tension, as rollsim's pile; --liggghts-tension writes LIGGGHTS' default (the dashpot may pull)
+    assert "model hooke/stiffness tangential history rolling_friction epsd absolute_damping on limitForce on" in text
+    pulls = Path(mod.deck(cfg, tmp_path / "tension", tension=True)).read_text()
+    assert "absolute_damping on\n" in pulls and "limitForce" not in pulls
 
 
 def test_the_hertz_pile_deck_states_the_materials_and_no_tension(tmp_path):
@@ -86,10 +90,17 @@ def test_the_liggghts_ensemble_table_is_welch_on_the_seeds():
 def test_a_finished_liggghts_point_is_not_rerun(tmp_path):
     import json
 
+    from rollsim.params import resolve
+    from rollsim.scenes import poured_pile as pp
+
     mod = load(BENCH / "liggghts_pile.py")
+    cfg = resolve(pp.PARAMS, pp.CASES, "compare-rough", sets=["rolling.mu_r=0.1"])
+    mod.deck(cfg, tmp_path / "liggghts")
     row = {"mu_r": 0.1, "seed": 1, "rollsim_angle_deg": 20.0}
     (tmp_path / "result.json").write_text(json.dumps(row))
-    assert mod.run_point({}, tmp_path) == row  # an empty configuration would fail to run anything
+    assert mod.run_point(cfg, tmp_path) == row  # read back, nothing run
+    with pytest.raises(SystemExit, match="another LIGGGHTS deck"):  # the point's deck is not this one
+        mod.run_point(cfg, tmp_path, tension=True)
 
 
 def test_the_hertz_pile_page_compares_each_modulus_with_the_softest(tmp_path, capsys):
