@@ -123,3 +123,21 @@ def test_the_hertz_pile_page_compares_each_modulus_with_the_softest(tmp_path, ca
     # equal spreads (s = 1, n = 3): the difference 4 +- t(0.975, 4) sqrt(2/3) = 4 +- 2.27
     assert "| 6.3e+10 | 0.3 | 1e-06 | 3 | 23.00 ± 2.48 |" in out and "+4.00 ± 2.27 (differs) | reference |" in out
     assert "| reference | -4.00 ± 2.27 (differs) |" in out
+
+
+def test_the_single_contact_cases_start_touching_or_about_to():
+    """bench/liggghts_contact.py: the pocket grain touches its three fixed spheres, the roll-off grain its one,
+    at zero overlap; the pair starts 5 um apart and closes."""
+    import numpy as np
+
+    mod = load(BENCH / "liggghts_contact.py")
+    r = 0.002
+    cases = mod.scenarios(r)
+    for name in ("pocket", "roll-off"):
+        parts = cases[name][0]
+        grain = np.array(parts[-1][0])
+        for x, _, _, fixed in parts[:-1]:
+            assert fixed and abs(np.linalg.norm(grain - np.array(x)) - 2 * r) < 1e-15
+    (xa, va, _, _), (xb, vb, _, _) = cases["pair"][0]
+    gap = np.linalg.norm(np.subtract(xb, xa)) - 2 * r
+    assert 0 < gap < 1e-5 and np.dot(np.subtract(vb, va), np.subtract(xb, xa)) < 0
