@@ -13,7 +13,8 @@ velocities sampled every few steps:
 * ``pocket``: a grain spun in the pocket of three fixed base spheres comes to rest: the rolling spring
   and its damping below the cap, against fixed partners (rollsim: I_r = I + m R^2 of the grain alone,
   a fixed sphere adds nothing; LIGGGHTS takes the frozen base sphere's mass, I_r = 0.7 m R^2: its
-  rolling dashpot is 1/sqrt(2) of ours on these contacts);
+  rolling dashpot is 1/sqrt(2) of ours on these contacts, unless the frozen spheres are made 1e9
+  times denser, as bench/liggghts_pile.py does; both are run);
 * ``roll-off``: a grain set 10 degrees off the top of one fixed sphere rolls over it and falls where the
   rolling resistance cannot hold it (mu_r = 0.1; at 0.4 it holds): the contact normal turns while the
   springs are loaded (rollsim rotates both springs onto the new tangent
@@ -41,7 +42,7 @@ from rollsim.io.output import write_text
 from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
-from rollsim.studies.liggghts import material_fixes, run_deck
+from rollsim.studies.liggghts import BASE_DENSITY_FACTOR, material_fixes, run_deck
 
 SPIN = 5.0  # [rad/s] the pocket grain's start: its rolling springs stay below the cap for a while
 
@@ -98,15 +99,18 @@ def ours(cfg: dict, parts, gravity: bool, steps: int, every: int):
     return np.array(xs), np.array(ws)
 
 
-def theirs(cfg: dict, parts, gravity: bool, steps: int, every: int, workdir: Path):
-    """The same in LIGGGHTS (the base spheres frozen, atom type 2 with the grains' properties)."""
+def theirs(cfg: dict, parts, gravity: bool, steps: int, every: int, workdir: Path, heavy_base: bool = False):
+    """The same in LIGGGHTS (the base spheres frozen, atom type 2 with the grains' properties; heavy_base: of
+    BASE_DENSITY_FACTOR x the grains' density, which only the epsd rolling inertia sees)."""
     kn, kt, cn, ct, mu, mu_r, eta_r = law(cfg)
     workdir.mkdir(parents=True, exist_ok=True)
     lo, hi = -0.02, 0.02
     data = ["LIGGGHTS data file: single contacts", "", f"{len(parts)} atoms", "2 atom types", "",
             f"{lo} {hi} xlo xhi", f"{lo} {hi} ylo yhi", f"{lo} {hi} zlo zhi", "", "Atoms", ""]
-    data += [f"{k + 1} {2 if p[3] else 1} {2 * cfg['particles.radius']!r} {cfg['particles.density']!r} "
-             f"{p[0][0]!r} {p[0][1]!r} {p[0][2]!r}" for k, p in enumerate(parts)]
+    rho = cfg["particles.density"]
+    data += [f"{k + 1} {2 if p[3] else 1} {2 * cfg['particles.radius']!r} "
+             f"{rho * (BASE_DENSITY_FACTOR if p[3] and heavy_base else 1)!r} {p[0][0]!r} {p[0][1]!r} {p[0][2]!r}"
+             for k, p in enumerate(parts)]
     data += ["", "Velocities", ""]
     data += [f"{k + 1} {p[1][0]!r} {p[1][1]!r} {p[1][2]!r} {p[2][0]!r} {p[2][1]!r} {p[2][2]!r}"
              for k, p in enumerate(parts)]
@@ -159,27 +163,36 @@ def main(argv=None):
     ap.add_argument("--mu-r", type=float, nargs="+", default=[0.1, 0.4])
     a = ap.parse_args(argv)
     out = Path(a.out)
-    md = ["| case | mu_r | samples | largest position difference [radii] | at t [ms] | final omega rollsim / "
-          "LIGGGHTS [rad/s] | relative difference | at rest from t [ms] rollsim / LIGGGHTS |",
-          "|---|---|---|---|---|---|---|---|"]
+    md = ["| case | mu_r | LIGGGHTS' frozen spheres | samples | largest position difference [radii] | at t [ms] | "
+          "final omega rollsim / LIGGGHTS [rad/s] | relative difference | at rest from t [ms] rollsim / LIGGGHTS |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    worst = {True: 0.0, False: 0.0}  # the largest position difference: as the pile deck is written / not
     for mu_r in a.mu_r:
         cfg = resolve(pp.PARAMS, pp.CASES, "compare-4000", sets=[f"rolling.mu_r={mu_r}"])
         for name, (parts, gravity, steps, every) in scenarios(cfg["particles.radius"]).items():
             xo, wo = ours(cfg, parts, gravity, steps, every)
-            xl, wl = theirs(cfg, parts, gravity, steps, every, out / f"{name}-mu_r={mu_r:g}")
-            dx = np.linalg.norm(xo - xl, axis=2).max(axis=1) / cfg["particles.radius"]
-            t = (np.arange(len(dx)) + 1) * every * cfg["time.dt"] * 1e3
-            kx = int(dx.argmax())
-            rest = [rest_time(w, t) for w in (wo, wl)]
-            fo, fl = np.linalg.norm(wo[-1, -1]), np.linalg.norm(wl[-1, -1])
-            moving = max(fo, fl) > 1e-3 * np.linalg.norm(wl[:, -1], axis=1).max()  # else both at rest: no ratio
-            md.append(f"| {name} | {mu_r:g} | {len(dx)} | {dx[kx]:.2e} | {t[kx]:.2f} | {fo:.6g} / {fl:.6g} | "
-                      + (f"{(fo - fl) / fl:+.1e}" if moving else "– (at rest)") + " | "
-                      + (" / ".join(f"{x:.2f}" for x in rest) if all(math.isfinite(x) for x in rest) else "–") + " |")
-            print(md[-1], flush=True)
+            t = (np.arange(len(xo)) + 1) * every * cfg["time.dt"] * 1e3
+            for heavy in ((False, True) if any(p[3] for p in parts) else (False,)):
+                xl, wl = theirs(cfg, parts, gravity, steps, every,
+                                out / f"{name}-mu_r={mu_r:g}{'-heavy' if heavy else ''}", heavy)
+                dx = np.linalg.norm(xo - xl, axis=2).max(axis=1) / cfg["particles.radius"]
+                kx = int(dx.argmax())
+                rest = [rest_time(w, t) for w in (wo, wl)]
+                fo, fl = np.linalg.norm(wo[-1, -1]), np.linalg.norm(wl[-1, -1])
+                moving = max(fo, fl) > 1e-3 * np.linalg.norm(wl[:, -1], axis=1).max()  # else both at rest: no ratio
+                base = ("1e9 x denser" if heavy else "grain density") if any(p[3] for p in parts) else "–"
+                md.append(f"| {name} | {mu_r:g} | {base} | {len(dx)} | {dx[kx]:.2e} | {t[kx]:.2f} | {fo:.6g} / {fl:.6g} | "
+                          + (f"{(fo - fl) / fl:+.1e}" if moving else "– (at rest)") + " | "
+                          + (" / ".join(f"{x:.2f}" for x in rest) if all(math.isfinite(x) for x in rest) else "–")
+                          + " |")
+                print(md[-1], flush=True)
+                worst[heavy or not any(p[3] for p in parts)] = max(worst[heavy or not any(p[3] for p in parts)], dx[kx])
     cmd = " ".join(["python bench/liggghts_contact.py"] + sys.argv[1:])
     text = (f"# The pile's contact law on single contacts: rollsim against LIGGGHTS 3.8 (`{cmd}`)\n\n"
-            + __doc__.split("\n\n", 2)[2].rsplit("\n\nPer case", 1)[0] + "\n\n" + "\n".join(md) + "\n")
+            + __doc__.split("\n\n", 2)[2] + "\n" + "\n".join(md) + "\n\n"
+            + f"The largest position difference of any case: {worst[True]:.1e} radii with the frozen spheres as the "
+            f"pile deck writes them (1e9 x denser) or none, {worst[False]:.1e} radii with frozen spheres of the grains' "
+            "density.\n")
     write_text(out / "contact.md", text)
     if a.doc:
         write_text(a.doc, text)

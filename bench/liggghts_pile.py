@@ -14,16 +14,23 @@ holds 0.
 
 Same physics in both: linear spring-dashpot with absolute damping (hooke/stiffness,
 absolute_damping on: gamman_abs = c_n, gammat_abs = c_t; ``limitForce on``: no tension, as rollsim's
-pile, ``--liggghts-tension`` leaves it off as LIGGGHTS' default does), or with ``--set contact.model=hertz``
-Hertz-Mindlin from E, nu and e (``model hertz``, Tsuji damping, ``limitForce on``: no tension, as
-rollsim's default), tangential history, EPSD rolling friction (LIGGGHTS `epsd`: k_r = 2.25 k_n
-mu_r^2 R*^2 with k_n the normal stiffness at the current overlap, damping eta_r 2 sqrt(I_r k_r) below
-the cap), the same damping per pair (the base particles are atom type 2 with the grains' properties;
-a flat floor is a wall/gran of its own type 2), the same dt, particles, pour rate, cylinder and
-initial speed, and the same simulated time.  Differences that remain: LIGGGHTS inserts with its own
-random positions (insert/rate/region, overlap-checked Monte Carlo); it applies tangential damping
-only while sticking and checks Coulomb on the spring force alone; rollsim caps the spring+dashpot
-trial force (kernels/contact_law.py).
+pile), or with ``--set contact.model=hertz`` Hertz-Mindlin from E, nu and e (``model hertz``, Tsuji
+damping, ``limitForce on``), tangential history, EPSD rolling friction (LIGGGHTS `epsd`: k_r = 2.25
+k_n mu_r^2 R*^2 with k_n the normal stiffness at the current overlap, damping eta_r 2 sqrt(I_r k_r)
+below the cap), the same damping per pair (the base particles are atom type 2 with the grains'
+properties; a flat floor is a wall/gran of its own type 2), the same dt, particles, pour rate,
+cylinder and initial speed, and the same simulated time.  With the linear law the frozen base spheres
+are 1e9 times denser than the grains: their mass enters only LIGGGHTS' epsd rolling inertia, which
+then is rollsim's (a fixed sphere adds nothing: I_r = 1.4 m R^2 of the grain); with Hertz their mass
+also sets the Tsuji damping, as in rollsim, so they keep the grains' density.  ``--liggghts-tension``
+and ``--liggghts-light-base`` leave LIGGGHTS' own behaviour in place instead, to measure what each
+changes; ``--other-deck DIR`` sets such a comparison's LIGGGHTS ensembles beside this one's
+(bench/liggghts_contact.py shows the same terms on single contacts).  Differences that remain:
+LIGGGHTS inserts with its own random positions (insert/rate/region, overlap-checked Monte Carlo),
+rollsim on a jittered lattice; LIGGGHTS applies tangential damping only while sticking and checks
+Coulomb on the spring force alone, rollsim caps the spring+dashpot trial force (kernels/contact_law.py;
+the pile has no tangential dashpot); LIGGGHTS keeps the rolling torque unrotated and projects the
+shear spring without keeping its length, rollsim rotates both onto the tangent plane.
 """
 
 from __future__ import annotations
@@ -31,11 +38,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import shutil
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,7 +56,7 @@ from rollsim.params import resolve
 from rollsim.repose import angle_of_repose
 from rollsim.scenes import poured_pile as pp
 from rollsim.stats import mean_ci
-from rollsim.studies.liggghts import hertz_fixes, material_fixes, start_deck
+from rollsim.studies.liggghts import BASE_DENSITY_FACTOR, hertz_fixes, material_fixes, start_deck
 from rollsim.studies.pile_size import welch
 
 
@@ -56,12 +65,41 @@ PRIMES = [15485863, 15485867, 32452843, 32452867, 49979687, 49979693, 67867967, 
           104395301, 104395303, 122949823, 122949829, 141650939, 141650963, 160481183, 160481219]
 
 
-def deck(cfg: dict, workdir: Path, tension: bool = False) -> Path:
-    """Write in.pile (and base.data for a rough base) for LIGGGHTS from a resolved pile configuration.
+class DeckOptions(NamedTuple):
+    """Where the deck may leave LIGGGHTS' own defaults in place of rollsim's physics (to measure them).
 
-    tension: True leaves out ``limitForce on`` of the linear law, so that LIGGGHTS' normal force
-    k_n d - c_n v_n may pull (negative) at the end of a contact, and its Coulomb and rolling limits
-    take |F_n| (LIGGGHTS' default); rollsim's pile clips F_n at zero."""
+    tension     the linear law without ``limitForce on``: LIGGGHTS' normal force k_n d - c_n v_n may pull
+                at the end of a contact, and its Coulomb and rolling limits take |F_n|; rollsim's pile
+                clips F_n at zero
+    light_base  the frozen base spheres of the grains' density: LIGGGHTS' epsd rolling inertia of a
+                grain-base contact is then 0.7 m R^2 (both masses), its rolling dashpot 1/sqrt(2) of
+                rollsim's, whose fixed sphere adds nothing (1.4 m R^2); by default, with the linear law,
+                the base is BASE_DENSITY_FACTOR times denser (its mass enters nothing else there)
+    """
+
+    tension: bool = False
+    light_base: bool = False
+
+    @staticmethod
+    def of(point: Path) -> "DeckOptions":
+        """The options a point's deck was written with (read from its in.pile and base.data)."""
+        text = (point / "liggghts" / "in.pile").read_text()
+        rho = float(re.search(r"density constant (\S+)", text).group(1))
+        base = point / "liggghts" / "base.data"
+        light = True
+        if base.exists():
+            atoms = base.read_text().split("Atoms", 1)[1].split()
+            light = math.isclose(float(atoms[3]), rho)
+        return DeckOptions(tension="hooke/stiffness" in text and "limitForce on" not in text, light_base=light)
+
+    def label(self) -> str:
+        return (("tension (no limitForce)" if self.tension else "limitForce on") + ", "
+                + ("base of the grains' density" if self.light_base else "base 1e9 x denser"))
+
+
+def deck(cfg: dict, workdir: Path, opts: DeckOptions = DeckOptions()) -> Path:
+    """Write in.pile (and base.data for a rough base) for LIGGGHTS from a resolved pile configuration
+    (``DeckOptions``: the LIGGGHTS defaults left in place, to measure them)."""
     workdir.mkdir(parents=True, exist_ok=True)
     r0 = cfg["particles.radius"]
     rho = cfg["particles.density"]
@@ -93,7 +131,7 @@ def deck(cfg: dict, workdir: Path, tension: bool = False) -> Path:
         fixes = hertz_fixes(cfg["material.youngs_modulus"], cfg["material.poisson_ratio"], cfg["contact.restitution"],
                             mu, mu_r, eta_r)
     else:
-        law, law_opts = "hooke/stiffness", " absolute_damping on" + ("" if tension else " limitForce on")
+        law, law_opts = "hooke/stiffness", " absolute_damping on" + ("" if opts.tension else " limitForce on")
         fixes = material_fixes(kn, kt, (cn_pp, cn_2, cn_2), (ct * cn_pp, ct * cn_2, ct * cn_2), mu, mu_r, eta_r)
     k = (3 * cfg["seed"]) % (len(PRIMES) - 2)
     seed_tpl, seed_dist, seed_ins = PRIMES[k], PRIMES[k + 1], PRIMES[k + 2]
@@ -112,7 +150,9 @@ def deck(cfg: dict, workdir: Path, tension: bool = False) -> Path:
         base = pp.hex_layer(rb, r0)
         data = ["LIGGGHTS data file: rough base", "", f"{len(base)} atoms", "2 atom types", "",
                 f"{lo[0]} {hi[0]} xlo xhi", f"{lo[1]} {hi[1]} ylo yhi", f"{lo[2]} {hi[2]} zlo zhi", "", "Atoms", ""]
-        data += [f"{k + 1} 2 {2 * r0:.10g} {rho:.10g} {p[0]:.10g} {p[1]:.10g} {p[2]:.10g}" for k, p in enumerate(base)]
+        heavy = cfg["contact.model"] != "hertz" and not opts.light_base  # Hertz: m* enters Tsuji's damping
+        rho_b = rho * BASE_DENSITY_FACTOR if heavy else rho
+        data += [f"{k + 1} 2 {2 * r0:.10g} {rho_b:.10g} {p[0]:.10g} {p[1]:.10g} {p[2]:.10g}" for k, p in enumerate(base)]
         (workdir / "base.data").write_text("\n".join(data) + "\n")
         lines.append("read_data base.data")
     else:
@@ -166,7 +206,7 @@ def estimators(rep, prefix: str) -> dict:
             f"{prefix}_silhouette_deg": rep.silhouette_angle_deg}
 
 
-def run_point(cfg: dict, d: Path, tension: bool = False) -> dict:
+def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions()) -> dict:
     """One seed of one mu_r in both codes at once (LIGGGHTS in the background, rollsim here), or the
     result.json a previous invocation left (refused where that point's deck is not the one this
     configuration writes now: a changed deck must go to another DIR).  Both final piles stay in the
@@ -175,14 +215,16 @@ def run_point(cfg: dict, d: Path, tension: bool = False) -> dict:
     res = d / "result.json"
     wd = d / "liggghts"
     if res.exists():
-        old = (wd / "in.pile").read_text() if (wd / "in.pile").exists() else None
+        def files(folder: Path):
+            return [(folder / f).read_text() if (folder / f).exists() else None for f in ("in.pile", "base.data")]
         with tempfile.TemporaryDirectory() as tmp:
-            now = deck(cfg, Path(tmp), tension).read_text()
-        if old != now:
+            deck(cfg, Path(tmp), opts)
+            now = files(Path(tmp))
+        if files(wd) != now:
             raise SystemExit(f"{d} was run with another LIGGGHTS deck than this configuration writes now "
                              f"(compare {wd / 'in.pile'} with a fresh one): give another --out")
         return json.loads(res.read_text())
-    deck(cfg, wd, tension)
+    deck(cfg, wd, opts)
     lg = start_deck(wd, "in.pile")
     try:
         t0 = time.perf_counter()
@@ -204,7 +246,7 @@ def run_point(cfg: dict, d: Path, tension: bool = False) -> dict:
     rep_l = angle_of_repose(xl, dump["radius"][grains], z0=z0)
     row = {
         "mu_r": cfg["rolling.mu_r"], "seed": cfg["seed"], "contact_model": cfg["contact.model"],
-        "liggghts_tension": tension,
+        "liggghts_tension": opts.tension, "liggghts_light_base": opts.light_base,
         **estimators(rep, "rollsim"), "rollsim_kept": summary["n_in_pile"], "rollsim_wall_s": t_r,
         **estimators(rep_l, "liggghts"), "liggghts_kept": int(grains.sum()), "liggghts_wall_s": t_l,
         "sim_time": summary["sim_time"], "steps": summary["steps"],
@@ -265,27 +307,30 @@ def estimator_table(rows, mus) -> list[str]:
     return md
 
 
-def deck_effect(rows, others, mus, other_dir: str, tension: bool) -> list[str]:
-    """LIGGGHTS with this deck against LIGGGHTS with the other (tension toggled) on the same seeds, and
-    whether rollsim's piles, which do not depend on the deck, came out bitwise the same in both."""
-    this, that = ("with tension", "without") if tension else ("without tension", "with")
-    md = [f"LIGGGHTS {this} (this page) against LIGGGHTS {that} tension (`{other_dir}`, the same seeds and insertion "
-          "random streams, the deck otherwise the same): what the tension changes in LIGGGHTS' angle.", "",
-          f"| mu_r | n | LIGGGHTS {this} [deg] | LIGGGHTS {that} tension [deg] | difference [deg] (Welch 95 %) | "
-          "at 95 % | height difference [mm] | rollsim the same in both |", "|---|---|---|---|---|---|---|---|"]
+def deck_effect(rows, others: dict, mus, opts: DeckOptions) -> list[str]:
+    """LIGGGHTS with this page's deck against LIGGGHTS with each other deck on the same seeds (others:
+    {folder: (DeckOptions, rows)}), and whether rollsim's piles, which do not depend on the deck, came
+    out bitwise the same in both."""
+    md = [f"This page's LIGGGHTS deck ({opts.label()}) against LIGGGHTS with another deck on the same seeds (the "
+          "same insertion random streams; rollsim's runs do not depend on the deck): what each LIGGGHTS default "
+          "changes in LIGGGHTS' angle.", "",
+          "| mu_r | other deck (folder) | n | LIGGGHTS, this deck [deg] | LIGGGHTS, other deck [deg] | "
+          "difference [deg] (Welch 95 %) | at 95 % | height difference [mm] | rollsim's piles the same |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for mu_r in mus:
-        pairs = [(r, o) for r in rows for o in others if r["mu_r"] == o["mu_r"] == mu_r and r["seed"] == o["seed"]]
-        if not pairs:
-            continue
-        a, b = [r["liggghts_angle_deg"] for r, _ in pairs], [o["liggghts_angle_deg"] for _, o in pairs]
-        (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
-        d, dh = welch(a, b)
-        hd, hdh = welch([r["liggghts_height_m"] for r, _ in pairs], [o["liggghts_height_m"] for _, o in pairs])
-        same = sum(r["rollsim_angle_deg"] == o["rollsim_angle_deg"] and r["rollsim_height_m"] == o["rollsim_height_m"]
-                   for r, o in pairs)
-        verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
-        md.append(f"| {mu_r:g} | {n} | {ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | {d:+.2f} ± {dh:.2f} | {verdict} | "
-                  f"{hd * 1e3:+.1f} ± {hdh * 1e3:.1f} | {same} of {n} seeds |")
+        for folder, (o_opts, o_rows) in others.items():
+            pairs = [(r, o) for r in rows for o in o_rows if r["mu_r"] == o["mu_r"] == mu_r and r["seed"] == o["seed"]]
+            if not pairs:
+                continue
+            a, b = [r["liggghts_angle_deg"] for r, _ in pairs], [o["liggghts_angle_deg"] for _, o in pairs]
+            (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
+            d, dh = welch(a, b)
+            hd, hdh = welch([r["liggghts_height_m"] for r, _ in pairs], [o["liggghts_height_m"] for _, o in pairs])
+            same = sum(r["rollsim_angle_deg"] == o["rollsim_angle_deg"] and
+                       r["rollsim_height_m"] == o["rollsim_height_m"] for r, o in pairs)
+            verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
+            md.append(f"| {mu_r:g} | {o_opts.label()} (`{folder}`) | {n} | {ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | "
+                      f"{d:+.2f} ± {dh:.2f} | {verdict} | {hd * 1e3:+.1f} ± {hdh * 1e3:.1f} | {same} of {n} seeds |")
     return md + [""]
 
 
@@ -295,32 +340,43 @@ def main(argv=None):
     ap.add_argument("--liggghts-tension", action="store_true",
                     help="the linear law without limitForce in LIGGGHTS (its default: the damped normal force "
                          "may pull), to measure what that changes; rollsim's pile never pulls")
-    ap.add_argument("--other-deck", metavar="DIR",
-                    help="a comparison of the same case and seeds run with the other LIGGGHTS deck "
-                         "(--liggghts-tension the other way): nothing is run there; the page sets the two LIGGGHTS "
-                         "ensembles side by side and checks that rollsim's piles are the same in both")
+    ap.add_argument("--liggghts-light-base", action="store_true",
+                    help="the frozen base spheres of the grains' density in LIGGGHTS, so that its epsd rolling "
+                         "inertia counts their mass (rollsim's fixed spheres add none), to measure what that changes")
+    ap.add_argument("--other-deck", metavar="DIR", action="append", default=[],
+                    help="a comparison of the same case and seeds run with another LIGGGHTS deck (its options read "
+                         "from its files): nothing is run there; the page sets the LIGGGHTS ensembles side by side "
+                         "and checks that rollsim's piles are the same (repeatable)")
     a = ap.parse_args(argv)
+    opts = DeckOptions(tension=a.liggghts_tension, light_base=a.liggghts_light_base)
     if shutil.which("liggghts") is None:
         sys.exit("liggghts is not on PATH (apt-get install liggghts)")
     out = Path(a.out)
-    rows, others = [], []
+    rows, others = [], {}
     for mu_r, seed in [(m, s) for m in a.mu_r for s in a.seeds]:
         cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + [f"rolling.mu_r={mu_r}", f"seed={seed}",
                                                                     "output.render=false", "output.frame_interval=0"])
         name = f"mu_r={mu_r:g}-seed={seed}"
-        rows.append(run_point(cfg, out / name, a.liggghts_tension))
+        rows.append(run_point(cfg, out / name, opts))
         print(json.dumps(rows[-1]), flush=True)
-        if a.other_deck and (Path(a.other_deck) / name / "result.json").exists():
-            others.append(run_point(cfg, Path(a.other_deck) / name, not a.liggghts_tension))  # read, checked
+        for folder in a.other_deck:
+            point = Path(folder) / name
+            if (point / "result.json").exists():  # read back and checked against its own deck; nothing runs
+                o_opts = DeckOptions.of(point)
+                others.setdefault(folder, (o_opts, []))[1].append(run_point(cfg, point, o_opts))
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(rows, indent=1))
     law = ("Hertz-Mindlin (E = {:g} Pa, nu = {:g}, e = {:g}; LIGGGHTS `model hertz tangential history limitForce on`)"
            .format(cfg["material.youngs_modulus"], cfg["material.poisson_ratio"], cfg["contact.restitution"])
            if cfg["contact.model"] == "hertz" else
            "linear spring-dashpot (LIGGGHTS `model hooke/stiffness tangential history absolute_damping on{}`)".format(
-               "" if a.liggghts_tension else " limitForce on") + (
+               "" if opts.tension else " limitForce on") + (
                "; in LIGGGHTS without limitForce (its default): its normal force may pull at the end of a contact, "
-               "rollsim's does not" if a.liggghts_tension else ": no tension in either code"))
+               "rollsim's does not" if opts.tension else ": no tension in either code") + (
+               "; LIGGGHTS' frozen base spheres of the grains' density (its epsd rolling inertia of a grain-base contact "
+               "0.7 m R^2, rollsim's 1.4 m R^2)" if opts.light_base else
+               "; LIGGGHTS' frozen base spheres 1e9 times denser, so that its epsd rolling inertia of a grain-base "
+               "contact is rollsim's, 1.4 m R^2"))
     md = [f"# Poured pile: rollsim vs LIGGGHTS 3.8 (`{' '.join(['python bench/liggghts_pile.py'] + sys.argv[1:])}`)",
           "", f"Case `{a.case}` ({pp.CASES[a.case].description}); {cfg['pour.count']} spheres of r = "
           f"{cfg['particles.radius'] * 1e3:g} mm; {law}, rolling `epsd` (eta_r = {cfg['rolling.eta_r']:g}); dt = "
@@ -332,7 +388,7 @@ def main(argv=None):
           *ensemble_table(rows, a.mu_r), "",
           "The same piles by the other two estimators of rollsim.repose (both codes' final piles are kept in "
           "each point's folder, for `rollsim angle`):", "", *estimator_table(rows, a.mu_r), "",
-          *(deck_effect(rows, others, a.mu_r, a.other_deck, a.liggghts_tension) if a.other_deck else []),
+          *(deck_effect(rows, others, a.mu_r, opts) if others else []),
           "Every run:", "",
           "| mu_r | seed | rollsim angle [deg] | ± sectors | LIGGGHTS angle [deg] | ± sectors | difference | "
           "rollsim height [mm] | LIGGGHTS height [mm] | kept (ours / LIGGGHTS) | wall time ours / LIGGGHTS [s] | "

@@ -39,8 +39,15 @@ def test_the_liggghts_pile_deck_is_written(tmp_path):
     assert "rolling_friction epsd" in text and "pair_style gran" in text
     # no tension, as rollsim's pile; --liggghts-tension writes LIGGGHTS' default (the dashpot may pull)
     assert "model hooke/stiffness tangential history rolling_friction epsd absolute_damping on limitForce on" in text
-    pulls = Path(mod.deck(cfg, tmp_path / "tension", tension=True)).read_text()
+    pulls = Path(mod.deck(cfg, tmp_path / "tension", mod.DeckOptions(tension=True))).read_text()
     assert "absolute_damping on\n" in pulls and "limitForce" not in pulls
+    # the frozen base 1e9 x denser (only the epsd rolling inertia sees it), or of the grains' density
+    heavy = (tmp_path / "base.data").read_text().split("Atoms", 1)[1].split()
+    assert float(heavy[3]) == 2500.0 * 1e9
+    mod.deck(cfg, tmp_path / "light" / "liggghts", mod.DeckOptions(tension=True, light_base=True))
+    assert mod.DeckOptions.of(tmp_path / "light") == mod.DeckOptions(tension=True, light_base=True)
+    mod.deck(cfg, tmp_path / "matched" / "liggghts")
+    assert mod.DeckOptions.of(tmp_path / "matched") == mod.DeckOptions()
 
 
 def test_the_hertz_pile_deck_states_the_materials_and_no_tension(tmp_path):
@@ -99,8 +106,9 @@ def test_a_finished_liggghts_point_is_not_rerun(tmp_path):
     row = {"mu_r": 0.1, "seed": 1, "rollsim_angle_deg": 20.0}
     (tmp_path / "result.json").write_text(json.dumps(row))
     assert mod.run_point(cfg, tmp_path) == row  # read back, nothing run
-    with pytest.raises(SystemExit, match="another LIGGGHTS deck"):  # the point's deck is not this one
-        mod.run_point(cfg, tmp_path, tension=True)
+    for other in (mod.DeckOptions(tension=True), mod.DeckOptions(light_base=True)):
+        with pytest.raises(SystemExit, match="another LIGGGHTS deck"):  # the point's deck is not this one
+            mod.run_point(cfg, tmp_path, other)
 
 
 def test_the_hertz_pile_page_compares_each_modulus_with_the_softest(tmp_path, capsys):

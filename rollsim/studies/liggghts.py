@@ -11,6 +11,13 @@ import time
 from pathlib import Path
 
 
+# The density factor of frozen base spheres in a linear-law deck.  With absolute damping a frozen sphere's
+# mass enters one term only, the epsd rolling inertia I_r = 1.4 m_i R_i^2 m_j R_j^2 / (m_i R_i^2 + m_j R_j^2)
+# (LIGGGHTS rolling_model_epsd.h); rollsim's fixed sphere adds nothing to it (I_r = 1.4 m_i R_i^2, as for
+# a wall), so a base 1e9 times denser makes LIGGGHTS' I_r rollsim's to 1e-9.
+BASE_DENSITY_FACTOR = 1e9
+
+
 def pair_table(v11, v12, v22) -> str:
     return f"2 {v11:.10g} {v12:.10g} {v12:.10g} {v22:.10g}"
 
