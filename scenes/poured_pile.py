@@ -79,6 +79,9 @@ PARAMS = [
     Param("pour.gap", 0.02, "m", "gap between pile top and cylinder bottom (pour.follow)", lo=0, hi=100),
     Param("pour.z", 0.10, "m", "bottom of the cylinder when pour.follow is false", lo=0, hi=100),
     Param("pour.speed", 0.3, "m/s", "initial downward speed of inserted particles", lo=0, hi=100),
+    Param("pour.sites", "lattice", "-", "where a batch is placed in the cylinder: 'lattice' (random sites of a "
+          "jittered lattice of pitch 2.05 r_max) or 'random' (uniform in the cylinder, overlap-checked Monte Carlo "
+          "as LIGGGHTS insert/rate/region does)", kind=str, choices=("lattice", "random")),
     Param("settle.ke", 1e-10, "J", "settled when the kinetic energy per particle stays below this", lo=0,
           lo_open=True),
     Param("settle.hold", 0.05, "s", "for this long", lo=0, hi=100),
@@ -294,6 +297,29 @@ def build(cfg: dict, threads: int = 1):
     return solver, first, n_base, radii, rng
 
 
+def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, xe, re, tries: int = 10000):
+    """Up to ``want`` sites uniform in the cylinder (axis z, radius rc, from zb to zb + hc), each a sphere of
+    radius rmax wholly inside it, clear of each other and of the spheres (xe, re) already there: Monte Carlo
+    with ``tries`` candidates at most (LIGGGHTS ``insert/rate/region ... overlapcheck yes ntry_mc``)."""
+    out = []
+    left = tries
+    while len(out) < want and left > 0:
+        n = min(left, 4 * want)
+        left -= n
+        rho = (rc - rmax) * np.sqrt(rng.uniform(0.0, 1.0, n))  # uniform over the disc's area
+        phi = rng.uniform(0.0, 2.0 * np.pi, n)
+        cand = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), rng.uniform(zb + rmax, zb + hc - rmax, n)])
+        if len(xe):
+            clear = np.all(np.linalg.norm(cand[:, None, :] - xe[None, :, :], axis=2) > rmax + re[None, :] + 1e-9, axis=1)
+            cand = cand[clear]
+        for c in cand:
+            if len(out) == want:
+                break
+            if not out or np.all(np.linalg.norm(np.asarray(out) - c, axis=1) > 2 * rmax + 1e-9):
+                out.append(c)
+    return np.asarray(out).reshape(-1, 3)
+
+
 class Pour:
     """Host-side insertion: places a batch of particles without overlaps, then activates it on the device."""
 
@@ -335,26 +361,34 @@ class Pour:
             # as high as the domain allows instead (sites overlapping the pile are dropped below, as always)
             zb = top - hc
             self.clamped += 1
+        if rc < rmax or hc < 2 * rmax:
+            raise rs.ConfigError("pour.radius/pour.height", (rc, hc), f"a cylinder that holds a particle of radius "
+                                 f"{rmax:.3g} m")
+        near = active & (x[:, 2] > zb - 2 * rmax) & (np.hypot(x[:, 0], x[:, 1]) < rc + 2 * rmax)
+        if cfg["pour.sites"] == "random":
+            pick = random_sites(self.rng, want, zb, rc, hc, rmax, x[near], self.solver.model.radius_np[near])
+            return self._activate(pick)
         # candidate sites: a jittered lattice of pitch 2.05 r_max inside the cylinder (no mutual overlaps)
         pitch = 2.05 * rmax
         g = np.arange(-rc + rmax, rc - rmax + 1e-12, pitch)
         gz = np.arange(zb + rmax, zb + hc - rmax + 1e-12, pitch)
-        if len(g) == 0 or len(gz) == 0:
-            raise rs.ConfigError("pour.radius/pour.height", (rc, hc), f"a cylinder that holds a particle of radius "
-                                 f"{rmax:.3g} m")
         cand = np.stack(np.meshgrid(g, g, gz, indexing="ij"), -1).reshape(-1, 3)
         cand = cand[np.hypot(cand[:, 0], cand[:, 1]) <= rc - rmax]
         cand += self.rng.uniform(-0.02, 0.02, cand.shape) * rmax
         # drop sites that overlap particles already in (or near) the cylinder
-        near = active & (x[:, 2] > zb - 2 * rmax) & (np.hypot(x[:, 0], x[:, 1]) < rc + 2 * rmax)
         if np.any(near):
             d = np.linalg.norm(cand[:, None, :] - x[None, near, :], axis=2)
             clear = np.all(d > rmax + self.solver.model.radius_np[near][None, :] + 1e-9, axis=1)
             cand = cand[clear]
         k = min(want, len(cand))
+        return self._activate(cand[self.rng.choice(len(cand), size=k, replace=False)] if k else cand[:0])
+
+    def _activate(self, pick):
+        """Activate the next len(pick) particles at the sites ``pick``, falling at pour.speed."""
+        k = len(pick)
         if k == 0:
             return 0  # the cylinder is full this time; the rate debt carries over
-        pick = cand[self.rng.choice(len(cand), size=k, replace=False)]
+        cfg, st = self.cfg, self.solver.state
         vel = np.zeros((k, 3))
         vel[:, 2] = -cfg["pour.speed"]
         ft = np.float64 if self.solver.law.precision == "float64" else np.float32

@@ -69,9 +69,10 @@ def test_hex_base_layer_is_close_packed_and_inside_the_disc():
     assert np.sum(np.abs(d - 0.004) < 1e-9, axis=1).max() == 6
 
 
-def test_insertion_never_overlaps():
+@pytest.mark.parametrize("sites", ["lattice", "random"])
+def test_insertion_never_overlaps(sites):
     cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=200", "pour.rate=20000", "pour.interval=0.002",
-                                                      "base.radius=0.02"])
+                                                      "base.radius=0.02", f"pour.sites={sites}"])
     solver, first, n_base, radii, rng = pp.build(cfg)
     pour = pp.Pour(cfg, solver, first, radii, rng, 2 * cfg["particles.radius"])
     for _ in range(30):
@@ -87,8 +88,29 @@ def test_insertion_never_overlaps():
         gap = d - (r[new][:, None] + r[others][None])
         gap[new[:, None] == others[None, :]] = 1.0
         assert gap.size == 0 or gap.min() >= 0  # a new particle touches nothing, old or new
+        # inside the cylinder: centres within pour.radius - r of the axis
+        assert np.all(np.hypot(x[new, 0], x[new, 1]) <= cfg["pour.radius"] - r[new] + 1e-12)
         solver.run(steps=200)
     assert pour.inserted >= 150
+
+
+def test_random_sites_fill_the_cylinder_uniformly_without_overlaps():
+    """pour.sites = random: uniform over the disc's area and the height (the mean radius^2 of the sites is
+    (rc - r)^2 / 2, their mean height the middle), clear of each other and of spheres already there, and no
+    more than asked."""
+    rng = np.random.default_rng(3)
+    rc, hc, r = 0.03, 0.02, 0.002
+    xe = np.array([[0.0, 0.0, 0.01]])
+    sites = np.concatenate([pp.random_sites(rng, 60, 0.0, rc, hc, r, xe, np.array([0.003])) for _ in range(40)])
+    assert len(sites) == 40 * 60
+    one = pp.random_sites(np.random.default_rng(4), 60, 0.0, rc, hc, r, xe, np.array([0.003]))
+    d = np.linalg.norm(one[:, None] - one[None], axis=2) + np.eye(len(one))
+    assert d.min() > 2 * r and np.linalg.norm(one - xe, axis=1).min() > r + 0.003
+    rho2 = (sites[:, 0] ** 2 + sites[:, 1] ** 2)
+    assert rho2.max() <= (rc - r) ** 2 * (1 + 1e-12) and sites[:, 2].min() >= r and sites[:, 2].max() <= hc - r
+    assert abs(rho2.mean() / ((rc - r) ** 2 / 2) - 1) < 0.03 and abs(sites[:, 2].mean() / (hc / 2) - 1) < 0.03
+    full = pp.random_sites(np.random.default_rng(5), 10_000, 0.0, rc, hc, r, xe[:0], np.zeros(0), tries=2000)
+    assert 0 < len(full) < 10_000  # the tries run out before the cylinder takes them all
 
 
 @pytest.mark.slow
