@@ -206,7 +206,7 @@ def estimators(rep, prefix: str) -> dict:
             f"{prefix}_silhouette_deg": rep.silhouette_angle_deg}
 
 
-def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions()) -> dict:
+def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_config: bool = True) -> dict:
     """One seed of one mu_r in both codes at once (LIGGGHTS in the background, rollsim here), or the
     result.json a previous invocation left (refused where that point's deck is not the one this
     configuration writes now: a changed deck must go to another DIR).  Both final piles stay in the
@@ -223,6 +223,10 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions()) -> dict:
         if files(wd) != now:
             raise SystemExit(f"{d} was run with another LIGGGHTS deck than this configuration writes now "
                              f"(compare {wd / 'in.pile'} with a fresh one): give another --out")
+        ran = {q.key: q.default for q in pp.PARAMS} | json.loads((wd / "config.json").read_text())
+        if check_config and ran != cfg:  # a key the point predates ran at its default
+            keys = sorted(k for k in set(ran) | set(cfg) if ran.get(k) != cfg.get(k))
+            raise SystemExit(f"{d} was run with another rollsim configuration ({', '.join(keys)}): give another --out")
         return json.loads(res.read_text())
     deck(cfg, wd, opts)
     lg = start_deck(wd, "in.pile")
@@ -307,30 +311,39 @@ def estimator_table(rows, mus) -> list[str]:
     return md
 
 
-def deck_effect(rows, others: dict, mus, opts: DeckOptions) -> list[str]:
-    """LIGGGHTS with this page's deck against LIGGGHTS with each other deck on the same seeds (others:
-    {folder: (DeckOptions, rows)}), and whether rollsim's piles, which do not depend on the deck, came
-    out bitwise the same in both."""
-    md = [f"This page's LIGGGHTS deck ({opts.label()}) against LIGGGHTS with another deck on the same seeds (the "
-          "same insertion random streams; rollsim's runs do not depend on the deck): what each LIGGGHTS default "
-          "changes in LIGGGHTS' angle.", "",
-          "| mu_r | other deck (folder) | n | LIGGGHTS, this deck [deg] | LIGGGHTS, other deck [deg] | "
-          "difference [deg] (Welch 95 %) | at 95 % | height difference [mm] | rollsim's piles the same |",
-          "|---|---|---|---|---|---|---|---|---|"]
+def rollsim_settings(point: Path, cfg: dict) -> str:
+    """The rollsim settings a point ran with that differ from ``cfg`` (a key it predates at its default)."""
+    ran = {q.key: q.default for q in pp.PARAMS} | json.loads((point / "liggghts" / "config.json").read_text())
+    diff = [f"{k} = {ran[k]}" for k in sorted(ran) if k not in ("seed", "rolling.mu_r") and ran[k] != cfg.get(k)]
+    return ", ".join(diff) or "the same"
+
+
+def other_runs(rows, others: dict, mus, opts: DeckOptions) -> list[str]:
+    """This page's runs against another comparison's on the same seeds (others: {folder: (DeckOptions,
+    rollsim settings that differ, rows)}): each code's ensemble there and here, with the Welch difference,
+    or, for rollsim, "bitwise the same" where its runs did not change."""
+    def diff(a, b):
+        (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
+        d, dh = welch(a, b)
+        verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
+        return n, f"{ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | {d:+.2f} ± {dh:.2f} ({verdict})"
+
+    md = [f"Against other comparisons of the same case and seeds: what each change of the LIGGGHTS deck (this page: "
+          f"{opts.label()}) or of rollsim's settings moves in each code's angle (this page first, then the other).", "",
+          "| mu_r | other comparison: LIGGGHTS deck; rollsim settings | n | LIGGGHTS here | there | difference [deg] "
+          "(Welch 95 %) | rollsim here | there | difference [deg] (Welch 95 %) |", "|---|---|---|---|---|---|---|---|---|"]
     for mu_r in mus:
-        for folder, (o_opts, o_rows) in others.items():
+        for folder, (o_opts, settings, o_rows) in others.items():
             pairs = [(r, o) for r in rows for o in o_rows if r["mu_r"] == o["mu_r"] == mu_r and r["seed"] == o["seed"]]
             if not pairs:
                 continue
-            a, b = [r["liggghts_angle_deg"] for r, _ in pairs], [o["liggghts_angle_deg"] for _, o in pairs]
-            (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
-            d, dh = welch(a, b)
-            hd, hdh = welch([r["liggghts_height_m"] for r, _ in pairs], [o["liggghts_height_m"] for _, o in pairs])
-            same = sum(r["rollsim_angle_deg"] == o["rollsim_angle_deg"] and
-                       r["rollsim_height_m"] == o["rollsim_height_m"] for r, o in pairs)
-            verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
-            md.append(f"| {mu_r:g} | {o_opts.label()} (`{folder}`) | {n} | {ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | "
-                      f"{d:+.2f} ± {dh:.2f} | {verdict} | {hd * 1e3:+.1f} ± {hdh * 1e3:.1f} | {same} of {n} seeds |")
+            n, lig = diff([r["liggghts_angle_deg"] for r, _ in pairs], [o["liggghts_angle_deg"] for _, o in pairs])
+            if all(r["rollsim_angle_deg"] == o["rollsim_angle_deg"] and r["rollsim_height_m"] == o["rollsim_height_m"]
+                   for r, o in pairs):
+                ours = "bitwise the same runs | | "
+            else:
+                ours = diff([r["rollsim_angle_deg"] for r, _ in pairs], [o["rollsim_angle_deg"] for _, o in pairs])[1]
+            md.append(f"| {mu_r:g} | `{folder}`: {o_opts.label()}; rollsim {settings} | {n} | {lig} | {ours} |")
     return md + [""]
 
 
@@ -363,7 +376,8 @@ def main(argv=None):
             point = Path(folder) / name
             if (point / "result.json").exists():  # read back and checked against its own deck; nothing runs
                 o_opts = DeckOptions.of(point)
-                others.setdefault(folder, (o_opts, []))[1].append(run_point(cfg, point, o_opts))
+                entry = others.setdefault(folder, (o_opts, rollsim_settings(point, cfg), []))
+                entry[2].append(run_point(cfg, point, o_opts, check_config=False))
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(rows, indent=1))
     law = ("Hertz-Mindlin (E = {:g} Pa, nu = {:g}, e = {:g}; LIGGGHTS `model hertz tangential history limitForce on`)"
@@ -388,7 +402,7 @@ def main(argv=None):
           *ensemble_table(rows, a.mu_r), "",
           "The same piles by the other two estimators of rollsim.repose (both codes' final piles are kept in "
           "each point's folder, for `rollsim angle`):", "", *estimator_table(rows, a.mu_r), "",
-          *(deck_effect(rows, others, a.mu_r, opts) if others else []),
+          *(other_runs(rows, others, a.mu_r, opts) if others else []),
           "Every run:", "",
           "| mu_r | seed | rollsim angle [deg] | ± sectors | LIGGGHTS angle [deg] | ± sectors | difference | "
           "rollsim height [mm] | LIGGGHTS height [mm] | kept (ours / LIGGGHTS) | wall time ours / LIGGGHTS [s] | "

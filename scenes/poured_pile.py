@@ -119,10 +119,11 @@ CASES = {
                           "settle.hold": 1.0, "settle.max_time": 1.0}),
     "compare-4000": Case("the LIGGGHTS comparison on the converged pile (docs/pile-size.md): 4000 spheres poured as "
                          "the pile-size preset pours them (base 94.1 mm, cylinder 28.2 mm, 7084/s), from a fixed "
-                         "cylinder 61 mm above the floor (20 mm above the tallest pile's top); exactly 1 s of settling",
+                         "cylinder 61 mm above the floor (20 mm above the tallest pile's top), at random sites in it "
+                         "as LIGGGHTS inserts; exactly 1 s of settling",
                          {"base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000, "pour.radius": 0.02823,
-                          "pour.rate": 7084.0, "pour.follow": False, "pour.z": 0.061, "settle.ke": 1e-30,
-                          "settle.hold": 1.0, "settle.max_time": 1.0}),
+                          "pour.rate": 7084.0, "pour.follow": False, "pour.z": 0.061, "pour.sites": "random",
+                          "settle.ke": 1e-30, "settle.hold": 1.0, "settle.max_time": 1.0}),
     "peer-rough": Case("the set-up of shared/reference/peers.md: 4000 spheres, r 2 mm, rough base of radius 60 mm, "
                        "2000/s from a cylinder kept 20 mm above the pile (slow: tens of minutes)",
                        {"base.kind": "rough", "base.radius": 0.06, "pour.count": 4000}),

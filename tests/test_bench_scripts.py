@@ -109,6 +109,14 @@ def test_a_finished_liggghts_point_is_not_rerun(tmp_path):
     for other in (mod.DeckOptions(tension=True), mod.DeckOptions(light_base=True)):
         with pytest.raises(SystemExit, match="another LIGGGHTS deck"):  # the point's deck is not this one
             mod.run_point(cfg, tmp_path, other)
+    with pytest.raises(SystemExit, match=r"another rollsim configuration \(pour.sites\)"):  # rollsim's side differs
+        mod.run_point(cfg | {"pour.sites": "random"}, tmp_path)
+    assert mod.run_point(cfg | {"pour.sites": "random"}, tmp_path, check_config=False) == row  # --other-deck reads it
+    assert mod.rollsim_settings(tmp_path, cfg | {"pour.sites": "random"}) == "pour.sites = lattice"
+    ran = json.loads((tmp_path / "liggghts" / "config.json").read_text())
+    del ran["pour.sites"]  # a point run before the key existed ran at its default
+    (tmp_path / "liggghts" / "config.json").write_text(json.dumps(ran))
+    assert mod.run_point(cfg, tmp_path) == row
 
 
 def test_the_hertz_pile_page_compares_each_modulus_with_the_softest(tmp_path, capsys):
