@@ -6,7 +6,10 @@ or ``rough`` (a hexagonal layer of fixed spheres of the mean radius on a disc of
 
 Pour: ``pour.count`` particles at ``pour.rate`` per second, inserted every ``pour.interval``
 seconds as a batch at random non-overlapping places in a vertical cylinder of radius
-``pour.radius`` and height ``pour.height`` on the pour axis, moving down at ``pour.speed``.
+``pour.radius`` and height ``pour.height`` on the pour axis, moving down at ``pour.speed``:
+random sites of a fixed jittered lattice (``pour.sites=lattice``, the default; successive
+batches then fall down the same columns) or uniform Monte Carlo sites (``random``, as LIGGGHTS
+inserts; docs/pile-liggghts.md measures what the choice changes).
 With ``pour.follow=true`` the cylinder's bottom is kept ``pour.gap`` above the pile top
 (the highest settled particle near the axis, |v| < 0.05 m/s), a gentle pour; otherwise it
 stays at ``pour.z``.  Then the pile settles until the kinetic energy per particle stays
