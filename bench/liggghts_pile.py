@@ -24,13 +24,14 @@ are 1e9 times denser than the grains: their mass enters only LIGGGHTS' epsd roll
 then is rollsim's (a fixed sphere adds nothing: I_r = 1.4 m R^2 of the grain); with Hertz their mass
 also sets the Tsuji damping, as in rollsim, so they keep the grains' density.  ``--liggghts-tension``
 and ``--liggghts-light-base`` leave LIGGGHTS' own behaviour in place instead, to measure what each
-changes; ``--other-deck DIR`` sets such a comparison's LIGGGHTS ensembles beside this one's
-(bench/liggghts_contact.py shows the same terms on single contacts).  Differences that remain:
-LIGGGHTS inserts with its own random positions (insert/rate/region, overlap-checked Monte Carlo),
-rollsim on a jittered lattice; LIGGGHTS applies tangential damping only while sticking and checks
-Coulomb on the spring force alone, rollsim caps the spring+dashpot trial force (kernels/contact_law.py;
-the pile has no tangential dashpot); LIGGGHTS keeps the rolling torque unrotated and projects the
-shear spring without keeping its length, rollsim rotates both onto the tangent plane.
+changes; ``--other-deck DIR`` sets such a comparison's ensembles of both codes beside this one's
+(bench/liggghts_contact.py shows the same terms on single contacts). The pour: LIGGGHTS inserts at
+random positions (insert/rate/region, overlap-checked Monte Carlo), rollsim likewise with
+``pour.sites = random`` (case compare-4000) or on its default jittered lattice. Differences that
+remain: LIGGGHTS applies tangential damping only while sticking and checks Coulomb on the spring
+force alone, rollsim caps the spring+dashpot trial force (kernels/contact_law.py; the pile has no
+tangential dashpot); LIGGGHTS keeps the rolling torque unrotated and projects the shear spring
+without keeping its length, rollsim rotates both onto the tangent plane.
 """
 
 from __future__ import annotations
@@ -46,11 +47,11 @@ import time
 from pathlib import Path
 from typing import NamedTuple
 
-import numpy as np
 
 from pile_mu_r import add_sweep_args, write_markdown  # bench/ is the script's folder, so it is on sys.path
 from rollsim.flags import is_moving
 from rollsim.io.output import write_csv
+from rollsim.io.pilefile import read_pile
 from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.repose import angle_of_repose
@@ -191,12 +192,9 @@ def deck(cfg: dict, workdir: Path, opts: DeckOptions = DeckOptions()) -> Path:
     return path
 
 
-def read_dump(path: Path):
-    text = path.read_text().splitlines()
-    k = next(i for i, ln in enumerate(text) if ln.startswith("ITEM: ATOMS"))
-    cols = text[k].split()[2:]
-    data = np.loadtxt(text[k + 1:], ndmin=2)
-    return {c: data[:, j] for j, c in enumerate(cols)}
+def ran_config(point: Path) -> dict:
+    """The rollsim configuration a point ran with (its liggghts/config.json), a key it predates at its default."""
+    return {q.key: q.default for q in pp.PARAMS} | json.loads((point / "liggghts" / "config.json").read_text())
 
 
 def estimators(rep, prefix: str) -> dict:
@@ -223,8 +221,8 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_confi
         if files(wd) != now:
             raise SystemExit(f"{d} was run with another LIGGGHTS deck than this configuration writes now "
                              f"(compare {wd / 'in.pile'} with a fresh one): give another --out")
-        ran = {q.key: q.default for q in pp.PARAMS} | json.loads((wd / "config.json").read_text())
-        if check_config and ran != cfg:  # a key the point predates ran at its default
+        ran = ran_config(d)
+        if check_config and ran != cfg:
             keys = sorted(k for k in set(ran) | set(cfg) if ran.get(k) != cfg.get(k))
             raise SystemExit(f"{d} was run with another rollsim configuration ({', '.join(keys)}): give another --out")
         return json.loads(res.read_text())
@@ -243,11 +241,10 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_confi
     (d / "rollsim").mkdir(parents=True, exist_ok=True)
     write_csv(d / "rollsim" / "final.csv", {"x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
                                             "r": solver.model.radius_np[moving]})
-    dump = read_dump(wd / "final.dump")
-    grains = dump["type"] == 1
-    xl = np.column_stack([dump["x"], dump["y"], dump["z"]])[grains]
+    dump = read_pile(wd / "final.dump")
+    grains = dump.type == 1
     z0 = 0.0 if cfg["base.kind"] == "flat" else 2 * cfg["particles.radius"]
-    rep_l = angle_of_repose(xl, dump["radius"][grains], z0=z0)
+    rep_l = angle_of_repose(dump.x[grains], dump.radius[grains], z0=z0)
     row = {
         "mu_r": cfg["rolling.mu_r"], "seed": cfg["seed"], "contact_model": cfg["contact.model"],
         "liggghts_tension": opts.tension, "liggghts_light_base": opts.light_base,
@@ -259,6 +256,15 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_confi
     tmp.write_text(json.dumps(row, indent=1))
     tmp.replace(res)  # a point is finished only once its result is whole
     return row
+
+
+def compared(a: list[float], b: list[float]) -> tuple[int, str, str, str, str]:
+    """Two ensembles of angles and their difference: (n of a, 'mean ± 95 % half-width' of a and of b, the
+    difference of the means ± its 95 % interval (Welch), and "agree" where that holds 0, else "differ")."""
+    (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
+    d, dh = welch(a, b)
+    verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
+    return n, f"{ma:.2f} ± {ha:.2f}", f"{mb:.2f} ± {hb:.2f}", f"{d:+.2f} ± {dh:.2f}", verdict
 
 
 def ensemble(rows, mu_r, code: str, key: str) -> tuple[float, float, int]:
@@ -275,15 +281,12 @@ def ensemble_table(rows, mus) -> list[str]:
         sel = [r for r in rows if r["mu_r"] == mu_r]
         if not sel:
             continue
-        ra, rh, n = ensemble(sel, mu_r, "rollsim", "angle_deg")
-        la, lh, _ = ensemble(sel, mu_r, "liggghts", "angle_deg")
-        d, dh = welch([r["rollsim_angle_deg"] for r in sel], [r["liggghts_angle_deg"] for r in sel])
+        n, ra, la, d, verdict = compared([r["rollsim_angle_deg"] for r in sel], [r["liggghts_angle_deg"] for r in sel])
         hr, hrh, _ = ensemble(sel, mu_r, "rollsim", "height_m")
         hl, hlh, _ = ensemble(sel, mu_r, "liggghts", "height_m")
         hd, hdh = welch([r["rollsim_height_m"] for r in sel], [r["liggghts_height_m"] for r in sel])
-        verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
         tw_r, tw_l = sum(r["rollsim_wall_s"] for r in sel), sum(r["liggghts_wall_s"] for r in sel)
-        md.append(f"| {mu_r:g} | {n} / {n} | {ra:.2f} ± {rh:.2f} | {la:.2f} ± {lh:.2f} | {d:+.2f} ± {dh:.2f} | "
+        md.append(f"| {mu_r:g} | {n} / {n} | {ra} | {la} | {d} | "
                   f"{verdict} | {hr * 1e3:.1f} ± {hrh * 1e3:.1f} | {hl * 1e3:.1f} ± {hlh * 1e3:.1f} | "
                   f"{hd * 1e3:+.1f} ± {hdh * 1e3:.1f} | {tw_r:.0f} / {tw_l:.0f} | {tw_r / tw_l:.2f} |")
     return md
@@ -294,7 +297,7 @@ ESTIMATORS = [("hd_angle_deg", "height and base, atan(2H/D)"), ("silhouette_deg"
 
 def estimator_table(rows, mus) -> list[str]:
     """Per mu_r and estimator (besides the sector fits): both codes' means and the Welch difference, over the
-    seeds whose result.json has it)."""
+    seeds whose result.json has it."""
     md = ["| mu_r | estimator | n | rollsim [deg] | LIGGGHTS [deg] | difference [deg] (Welch 95 %) | at 95 % |",
           "|---|---|---|---|---|---|---|"]
     for mu_r in mus:
@@ -302,18 +305,14 @@ def estimator_table(rows, mus) -> list[str]:
             sel = [r for r in rows if r["mu_r"] == mu_r and f"rollsim_{key}" in r]
             if not sel:
                 continue
-            a, b = [r[f"rollsim_{key}"] for r in sel], [r[f"liggghts_{key}"] for r in sel]
-            (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
-            d, dh = welch(a, b)
-            verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
-            md.append(f"| {mu_r:g} | {label} | {n} | {ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | {d:+.2f} ± {dh:.2f} | "
-                      f"{verdict} |")
+            n, ra, la, d, verdict = compared([r[f"rollsim_{key}"] for r in sel], [r[f"liggghts_{key}"] for r in sel])
+            md.append(f"| {mu_r:g} | {label} | {n} | {ra} | {la} | {d} | {verdict} |")
     return md
 
 
 def rollsim_settings(point: Path, cfg: dict) -> str:
     """The rollsim settings a point ran with that differ from ``cfg`` (a key it predates at its default)."""
-    ran = {q.key: q.default for q in pp.PARAMS} | json.loads((point / "liggghts" / "config.json").read_text())
+    ran = ran_config(point)
     diff = [f"{k} = {ran[k]}" for k in sorted(ran) if k not in ("seed", "rolling.mu_r") and ran[k] != cfg.get(k)]
     return ", ".join(diff) or "the same"
 
@@ -323,10 +322,8 @@ def other_runs(rows, others: dict, mus, opts: DeckOptions) -> list[str]:
     rollsim settings that differ, rows)}): each code's ensemble there and here, with the Welch difference,
     or, for rollsim, "bitwise the same" where its runs did not change."""
     def diff(a, b):
-        (ma, _, ha, n), (mb, _, hb, _) = mean_ci(a), mean_ci(b)
-        d, dh = welch(a, b)
-        verdict = "–" if not math.isfinite(dh) else ("agree" if abs(d) <= dh else "differ")
-        return n, f"{ma:.2f} ± {ha:.2f} | {mb:.2f} ± {hb:.2f} | {d:+.2f} ± {dh:.2f} ({verdict})"
+        n, ma, mb, d, verdict = compared(a, b)
+        return n, f"{ma} | {mb} | {d} ({verdict})"
 
     md = [f"Against other comparisons of the same case and seeds: what each change of the LIGGGHTS deck (this page: "
           f"{opts.label()}) or of rollsim's settings moves in each code's angle (this page first, then the other).", "",
@@ -357,9 +354,9 @@ def main(argv=None):
                     help="the frozen base spheres of the grains' density in LIGGGHTS, so that its epsd rolling "
                          "inertia counts their mass (rollsim's fixed spheres add none), to measure what that changes")
     ap.add_argument("--other-deck", metavar="DIR", action="append", default=[],
-                    help="a comparison of the same case and seeds run with another LIGGGHTS deck (its options read "
-                         "from its files): nothing is run there; the page sets the LIGGGHTS ensembles side by side "
-                         "and checks that rollsim's piles are the same (repeatable)")
+                    help="a comparison of the same case and seeds run with another LIGGGHTS deck or other rollsim "
+                         "settings (read from its files): nothing is run there; the page sets both codes' ensembles "
+                         "beside this one's (repeatable)")
     a = ap.parse_args(argv)
     opts = DeckOptions(tension=a.liggghts_tension, light_base=a.liggghts_light_base)
     if shutil.which("liggghts") is None:
