@@ -301,6 +301,14 @@ def build(cfg: dict, threads: int = 1):
     return solver, first, n_base, radii, rng
 
 
+def clear_of(cand: np.ndarray, xe: np.ndarray, re: np.ndarray, rmax: float) -> np.ndarray:
+    """The candidate sites (spheres of radius rmax) that overlap none of the spheres (xe, re)."""
+    if not len(xe):
+        return cand
+    d = np.linalg.norm(cand[:, None, :] - xe[None, :, :], axis=2)
+    return cand[np.all(d > rmax + re[None, :] + 1e-9, axis=1)]
+
+
 def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, xe, re, tries: int = 10000):
     """Up to ``want`` sites uniform in the cylinder (axis z, radius rc, from zb to zb + hc), each a sphere of
     radius rmax wholly inside it, clear of each other and of the spheres (xe, re) already there: Monte Carlo
@@ -313,10 +321,7 @@ def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, x
         rho = (rc - rmax) * np.sqrt(rng.uniform(0.0, 1.0, n))  # uniform over the disc's area
         phi = rng.uniform(0.0, 2.0 * np.pi, n)
         cand = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), rng.uniform(zb + rmax, zb + hc - rmax, n)])
-        if len(xe):
-            clear = np.all(np.linalg.norm(cand[:, None, :] - xe[None, :, :], axis=2) > rmax + re[None, :] + 1e-9, axis=1)
-            cand = cand[clear]
-        for c in cand:
+        for c in clear_of(cand, xe, re, rmax):
             if len(out) == want:
                 break
             if not out or np.all(np.linalg.norm(np.asarray(out) - c, axis=1) > 2 * rmax + 1e-9):
@@ -379,11 +384,7 @@ class Pour:
         cand = np.stack(np.meshgrid(g, g, gz, indexing="ij"), -1).reshape(-1, 3)
         cand = cand[np.hypot(cand[:, 0], cand[:, 1]) <= rc - rmax]
         cand += self.rng.uniform(-0.02, 0.02, cand.shape) * rmax
-        # drop sites that overlap particles already in (or near) the cylinder
-        if np.any(near):
-            d = np.linalg.norm(cand[:, None, :] - x[None, near, :], axis=2)
-            clear = np.all(d > rmax + self.solver.model.radius_np[near][None, :] + 1e-9, axis=1)
-            cand = cand[clear]
+        cand = clear_of(cand, x[near], self.solver.model.radius_np[near], rmax)  # not onto particles in the cylinder
         k = min(want, len(cand))
         return self._activate(cand[self.rng.choice(len(cand), size=k, replace=False)] if k else cand[:0])
 

@@ -175,18 +175,25 @@ def _case_arrays(rng, count, models):
     return cases
 
 
+def _random_contacts_match_numpy(law, rng, count, models):
+    """``count`` random contacts of ``models`` (no tangential parameters when the law has none) through the
+    wrapper kernel against ``reference``; returns the cases."""
+    kernel, PP, vec3, ft = _wrapper(law)
+    cases = _case_arrays(rng, count, models)
+    if not law.tangential:
+        cases = [(rs.ContactParams(kn=c.kn, cn=c.cn, rolling=c.rolling),) + tuple(rest) for c, *rest in cases]
+    structs = [ModelBuilder._pair_struct(PP, ft, c[0]) for c in cases]
+    _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases)
+    return cases
+
+
 @pytest.mark.parametrize("models", [("none",), ("cdt",), ("viscous",), ("epsd",), ("paper",), ALL_MODELS])
 @pytest.mark.parametrize("tangential", [True, False])
 def test_contact_pair_matches_numpy(models, tangential):
     rng = np.random.default_rng(hash((models, tangential)) % 2**32)
     rolling = tuple(sorted(m for m in models if m != "none"))
     law = ContactLaw(precision="float64", tangential=tangential, rolling=rolling, pairs=True)
-    kernel, PP, vec3, ft = _wrapper(law)
-    cases = _case_arrays(rng, 400, models)
-    if not tangential:
-        cases = [(rs.ContactParams(kn=c.kn, cn=c.cn, rolling=c.rolling),) + tuple(rest) for c, *rest in cases]
-    structs = [ModelBuilder._pair_struct(PP, ft, c[0]) for c in cases]
-    _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases)
+    _random_contacts_match_numpy(law, rng, 400, models)
 
 
 @pytest.mark.parametrize("tangential", [True, False])
@@ -196,12 +203,7 @@ def test_contact_pair_with_tension_matches_numpy(tangential):
     still opposes the slip."""
     rng = np.random.default_rng(11 + tangential)
     law = ContactLaw(precision="float64", tangential=tangential, rolling=ALL_MODELS, pairs=True, tension=True)
-    kernel, PP, vec3, ft = _wrapper(law)
-    cases = _case_arrays(rng, 800, ALL_MODELS)
-    if not tangential:
-        cases = [(rs.ContactParams(kn=c.kn, cn=c.cn, rolling=c.rolling),) + tuple(rest) for c, *rest in cases]
-    structs = [ModelBuilder._pair_struct(PP, ft, c[0]) for c in cases]
-    _assert_matches_numpy(law, kernel, PP, vec3, ft, structs, cases)
+    cases = _random_contacts_match_numpy(law, rng, 800, ALL_MODELS)
     pulling = [c for c in cases if reference(*c, 1e-5, law)[0] @ c[1] < 0]
     assert len(pulling) > 50
     if tangential:  # a sliding, pulling contact: F_t against the slip velocity, |F_t| = mu |F_n|
