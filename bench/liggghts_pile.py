@@ -56,6 +56,7 @@ from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.repose import angle_of_repose
 from rollsim.scenes import poured_pile as pp
+from rollsim.scenes.pile.setup import hex_layer
 from rollsim.stats import mean_ci
 from rollsim.studies.liggghts import BASE_DENSITY_FACTOR, hertz_fixes, material_fixes, start_deck
 from rollsim.studies.pile_size import welch
@@ -148,7 +149,7 @@ def deck(cfg: dict, workdir: Path, opts: DeckOptions = DeckOptions()) -> Path:
         f"region domain block {lo[0]} {hi[0]} {lo[1]} {hi[1]} {lo[2]} {hi[2]} units box",
     ]
     if rough:
-        base = pp.hex_layer(rb, r0)
+        base = hex_layer(rb, r0)
         data = ["LIGGGHTS data file: rough base", "", f"{len(base)} atoms", "2 atom types", "",
                 f"{lo[0]} {hi[0]} xlo xhi", f"{lo[1]} {hi[1]} ylo yhi", f"{lo[2]} {hi[2]} zlo zhi", "", "Atoms", ""]
         heavy = cfg["contact.model"] != "hertz" and not opts.light_base  # Hertz: m* enters Tsuji's damping

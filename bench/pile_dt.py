@@ -13,7 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from rollsim.studies import sweep
+from rollsim.runs.rundir import read_summary
+from rollsim.studies import sweep, sweep_design
 
 
 def main(argv=None):
@@ -29,12 +30,12 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--doc")
     a = ap.parse_args(argv)
-    r = min(sweep.PAPER_RADII)
-    pour = sweep._froude(r)
-    pr = sweep.PRESETS["paper-pile-study"]
+    r = min(sweep_design.PAPER_RADII)
+    pour = sweep_design.froude_pour(r)
+    pr = sweep_design.PRESETS["paper-pile-study"]
     sets = [f"{k}={v}" for k, v in pour.items()] + [s for s in pr["sets"] if not s.startswith("time.dt=")] + \
         [f"rolling.mu_r={a.mu_r}"]
-    defn = sweep.define("poured-pile", "rough", {"time.dt": list(a.dt)}, {}, sets, seeds=a.seeds)
+    defn = sweep_design.define("poured-pile", "rough", {"time.dt": list(a.dt)}, {}, sets, seeds=a.seeds)
     out = Path(a.out)
     res = sweep.run(defn, out, workers=a.workers)
     by = {dt: [] for dt in a.dt}
@@ -42,7 +43,7 @@ def main(argv=None):
     for row in done:
         by[row["time.dt"]].append(float(row["angle_of_repose_deg"]))
     # the stability limit does not depend on dt: any finished run's
-    limit = sweep.read_summary(out / "points" / done[0]["id"]).get("dt_limit", float("nan")) if done else float("nan")
+    limit = read_summary(out / "points" / done[0]["id"]).get("dt_limit", float("nan")) if done else float("nan")
     fine, coarse = a.dt
     mf, _, hf, nf = mean_ci(by[fine])
     mc, _, hc, nc = mean_ci(by[coarse])

@@ -15,7 +15,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from rollsim.studies import sweep
+from rollsim.studies import sweep, sweep_design
 
 
 def runs(d: Path) -> list[dict]:
@@ -101,8 +101,8 @@ def main():
     ap.add_argument("--rate-check", metavar="DIR", help="a sweep of the 4000-sphere, mu_r = 0.1 point at half the "
                     "rate (same seeds): its section is added to the page")
     a = ap.parse_args()
-    pr = sweep.PRESETS["pile-size"]
-    defn = sweep.define(pr["scene"], pr["case"], pr["grid"], pr["zip"], pr["sets"], "pile-size", pr["seeds"])
+    pr = sweep_design.PRESETS["pile-size"]
+    defn = sweep_design.define(pr["scene"], pr["case"], pr["grid"], pr["zip"], pr["sets"], "pile-size", pr["seeds"])
     out = Path(a.out)
     res = sweep.run(defn, out, workers=a.workers, report_only=a.report_only)
     from rollsim.io.output import write_text

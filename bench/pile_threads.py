@@ -15,12 +15,13 @@ Its newest valid checkpoint is restored three times, and in interleaved rounds o
   both threads, and their serial rest: cells, partition, deferred marking) and the kernels, each thread's busy time inside the kernels (the time-stamp counter), its particle
   split and the share of deferred particles (``kernels/step_threads.py``).
 
-It checks that the one- and two-thread solvers end bitwise equal.  The same split as
-``bench/dev/thread_profile.py`` gives on the speed pack, so the two can be set side by side.
+It checks that the one- and two-thread solvers end bitwise equal.
 """
 
 import argparse
 import sys
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +30,8 @@ import numpy as np
 def load_run(run_dir) -> tuple[dict, Path, dict, dict]:
     """(configuration, checkpoint path, arrays, meta) of a run directory's newest valid checkpoint; exits
     with a message when it has none."""
-    from rollsim.app.registry import get_scene
-    from rollsim.app.runner import run_dir_config
+    from rollsim.runs.registry import get_scene
+    from rollsim.runs.rundir import run_dir_config
     from rollsim.io.checkpoint import scan
     from rollsim.params import configure
 
@@ -45,18 +46,83 @@ def load_run(run_dir) -> tuple[dict, Path, dict, dict]:
 
 def _restored(cfg, arrays, meta, threads):
     from rollsim.io.checkpoint import restore_state
-    from rollsim.scenes import poured_pile as pp
+    from rollsim.scenes.pile.setup import build
 
-    solver = pp.build(cfg, threads)[0]
+    solver = build(cfg, threads)[0]
     restore_state(solver.state, arrays, solver.model)
     solver.steps_done = int(meta["steps_done"])
     return solver
 
 
-def main(argv=None):
-    sys.path.insert(0, str(Path(__file__).resolve().parent / "dev"))
-    from thread_profile import instrument, timed_round, tsc_hz
+def tsc_hz() -> float:
+    """The time-stamp counter's rate, measured against the wall clock (``sync.cycles``)."""
+    import warp as wp
 
+    from rollsim.kernels.sync import cycles
+
+    @wp.kernel
+    def read(out: wp.array(dtype=wp.int64)):
+        out[0] = cycles()
+
+    buf = wp.zeros(1, dtype=wp.int64, device="cpu")
+    wp.launch(read, dim=1, inputs=[buf], device="cpu")
+    t0, c0 = time.perf_counter(), int(buf.numpy()[0])
+    time.sleep(0.2)
+    wp.launch(read, dim=1, inputs=[buf], device="cpu")
+    return (int(buf.numpy()[0]) - c0) / (time.perf_counter() - t0)
+
+
+def instrument(drv, hz) -> dict:
+    """Time a thread driver's list rebuilds (``rebuild``; of it, ``rows``: the row build on every thread,
+    the rest is serial: cells, partition, deferred marking) and kernel launches, and read its threads'
+    busy time; the returned dict accumulates them (``reset`` clears it before a timed run)."""
+    acc = {}
+    rebuild0, on_threads0 = drv._rebuild_threaded, drv._on_threads
+
+    def rebuild():
+        t = time.perf_counter()
+        rebuild0()
+        acc["rebuild"] += time.perf_counter() - t
+        acc["rebuilds"] += 1
+
+    def on_threads(fn):
+        t = time.perf_counter()
+        on_threads0(fn)
+        if fn.__name__ == "launch":
+            acc["kernels"] += time.perf_counter() - t
+            acc["busy"] += drv._busy.numpy() / hz
+        elif fn.__name__ == "rows":  # a rebuild's row build, on every thread (the rest of it is serial)
+            acc["rows"] += time.perf_counter() - t
+
+    drv._rebuild_threaded, drv._on_threads = rebuild, on_threads
+    reset(acc, drv)
+    return acc
+
+
+def reset(acc: dict, drv):
+    acc.update(rebuild=0.0, rows=0.0, rebuilds=0, kernels=0.0, busy=np.zeros(drv.threads))
+
+
+def timed_round(pair, thr, acc, steps) -> tuple[float, float, float]:
+    """One interleaved round: ``pair[0]`` alone, both of ``pair`` at once on two Python threads, then the
+    threaded solver ``thr`` (``acc`` reset just before it): their wall seconds (alone, together, threaded)."""
+    t = time.perf_counter()
+    pair[0].run(steps=steps)
+    alone = time.perf_counter() - t
+    both = [threading.Thread(target=pair[i].run, kwargs={"steps": steps}) for i in range(2)]
+    t = time.perf_counter()
+    for th in both:
+        th.start()
+    for th in both:
+        th.join()
+    together = time.perf_counter() - t
+    reset(acc, thr._driver)
+    t = time.perf_counter()
+    thr.run(steps=steps)
+    return alone, together, time.perf_counter() - t
+
+
+def main(argv=None):
     from rollsim.flags import is_active
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])

@@ -39,8 +39,8 @@ def index_hint(i: int):
     negative array index (``a[i]`` with i < 0 reads ``a[i + n]``), a few instructions per access
     unless the compiler proves i >= 0; max(i, 0) is i here and proves it for every access through
     i.  With row loops written as counted ``while`` loops (whose counter the compiler sees starting at
-    0) it makes the one-kernel step about 10 % faster with the same bits (measured with
-    ``bench/dev/ab_revisions.py``)."""
+    0) it made the one-kernel step about 10 % faster with the same bits (an A/B of the two revisions on
+    the speed pack, interleaved in one process)."""
     return wp.max(i, 0)
 
 

@@ -12,13 +12,12 @@ Spin sign (``ball.spin_convention``):
            omega0 > 0 is back-spin for motion towards +x (slip v0 + omega0 R).
 Outputs always report omega in the rolling sense (pure rolling forward: v = omega R).
 
-Run it:  python scenes/ball_on_plate.py --case fig6 --out out/fig6
+Run it:  rollsim run ball-on-plate --case fig6 --out out/fig6
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -352,8 +351,3 @@ def report(summary: dict) -> str:
             f"stop {f('stop_time')} s, reversals {summary['direction_reversals']}; "
             f"{summary['steps']} steps of {summary['dt']:.3g} s in {summary['wall_time_s']:.2f} s" + impact)
 
-
-if __name__ == "__main__":
-    from rollsim.app.entry import scene_main
-
-    sys.exit(scene_main(sys.modules[__name__]))

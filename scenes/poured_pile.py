@@ -18,29 +18,29 @@ below ``settle.ke`` for ``settle.hold`` seconds (or ``settle.max_time`` passes).
 The host touches the device only between batches (insertion, frames, the settle check):
 no per-step round trips, no per-particle Python.
 
-Run it:  python scenes/poured_pile.py --case rough --out out/pile
+Run it:  rollsim run poured-pile --case rough --out out/pile
 
-Why one module of about 540 lines: a scene is one case set-up that a user copies and edits (its
-parameters, cases, build, the pour, the resumable loop and its outputs read top to bottom); split, a copy
-would have to gather five files.
+This module holds the scene's parameters, cases, checks, the resumable pour-and-settle loop and its
+outputs; its parts are in ``scenes/pile/``: the set-up (base, contact law, domain, model), the insertion
+and the measurement report, which other pile protocols share.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-import warp as wp
 
 import rollsim as rs
-from rollsim.materials import damping_from_restitution
-from rollsim.repose import angle_of_repose
-from rollsim.kernels.particles import make_particle_kernels
-from rollsim.flags import is_active, is_fixed, is_moving
+from rollsim.flags import is_active, is_moving
 from rollsim.params import Case, Param, exact
+from rollsim.repose import angle_of_repose
+
+from .pile.insertion import Pour, insertion_sites
+from .pile.report import particle_point_data, report, write_profile  # noqa: F401 (report: the runner prints it)
+from .pile.setup import build, domain_top
 
 NAME = "poured-pile"
 DESCRIPTION = "spheres poured onto a flat or rough base: angle of repose vs rolling resistance"
@@ -133,22 +133,6 @@ CASES = {
 }
 
 
-def insertion_sites(cfg: dict) -> int:
-    """How many particles of the largest radius the insertion cylinder holds without overlap (the
-    lattice of ``Pour.insert``: pitch 2.05 r_max)."""
-    rmax = cfg["particles.radius"] * (1.0 + cfg["particles.radius_spread"])
-    rc, hc = cfg["pour.radius"], cfg["pour.height"]
-    pitch = 2.05 * rmax
-    if rc < rmax or hc < 2 * rmax:
-        return 0
-    nz = int((hc - 2 * rmax + 1e-12) // pitch) + 1
-    if (rc - rmax) / pitch > 2000:  # a huge cylinder: the area ratio is exact enough (and cheap)
-        return int(min(math.pi * (rc - rmax) ** 2 / pitch**2 * nz, 2**62))
-    g = np.arange(-rc + rmax, rc - rmax + 1e-12, pitch)
-    gx, gy = np.meshgrid(g, g, indexing="ij")
-    return int(np.count_nonzero(np.hypot(gx, gy) <= rc - rmax)) * nz
-
-
 def check(cfg: dict):
     """Rules between parameters (each parameter's own range is checked by its declaration): the pour
     must be able to place its particles inside the domain, and the frames must stay countable.
@@ -209,7 +193,7 @@ def resources(cfg: dict) -> dict:
     n = particle_count(cfg)
     rmax = cfg["particles.radius"] * (1.0 + cfg["particles.radius_spread"])
     side = 2 * cfg["base.radius"] + 8 * cfg["particles.radius"]
-    box_cells = (side / (2 * rmax)) ** 2 * max(1.0, (_domain_top(cfg) + 0.02) / (2 * rmax))
+    box_cells = (side / (2 * rmax)) ** 2 * max(1.0, (domain_top(cfg) + 0.02) / (2 * rmax))
     cells = min(box_cells, 2 ** math.ceil(math.log2(max(2 * n, 64))))  # a large box gets a hashed table (~2 N)
     fi = cfg["output.frame_interval"]
     frames = 1 + (int((cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi) + 1 if fi > 0 else 0)
@@ -218,194 +202,6 @@ def resources(cfg: dict) -> dict:
             "what": f"{n} particles, {cells:.3g} cells, {frames} VTK frames",
             "drivers": "pour.count / base.radius / particles.radius",
             "disk_drivers": "output.frame_interval (raise) / pour.count (lower)"}
-
-
-def hex_layer(radius_disc, r):
-    """Centres of a hexagonal close-packed layer of spheres of radius r on a disc (z = r)."""
-    pitch = 2.0 * r
-    ny = int(radius_disc / (pitch * math.sqrt(3) / 2)) + 1
-    nx = int(radius_disc / pitch) + 1
-    pts = []
-    for j in range(-ny, ny + 1):
-        y = j * pitch * math.sqrt(3) / 2
-        off = 0.5 * pitch * (j % 2)
-        xs = np.arange(-nx, nx + 1) * pitch + off
-        pts.append(np.column_stack([xs, np.full_like(xs, y)]))
-    p = np.concatenate(pts)
-    p = p[np.hypot(p[:, 0], p[:, 1]) <= radius_disc - r]
-    return np.column_stack([p, np.full(len(p), r)])
-
-
-def _contact(cfg, mstar):
-    kn = cfg["contact.kn"]
-    cn = damping_from_restitution(cfg["contact.restitution"], kn, mstar)
-    model = cfg["rolling.model"] if cfg["rolling.mu_r"] > 0 or cfg["rolling.model"] == "paper" else "none"
-    rolling = rs.Rolling(model=model, mu_r=cfg["rolling.mu_r"], eta_r=cfg["rolling.eta_r"], c_r=cfg["rolling.c_r"],
-                         gamma=cfg["rolling.gamma"], zeta_r=cfg["rolling.zeta_r"])
-    if cfg["contact.model"] == "hertz":  # E*, G* from the materials; m* per contact (kernels/contact_law.py)
-        return rs.HertzMindlin(restitution=cfg["contact.restitution"], mu=cfg["contact.mu"], rolling=rolling)
-    return rs.ContactParams(kn=kn, kt=cfg["contact.kt_over_kn"] * kn, cn=cn, ct=cfg["contact.ct_over_cn"] * cn,
-                            mu=cfg["contact.mu"], rolling=rolling)
-
-
-def _domain_top(cfg: dict, mean_r3: float | None = None) -> float:
-    """Top of the domain: the insertion cylinder at its highest (see build)."""
-    r0, n, rb = cfg["particles.radius"], cfg["pour.count"], cfg["base.radius"]
-    if mean_r3 is None:  # radii uniform in r0 (1 +- w): E[r^3] = r0^3 (1 + w^2)
-        mean_r3 = r0**3 * (1.0 + cfg["particles.radius_spread"] ** 2)
-    volume = n * 4.0 / 3.0 * math.pi * mean_r3 / 0.6
-    cone = (3.0 * volume * 3.0 / math.pi) ** (1.0 / 3.0)
-    if cfg["pour.follow"]:
-        h_max = (min(cone, rb * math.sqrt(3.0)) if cfg["base.kind"] == "rough" else cone) + 2 * r0 + cfg["pour.gap"]
-    else:
-        h_max = cfg["pour.z"]
-    return h_max + cfg["pour.height"] + 4 * r0
-
-
-def build(cfg: dict, threads: int = 1):
-    rng = np.random.default_rng(cfg["seed"])
-    r0 = cfg["particles.radius"]
-    w = cfg["particles.radius_spread"]
-    n = cfg["pour.count"]
-    radii = r0 * (1.0 + w * rng.uniform(-1.0, 1.0, n))
-    rho = cfg["particles.density"]
-    m0 = rho * 4.0 / 3.0 * math.pi * r0**3
-    b = rs.ModelBuilder(precision=cfg["precision"], orientation=False)  # nothing here reads orientations
-    elastic = {"youngs_modulus": cfg["material.youngs_modulus"], "poisson_ratio": cfg["material.poisson_ratio"]} \
-        if cfg["contact.model"] == "hertz" else {}
-    grain = b.add_material(rs.Material("grain", rho, **elastic))
-    b.set_contact(grain, grain, _contact(cfg, m0 / 2.0))
-    rb = cfg["base.radius"]
-    # domain top: the insertion cylinder at its highest.  A following cylinder rises with the pile, whose
-    # height is bounded by a 60-degree cone holding every particle at a packing fraction of 0.6 (and, on
-    # a rough base, by the base radius x tan 60); the cell list covers the domain, so a tight box is a
-    # fast one.  (H of a cone of volume V and angle a: (3 V tan^2 a / pi)^(1/3).)
-    z_hi = _domain_top(cfg, float(np.mean(radii**3)))
-    if cfg["base.kind"] == "flat":
-        floor = b.add_material(rs.Material("floor", rho, **elastic))
-        b.set_contact(grain, floor, _contact(cfg, m0))
-        b.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), floor)
-        b.set_domain((-rb, -rb, -4 * r0), (rb, rb, z_hi))
-        n_base = 0
-    else:
-        base = hex_layer(rb, r0)
-        b.add_spheres(base, r0, grain, fixed=True)
-        n_base = len(base)
-        b.set_domain((-rb - 4 * r0, -rb - 4 * r0, -0.02), (rb + 4 * r0, rb + 4 * r0, z_hi))
-    # the poured particles, reserved inactive; insertion activates them in order
-    park = np.zeros((n, 3))
-    first = int(b.add_spheres(park, radii, grain, active=False)[0])
-    model, state = b.finalize()
-    solver = rs.Solver(model, state, dt=cfg["time.dt"], dt_fraction=cfg["time.dt_fraction"],
-                       gravity=(0.0, 0.0, -9.81), force_dt=cfg["time.force_dt"], threads=threads)
-    return solver, first, n_base, radii, rng
-
-
-def clear_of(cand: np.ndarray, xe: np.ndarray, re: np.ndarray, rmax: float) -> np.ndarray:
-    """The candidate sites (spheres of radius rmax) that overlap none of the spheres (xe, re)."""
-    if not len(xe):
-        return cand
-    d = np.linalg.norm(cand[:, None, :] - xe[None, :, :], axis=2)
-    return cand[np.all(d > rmax + re[None, :] + 1e-9, axis=1)]
-
-
-def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, xe, re, tries: int = 10000):
-    """Up to ``want`` sites uniform in the cylinder (axis z, radius rc, from zb to zb + hc), each a sphere of
-    radius rmax wholly inside it, clear of each other and of the spheres (xe, re) already there: Monte Carlo
-    with ``tries`` candidates at most (LIGGGHTS ``insert/rate/region ... overlapcheck yes ntry_mc``)."""
-    out = []
-    left = tries
-    while len(out) < want and left > 0:
-        n = min(left, 4 * want)
-        left -= n
-        rho = (rc - rmax) * np.sqrt(rng.uniform(0.0, 1.0, n))  # uniform over the disc's area
-        phi = rng.uniform(0.0, 2.0 * np.pi, n)
-        cand = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), rng.uniform(zb + rmax, zb + hc - rmax, n)])
-        for c in clear_of(cand, xe, re, rmax):
-            if len(out) == want:
-                break
-            if not out or np.all(np.linalg.norm(np.asarray(out) - c, axis=1) > 2 * rmax + 1e-9):
-                out.append(c)
-    return np.asarray(out).reshape(-1, 3)
-
-
-class Pour:
-    """Host-side insertion: places a batch of particles without overlaps, then activates it on the device."""
-
-    def __init__(self, cfg, solver, first, radii, rng, z_base):
-        self.cfg, self.solver, self.first, self.radii, self.rng = cfg, solver, first, radii, rng
-        self.inserted = 0
-        self.clamped = 0  # batches poured from below pour.gap because the domain top was reached
-        self.z_base = z_base
-        self.activate = make_particle_kernels(solver.law)
-        self.due = 0.0  # fractional particles owed by the rate
-
-    def region_bottom(self, x, v, active):
-        if not self.cfg["pour.follow"]:
-            return self.cfg["pour.z"]
-        rc = self.cfg["pour.radius"]
-        near = active & (np.hypot(x[:, 0], x[:, 1]) < rc + 4 * self.cfg["particles.radius"]) & \
-            (np.linalg.norm(v, axis=1) < 0.05)
-        top = self.z_base if not np.any(near) else float(np.max(x[near, 2] + self.solver.model.radius_np[near]))
-        return max(top, self.z_base) + self.cfg["pour.gap"]
-
-    def insert(self, dt_elapsed):
-        cfg = self.cfg
-        n_total = len(self.radii)
-        self.due += cfg["pour.rate"] * dt_elapsed
-        want = min(int(self.due), n_total - self.inserted)
-        if want <= 0:
-            return 0
-        st = self.solver.state
-        flags = st.particle_flags.numpy()
-        x = st.particle_x.numpy().astype(float)
-        v = st.particle_v.numpy().astype(float)
-        active = is_active(flags)
-        zb = self.region_bottom(x, v, is_moving(flags))
-        rc, hc = cfg["pour.radius"], cfg["pour.height"]
-        rmax = float(self.radii.max())
-        top = float(self.solver.model.grid.hi_np[2])  # site centres stay r_max below the cylinder top
-        if zb + hc > top:
-            # the pile grew taller than the domain allows for (a narrow pile of few large particles): pour from
-            # as high as the domain allows instead (sites overlapping the pile are dropped below, as always)
-            zb = top - hc
-            self.clamped += 1
-        if rc < rmax or hc < 2 * rmax:
-            raise rs.ConfigError("pour.radius/pour.height", (rc, hc), f"a cylinder that holds a particle of radius "
-                                 f"{rmax:.3g} m")
-        near = active & (x[:, 2] > zb - 2 * rmax) & (np.hypot(x[:, 0], x[:, 1]) < rc + 2 * rmax)
-        if cfg["pour.sites"] == "random":
-            pick = random_sites(self.rng, want, zb, rc, hc, rmax, x[near], self.solver.model.radius_np[near])
-            return self._activate(pick)
-        # candidate sites: a jittered lattice of pitch 2.05 r_max inside the cylinder (no mutual overlaps)
-        pitch = 2.05 * rmax
-        g = np.arange(-rc + rmax, rc - rmax + 1e-12, pitch)
-        gz = np.arange(zb + rmax, zb + hc - rmax + 1e-12, pitch)
-        cand = np.stack(np.meshgrid(g, g, gz, indexing="ij"), -1).reshape(-1, 3)
-        cand = cand[np.hypot(cand[:, 0], cand[:, 1]) <= rc - rmax]
-        cand += self.rng.uniform(-0.02, 0.02, cand.shape) * rmax
-        cand = clear_of(cand, x[near], self.solver.model.radius_np[near], rmax)  # not onto particles in the cylinder
-        k = min(want, len(cand))
-        return self._activate(cand[self.rng.choice(len(cand), size=k, replace=False)] if k else cand[:0])
-
-    def _activate(self, pick):
-        """Activate the next len(pick) particles at the sites ``pick``, falling at pour.speed."""
-        k = len(pick)
-        if k == 0:
-            return 0  # the cylinder is full this time; the rate debt carries over
-        cfg, st = self.cfg, self.solver.state
-        vel = np.zeros((k, 3))
-        vel[:, 2] = -cfg["pour.speed"]
-        ft = np.float64 if self.solver.law.precision == "float64" else np.float32
-        vec3 = self.solver.model.vec3
-        dev = self.solver.model.device
-        wp.launch(self.activate, dim=k, inputs=[self.first + self.inserted, wp.array(pick.astype(ft), dtype=vec3, device=dev),
-                                               wp.array(vel.astype(ft), dtype=vec3, device=dev), st.particle_flags,
-                                               st.particle_x, st.particle_v, st.particle_omega, st.particle_q],
-                  device=dev)
-        self.inserted += k
-        self.due -= k
-        return k
 
 
 def simulate(cfg: dict, *, progress: bool = False, threads: int = 1):
@@ -544,21 +340,6 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     return summary, rep, solver, loop["entries"]
 
 
-def particle_point_data(model, state):
-    flags = state.particle_flags.numpy()
-    sel = is_active(flags)
-    pd = {
-        "radius": model.radius_np[sel],
-        "velocity": state.particle_v.numpy()[sel].astype(float),
-        "angular_velocity": (state.particle_omega.numpy()[sel].astype(float) if state.particle_omega is not None
-                             else np.zeros((int(sel.sum()), 3))),
-        "id": np.flatnonzero(sel).astype(np.int32),
-        "contact_count": state.contact_count.numpy()[sel].astype(np.int32),
-        "fixed": is_fixed(flags[sel]).astype(np.int32),
-    }
-    return state.particle_x.numpy()[sel].astype(float), pd
-
-
 def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True, checkpoint=None, resume=None,
         extra=None, threads: int = 1) -> dict:
     """Simulate and write every output; summary.json last (extra: provenance etc., merged into it);
@@ -591,34 +372,3 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
     return summary
 
 
-def write_profile(out: Path, rep, title: str):
-    """``profile.csv`` (each sector's surface profile: sector, r [m], h [m], whether the fit used it) and
-    ``profile.png`` (``io.plots.plot_pile_profile``)."""
-    from rollsim.io.output import write_csv
-    from rollsim.io.plots import plot_pile_profile
-
-    cols = {"sector": [], "r": [], "h": [], "fitted": []}
-    for k, ((pu, ph), line) in enumerate(zip(rep.sector_profiles or [], rep.sector_lines or [])):
-        cols["sector"] += [k] * len(pu)
-        cols["r"] += list(pu)
-        cols["h"] += list(ph)
-        cols["fitted"] += list(((pu >= line[2]) & (pu <= line[3])).astype(float) if line else np.zeros(len(pu)))
-    write_csv(out / "profile.csv", {k: np.asarray(v, dtype=float) for k, v in cols.items()})
-    plot_pile_profile(out / "profile.png", rep, title)
-
-
-def report(summary: dict) -> str:
-    return (f"angle of repose {summary['angle_of_repose_deg']:.1f} deg (sectors +- "
-            f"{summary['sector_std_deg']:.1f}; 2H/D {summary['height_diameter_angle_deg']:.1f}, silhouette "
-            f"{summary['silhouette_angle_deg']:.1f} +- {summary['silhouette_std_deg']:.1f}), height "
-            f"{summary['pile_height'] * 1e3:.1f} mm, base radius "
-            f"{summary['pile_base_radius'] * 1e3:.1f} mm; {summary['n_in_pile']} in the pile, "
-            f"{summary['n_removed']} removed; {summary['steps']} steps in {summary['wall_time_s']:.1f} s "
-            f"({summary['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s)"
-            + ("" if summary["settled"] else "; NOT settled within settle.max_time"))
-
-
-if __name__ == "__main__":
-    from rollsim.app.entry import scene_main
-
-    sys.exit(scene_main(sys.modules[__name__]))

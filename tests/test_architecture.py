@@ -1,5 +1,5 @@
-"""The plan of the package: no import cycle among the project's modules (an import inside a function
-counts too), kernels/primitives.py imports no other kernel module, every kernel's parameters are grouped
+"""The plan of the package: the layers point one way (a module imports only modules of its own layer or
+below, an import inside a function included), no import cycle among the project's modules, kernels/primitives.py imports no other kernel module, every kernel's parameters are grouped
 under the comments of MuJoCo Warp's convention, and the tests import public names only."""
 
 import ast
@@ -87,6 +87,48 @@ def test_no_import_cycle_among_the_projects_modules():
     graph = import_graph()
     assert len(graph) > 30
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+
+
+# the layers, bottom up (docs/design.md): a module may import its own layer and those below it
+LAYERS = ("kernels", "core", "io", "scenes", "runs", "studies", "app")
+
+
+def layer_of(module: str) -> int:
+    """The layer of a project module: rollsim.kernels.*, rollsim.io.*, rollsim.scenes.*, rollsim.runs.*,
+    rollsim.studies.*, rollsim.app.* (and ``python -m rollsim``, which is the command line); every other
+    module of the rollsim package is the core."""
+    parts = module.split(".")
+    if module == "rollsim.__main__":
+        return LAYERS.index("app")
+    if len(parts) > 1 and parts[1] in LAYERS:
+        return LAYERS.index(parts[1])
+    return LAYERS.index("core")
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every import that climbs a layer, as 'importer (layer) -> imported (layer)'."""
+    return sorted(f"{a} ({LAYERS[layer_of(a)]}) -> {b} ({LAYERS[layer_of(b)]})"
+                  for a, deps in graph.items() for b in deps if layer_of(b) > layer_of(a))
+
+
+def test_the_layers_point_one_way():
+    graph = import_graph()
+    assert {LAYERS[layer_of(m)] for m in graph} == set(LAYERS)
+    assert upward_imports(graph) == []
+
+
+def test_the_layer_check_finds_an_upward_import_inside_a_function(tmp_path):
+    """A study that imports the command line inside a function, and a scene that imports a study at its
+    top: both are found (the check reads the same files the real graph is made from)."""
+    study = tmp_path / "study.py"
+    study.write_text("def f():\n    from ..app import cli\n    return cli\n")
+    scene = tmp_path / "scene.py"
+    scene.write_text("from rollsim.studies import sweep\n")
+    known = {"rollsim.app.cli", "rollsim.studies.sweep", "rollsim.studies.probe", "rollsim.scenes.probe"}
+    graph = {"rollsim.studies.probe": imports_of("rollsim.studies.probe", study, known),
+             "rollsim.scenes.probe": imports_of("rollsim.scenes.probe", scene, known)}
+    assert upward_imports(graph) == ["rollsim.scenes.probe (scenes) -> rollsim.studies.sweep (studies)",
+                                     "rollsim.studies.probe (studies) -> rollsim.app.cli (app)"]
 
 
 def test_the_cycle_finder_finds_a_cycle():

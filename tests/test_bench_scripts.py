@@ -68,7 +68,7 @@ def test_the_hertz_pile_deck_states_the_materials_and_no_tension(tmp_path):
 def test_the_converged_pile_deck_pours_the_pile_size_presets_4000(tmp_path):
     from rollsim.params import resolve
     from rollsim.scenes import poured_pile as pp
-    from rollsim.studies.sweep import PRESETS
+    from rollsim.studies.sweep_design import PRESETS
 
     mod = load(BENCH / "liggghts_pile.py")
     cfg = resolve(pp.PARAMS, pp.CASES, "compare-4000", sets=["rolling.mu_r=0.4"])

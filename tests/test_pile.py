@@ -14,6 +14,8 @@ from rollsim.repose import angle_of_repose
 from rollsim.flags import is_active
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
+from rollsim.scenes.pile.insertion import Pour, random_sites
+from rollsim.scenes.pile.setup import build, hex_layer
 from rollsim.studies.synthetic_pile import cone_pile
 
 
@@ -62,7 +64,7 @@ def test_a_spread_monolayer_measures_near_zero():
 
 
 def test_hex_base_layer_is_close_packed_and_inside_the_disc():
-    p = pp.hex_layer(0.02, 0.002)
+    p = hex_layer(0.02, 0.002)
     d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(len(p))
     assert d.min() == pytest.approx(0.004)
     assert np.all(np.hypot(p[:, 0], p[:, 1]) <= 0.018 + 1e-12)
@@ -73,8 +75,8 @@ def test_hex_base_layer_is_close_packed_and_inside_the_disc():
 def test_insertion_never_overlaps(sites):
     cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=200", "pour.rate=20000", "pour.interval=0.002",
                                                       "base.radius=0.02", f"pour.sites={sites}"])
-    solver, first, n_base, radii, rng = pp.build(cfg)
-    pour = pp.Pour(cfg, solver, first, radii, rng, 2 * cfg["particles.radius"])
+    solver, first, n_base, radii, rng = build(cfg)
+    pour = Pour(cfg, solver, first, radii, rng, 2 * cfg["particles.radius"])
     for _ in range(30):
         before = pour.inserted
         pour.insert(cfg["pour.interval"])
@@ -101,15 +103,15 @@ def test_random_sites_fill_the_cylinder_uniformly_without_overlaps():
     rng = np.random.default_rng(3)
     rc, hc, r = 0.03, 0.02, 0.002
     xe = np.array([[0.0, 0.0, 0.01]])
-    sites = np.concatenate([pp.random_sites(rng, 60, 0.0, rc, hc, r, xe, np.array([0.003])) for _ in range(40)])
+    sites = np.concatenate([random_sites(rng, 60, 0.0, rc, hc, r, xe, np.array([0.003])) for _ in range(40)])
     assert len(sites) == 40 * 60
-    one = pp.random_sites(np.random.default_rng(4), 60, 0.0, rc, hc, r, xe, np.array([0.003]))
+    one = random_sites(np.random.default_rng(4), 60, 0.0, rc, hc, r, xe, np.array([0.003]))
     d = np.linalg.norm(one[:, None] - one[None], axis=2) + np.eye(len(one))
     assert d.min() > 2 * r and np.linalg.norm(one - xe, axis=1).min() > r + 0.003
     rho2 = (sites[:, 0] ** 2 + sites[:, 1] ** 2)
     assert rho2.max() <= (rc - r) ** 2 * (1 + 1e-12) and sites[:, 2].min() >= r and sites[:, 2].max() <= hc - r
     assert abs(rho2.mean() / ((rc - r) ** 2 / 2) - 1) < 0.03 and abs(sites[:, 2].mean() / (hc / 2) - 1) < 0.03
-    full = pp.random_sites(np.random.default_rng(5), 10_000, 0.0, rc, hc, r, xe[:0], np.zeros(0), tries=2000)
+    full = random_sites(np.random.default_rng(5), 10_000, 0.0, rc, hc, r, xe[:0], np.zeros(0), tries=2000)
     assert 0 < len(full) < 10_000  # the tries run out before the cylinder takes them all
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from rollsim.app.cli import main
 from rollsim.studies.paper_study import paper_pile_report
-from rollsim.studies.sweep import calibrate_over, crossing
+from rollsim.studies.sweep_results import calibrate_over, crossing
 
 TINY = ["--set", "pour.count=60", "--set", "base.radius=0.015", "--set", "settle.max_time=0.15",
         "--set", "output.frame_interval=0", "--set", "output.render=false"]
@@ -273,7 +273,7 @@ def test_seeds_refuse_a_seed_grid_and_a_bad_count(tmp_path, capsys):
 
 
 def test_seeded_points_are_replicates_of_each_grid_point():
-    from rollsim.studies.sweep import make_points
+    from rollsim.studies.sweep_design import make_points
 
     pts = make_points({"rolling.mu_r": ["0", "0.1"]}, {}, seeds=3, base_seed=7)
     assert [p["seed"] for p in pts] == ["7", "8", "9", "7", "8", "9"]
@@ -339,7 +339,8 @@ def test_a_point_another_process_finishes_meanwhile_is_done_in_this_sweeps_table
     import threading
 
     from rollsim.io.lock import RunLock
-    from rollsim.studies.sweep import define, prepare, run_point
+    from rollsim.studies.sweep import prepare, run_point
+    from rollsim.studies.sweep_design import define
 
     out = tmp_path / "two"
     sets = [s for s in TINY if s != "--set"]

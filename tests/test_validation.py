@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from rollsim.app.cli import main
 from rollsim.errors import ConfigError
 from rollsim.params import configure, read_toml
-from rollsim.app.registry import all_scenes
+from rollsim.runs.registry import all_scenes
 
 SCENES = all_scenes()
 

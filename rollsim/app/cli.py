@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .entry import Parser, add_run_args, guard, threads_option
-from .runner import resume, run_scene
+from ..runs.runner import resume, run_scene
 
 
 def _fmt(v) -> str:
@@ -26,7 +26,7 @@ def _fmt(v) -> str:
 
 
 def cmd_list(args) -> int:
-    from .registry import all_scenes
+    from ..runs.registry import all_scenes
 
     for name, mod in all_scenes().items():
         print(f"{name:16s} {mod.DESCRIPTION}")
@@ -37,7 +37,7 @@ def cmd_list(args) -> int:
 
 def cmd_show(args) -> int:
     from ..params import resolve
-    from .registry import get_scene
+    from ..runs.registry import get_scene
 
     mod = get_scene(args.scene)
     cfg = resolve(mod.PARAMS, mod.CASES, args.case)
@@ -49,7 +49,7 @@ def cmd_show(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .registry import get_scene
+    from ..runs.registry import get_scene
 
     threads = threads_option(args.threads)
 
@@ -189,8 +189,9 @@ def cmd_bench(args) -> int:
 def cmd_sweep(args) -> int:
     """A parameter sweep on Dask (rollsim/sweep.py); exit 1 if a point failed, 130 if interrupted."""
     from ..params import specs_of
-    from .registry import get_scene
-    from ..studies.sweep import PRESETS, SCENE_AGGREGATES, define, parse_lists, run
+    from ..runs.registry import get_scene
+    from ..studies.sweep import run
+    from ..studies.sweep_design import PRESETS, SCENE_AGGREGATES, define, parse_lists
 
     if args.preset:
         if args.preset not in PRESETS:

@@ -1,6 +1,5 @@
-"""What every entry point shares: the parser that gives argparse's errors as one line, the options of a
-run, the exit codes of the errors, and ``scene_main`` (a scene file run as a script).  The command line
-(``cli.py``) and the scene modules import it; it imports only the runner below it.
+"""What the command line's verbs share: the parser that gives argparse's errors as one line, the options
+of a run and the exit codes of the errors (``cli.py`` imports it).
 
 Exit codes: 0 done, 2 bad input, 3 the simulation stopped (blow-up guard), 4 an output could not be
 written (disk full: the last checkpoint is kept), 130 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM
@@ -15,7 +14,6 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError, Interrupted, OutputError, SimulationError
-from .runner import run_scene
 
 
 def one_line(msg: str) -> str:
@@ -88,12 +86,3 @@ def interrupted_message(exc: Interrupted) -> str:
             f"--resume {d}'" if last else f"no checkpoint was written; 'rollsim run --resume {d}' starts again")
     return f"interrupted ({exc}, a second time): stopped at once; {kept}"
 
-
-def scene_main(mod, argv=None) -> int:
-    """``python scenes/<scene>.py --case NAME --out DIR``: the same as ``rollsim run NAME ...``."""
-    ap = Parser(prog=Path(mod.__file__).name, description=mod.DESCRIPTION)
-    add_run_args(ap)
-    args = ap.parse_args(argv)
-    return guard(lambda: run_scene(mod, args.case, args.config, args.set, args.out, args.overwrite, True,
-                                   args.checkpoint_every, threads=threads_option(args.threads),
-                                   command_line=list(sys.argv)))

@@ -6,8 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..studies.sweep import read_summary
-from .runner import run_dir_config
+from ..runs.rundir import read_summary, run_dir_config
 
 # ``rollsim status`` exit codes (documented in docs/running.md)
 STATUS_COMPLETE, STATUS_RESUMABLE, STATUS_NOT_A_RUN, STATUS_CORRUPT, STATUS_EDITED, STATUS_RUNNING = 0, 1, 2, 5, 6, 7
@@ -43,7 +42,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
     from ..io.checkpoint import scan
     from ..io.lock import holder
     from ..params import configure, read_toml
-    from .registry import get_scene
+    from ..runs.registry import get_scene
 
     if not (d / "config.toml").is_file() and (d / "summary.json").is_file():
         stored = read_summary(d)  # a finished run whose other files were cleared: its summary says
@@ -92,7 +91,7 @@ def _sweep_command(d: Path, state: dict) -> str:
     """The ``rollsim sweep`` command that continues the sweep in ``d`` (its definition, from sweep.json)."""
     import shlex
 
-    from ..studies.sweep import PRESETS
+    from ..studies.sweep_design import PRESETS
 
     parts = ["rollsim", "sweep", state["scene"]]
     preset = PRESETS.get(state.get("preset") or "")

@@ -23,7 +23,7 @@ where the scene's loop can resume (for the pile: after an insertion batch), so r
 exactly the same launches with the same inputs: on the CPU device the resumed run is bitwise
 the uninterrupted one (``tests/test_reliability.py``).
 
-Interrupts: a run's SIGINT / SIGTERM handler (``app/runner.py``) sets ``Checkpointer.stop``; the next
+Interrupts: a run's SIGINT / SIGTERM handler (``runs/runner.py``) sets ``Checkpointer.stop``; the next
 resumable point then writes a checkpoint whatever the interval and raises ``errors.Interrupted``.
 
 Interval (``--checkpoint-every``), ``parse_interval``:

@@ -6,7 +6,7 @@ non-overlapping spheres by random sequential addition (RSA: uniform random candi
 overlaps no sphere kept before; Widom 1966, Feder 1980): first a surface layer of spheres tangent to the
 cone from inside, to its jamming limit, then the interior: a random loose packing whose free surface is
 the cone to within the spheres' roughness.  The base is the scenes' rough base (a hexagonal layer of fixed
-spheres, ``poured_pile.hex_layer``, top at 2 r) or a flat floor (z = 0).  The cone's size follows from
+spheres, ``scenes.pile.setup.hex_layer``, top at 2 r) or a flat floor (z = 0).  The cone's size follows from
 the sphere count (see ``cone_pile``).
 """
 
@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..scenes.poured_pile import hex_layer
+from ..scenes.pile.setup import hex_layer
 
 
 @dataclasses.dataclass

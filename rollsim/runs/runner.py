@@ -1,6 +1,6 @@
 """The runner: run a scene into a directory, or resume an interrupted run there, with checkpoints and
-provenance.  The command line (``rollsim run``, a scene file run as a script) and sweeps
-(``studies/sweep.py``: each point a run) both go through here, so a sweep point is an ordinary run
+provenance.  The command line (``rollsim run``) and sweeps (``studies/sweep.py``: each point a run)
+both go through here, so a sweep point is an ordinary run
 that ``rollsim status`` and ``rollsim run --resume`` understand.
 
 A run holds its directory's lock (``io/lock.py``) from before the directory is checked or cleared until
@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
+from .rundir import run_dir_config
 
 OUTPUT_KEYS = "output."  # the only settings a resumed run may change
 SOLVER_TO_SETTING = {"dt": "time.dt", "dt_fraction": "time.dt_fraction"}  # Solver argument -> scene setting
@@ -142,15 +143,6 @@ def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, check
         raise
     finally:
         lock.release()
-
-
-def run_dir_config(d: Path) -> dict:
-    """The stored configuration of a run directory (config.toml), or a ConfigError."""
-    from ..params import read_toml
-
-    if not (d.is_dir() and (d / "config.toml").is_file()):
-        raise ConfigError("DIR", str(d), "a run directory of 'rollsim run' (one with config.toml)")
-    return read_toml(str(d / "config.toml"))
 
 
 def resume(d: Path, sets, checkpoint_every, *, threads: int = 1, command_line: list[str] | None = None,

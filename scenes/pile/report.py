@@ -1,0 +1,52 @@
+"""The poured pile's measurement report: the particles of a frame as VTK point data, the surface
+profile behind the angle (profile.csv, profile.png) and the one-line report of a finished pile."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rollsim.flags import is_active, is_fixed
+
+
+def particle_point_data(model, state):
+    flags = state.particle_flags.numpy()
+    sel = is_active(flags)
+    pd = {
+        "radius": model.radius_np[sel],
+        "velocity": state.particle_v.numpy()[sel].astype(float),
+        "angular_velocity": (state.particle_omega.numpy()[sel].astype(float) if state.particle_omega is not None
+                             else np.zeros((int(sel.sum()), 3))),
+        "id": np.flatnonzero(sel).astype(np.int32),
+        "contact_count": state.contact_count.numpy()[sel].astype(np.int32),
+        "fixed": is_fixed(flags[sel]).astype(np.int32),
+    }
+    return state.particle_x.numpy()[sel].astype(float), pd
+
+
+def write_profile(out: Path, rep, title: str):
+    """``profile.csv`` (each sector's surface profile: sector, r [m], h [m], whether the fit used it) and
+    ``profile.png`` (``io.plots.plot_pile_profile``)."""
+    from rollsim.io.output import write_csv
+    from rollsim.io.plots import plot_pile_profile
+
+    cols = {"sector": [], "r": [], "h": [], "fitted": []}
+    for k, ((pu, ph), line) in enumerate(zip(rep.sector_profiles or [], rep.sector_lines or [])):
+        cols["sector"] += [k] * len(pu)
+        cols["r"] += list(pu)
+        cols["h"] += list(ph)
+        cols["fitted"] += list(((pu >= line[2]) & (pu <= line[3])).astype(float) if line else np.zeros(len(pu)))
+    write_csv(out / "profile.csv", {k: np.asarray(v, dtype=float) for k, v in cols.items()})
+    plot_pile_profile(out / "profile.png", rep, title)
+
+
+def report(summary: dict) -> str:
+    return (f"angle of repose {summary['angle_of_repose_deg']:.1f} deg (sectors +- "
+            f"{summary['sector_std_deg']:.1f}; 2H/D {summary['height_diameter_angle_deg']:.1f}, silhouette "
+            f"{summary['silhouette_angle_deg']:.1f} +- {summary['silhouette_std_deg']:.1f}), height "
+            f"{summary['pile_height'] * 1e3:.1f} mm, base radius "
+            f"{summary['pile_base_radius'] * 1e3:.1f} mm; {summary['n_in_pile']} in the pile, "
+            f"{summary['n_removed']} removed; {summary['steps']} steps in {summary['wall_time_s']:.1f} s "
+            f"({summary['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s)"
+            + ("" if summary["settled"] else "; NOT settled within settle.max_time"))

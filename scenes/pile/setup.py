@@ -1,0 +1,100 @@
+"""The poured pile's set-up: the base (a plane, or a hexagonal layer of fixed spheres on a disc), the
+grains' contact law from the scene's settings, the domain that holds the pour, and the model with its
+particles reserved for the pour (``build``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import rollsim as rs
+from rollsim.materials import damping_from_restitution
+
+
+def hex_layer(radius_disc, r):
+    """Centres of a hexagonal close-packed layer of spheres of radius r on a disc (z = r)."""
+    pitch = 2.0 * r
+    ny = int(radius_disc / (pitch * math.sqrt(3) / 2)) + 1
+    nx = int(radius_disc / pitch) + 1
+    pts = []
+    for j in range(-ny, ny + 1):
+        y = j * pitch * math.sqrt(3) / 2
+        off = 0.5 * pitch * (j % 2)
+        xs = np.arange(-nx, nx + 1) * pitch + off
+        pts.append(np.column_stack([xs, np.full_like(xs, y)]))
+    p = np.concatenate(pts)
+    p = p[np.hypot(p[:, 0], p[:, 1]) <= radius_disc - r]
+    return np.column_stack([p, np.full(len(p), r)])
+
+
+def contact_params(cfg: dict, mstar: float):
+    """The grains' contact law from the scene's settings: the linear spring-dashpot (c_n from the
+    restitution at the reduced mass ``mstar``, ``materials.damping_from_restitution``) or Hertz-Mindlin,
+    with the rolling model (``none`` when rolling.mu_r = 0, except the paper's model, whose spring needs no
+    mu_r)."""
+    kn = cfg["contact.kn"]
+    cn = damping_from_restitution(cfg["contact.restitution"], kn, mstar)
+    model = cfg["rolling.model"] if cfg["rolling.mu_r"] > 0 or cfg["rolling.model"] == "paper" else "none"
+    rolling = rs.Rolling(model=model, mu_r=cfg["rolling.mu_r"], eta_r=cfg["rolling.eta_r"], c_r=cfg["rolling.c_r"],
+                         gamma=cfg["rolling.gamma"], zeta_r=cfg["rolling.zeta_r"])
+    if cfg["contact.model"] == "hertz":  # E*, G* from the materials; m* per contact (kernels/contact_law.py)
+        return rs.HertzMindlin(restitution=cfg["contact.restitution"], mu=cfg["contact.mu"], rolling=rolling)
+    return rs.ContactParams(kn=kn, kt=cfg["contact.kt_over_kn"] * kn, cn=cn, ct=cfg["contact.ct_over_cn"] * cn,
+                            mu=cfg["contact.mu"], rolling=rolling)
+
+
+def domain_top(cfg: dict, mean_r3: float | None = None) -> float:
+    """Top of the domain: the insertion cylinder at its highest (see build)."""
+    r0, n, rb = cfg["particles.radius"], cfg["pour.count"], cfg["base.radius"]
+    if mean_r3 is None:  # radii uniform in r0 (1 +- w): E[r^3] = r0^3 (1 + w^2)
+        mean_r3 = r0**3 * (1.0 + cfg["particles.radius_spread"] ** 2)
+    volume = n * 4.0 / 3.0 * math.pi * mean_r3 / 0.6
+    cone = (3.0 * volume * 3.0 / math.pi) ** (1.0 / 3.0)
+    if cfg["pour.follow"]:
+        h_max = (min(cone, rb * math.sqrt(3.0)) if cfg["base.kind"] == "rough" else cone) + 2 * r0 + cfg["pour.gap"]
+    else:
+        h_max = cfg["pour.z"]
+    return h_max + cfg["pour.height"] + 4 * r0
+
+
+def build(cfg: dict, threads: int = 1):
+    """The model of a pour before anything is poured: the base (a plane, or the hexagonal layer of fixed
+    spheres), the ``pour.count`` particles reserved inactive (insertion activates them in order) and the
+    solver.  Returns (solver, index of the first poured particle, base spheres, radii, random generator)."""
+    rng = np.random.default_rng(cfg["seed"])
+    r0 = cfg["particles.radius"]
+    w = cfg["particles.radius_spread"]
+    n = cfg["pour.count"]
+    radii = r0 * (1.0 + w * rng.uniform(-1.0, 1.0, n))
+    rho = cfg["particles.density"]
+    m0 = rho * 4.0 / 3.0 * math.pi * r0**3
+    b = rs.ModelBuilder(precision=cfg["precision"], orientation=False)  # nothing here reads orientations
+    elastic = {"youngs_modulus": cfg["material.youngs_modulus"], "poisson_ratio": cfg["material.poisson_ratio"]} \
+        if cfg["contact.model"] == "hertz" else {}
+    grain = b.add_material(rs.Material("grain", rho, **elastic))
+    b.set_contact(grain, grain, contact_params(cfg, m0 / 2.0))
+    rb = cfg["base.radius"]
+    # domain top: the insertion cylinder at its highest.  A following cylinder rises with the pile, whose
+    # height is bounded by a 60-degree cone holding every particle at a packing fraction of 0.6 (and, on
+    # a rough base, by the base radius x tan 60); the cell list covers the domain, so a tight box is a
+    # fast one.  (H of a cone of volume V and angle a: (3 V tan^2 a / pi)^(1/3).)
+    z_hi = domain_top(cfg, float(np.mean(radii**3)))
+    if cfg["base.kind"] == "flat":
+        floor = b.add_material(rs.Material("floor", rho, **elastic))
+        b.set_contact(grain, floor, contact_params(cfg, m0))
+        b.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), floor)
+        b.set_domain((-rb, -rb, -4 * r0), (rb, rb, z_hi))
+        n_base = 0
+    else:
+        base = hex_layer(rb, r0)
+        b.add_spheres(base, r0, grain, fixed=True)
+        n_base = len(base)
+        b.set_domain((-rb - 4 * r0, -rb - 4 * r0, -0.02), (rb + 4 * r0, rb + 4 * r0, z_hi))
+    # the poured particles, reserved inactive; insertion activates them in order
+    park = np.zeros((n, 3))
+    first = int(b.add_spheres(park, radii, grain, active=False)[0])
+    model, state = b.finalize()
+    solver = rs.Solver(model, state, dt=cfg["time.dt"], dt_fraction=cfg["time.dt_fraction"],
+                       gravity=(0.0, 0.0, -9.81), force_dt=cfg["time.force_dt"], threads=threads)
+    return solver, first, n_base, radii, rng
