@@ -23,15 +23,24 @@ LINE_EVERY = 10.0  # seconds between plain progress lines (no terminal)
 REDRAW_EVERY = 0.5  # seconds between redraws of the terminal line
 
 
-def _duration(s: float) -> str:
-    if s != s or s == float("inf"):
+def duration(s, digits: int = 3) -> str:
+    """A duration as people write it: below a minute to ``digits`` significant digits (1.44 s, 0.0125 s),
+    then minutes and seconds (2 min 05 s), then hours and minutes (1 h 07 min); '?' for none, nan or inf."""
+    if not isinstance(s, (int, float)) or isinstance(s, bool) or s != s or abs(s) == float("inf"):
         return "?"
-    s = max(0.0, s)
-    if s < 60:
-        return f"{s:.0f} s"
-    if s < 3600:
-        return f"{int(s // 60)} min {int(s % 60):02d} s"
-    return f"{int(s // 3600)} h {int(s % 3600 // 60):02d} min"
+    s = max(0.0, float(s))
+    short = f"{s:.{digits}g}"
+    if float(short) < 60:
+        return f"{short} s"
+    whole = int(round(s))
+    if whole < 3600:
+        return f"{whole // 60} min {whole % 60:02d} s"
+    return f"{whole // 3600} h {whole % 3600 // 60:02d} min"
+
+
+def _duration(s: float) -> str:
+    """An ETA or elapsed time: whole seconds below a minute."""
+    return duration(s, digits=2 if isinstance(s, (int, float)) and 10 <= s < 60 else 1)
 
 
 def _amount(v: float, unit: str) -> str:

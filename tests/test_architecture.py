@@ -220,3 +220,17 @@ def test_tests_import_public_names_only():
                 private += [f"{path.name}: {node.module}.{a.name}" for a in node.names
                             if a.name.startswith("_") and a.name != "__version__"]
     assert not private, private
+
+
+def test_the_house_stays_in_order():
+    """The README stays short (the figures live in the generated pages), no scene or study module grows
+    past 500 lines (the contact law, kernels/, is one file on purpose), and every script in bench/ is
+    named by a page in docs/ (the page it regenerates)."""
+    assert len((ROOT / "README.md").read_bytes()) <= 12000  # wc -c
+    long = {str(p.relative_to(ROOT)): n for folder in ("scenes", "rollsim/studies")
+            for p in (ROOT / folder).rglob("*.py") if (n := len(p.read_text().splitlines())) > 500}
+    assert not long, long
+    pages = "\n".join(p.read_text() for p in (ROOT / "docs").rglob("*.md"))
+    unnamed = [p.name for p in sorted((ROOT / "bench").glob("*.py")) if f"bench/{p.name}" not in pages]
+    assert not unnamed, unnamed
+    assert not [p for p in (ROOT / "bench").iterdir() if p.is_dir() and p.name != "__pycache__"]

@@ -15,7 +15,7 @@ import pytest
 
 from rollsim.app.cli import main
 from rollsim.params import exact
-from rollsim.progress import Progress
+from rollsim.progress import Progress, duration
 
 
 def _cli(*args, timeout=300, **kw):
@@ -81,6 +81,19 @@ def test_progress_on_a_terminal_has_the_total_rate_and_eta():
     p.update(0.5)
     assert "ETA <= " in buf.getvalue()  # the settle phase may end early: its ETA is a bound
     p.close()
+
+
+def test_durations_are_printed_as_people_write_them(tmp_path, capsys):
+    assert [duration(x) for x in (1.4400000000000002, 0.0125, 59.4, 59.7, 125.2, 4000.0)] == \
+        ["1.44 s", "0.0125 s", "59.4 s", "59.7 s", "2 min 05 s", "1 h 06 min"]
+    assert duration(float("nan")) == duration(None) == duration(float("inf")) == "?"
+    d = tmp_path / "done"  # a finished run whose other files were cleared: status reads its summary
+    d.mkdir()
+    (d / "summary.json").write_text(json.dumps({"scene": "poured-pile", "steps": 144000, "sim_time": 1.44 + 2e-16,
+                                                "wall_time_s": 83.25, "provenance": {"rollsim_version": "0.1.0"}}))
+    assert main(["status", str(d)]) == 0
+    out = capsys.readouterr().out
+    assert "144000 steps, 1.44 s simulated in 1 min 23 s wall" in out, out
 
 
 def test_progress_without_a_terminal_is_a_plain_line_every_interval():

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..progress import duration
 from ..runs.rundir import read_summary, run_dir_config
 
 # ``rollsim status`` exit codes (documented in docs/running.md)
@@ -52,7 +53,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
     pid = holder(d)
     if pid is not None:
         found, _ = scan(d)  # (written atomically: a checkpoint being written is not seen half-way)
-        where = "" if found is None else (f"; last checkpoint {_time.time() - found[2].get('written_unix', 0):.0f} s "
+        where = "" if found is None else (f"; last checkpoint {duration(_time.time() - found[2].get('written_unix', 0), 2)} "
                                           f"ago: {found[2].get('progress', '')}")
         return STATUS_RUNNING, head, (f"RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock){where}" +
                                 (f"; 'rollsim status {d}' again later" if resume_hint else ""))
@@ -60,8 +61,8 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
         s = read_summary(d) or None
         if s is not None:
             prov = s.get("provenance", {})
-            return STATUS_COMPLETE, head, (f"complete; {s.get('steps')} steps, {s.get('sim_time')} s simulated "
-                                     f"in {s.get('wall_time_s', 0):.1f} s wall; rollsim {prov.get('rollsim_version')} "
+            return STATUS_COMPLETE, head, (f"complete; {s.get('steps')} steps, {duration(s.get('sim_time'))} simulated "
+                                     f"in {duration(s.get('wall_time_s'))} wall; rollsim {prov.get('rollsim_version')} "
                                      f"({prov.get('git_commit') or 'no git commit'})" +
                                      (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
     found, bad = scan(d)
@@ -82,7 +83,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
         return STATUS_EDITED, head, (f"EDITED: config.toml differs from the configuration of {path.name} in "
                                f"{', '.join(diff[:5])}; restore it, or start again with --overwrite")
     age = _time.time() - meta.get("written_unix", _time.time())
-    return STATUS_RESUMABLE, head, (f"INCOMPLETE; last valid checkpoint {path.name} written {age:.0f} s ago: "
+    return STATUS_RESUMABLE, head, (f"INCOMPLETE; last valid checkpoint {path.name} written {duration(age, 2)} ago: "
                               f"{meta.get('progress', '')}{notes}" +
                               (f"; 'rollsim run --resume {d}' continues from it" if resume_hint else ""))
 
