@@ -53,9 +53,8 @@ class Param:
             parts.append(f"{'>' if self.lo_open else '>='} {exact(self.lo)}")
         if self.hi is not None:
             parts.append(f"<= {exact(self.hi)}")
-        text = (" and ".join(parts) if parts else "any finite value") + (f" {self.unit}" if self.unit not in ("-", "") else "")
-        if self.kind is int:
-            text = "an integer " + text
+        text = (" and ".join(parts) if parts else "finite") + (f" {self.unit}" if self.unit not in ("-", "") else "")
+        text = ("an integer " if self.kind is int else "a number ") + text
         if self.allow_inf:
             text += " (or inf)"
         if self.also:

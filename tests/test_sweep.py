@@ -80,20 +80,23 @@ def test_two_by_two_sweep_on_two_local_workers_resumes_after_ctrl_c(tmp_path):
 
 @pytest.mark.slow
 def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
+    """A point whose values pass every input rule but whose run is refused when its model is built (a dt
+    above the stability limit of its particles) is recorded failed; the other point completes."""
     out = tmp_path / "s"
-    rc = main(["sweep", "poured-pile", "--grid", "rolling.mu_r=0.2,7", *TINY, "--workers", "1", "--out", str(out)])
+    rc = main(["sweep", "poured-pile", "--grid", "time.dt=1e-5,1e-3", *TINY, "--workers", "1", "--out", str(out)])
     assert rc == 1
     rows = _rows(out)
-    by = {r["rolling.mu_r"]: r for r in rows}
-    assert by["0.2"]["status"] == "done" and float(by["0.2"]["angle_of_repose_deg"]) == float(
-        json.loads((out / "points" / by["0.2"]["id"] / "summary.json").read_text())["angle_of_repose_deg"])
-    assert by["7"]["status"] == "failed" and "rolling.mu_r" in by["7"]["error"] and "<= 1" in by["7"]["error"]
-    assert "failed: bad input: rolling.mu_r" in capsys.readouterr().out
+    by = {r["time.dt"]: r for r in rows}
+    assert by["1e-5"]["status"] == "done" and float(by["1e-5"]["angle_of_repose_deg"]) == float(
+        json.loads((out / "points" / by["1e-5"]["id"] / "summary.json").read_text())["angle_of_repose_deg"])
+    assert by["1e-3"]["status"] == "failed" and "time.dt" in by["1e-3"]["error"] and "stability limit" in \
+        by["1e-3"]["error"]
+    assert "failed: bad input: time.dt" in capsys.readouterr().out
     # the same command again: the finished point is not rerun, the failed one is tried again
-    mtime = (out / "points" / by["0.2"]["id"] / "summary.json").stat().st_mtime_ns
-    assert main(["sweep", "poured-pile", "--grid", "rolling.mu_r=0.2,7", *TINY, "--workers", "1",
+    mtime = (out / "points" / by["1e-5"]["id"] / "summary.json").stat().st_mtime_ns
+    assert main(["sweep", "poured-pile", "--grid", "time.dt=1e-5,1e-3", *TINY, "--workers", "1",
                  "--out", str(out)]) == 1
-    assert (out / "points" / by["0.2"]["id"] / "summary.json").stat().st_mtime_ns == mtime
+    assert (out / "points" / by["1e-5"]["id"] / "summary.json").stat().st_mtime_ns == mtime
 
 
 @pytest.mark.slow
@@ -199,6 +202,13 @@ def test_the_paper_study_report_tests_the_conclusions_at_95_percent():
     (["--preset", "nonsense"], "--preset"),
     (["--set", "contact.mu=-1", "--grid", "rolling.mu_r=0,1"], "contact.mu"),
     ([], "--grid"),
+    # every point is checked before the first one runs, with the message its run would give
+    (["--grid", "rolling.mu_r=0.1,abc"], "rolling.mu_r = 'abc' is not allowed: a number >= 0 and <= 1"),
+    (["--grid", "rolling.mu_r=0.1,7"], "rolling.mu_r = 7.0 is not allowed: a number >= 0 and <= 1"),
+    (["--grid", "rolling.mu_r=0.1,0.2", "--grid", "pour.count=60,1e3"], "pour.count = '1e3' is not allowed: an integer"),
+    (["--grid", "pour.radius=0.015,0.001"], "pour.radius = 0.001 is not allowed: an insertion cylinder"),
+    (["--zip", "pour.count=600,nan", "--zip", "base.radius=0.05,0.06"], "pour.count = 'nan'"),
+    (["--grid", "particles.radius=0.002,inf", "--seeds", "2"], "particles.radius = inf is not allowed"),
 ])
 def test_bad_sweep_input_exits_2_before_anything_runs(tmp_path, capsys, args, needle):
     out = tmp_path / "s"

@@ -90,7 +90,9 @@ def cmd_angle(args) -> int:
         raise ConfigError("--sectors", args.sectors, "an integer >= 3")
     if args.views < 1:
         raise ConfigError("--views", args.views, "an integer >= 1")
-    pile = read_pile(args.file, args.frame)
+    if args.base_z is not None and not math.isfinite(args.base_z):
+        raise ConfigError("--base-z", args.base_z, "a finite height in metres")
+    pile = read_pile(args.file, args.frame, skip_partial=args.skip_partial)
     keep, z0, how = select_base(pile, base_z=args.base_z, base_types=args.base_types, base_ids=args.base_ids,
                                 lowest_layer=args.lowest_layer)
     x, r = pile.x[keep], pile.radius[keep]
@@ -103,18 +105,20 @@ def cmd_angle(args) -> int:
             center = tuple(float(v) for v in args.center.split(","))
         except ValueError:
             center = ()
-        if len(center) != 2:
-            raise ConfigError("--center", args.center, "X,Y in metres, or auto (the particles' centroid)")
+        if len(center) != 2 or not all(math.isfinite(v) for v in center):
+            raise ConfigError("--center", args.center, "X,Y in metres (finite), or auto (the particles' centroid)")
     rep = angle_of_repose(x, r, z0=z0, center=center, sectors=args.sectors, views=args.views)
     png = None if args.no_png else Path(args.png or Path(args.file).with_name(Path(args.file).stem + "-angle.png"))
     if png is not None:
         plot_pile_profile(png, rep, f"{Path(args.file).name}: {len(x)} particles")
     out = rep.as_dict() | {"n_particles": int(len(x)), "base_z": z0, "base": how, "center": list(center),
-                           "file": str(args.file), "profile_png": str(png) if png else None}
+                           "file": str(args.file), "skipped": pile.skipped, "profile_png": str(png) if png else None}
     if args.json:
         print(json.dumps(out, allow_nan=True))
         return 0
     print(f"{args.file}: {len(x)} particles above the base ({how}), axis at ({center[0]:.4g}, {center[1]:.4g}) m")
+    if pile.skipped:
+        print(f"  read leniently (--skip-partial): {pile.skipped}")
     print(f"  angle of repose (sector fits of the free surface) {rep.angle_deg:.2f} deg, scatter of "
           f"{len(rep.sector_angles_deg)} sectors {rep.sector_std_deg:.2f} deg")
     print(f"  height and base diameter, atan(2H/D)              {rep.height_diameter_angle_deg:.2f} deg "
@@ -329,6 +333,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", help="rollsim .vtu/.pvd, a LIGGGHTS 'dump custom' (id type x y z radius, any order) or "
                    "a CSV with x, y, z, r columns")
     p.add_argument("--frame", type=int, metavar="N", help=".pvd: frame N (default the last)")
+    p.add_argument("--skip-partial", action="store_true", help="a dump whose last snapshot is cut short: read the "
+                   "snapshot before it (and say so) instead of refusing the file")
     p.add_argument("--base-z", type=float, metavar="Z", help="the base's top height [m]")
     p.add_argument("--base-types", metavar="T[,T...]", help="particle types that are the base (e.g. 2)")
     p.add_argument("--base-ids", metavar="A-B[,...]", help="particle ids that are the base (e.g. 1-1200)")

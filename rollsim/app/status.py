@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..progress import duration
-from ..runs.rundir import read_summary, run_dir_config
+from ..runs.rundir import read_summary, run_dir_config, run_summary
 
 # ``rollsim status`` exit codes (documented in docs/running.md)
 STATUS_COMPLETE, STATUS_RESUMABLE, STATUS_NOT_A_RUN, STATUS_CORRUPT, STATUS_EDITED, STATUS_RUNNING = 0, 1, 2, 5, 6, 7
@@ -22,8 +22,10 @@ def status(d: Path) -> int:
     if (d / "sweep.json").is_file() and not (d / "config.toml").is_file():
         return _sweep_status(d)
     if not ((d / "config.toml").is_file() or (d / "summary.json").is_file()):
+        from ..io.output import listing
+
         raise ConfigError("DIR", str(d), "a run directory of 'rollsim run' (one with config.toml) or of "
-                          "'rollsim sweep' (one with sweep.json)")
+                          f"'rollsim sweep' (one with sweep.json); {listing(d)}")
     code, text = _run_status(d)
     print(text)
     return code
@@ -46,7 +48,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
     from ..runs.registry import get_scene
 
     if not (d / "config.toml").is_file() and (d / "summary.json").is_file():
-        stored = read_summary(d)  # a finished run whose other files were cleared: its summary says
+        stored = run_summary(d)  # a finished run whose other files were cleared: its summary says
     else:
         stored = run_dir_config(d)
     head = f"{d}: {stored.get('scene')}" + (f" --case {stored['case']}" if stored.get("case") else "")
@@ -71,6 +73,11 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
         return STATUS_CORRUPT, head, (f"CORRUPT: no valid checkpoint{notes}" +
                                 (f"; 'rollsim run ... --overwrite --out {d}' starts it again" if resume_hint else ""))
     if found is None:
+        try:  # (with no checkpoint to compare with, a config.toml that is not valid cannot be resumed)
+            configure(get_scene(stored.get("scene")), None, stored)
+        except ConfigError as exc:
+            return STATUS_EDITED, head, (f"EDITED: config.toml is not a valid configuration ({exc}); restore it "
+                                         f"or start again with --overwrite")
         return STATUS_RESUMABLE, head, ("INCOMPLETE, no checkpoint yet (killed before the first one)" +
                                   (f"; 'rollsim run --resume {d}' starts it again" if resume_hint else ""))
     path, _, meta = found
@@ -129,8 +136,11 @@ def _sweep_status(d: Path) -> int:
         pd = d / "points" / p["id"]
         values = ", ".join(f"{k}={v}" for k, v in p.get("values", {}).items())
         if (pd / "config.toml").is_file() or (pd / "summary.json").is_file():
-            code, _, text = _run_state(pd, resume_hint=False)
-            name = names[code]
+            try:
+                code, _, text = _run_state(pd, resume_hint=False)
+                name = names[code]
+            except ConfigError as exc:  # its directory was changed by hand into something that is not a run
+                code, name, text = STATUS_EDITED, "edited", f"NOT A RUN: {exc.allowed}"
         else:
             code, name, text = STATUS_RESUMABLE, "not started", "not started"
         if code != STATUS_COMPLETE and p.get("status") == "failed":

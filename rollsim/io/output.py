@@ -168,3 +168,14 @@ def _prepare(out, overwrite: bool, lock) -> Path:
                 child.unlink()
     _make_writable(p, out)
     return p
+
+
+def listing(d: Path) -> str:
+    """What a directory holds, as a clause for a message: 'it does not exist', 'it has no files', 'it has
+    a, b, c, d and 3 more'."""
+    d = Path(d)
+    if not d.is_dir():
+        return "it does not exist" if not d.exists() else "it is a file, not a directory"
+    names = sorted(p.name for p in d.iterdir())
+    return "it has no files" if not names else "it has " + ", ".join(names[:4]) + (
+        f" and {len(names) - 4} more" if len(names) > 4 else "")

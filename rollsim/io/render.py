@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, SimulationError
-from .output import atomic_path
+from .output import atomic_path, listing
 
 
 def _plotter(size):
@@ -103,10 +103,17 @@ def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "spee
     given, else the file's own range), the base in grey, with axes."""
     import meshio
 
-    pv, pl = _plotter(size)
+    from .pilefile import read_vtu_pile
+
+    read_vtu_pile(Path(vtu))  # a frame that is not a readable pile is refused in one line, naming it
     mesh = meshio.read(vtu)
     pts = np.asarray(mesh.points)
     pdata = mesh.point_data
+    v = np.asarray(pdata.get("velocity", np.zeros(0)))
+    if v.shape != pts.shape:
+        raise ConfigError("FILE", str(vtu), "a frame with a 'velocity' point array of three numbers per point "
+                          "(rollsim's frames have one)")
+    pv, pl = _plotter(size)
     cloud = pv.PolyData(pts)
     cloud["radius"] = np.asarray(pdata["radius"], float)
     speed = np.linalg.norm(np.asarray(pdata["velocity"], float), axis=1)
@@ -129,12 +136,18 @@ def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "spee
 
 
 def _frames(d: Path) -> list[tuple[float, Path]]:
-    import re
+    from .pilefile import pvd_frames
 
     pvd = d / "pile.pvd"
-    if not pvd.exists():
-        raise ConfigError("DIR", str(d), "an output directory with pile.pvd (from 'rollsim run poured-pile')")
-    return [(float(t), d / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', pvd.read_text())]
+    if not pvd.is_file():
+        raise ConfigError("DIR", str(d), "an output directory of 'rollsim run poured-pile' (one with pile.pvd; "
+                          f"{listing(d)})")
+    frames = pvd_frames(pvd)
+    missing = [f for _, f in frames if not f.is_file()]
+    if missing:
+        raise ConfigError("DIR", str(d), f"an output directory whose pile.pvd frames exist "
+                          f"({missing[0].relative_to(d)} is missing)")
+    return frames
 
 
 def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_by="height",
@@ -143,6 +156,14 @@ def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_
     colour range for the whole series (the range over all frames, said in each title), and an animated
     ``pour.gif`` of the frames (Pillow, which matplotlib already needs); ``log`` says if it is skipped and why."""
     d = Path(d)
+    if frame is None and not all_frames:  # the final state alone needs no series
+        f = d / "final.vtu"
+        if not f.is_file():
+            raise ConfigError("DIR", str(d), f"an output directory of 'rollsim run poured-pile' (one with final.vtu; "
+                              f"{listing(d)})")
+        p = Path(out) if out else d / "pile.png"
+        render_pile(f, p, title="final state", color_by=color_by)
+        return [p]
     frames = _frames(d)
     if all_frames:
         target = Path(out) if out else d / "renders"
@@ -169,15 +190,9 @@ def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_
         with atomic_path(gif) as tmp:
             images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
         return paths + [gif]
-    if frame is not None:
-        if not 0 <= frame < len(frames):
-            raise ConfigError("--frame", frame, f"0 <= N < {len(frames)} (frames in pile.pvd)")
-        t, f = frames[frame]
-        title = f"t = {t:.3f} s"
-    else:
-        f, title = d / "final.vtu", "final state"
-        if not f.exists():
-            raise ConfigError("DIR", str(d), "an output directory with final.vtu")
+    if not 0 <= frame < len(frames):
+        raise ConfigError("--frame", frame, f"0 <= N < {len(frames)} (frames in pile.pvd)")
+    t, f = frames[frame]
     p = Path(out) if out else d / "pile.png"
-    render_pile(f, p, title=title, color_by=color_by)
+    render_pile(f, p, title=f"t = {t:.3f} s", color_by=color_by)
     return [p]

@@ -1,5 +1,7 @@
-"""What a run directory holds, read back: its stored configuration (config.toml) and its summary
-(summary.json)."""
+"""What a run directory holds, read back and checked: its stored configuration (config.toml) and its summary
+(summary.json).  ``status``, ``--resume`` and sweeps read a run directory only through here, so a directory
+that is not a run (stray files, a config.toml cut short or written by hand, a summary.json that no rollsim
+run wrote) is refused in one line saying what it lacks, before anything is touched."""
 
 from __future__ import annotations
 
@@ -7,15 +9,38 @@ import json
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..io.output import listing
+
+SUMMARY_KEYS = ("scene", "steps", "sim_time")  # what every run's summary.json holds
 
 
 def run_dir_config(d: Path) -> dict:
-    """The stored configuration of a run directory (config.toml), or a ConfigError."""
+    """The stored configuration of a run directory (config.toml): valid TOML naming a known scene and
+    holding every one of that scene's settings (``to_toml`` writes them all but the 'auto' ones), or a
+    ConfigError naming what the directory lacks.  (Whether the values are valid is the caller's to check:
+    ``status`` calls an invalid one edited.)"""
     from ..params import read_toml
+    from .registry import all_scenes
 
+    d = Path(d)
     if not (d.is_dir() and (d / "config.toml").is_file()):
-        raise ConfigError("DIR", str(d), "a run directory of 'rollsim run' (one with config.toml)")
-    return read_toml(str(d / "config.toml"))
+        raise ConfigError("DIR", str(d), f"a run directory of 'rollsim run' (one with config.toml; {listing(d)})")
+    try:
+        stored = read_toml(str(d / "config.toml"))
+    except ConfigError as exc:
+        raise ConfigError("DIR", str(d), f"a run directory whose config.toml is readable TOML ({exc.allowed})") from None
+    scenes = all_scenes()
+    scene = stored.get("scene")
+    if scene not in scenes:
+        what = "names no scene" if scene is None else f"names scene {scene!r}"
+        raise ConfigError("DIR", str(d), f"a run directory whose config.toml names its scene, one of "
+                          f"{', '.join(scenes)} (it {what})")
+    missing = [p.key for p in scenes[scene].PARAMS if p.key not in stored and not p.nullable]
+    if missing:
+        raise ConfigError("DIR", str(d), f"a run directory whose config.toml holds every setting of {scene} (it lacks "
+                          f"{len(missing)}: {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}; cut short "
+                          f"or not written by 'rollsim run')")
+    return stored
 
 
 def read_summary(d: Path) -> dict:
@@ -25,3 +50,22 @@ def read_summary(d: Path) -> dict:
     except (OSError, ValueError):
         return {}
     return s if isinstance(s, dict) else {}
+
+
+def run_summary(d: Path) -> dict:
+    """The summary.json of a finished run, checked: a JSON object with the keys every run's summary has
+    (``SUMMARY_KEYS``) and a known scene, or a ConfigError naming what it lacks."""
+    from .registry import all_scenes
+
+    s = read_summary(d)
+    if not s:
+        raise ConfigError("DIR", str(d), "a run directory whose summary.json is a JSON object (it is not readable "
+                          "as one)")
+    missing = [k for k in SUMMARY_KEYS if k not in s]
+    if missing:
+        raise ConfigError("DIR", str(d), f"a run directory whose summary.json a rollsim run wrote (it lacks "
+                          f"{', '.join(missing)}: another program's file, or another version's)")
+    if s["scene"] not in all_scenes():
+        raise ConfigError("DIR", str(d), f"a run directory of a known scene, one of {', '.join(all_scenes())} "
+                          f"(its summary.json names {s['scene']!r})")
+    return s

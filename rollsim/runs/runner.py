@@ -151,9 +151,11 @@ def resume(d: Path, sets, checkpoint_every, *, threads: int = 1, command_line: l
     checkpoint interval it was started with unless ``checkpoint_every`` gives another."""
     from ..io.lock import RunLock
 
-    stored = run_dir_config(d)
-    lock = RunLock(d).acquire("--resume")  # before anything in d is touched: the run may still be writing
+    if not (d.is_dir() and (d / "config.toml").is_file()):
+        run_dir_config(d)  # refused, saying what the directory lacks (and nothing is written into it)
+    lock = RunLock(d).acquire("--resume")  # before anything in d is read: the run may still be writing
     try:
+        stored = run_dir_config(d)
         return _resume(d, stored, sets, checkpoint_every, threads, command_line, progress)
     finally:
         lock.release()

@@ -39,8 +39,8 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..runs.rundir import read_summary
-from .sweep_design import (PRESETS, SCENE_AGGREGATES, SCENE_RESULTS, base_seed, make_points, parse_calibrate,
-                           swept_keys)
+from .sweep_design import (PRESETS, SCENE_AGGREGATES, SCENE_RESULTS, base_seed, check_points, make_points,
+                           parse_calibrate, point_sets, swept_keys)
 from .sweep_results import calibrate_over, write_plots, write_points, write_preset_report, write_table
 
 # ---- one point, on a worker ---------------------------------------------------------------------
@@ -138,9 +138,9 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     if calibrate:
         qty, target = parse_calibrate(calibrate, defn, over)
     configure(mod, defn["case"], None, defn["sets"])  # the common settings must be valid before any point runs
-    make_points(defn["grid"], defn["zip"])  # (and the lists must combine) before DIR is created
     if defn.get("seeds", 1) > 1 and any(k == "seed" for k in swept_keys(defn)):
         raise ConfigError("--seeds", defn["seeds"], "without seed among the --grid / --zip keys")
+    check_points(mod, defn)  # and every point, as its run will check it, before DIR is created
     state = prepare(out, defn, overwrite)
     if "wall_time_open_s" in state and not report_only:
         # an invocation that was killed: its time up to its last finished point (all that it could record)
@@ -176,7 +176,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
         bar = None
         try:
             for p in todo:
-                sets = [*defn["sets"], *[f"{k}={v}" for k, v in p["values"].items()]]
+                sets = point_sets(defn, p["values"])
                 fut = client.submit(run_point, defn["scene"], defn["case"], sets, str(out / "points" / p["id"]),
                                     checkpoint_every, key=f"rollsim-{out.name}-{p['id']}-{time.time_ns()}",
                                     pure=False)
@@ -272,7 +272,7 @@ def _point_cost(mod, defn: dict, p: dict) -> float:
     from ..params import configure
 
     try:
-        cfg = configure(mod, defn["case"], None, [*defn["sets"], *[f"{k}={v}" for k, v in p["values"].items()]])
+        cfg = configure(mod, defn["case"], None, point_sets(defn, p["values"]))
     except ConfigError:
         return 1.0  # a point with a bad value: it fails when it runs, and is recorded so
     return float(mod.cost(cfg))

@@ -147,6 +147,22 @@ def define(scene: str, case, grid, zipped, sets, preset=None, seeds: int = 1) ->
     return defn
 
 
+def point_sets(defn: dict, values: dict) -> list[str]:
+    """The ``--set`` list of one point: the sweep's common settings, then the point's own values."""
+    return [*defn["sets"], *[f"{k}={v}" for k, v in values.items()]]
+
+
+def check_points(mod, defn: dict) -> list[dict]:
+    """Every point's configuration, resolved and checked as its run would check it (each value against
+    its declaration, then the scene's rules between parameters), before anything runs or is written: a
+    bad value anywhere in the grid is refused with the message that point's run would give."""
+    from ..params import configure
+
+    seeds = defn.get("seeds", 1)
+    points = make_points(defn["grid"], defn["zip"], seeds, base_seed(defn) if seeds > 1 else None)
+    return [configure(mod, defn["case"], None, point_sets(defn, p)) for p in points]
+
+
 def base_seed(defn: dict) -> int:
     """The first seed of the replicates: the common --set seed=S, else the scene's (case's) default."""
     from ..runs.registry import get_scene
