@@ -1,0 +1,120 @@
+"""The input-fuzz table of docs/running.md: each class of bad input that ``tests/test_input_fuzz.py``
+fuzzes with hypothesis, drawn here from a seeded generator (so the table reproduces), each case checked
+with the test's own two-sided oracle (``check``: the independent reading's exact angle with exit 0, or one
+``rollsim: error:`` line naming the file with exit 2, and which of the two the independent reading
+decides), and the outcomes counted.
+
+    python bench/input_fuzz.py [--cases 200] [--seed 1] [--doc docs/running.md]
+
+``--doc`` replaces the block between the page's ``<!-- input-fuzz -->`` and ``<!-- /input-fuzz -->``
+marks with the table, headed by this command.  Exit 1 if any case breaks the oracle (a traceback, a
+second line, a silently different pile)."""
+
+import argparse
+import contextlib
+import importlib.util
+import io
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_tests():
+    spec = importlib.util.spec_from_file_location("test_input_fuzz", ROOT / "tests" / "test_input_fuzz.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def classes(t, rng, vtu: bytes):
+    """(name, generator of (file name, bytes, reference)) for every class of the tests."""
+    csv0, dump0 = t.valid_csv(), t.valid_dump()
+
+    def truncated(data):
+        return t.mutate(data, (int(rng.integers(0, len(data))), []))
+
+    def mutated(data):  # 1 to 4 bytes replaced, the length kept
+        flips = [(int(rng.integers(0, len(data))), int(rng.integers(0, 256))) for _ in range(rng.integers(1, 5))]
+        return t.mutate(data, (len(data), flips))
+
+    def cell():
+        lines = csv0.decode().splitlines()
+        head = lines[0].split(",")
+        row = int(rng.integers(1, len(lines)))
+        cells = lines[row].split(",")
+        cells[head.index(str(rng.choice(["x", "y", "z", "r", "type"])))] = str(rng.choice(t.BAD_VALUES))
+        lines[row] = ",".join(cells)
+        return ("\n".join(lines) + "\n").encode()
+
+    yield "random bytes (.csv, .vtu, .dump, .pvd, .txt)", lambda: (
+        lambda suffix, data: (f"pile{suffix}", data,
+                              t.reference_csv(data) if suffix == ".csv" else
+                              t.reference_dump(data) if suffix in (".dump", ".txt") else None))(
+        str(rng.choice([".csv", ".vtu", ".dump", ".pvd", ".txt"])), rng.bytes(int(rng.integers(0, 3000))))
+    for what, change in (("truncated", truncated), ("byte-mutated", mutated)):
+        yield f"{what} copies of a valid CSV", lambda change=change: (
+            lambda d: ("pile.csv", d, t.reference_csv(d)))(change(csv0))
+        yield f"{what} copies of a valid LIGGGHTS dump", lambda change=change: (
+            lambda d: ("final.dump", d, t.reference_dump(d)))(change(dump0))
+        yield f"{what} copies of a valid VTU frame", lambda change=change: ("pile.vtu", change(vtu), "vtu")
+    yield "one CSV cell set to nan, inf, -inf, 0, a negative, 1e400, text, empty, 1.5 or -1", lambda: (
+        lambda d: ("pile.csv", d, t.reference_csv(d)))(cell())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cases", type=int, default=200, help="cases per class")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--doc", help="write the table into this page, between its input-fuzz marks")
+    a = ap.parse_args(argv)
+    t = load_tests()
+    rng = np.random.default_rng(a.seed)
+    rows, broken = [], 0
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        t.write_vtu(tmp / "valid.vtu", t.X, {"radius": t.R, "id": np.arange(len(t.R), dtype=np.int32),
+                                             "fixed": np.zeros(len(t.R), dtype=np.int32)})
+        vtu = (tmp / "valid.vtu").read_bytes()
+        for name, draw in classes(t, rng, vtu):
+            counts = {"read": 0, "refused": 0, "broken": 0}
+            for k in range(a.cases):
+                fname, data, ref = draw()
+                path = tmp / f"c{k}" / fname
+                path.parent.mkdir(exist_ok=True)
+                path.write_bytes(data)
+                if ref == "vtu":
+                    ref = t.reference_vtu(path)
+                try:
+                    with contextlib.redirect_stdout(io.StringIO()):
+                        counts[t.check(path, ref)] += 1
+                except (AssertionError, Exception) as exc:  # noqa: BLE001 - any failure breaks the oracle
+                    counts["broken"] += 1
+                    print(f"BROKEN: {name}, case {k}: {type(exc).__name__}: {exc}"[:400], file=sys.stderr)
+            broken += counts["broken"]
+            rows.append((name, a.cases, counts))
+            print(f"{name}: {counts}", flush=True)
+    cmd = "python bench/input_fuzz.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    lines = [f"Generated by `{cmd}` (the classes of `tests/test_input_fuzz.py`, drawn from seed {a.seed}; each "
+             "case is read exactly as the test's independent reading reads it, or refused in one line with exit 2 "
+             "where that reading refuses it).", "",
+             "| input class | cases | read, equal to the independent reading | refused: one line, exit 2 | "
+             "anything else |", "|---|---|---|---|---|"]
+    lines += [f"| {n} | {c} | {k['read']} | {k['refused']} | {k['broken']} |" for n, c, k in rows]
+    if a.doc:
+        page = Path(a.doc)
+        text = page.read_text()
+        start, end = "<!-- input-fuzz -->", "<!-- /input-fuzz -->"
+        if start not in text or end not in text:
+            sys.exit(f"{page} has no {start} ... {end} block")
+        head, rest = text.split(start, 1)
+        page.write_text(head + start + "\n" + "\n".join(lines) + "\n" + end + rest.split(end, 1)[1])
+    print("\n".join(lines))
+    return 1 if broken else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
