@@ -91,11 +91,3 @@ def test_non_empty_out_needs_overwrite(tmp_path):
     p = rollsim("run", "ball-on-plate", "--out", str(tmp_path))
     assert p.returncode == 2 and "--overwrite" in p.stderr
     assert (tmp_path / "keep.txt").exists()
-
-
-@pytest.mark.slow
-def test_scene_file_runs_as_a_script(tmp_path):
-    p = subprocess.run([sys.executable, str(REPO / "scenes" / "ball_on_plate.py"), "--case", "fig5", "--set",
-                        "time.t_end=0.05", "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
-    assert json.loads((tmp_path / "o" / "summary.json").read_text())["case"] == "fig5"

@@ -143,7 +143,7 @@ def test_small_pile_end_to_end(tmp_path):
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "f2.png").stat().st_size > 10000
     p = subprocess.run([sys.executable, "-m", "rollsim", "render", str(tmp_path)], capture_output=True, text=True)
-    assert p.returncode == 2 and "pile.pvd" in p.stderr
+    assert p.returncode == 2 and "one with final.vtu" in p.stderr
     # rollsim angle on the final frame measures exactly what the summary says (the base: the fixed particles)
     p = subprocess.run([sys.executable, "-m", "rollsim", "angle", str(out / "final.vtu"), "--center", "0,0",
                         "--json", "--no-png"], capture_output=True, text=True, timeout=300)
