@@ -211,21 +211,15 @@ def test_random_bytes_are_refused_in_one_line(tmp_path_factory, data, suffix):
 
 
 @FUZZ
-@given(m=mutations(len(valid_csv())))
-def test_truncated_and_mutated_csv_files(tmp_path_factory, m):
-    data = mutate(valid_csv(), m)
-    path = Path(tmp_path_factory.mktemp("csv")) / "pile.csv"
+@given(fmt=st.sampled_from(["csv", "dump"]), m=mutations(len(valid_dump())))
+def test_truncated_and_mutated_text_files(tmp_path_factory, fmt, m):
+    valid, name, reference = {"csv": (valid_csv(), "pile.csv", reference_csv),
+                              "dump": (valid_dump(), "final.dump", reference_dump)}[fmt]
+    cut, flips = m
+    data = mutate(valid, (min(cut, len(valid)), [(q % len(valid), v) for q, v in flips]))
+    path = Path(tmp_path_factory.mktemp(fmt)) / name
     path.write_bytes(data)
-    check(path, reference_csv(data))
-
-
-@FUZZ
-@given(m=mutations(len(valid_dump())))
-def test_truncated_and_mutated_dumps(tmp_path_factory, m):
-    data = mutate(valid_dump(), m)
-    path = Path(tmp_path_factory.mktemp("dump")) / "final.dump"
-    path.write_bytes(data)
-    check(path, reference_dump(data))
+    check(path, reference(data))
 
 
 @pytest.fixture(scope="module")
