@@ -35,7 +35,7 @@ def main(argv=None):
     pr = sweep_design.PRESETS["paper-pile-study"]
     sets = [f"{k}={v}" for k, v in pour.items()] + [s for s in pr["sets"] if not s.startswith("time.dt=")] + \
         [f"rolling.mu_r={a.mu_r}"]
-    defn = sweep_design.define("poured-pile", "rough", {"time.dt": list(a.dt)}, {}, sets, seeds=a.seeds)
+    defn = sweep_design.define("poured-pile", "small", {"time.dt": list(a.dt)}, {}, sets, seeds=a.seeds)
     out = Path(a.out)
     res = sweep.run(defn, out, workers=a.workers)
     by = {dt: [] for dt in a.dt}
@@ -49,7 +49,7 @@ def main(argv=None):
     mc, _, hc, nc = mean_ci(by[coarse])
     d, dh = welch(by[coarse], by[fine])
     ok = abs(d) < hf
-    cmd = ("rollsim sweep poured-pile --case rough --grid time.dt=" + ",".join(a.dt) + " "
+    cmd = ("rollsim sweep poured-pile --case small --grid time.dt=" + ",".join(a.dt) + " "
            + " ".join(f"--set {s}" for s in sets) + f" --seeds {a.seeds} --out {out}")
     lines = [f"# Does the time step set the angle? (`python bench/pile_dt.py {' '.join(sys.argv[1:] if argv is None else argv)}`)",
              "", f"The paper study's pile at r = {r * 1e3:g} mm (its smallest radius: the time step is the largest "

@@ -25,7 +25,7 @@ def runs(d: Path) -> list[dict]:
 
 def rate_section(out: Path, half_dir: Path) -> str:
     """The pour-rate check: the preset's 4000-sphere mu_r = 0.1 runs against a sweep of the same point at
-    half the rate (``rollsim sweep poured-pile --case rough --grid pour.rate=<half> --set pour.count=4000
+    half the rate (``rollsim sweep poured-pile --case small --grid pour.rate=<half> --set pour.count=4000
     --set base.radius=... --set pour.radius=... --set rolling.mu_r=0.1 --seeds 3``)."""
     from rollsim.studies.pile_size import rate_check
 
@@ -35,7 +35,7 @@ def rate_section(out: Path, half_dir: Path) -> str:
         return ""
     rate = chosen[0]["config"]["pour.rate"]
     c = chosen[0]["config"]
-    cmd = (f"rollsim sweep poured-pile --case rough --grid pour.rate={rate / 2:g} --set pour.count=4000 --set "
+    cmd = (f"rollsim sweep poured-pile --case small --grid pour.rate={rate / 2:g} --set pour.count=4000 --set "
            f"base.radius={c['base.radius']:g} --set pour.radius={c['pour.radius']:g} --set rolling.mu_r=0.1 --set "
            f"output.frame_interval=0 --set output.render=false --seeds 3 --out {half_dir}")
     return rate_check([s["angle_of_repose_deg"] for s in chosen], [s["angle_of_repose_deg"] for s in half], 4000,
@@ -43,7 +43,7 @@ def rate_section(out: Path, half_dir: Path) -> str:
 
 
 def extra_rows(out: Path, more_dirs: list[Path], rows) -> tuple[list[dict], str]:
-    """The runs of further-seed sweeps of the preset's sizes (``rollsim sweep poured-pile --case rough --grid
+    """The runs of further-seed sweeps of the preset's sizes (``rollsim sweep poured-pile --case small --grid
     rolling.mu_r=0.1,0.4 --set pour.count=N --set base.radius=... --set pour.radius=... --set pour.rate=...
     --set seed=4 --seeds K``) as rows of the preset's table, and the page's section on them.  Each run's
     configuration must be the preset's for its N and mu_r but for its seed."""
@@ -74,7 +74,7 @@ def extra_rows(out: Path, more_dirs: list[Path], rows) -> tuple[list[dict], str]
         if seeds:
             c = s["config"]
             mus = sorted({r[KEY_MU] for r in extra if r["id"].startswith(d.name + "/")}, key=float)
-            commands.append(f"`rollsim sweep poured-pile --case rough --grid rolling.mu_r={','.join(mus)} --set "
+            commands.append(f"`rollsim sweep poured-pile --case small --grid rolling.mu_r={','.join(mus)} --set "
                             f"pour.count={c['pour.count']} --set base.radius={c['base.radius']:g} --set "
                             f"pour.radius={c['pour.radius']:g} --set pour.rate={c['pour.rate']:g} --set "
                             f"seed={min(seeds)} --seeds {max(seeds) - min(seeds) + 1} --set output.frame_interval=0 "

@@ -104,7 +104,13 @@ PARAMS = [
 CASES = {
     "flat": Case("600 spheres poured onto a flat floor (low mu_r: the bottom layer rolls away, a flat mound)",
                  {"base.kind": "flat", "base.radius": 0.1, "pour.count": 600, "settle.max_time": 1.0}),
-    "rough": Case("600 spheres poured gently onto a rough base of radius 50 mm: a cone (about a minute)",
+    "rough": Case("the converged pile (docs/pile-size.md: within 1 deg of the 20 000-sphere pile): 4000 spheres poured "
+                  "gently at random sites of a cylinder of radius 28.2 mm kept 20 mm above the pile, 7084/s, onto a "
+                  "rough base of radius 94.1 mm (the pile-size preset's N = 4000)",
+                  {"base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000, "pour.radius": 0.02823,
+                   "pour.rate": 7084.0, "pour.sites": "random"}),
+    "small": Case("600 spheres poured gently onto a rough base of radius 50 mm, for quick looks: NOT converged "
+                  "(docs/pile-size.md: its angle reads low against the 20 000-sphere pile's)",
                   {"base.kind": "rough", "base.radius": 0.05, "pour.count": 600}),
     "compare-rough": Case("the LIGGGHTS comparison (bench/liggghts_pile.py): as rough, from a fixed cylinder "
                           "(bottom 50 mm above the base) so that both codes pour alike; exactly 1 s of settling in both",
@@ -369,6 +375,6 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
     if checkpoint is not None:
         extra = (extra or {}) | {"checkpoints": checkpoint.report(summary["wall_time_s"])}
     write_json(out / "summary.json", summary | {"scene": NAME, "case": case, "config": cfg} | (extra or {}))
-    return summary
+    return summary | {"case": case}
 
 

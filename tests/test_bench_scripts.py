@@ -128,14 +128,14 @@ def test_the_hertz_pile_page_compares_each_modulus_with_the_softest(tmp_path, ca
                             (stiff, ["contact.model=hertz", "material.youngs_modulus=63e9", "time.dt=1e-6"],
                              (22.0, 23.0, 24.0))):
         d.mkdir()
-        (d / "sweep.json").write_text(json.dumps({"scene": "poured-pile", "case": "rough", "grid": {}, "sets": sets,
+        (d / "sweep.json").write_text(json.dumps({"scene": "poured-pile", "case": "small", "grid": {}, "sets": sets,
                                                   "seeds": 3}))
         head = "id,seed,status,wall_time_s,angle_of_repose_deg,height_diameter_angle_deg,silhouette_angle_deg,n_in_pile"
         (d / "sweep.csv").write_text("\n".join([head] + [f"p{k},{k},done,10,{a},{a},{a},500" for k, a in
                                                          enumerate(angles)]) + "\n")
     assert mod.main(["--sweeps", str(soft), str(stiff)]) == 0
     out = capsys.readouterr().out
-    assert "rollsim sweep poured-pile --case rough --set contact.model=hertz --set material.youngs_modulus=63e9" in out
+    assert "rollsim sweep poured-pile --case small --set contact.model=hertz --set material.youngs_modulus=63e9" in out
     # equal spreads (s = 1, n = 3): the difference 4 +- t(0.975, 4) sqrt(2/3) = 4 +- 2.27
     assert "| 6.3e+10 | 0.3 | 1e-06 | 3 | 23.00 ± 2.48 |" in out and "+4.00 ± 2.27 (differs) | reference |" in out
     assert "| reference | -4.00 ± 2.27 (differs) |" in out

@@ -73,7 +73,7 @@ def test_hex_base_layer_is_close_packed_and_inside_the_disc():
 
 @pytest.mark.parametrize("sites", ["lattice", "random"])
 def test_insertion_never_overlaps(sites):
-    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=200", "pour.rate=20000", "pour.interval=0.002",
+    cfg = resolve(pp.PARAMS, pp.CASES, "small", sets=["pour.count=200", "pour.rate=20000", "pour.interval=0.002",
                                                       "base.radius=0.02", f"pour.sites={sites}"])
     solver, first, n_base, radii, rng = build(cfg)
     pour = Pour(cfg, solver, first, radii, rng, 2 * cfg["particles.radius"])
@@ -118,7 +118,7 @@ def test_random_sites_fill_the_cylinder_uniformly_without_overlaps():
 @pytest.mark.slow
 def test_small_pile_end_to_end(tmp_path):
     out = tmp_path / "pile"
-    p = subprocess.run([sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "rough",
+    p = subprocess.run([sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "small",
                         "--set", "pour.count=150", "--set", "base.radius=0.03", "--set", "settle.max_time=0.3",
                         "--set", "output.frame_interval=0.05", "--out", str(out)], capture_output=True, text=True,
                        timeout=600, env=os.environ | {"PYTHONWARNINGS": "ignore"})
@@ -155,7 +155,7 @@ def test_small_pile_end_to_end(tmp_path):
 
 
 def test_pile_runs_are_bitwise_deterministic():
-    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=60", "base.radius=0.02", "settle.max_time=0.02",
+    cfg = resolve(pp.PARAMS, pp.CASES, "small", sets=["pour.count=60", "base.radius=0.02", "settle.max_time=0.02",
                                                       "output.frame_interval=0"])
     _, _, s1 = pp.simulate(cfg)
     _, _, s2 = pp.simulate(cfg)

@@ -232,7 +232,7 @@ def test_seeds_are_replicates_with_a_mean_and_a_confidence_half_width_and_resume
 
     from rollsim.stats import mean_ci
 
-    args = ["sweep", "poured-pile", "--case", "rough", "--grid", "rolling.mu_r=0,0.3", "--seeds", "3",
+    args = ["sweep", "poured-pile", "--case", "small", "--grid", "rolling.mu_r=0,0.3", "--seeds", "3",
             "--set", "seed=4", *TINY, "--workers", "2", "--checkpoint-every", "200steps"]
     ref = tmp_path / "ref"
     assert main([*args, "--out", str(ref)]) == 0
@@ -303,7 +303,7 @@ def test_seeds_alone_are_an_ensemble_and_status_reads_a_sweep_directory(tmp_path
     from rollsim.stats import mean_ci
 
     out = tmp_path / "ens"
-    args = ["sweep", "poured-pile", "--case", "rough", "--seeds", "3", *TINY, "--workers", "1"]
+    args = ["sweep", "poured-pile", "--case", "small", "--seeds", "3", *TINY, "--workers", "1"]
     assert main([*args, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     runs, points = _rows(out), _points(out)
@@ -328,7 +328,7 @@ def test_seeds_alone_are_an_ensemble_and_status_reads_a_sweep_directory(tmp_path
         assert "p001 (seed=2): RUNNING" in capsys.readouterr().out
     assert main(["status", str(out)]) == 1
     cont = capsys.readouterr().out.splitlines()[-1]
-    assert cont.startswith("continue with: rollsim sweep poured-pile --case rough --set ")
+    assert cont.startswith("continue with: rollsim sweep poured-pile --case small --set ")
     assert main(shlex.split(cont.removeprefix("continue with: "))[1:]) == 0
     assert (out / "points.csv").read_text() == ref
 
@@ -354,10 +354,10 @@ def test_a_point_another_process_finishes_meanwhile_is_done_in_this_sweeps_table
 
     out = tmp_path / "two"
     sets = [s for s in TINY if s != "--set"]
-    args = ["sweep", "poured-pile", "--case", "rough", "--grid", "pour.count=30,150", *TINY, "--workers", "2",
+    args = ["sweep", "poured-pile", "--case", "small", "--grid", "pour.count=30,150", *TINY, "--workers", "2",
             "--out", str(out)]
     # the sweep's directory as the command makes it, then "another process" takes p000 before the sweep runs
-    prepare(out, define("poured-pile", "rough", {"pour.count": ["30", "150"]}, {}, sets), False)
+    prepare(out, define("poured-pile", "small", {"pour.count": ["30", "150"]}, {}, sets), False)
     (out / "points" / "p000").mkdir(parents=True)
     lock = RunLock(out / "points" / "p000")
     lock.acquire()
@@ -374,7 +374,7 @@ def test_a_point_another_process_finishes_meanwhile_is_done_in_this_sweeps_table
                 break
             time.sleep(0.05)
         lock.release()
-        other.update(run_point("poured-pile", "rough", [*sets, "pour.count=30"], str(out / "points" / "p000"),
+        other.update(run_point("poured-pile", "small", [*sets, "pour.count=30"], str(out / "points" / "p000"),
                                None))
 
     th = threading.Thread(target=the_other_process)

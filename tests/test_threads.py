@@ -57,7 +57,7 @@ def test_threads_are_bitwise_one_thread_on_the_settled_pack(threads, two_pass):
 @pytest.mark.parametrize("base,settle", [(0.02, 0.02), pytest.param(0.006, 0.15, marks=pytest.mark.slow)])
 # the second: most fall off the base
 def test_threads_are_bitwise_one_thread_while_pouring_a_pile(monkeypatch, base, settle):
-    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=["pour.count=80", f"base.radius={base}",
+    cfg = resolve(pp.PARAMS, pp.CASES, "small", sets=["pour.count=80", f"base.radius={base}",
                                                       f"settle.max_time={settle}", "output.frame_interval=0"])
     out = []
     for t in (1, 2):

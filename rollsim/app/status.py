@@ -95,7 +95,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
                               (f"; 'rollsim run --resume {d}' continues from it" if resume_hint else ""))
 
 
-def _sweep_command(d: Path, state: dict) -> str:
+def sweep_command(d: Path, state: dict) -> str:
     """The ``rollsim sweep`` command that continues the sweep in ``d`` (its definition, from sweep.json)."""
     import shlex
 
@@ -159,5 +159,5 @@ def _sweep_status(d: Path) -> int:
     if code == STATUS_RUNNING:
         print("a sweep is computing it: 'rollsim status' again later")
     elif code != STATUS_COMPLETE:
-        print(f"continue with: {_sweep_command(d, state)}")
+        print(f"continue with: {sweep_command(d, state)}")
     return code

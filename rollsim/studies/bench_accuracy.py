@@ -166,7 +166,7 @@ def _pile(frac, precision, quick, seed=1):
             "output.frame_interval=0", "rolling.mu_r=0.3", f"seed={seed}"]
     sets += (["pour.count=80", "base.radius=0.02", "settle.max_time=0.3"] if quick else
              ["pour.count=250", "base.radius=0.03", "settle.max_time=0.6"])
-    cfg = resolve(pp.PARAMS, pp.CASES, "rough", sets=sets)
+    cfg = resolve(pp.PARAMS, pp.CASES, "small", sets=sets)
     summary, rep, solver = pp.simulate(cfg)
     return solver, summary["wall_time_s"], summary, rep.angle_deg
 

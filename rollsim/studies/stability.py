@@ -234,7 +234,7 @@ def _pile_cfg(quick: bool, model: str, seed: int = 1, precision="float64"):
             "output.frame_interval=0", f"precision={precision}"]
     if quick:
         sets += ["pour.count=150", "base.radius=0.025", "settle.max_time=0.6"]
-    return resolve(pp.PARAMS, pp.CASES, "rough", sets=sets)
+    return resolve(pp.PARAMS, pp.CASES, "small", sets=sets)
 
 
 def _pile_angle(solver, z0, shift=np.zeros(3)):

@@ -60,7 +60,7 @@ PRESETS = {
     # (not Froude-similar) would make the pour rate, which moves the angle (docs/pile-size.md), a hidden
     # second variable of the size effect.
     "paper-pile-study": {
-        "scene": "poured-pile", "case": "rough",
+        "scene": "poured-pile", "case": "small",
         "grid": {"rolling.mu_r": ["0", "0.1", "0.2", "0.3", "0.4"]},
         "zip": {k: [froude_pour(r)[k] for r in PAPER_RADII] for k in froude_pour(PAPER_RADII[0])},
         # dt = 2e-5 s: 0.29 of the stability limit at r = 1.5 mm, and the angle there moves by less than
@@ -77,7 +77,7 @@ PRESETS = {
     # cheapest points first: a 20 000-sphere run takes most of an hour on one core, and a sweep cut short
     # then leaves the small sizes complete rather than a few large piles (studies/pile_size.py).
     "pile-size": {
-        "scene": "poured-pile", "case": "rough",
+        "scene": "poured-pile", "case": "small",
         "grid": {"rolling.mu_r": ["0.1", "0.4"]},
         "zip": {"pour.count": [str(n) for n in PILE_SIZES],
                 "base.radius": [f"{0.05 * (n / 600) ** (1 / 3):.4g}" for n in PILE_SIZES],

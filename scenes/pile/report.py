@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from rollsim.flags import is_active, is_fixed
+from rollsim.progress import duration
 
 
 def particle_point_data(model, state):
@@ -42,11 +43,16 @@ def write_profile(out: Path, rep, title: str):
 
 
 def report(summary: dict) -> str:
+    """What ``rollsim run`` prints of a finished pile: its angle by each method with the sectors' spread,
+    its size and cost, and, since one pile is one realisation, how to get the ensemble's 95 % interval."""
+    case = f" --case {summary['case']}" if summary.get("case") else ""
     return (f"angle of repose {summary['angle_of_repose_deg']:.1f} deg (sectors +- "
             f"{summary['sector_std_deg']:.1f}; 2H/D {summary['height_diameter_angle_deg']:.1f}, silhouette "
             f"{summary['silhouette_angle_deg']:.1f} +- {summary['silhouette_std_deg']:.1f}), height "
             f"{summary['pile_height'] * 1e3:.1f} mm, base radius "
             f"{summary['pile_base_radius'] * 1e3:.1f} mm; {summary['n_in_pile']} in the pile, "
-            f"{summary['n_removed']} removed; {summary['steps']} steps in {summary['wall_time_s']:.1f} s "
+            f"{summary['n_removed']} removed; {summary['steps']} steps in {duration(summary['wall_time_s'])} "
             f"({summary['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s)"
-            + ("" if summary["settled"] else "; NOT settled within settle.max_time"))
+            + ("" if summary["settled"] else "; NOT settled within settle.max_time")
+            + f"\none pile is one realisation: for the angle's 95 % interval run an ensemble, e.g. "
+              f"'rollsim sweep poured-pile{case} --seeds 6 --out DIR'")

@@ -1,0 +1,126 @@
+"""Work against precision at pile level: what each lever of a pile's cost does to its angle.
+
+    python bench/pile_cost.py --sweeps out/pile-cost [out/... ...] [--doc docs/bench/pile-cost.md]
+
+Each sweep directory holds ensembles of the default converged pile (``poured-pile --case rough``) that
+differ in the levers (time step, precision, settling), one ensemble per point of the sweep, each of K
+seeds; ``bench/pile_cost.py`` reads the finished runs of them all.  The reference ensemble is float64,
+dt = 1e-5 s and the scene's own settling (kinetic energy per particle below settle.ke = 1e-10 J for
+settle.hold = 0.05 s); an ensemble with exactly 1 s of settling (settle.ke = 1e-30, settle.hold =
+settle.max_time = 1) validates that criterion.  For every other ensemble the page gives the settings it changes, its angle (mean with its
+95 % half-width), the difference of means against the reference with the 95 % interval of Welch's t
+(the difference is called *equal* when the interval holds 0, and *within 0.5 deg* when the whole interval
+lies inside +-0.5 deg), the same for 2H/D and the pile height, and the mean wall time per run with its
+ratio to the reference's, both from the runs of one sweep (the same machine load; each run on one core,
+two at a time).  The sweeps' own commands are printed at the top, rebuilt from their sweep.json.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rollsim.app.status import sweep_command
+from rollsim.runs.rundir import read_summary
+from rollsim.stats import mean_ci
+from rollsim.studies.pile_size import welch
+
+LEVERS = ("time.dt", "precision", "settle.ke", "settle.hold", "settle.max_time")
+# the reference: nothing cheapened, the scene's own settling (kinetic energy per particle below 1e-10 J
+# for 0.05 s, at most 2 s after the pour)
+REFERENCE = {"time.dt": 1e-5, "precision": "float64", "settle.ke": 1e-10, "settle.hold": 0.05,
+             "settle.max_time": 2.0}
+
+
+def ensembles(sweeps: list[Path]) -> tuple[dict, list[str]]:
+    """(levers -> the finished runs' summaries, the sweeps' commands), an ensemble keyed by the tuple of
+    its lever settings; every run's other settings must be the reference's (the same pile)."""
+    out, commands, base = {}, [], None
+    for d in sweeps:
+        state = json.loads((d / "sweep.json").read_text())
+        commands.append(sweep_command(d, state))
+        for p in state["points"]:
+            s = read_summary(d / "points" / p["id"])
+            if not s:
+                continue
+            cfg = s["config"]
+            rest = {k: v for k, v in cfg.items() if k not in LEVERS and k != "seed"}
+            if base is None:
+                base = rest
+            elif rest != base:
+                diff = sorted(k for k in rest if rest[k] != base.get(k))
+                sys.exit(f"{d / 'points' / p['id']}: not the same pile as the others (differs in {', '.join(diff)})")
+            out.setdefault(tuple(cfg[k] for k in LEVERS), []).append(s)
+    return out, commands
+
+
+def describe(key: tuple) -> str:
+    cfg = dict(zip(LEVERS, key))
+    parts = []
+    if cfg["time.dt"] != REFERENCE["time.dt"]:
+        parts.append(f"dt {cfg['time.dt']:g} s")
+    if cfg["precision"] != REFERENCE["precision"]:
+        parts.append(cfg["precision"])
+    if any(cfg[k] != REFERENCE[k] for k in ("settle.ke", "settle.hold", "settle.max_time")):
+        parts.append(f"exactly {cfg['settle.max_time']:g} s of settling" if cfg["settle.ke"] < 1e-20 else
+                     f"settled at KE < {cfg['settle.ke']:g} J per particle for {cfg['settle.hold']:g} s "
+                     f"(at most {cfg['settle.max_time']:g} s)")
+    return ", ".join(parts) or "reference"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sweeps", nargs="+", required=True, type=Path)
+    ap.add_argument("--doc")
+    a = ap.parse_args(argv)
+    groups, commands = ensembles(a.sweeps)
+    ref_key = tuple(REFERENCE[k] for k in LEVERS)
+    if ref_key not in groups:
+        sys.exit("no finished run of the reference ensemble (float64, dt 1e-5 s, the scene's settling)")
+    ref = groups[ref_key]
+
+    def col(runs, key):
+        return [float(s[key]) for s in runs]
+
+    ref_wall = mean_ci(col(ref, "wall_time_s"))[0]
+    limit = ref[0]["dt_limit"]
+    rows = ["| ensemble | n | angle [deg] | vs reference (Welch 95 %) | 2H/D vs reference | height vs reference "
+            "[mm] | settled after pour [s] | wall per run [s] | wall ratio ref / this |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for key in sorted(groups, key=lambda k: (k != ref_key, -mean_ci(col(groups[k], "wall_time_s"))[0])):
+        runs = groups[key]
+        m, _, h, n = mean_ci(col(runs, "angle_of_repose_deg"))
+        wall = mean_ci(col(runs, "wall_time_s"))[0]
+        settle = mean_ci([s["sim_time"] - s["pour_time"] for s in runs])[0]
+        name = describe(key) + (f" ({key[0] / limit:.2f} of the limit)" if key[0] != ref_key[0] else "")
+        if key == ref_key:
+            rows.append(f"| **reference**: float64, dt 1e-5 s ({1e-5 / limit:.2f} of the limit), settled at KE < 1e-10 J "
+                        f"per particle for 0.05 s | "
+                        f"{n} | {m:.2f} ± {h:.2f} | | | | {settle:.2f} | {wall:.0f} | 1 |")
+            continue
+        cells = []
+        for q, scale in (("angle_of_repose_deg", 1.0), ("height_diameter_angle_deg", 1.0), ("pile_height", 1e3)):
+            d, dh = welch([v * scale for v in col(runs, q)], [v * scale for v in col(ref, q)])
+            cells.append(f"{d:+.2f} ± {dh:.2f}")
+        d, dh = welch(col(runs, "angle_of_repose_deg"), col(ref, "angle_of_repose_deg"))
+        verdict = ("equal" if abs(d) <= dh else "**differ**") + (", within 0.5°" if abs(d) + dh <= 0.5 else "")
+        cells[0] += f" ({verdict})"
+        rows.append(f"| {name} | {n} | {m:.2f} ± {h:.2f} | {' | '.join(cells)} | {settle:.2f} | {wall:.0f} | "
+                    f"{ref_wall / wall:.2f} |")
+    cmd = "python bench/pile_cost.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    lines = [f"# Work against precision on the converged pile (`{cmd}`)", "",
+             f"The default converged pile (`poured-pile --case rough`: {ref[0]['config']['pour.count']} spheres, "
+             f"mu_r = {ref[0]['config']['rolling.mu_r']:g}), one ensemble per row, each run on one core, two at a time; "
+             f"the stability limit is {limit:.3g} s. The runs:", ""]
+    lines += [f"    {c}" for c in commands] + ["", *rows, ""]
+    text = "\n".join(lines)
+    print(text)
+    if a.doc:
+        from rollsim.io.output import write_text
+
+        write_text(a.doc, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
