@@ -115,7 +115,7 @@ class Solver:
         self.use_graph = graph
         self.steps_done = 0
         self.wall_time = 0.0
-        self._graphs = {}  # steps per chunk -> captured graph (kept across run() calls)
+        self._graphs = {}  # (steps, outputs on the last) -> captured graph (kept across run() calls)
         self.row_widenings = 0  # times the rows were widened (automatic row length)
         self.cell_widenings = 0  # times the cell slots were given more places (estimated places)
         if not (isinstance(threads, int) and threads >= 1):
@@ -240,11 +240,28 @@ class Solver:
         """Neighbour-list rebuilds so far (0 without particle pairs)."""
         return int(self.state.rebuild.numpy()[2]) if self.law.pairs else 0
 
-    def _capture(self, steps: int):
+    # steps per captured graph: a chunk is replayed as several such graphs.  Recording a launch costs
+    # about as much as running it on a small pile, and a graph is captured again whenever the rows or the
+    # cell slots widen (a growing pile: six captures of a 250-step chunk took 10 of the 56 s of the
+    # 4000-sphere pile), so a short graph replayed is cheaper than a long one; the launches are the same.
+    GRAPH_STEPS = 25
+
+    def _capture(self, steps: int, outputs: bool = True):
         with wp.ScopedCapture(device=self.model.device) as cap:
             for k in range(steps):
-                self.step(outputs=k == steps - 1)
+                self.step(outputs=outputs and k == steps - 1)
         return cap.graph
+
+    def _replay(self, n: int):
+        """n steps as captured graphs of ``GRAPH_STEPS`` (outputs only on the last step of the n), the same
+        launches in the same order as n calls of ``step``."""
+        full, rest = divmod(n, self.GRAPH_STEPS)
+        if rest == 0:
+            full, rest = full - 1, self.GRAPH_STEPS
+        for key in [(self.GRAPH_STEPS, False)] * full + [(rest, True)]:
+            if key not in self._graphs:
+                self._graphs[key] = self._capture(*key)
+            wp.capture_launch(self._graphs[key])
 
     def run(self, t_end: float | None = None, *, steps: int | None = None, progress: bool = False,
             chunk: int = 250):
@@ -268,7 +285,6 @@ class Solver:
         self._fit_rows()  # rows restored from a checkpoint may be of the other kind
         self.request_rebuild()
         t0 = time.perf_counter()
-        graphs = self._graphs
         done = 0
         e_prev = None  # the energy baseline is taken after the first chunk (the elastic part needs forces)
         while done < steps:
@@ -279,9 +295,7 @@ class Solver:
                     self._driver = ThreadDriver(self, self.threads)
                 self._driver.run(n, motion(self.law, self.model, self.state, self.gravity, self.dt, self.max_step))
             elif self.use_graph:
-                if n not in graphs:
-                    graphs[n] = self._capture(n)
-                wp.capture_launch(graphs[n])
+                self._replay(n)
             else:
                 for k in range(n):
                     self.step(outputs=k == n - 1)

@@ -110,9 +110,10 @@ CASES = {
                   {"base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000, "pour.radius": 0.02823,
                    "pour.rate": 7084.0, "pour.sites": "random"}),
     "small": Case("600 spheres poured gently onto a rough base of radius 50 mm, for quick looks: NOT converged "
-                  "(docs/pile-size.md: its angle reads low against the 20 000-sphere pile's)",
+                  "(docs/pile-size.md: -2.8 +- 3.4 deg at mu_r 0.1 and -5.7 +- 3.4 deg at mu_r 0.4 against the "
+                  "20 000-sphere pile, 3 seeds each; about 12 s a run)",
                   {"base.kind": "rough", "base.radius": 0.05, "pour.count": 600}),
-    "compare-rough": Case("the LIGGGHTS comparison (bench/liggghts_pile.py): as rough, from a fixed cylinder "
+    "compare-rough": Case("the LIGGGHTS comparison (bench/liggghts_pile.py): as small, from a fixed cylinder "
                           "(bottom 50 mm above the base) so that both codes pour alike; exactly 1 s of settling in both",
                           {"base.kind": "rough", "base.radius": 0.05, "pour.count": 600, "pour.follow": False,
                            "pour.z": 0.05, "settle.ke": 1e-30, "settle.hold": 1.0, "settle.max_time": 1.0}),
