@@ -1,6 +1,7 @@
 """Work against precision at pile level: what each lever of a pile's cost does to its angle.
 
-    python bench/pile_cost.py --sweeps out/pile-cost [out/... ...] [--doc docs/bench/pile-cost.md]
+    python bench/pile_cost.py --sweeps out/pile-cost [out/... ...] [--timing out/pile-cost-timing]
+                              [--sizes out/pile-cost-n] [--doc docs/bench/pile-cost.md]
 
 Each sweep directory holds ensembles of the default converged pile (``poured-pile --case rough``) that
 differ in the levers (time step, precision, settling), one ensemble per point of the sweep, each of K
@@ -11,19 +12,29 @@ settle.max_time = 1) validates that criterion.  For every other ensemble the pag
 95 % half-width), the difference of means against the reference with the 95 % interval of Welch's t
 (the difference is called *equal* when the interval holds 0, and *within 0.5 deg* when the whole interval
 lies inside +-0.5 deg), the same for 2H/D and the pile height, and the mean wall time per run with its
-ratio to the reference's, both from the runs of one sweep (the same machine load; each run on one core,
-two at a time).  The sweeps' own commands are printed at the top, rebuilt from their sweep.json.
+ratio to the reference's.  The wall times come from ``--timing DIR``, one sweep that runs every ensemble's
+settings on the same seeds side by side (the same machine load; each run on one core, two at a time, the
+machine otherwise idle); without it, from the ensembles' own runs, whose sweeps ran at other times.  The sweeps' own commands are printed at the top, rebuilt from their sweep.json.
+
+``--sizes DIR``: a sweep of the pile-size preset's sizes (``--zip pour.count=... base.radius=...
+pour.radius=... pour.rate=...``) with the new defaults: the mean wall time per run at each N and the
+exponent of time against N (a least-squares line through log t against log N, with its 95 % interval),
+beside the wall times per run that ``docs/pile-size.md`` (float64, dt 1e-5 s) gives for the same N.
 """
 
 import argparse
 import json
+import math
+import re
 import sys
 from pathlib import Path
 
 from rollsim.app.status import sweep_command
 from rollsim.runs.rundir import read_summary
-from rollsim.stats import mean_ci
+from rollsim.stats import mean_ci, slope_ci
 from rollsim.studies.pile_size import welch
+
+ROOT = Path(__file__).resolve().parents[1]
 
 LEVERS = ("time.dt", "precision", "settle.ke", "settle.hold", "settle.max_time")
 # the reference: nothing cheapened, the scene's own settling (kinetic energy per particle below 1e-10 J
@@ -32,10 +43,16 @@ REFERENCE = {"time.dt": 1e-5, "precision": "float64", "settle.ke": 1e-10, "settl
              "settle.max_time": 2.0}
 
 
-def ensembles(sweeps: list[Path]) -> tuple[dict, list[str]]:
+def pile_of(cfg: dict) -> dict:
+    """A configuration without its levers and seed: the pile itself."""
+    return {k: v for k, v in cfg.items() if k not in LEVERS and k != "seed"}
+
+
+def ensembles(sweeps: list[Path], base: dict | None = None) -> tuple[dict, list[str]]:
     """(levers -> the finished runs' summaries, the sweeps' commands), an ensemble keyed by the tuple of
-    its lever settings; every run's other settings must be the reference's (the same pile)."""
-    out, commands, base = {}, [], None
+    its lever settings; every run's other settings must be the first's (or ``base``'s): the same pile."""
+    out, commands = {}, []
+    base = pile_of(base) if base is not None else None
     for d in sweeps:
         state = json.loads((d / "sweep.json").read_text())
         commands.append(sweep_command(d, state))
@@ -44,7 +61,7 @@ def ensembles(sweeps: list[Path]) -> tuple[dict, list[str]]:
             if not s:
                 continue
             cfg = s["config"]
-            rest = {k: v for k, v in cfg.items() if k not in LEVERS and k != "seed"}
+            rest = pile_of(cfg)
             if base is None:
                 base = rest
             elif rest != base:
@@ -68,12 +85,56 @@ def describe(key: tuple) -> str:
     return ", ".join(parts) or "reference"
 
 
+def page_walls(page: Path) -> dict:
+    """N -> the wall time per run of the pile-size page's table (its last column)."""
+    out = {}
+    for line in page.read_text().splitlines():
+        m = re.match(r"\| (\d+) \|", line)
+        if m and line.count("|") > 10:
+            out[int(m.group(1))] = float(line.rstrip(" |").rsplit("|", 1)[1])
+    return out
+
+
+def cost_against_n(d: Path) -> list[str]:
+    """The section of ``--sizes``: wall time per run against N, and the fitted exponents."""
+    state = json.loads((d / "sweep.json").read_text())
+    by = {}
+    for p in state["points"]:
+        s = read_summary(d / "points" / p["id"])
+        if s:
+            by.setdefault(int(s["config"]["pour.count"]), []).append(s)
+    today = page_walls(ROOT / "docs" / "pile-size.md")
+    cfg = next(iter(by.values()))[0]["config"]
+    rows = ["| N | runs | wall per run [s] | docs/pile-size.md [s] | ratio |", "|---|---|---|---|---|"]
+    xs, ys, xt, yt = [], [], [], []
+    for n in sorted(by):
+        w = mean_ci([s["wall_time_s"] for s in by[n]])[0]
+        old = today.get(n)
+        rows.append(f"| {n} | {len(by[n])} | {w:.1f} | {old if old is not None else '-'} | "
+                    f"{f'{old / w:.1f}' if old else '-'} |")
+        xs += [math.log(n)] * len(by[n])
+        ys += [math.log(s["wall_time_s"]) for s in by[n]]
+        if old:
+            xt.append(math.log(n))
+            yt.append(math.log(old))
+    b, hb, _ = slope_ci(xs, ys)
+    bt, hbt, _ = slope_ci(xt, yt)
+    return ["", "## Cost against N", "", f"`{sweep_command(d, state)}`: the pile-size preset's sizes with dt "
+            f"{cfg['time.dt']:g} s, {cfg['precision']}, settle.ke {cfg['settle.ke']:g} J (rolling.mu_r "
+            f"{cfg['rolling.mu_r']:g}), each run on one core, two at a time.", "", *rows, "",
+            f"Wall time grows as N^{b:.2f} ± {hb:.2f} (95 %, least squares of log t on log N over the runs); the "
+            f"pile-size page's times as N^{bt:.2f} ± {hbt:.2f}."]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sweeps", nargs="+", required=True, type=Path)
+    ap.add_argument("--timing", type=Path, help="one sweep of every ensemble's settings, for the wall times")
+    ap.add_argument("--sizes", type=Path, help="a sweep of the pile-size preset's sizes at the new defaults")
     ap.add_argument("--doc")
     a = ap.parse_args(argv)
     groups, commands = ensembles(a.sweeps)
+    timing, timing_cmd = ensembles([a.timing], next(iter(groups.values()))[0]["config"]) if a.timing else ({}, [])
     ref_key = tuple(REFERENCE[k] for k in LEVERS)
     if ref_key not in groups:
         sys.exit("no finished run of the reference ensemble (float64, dt 1e-5 s, the scene's settling)")
@@ -82,7 +143,11 @@ def main(argv=None):
     def col(runs, key):
         return [float(s[key]) for s in runs]
 
-    ref_wall = mean_ci(col(ref, "wall_time_s"))[0]
+    def wall_of(key):
+        runs = timing.get(key) if timing else groups[key]
+        return mean_ci(col(runs, "wall_time_s"))[0] if runs else float("nan")
+
+    ref_wall = wall_of(ref_key)
     limit = ref[0]["dt_limit"]
     rows = ["| ensemble | n | angle [deg] | vs reference (Welch 95 %) | 2H/D vs reference | height vs reference "
             "[mm] | settled after pour [s] | wall per run [s] | wall ratio ref / this |",
@@ -90,7 +155,7 @@ def main(argv=None):
     for key in sorted(groups, key=lambda k: (k != ref_key, -mean_ci(col(groups[k], "wall_time_s"))[0])):
         runs = groups[key]
         m, _, h, n = mean_ci(col(runs, "angle_of_repose_deg"))
-        wall = mean_ci(col(runs, "wall_time_s"))[0]
+        wall = wall_of(key)
         settle = mean_ci([s["sim_time"] - s["pour_time"] for s in runs])[0]
         name = describe(key) + (f" ({key[0] / limit:.2f} of the limit)" if key[0] != ref_key[0] else "")
         if key == ref_key:
@@ -112,7 +177,14 @@ def main(argv=None):
              f"The default converged pile (`poured-pile --case rough`: {ref[0]['config']['pour.count']} spheres, "
              f"mu_r = {ref[0]['config']['rolling.mu_r']:g}), one ensemble per row, each run on one core, two at a time; "
              f"the stability limit is {limit:.3g} s. The runs:", ""]
-    lines += [f"    {c}" for c in commands] + ["", *rows, ""]
+    lines += [f"    {c}" for c in commands]
+    if timing:
+        lines += ["", f"The wall times per run: the same seeds of every setting, side by side in one sweep "
+                      f"({len(next(iter(timing.values())))} a setting):", "", *[f"    {c}" for c in timing_cmd]]
+    lines += ["", *rows]
+    if a.sizes:
+        lines += cost_against_n(a.sizes)
+    lines.append("")
     text = "\n".join(lines)
     print(text)
     if a.doc:

@@ -106,9 +106,11 @@ CASES = {
                  {"base.kind": "flat", "base.radius": 0.1, "pour.count": 600, "settle.max_time": 1.0}),
     "rough": Case("the converged pile (docs/pile-size.md: within 1 deg of the 20 000-sphere pile): 4000 spheres poured "
                   "gently at random sites of a cylinder of radius 28.2 mm kept 20 mm above the pile, 7084/s, onto a "
-                  "rough base of radius 94.1 mm (the pile-size preset's N = 4000)",
+                  "rough base of radius 94.1 mm (the pile-size preset's N = 4000); dt 4e-5 s, float32, settled at "
+                  "1e-9 J per particle: each equal to float64 at dt 1e-5 s and 1e-10 J (docs/bench/pile-cost.md)",
                   {"base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000, "pour.radius": 0.02823,
-                   "pour.rate": 7084.0, "pour.sites": "random"}),
+                   "pour.rate": 7084.0, "pour.sites": "random", "time.dt": 4e-5, "precision": "float32",
+                   "settle.ke": 1e-9}),
     "small": Case("600 spheres poured gently onto a rough base of radius 50 mm, for quick looks: NOT converged "
                   "(docs/pile-size.md: -2.8 +- 3.4 deg at mu_r 0.1 and -5.7 +- 3.4 deg at mu_r 0.4 against the "
                   "20 000-sphere pile, 3 seeds each; about 12 s a run)",
