@@ -1,7 +1,8 @@
 """Work against precision at pile level: what each lever of a pile's cost does to its angle.
 
     python bench/pile_cost.py --sweeps out/pile-cost [out/... ...] [--timing out/pile-cost-timing]
-                              [--sizes out/pile-cost-n] [--doc docs/bench/pile-cost.md]
+                              [--sizes out/pile-cost-n] [--ensemble out/pile-ensemble4]
+                              [--doc docs/bench/pile-cost.md]
 
 Each sweep directory holds ensembles of the default converged pile (``poured-pile --case rough``) that
 differ in the levers (time step, precision, settling), one ensemble per point of the sweep, each of K
@@ -20,6 +21,9 @@ machine otherwise idle); without it, from the ensembles' own runs, whose sweeps 
 pour.radius=... pour.rate=...``) with the new defaults: the mean wall time per run at each N and the
 exponent of time against N (a least-squares line through log t against log N, with its 95 % interval),
 beside the wall times per run that ``docs/pile-size.md`` (float64, dt 1e-5 s) gives for the same N.
+
+``--ensemble DIR``: an ensemble of the default pile (``rollsim sweep poured-pile --case rough --seeds K``),
+whose sweep wall time on the machine's cores is the last of the targets the page checks.
 """
 
 import argparse
@@ -126,11 +130,43 @@ def cost_against_n(d: Path) -> list[str]:
             f"pile-size page's times as N^{bt:.2f} ± {hbt:.2f}."]
 
 
+def targets(groups, timing, ref_key, sizes: Path | None, ensemble: Path | None) -> list[str]:
+    """The issue's targets against what the page measured (the new defaults: dt 4e-5 s, float32, 1e-9 J)."""
+    default = (4e-5, "float32", 1e-9, 0.05, 2.0)
+    rows = ["", "## Targets", "", "| target | measured | met |", "|---|---|---|"]
+    runs = (timing or groups).get(default)
+    if runs:
+        w = mean_ci([r["wall_time_s"] for r in runs])[0]
+        rows.append(f"| the default 4000-sphere pile in <= 30 s on one core | {w:.1f} s a run | "
+                    f"{'yes' if w <= 30 else 'no'} |")
+    if default in groups and ref_key in groups:
+        d, dh = welch([r["angle_of_repose_deg"] for r in groups[default]],
+                      [r["angle_of_repose_deg"] for r in groups[ref_key]])
+        rows.append(f"| the defaults' ensemble within +-0.5 deg of the reference (interval inside +-0.5 and holding 0) | "
+                    f"{d:+.2f} ± {dh:.2f} deg (n = {len(groups[default])} and {len(groups[ref_key])}) | "
+                    f"{'yes' if abs(d) <= dh and abs(d) + dh <= 0.5 else 'no'} |")
+    if sizes is not None:
+        big = [s for s in (read_summary(q) for q in sorted((sizes / "points").iterdir()))
+               if s and s["config"]["pour.count"] == 20000]
+        if big:
+            w = mean_ci([s["wall_time_s"] for s in big])[0]
+            rows.append(f"| a 20 000-sphere pile in <= 6 min | {w:.0f} s a run ({len(big)} runs) | "
+                        f"{'yes' if w <= 360 else 'no'} |")
+    if ensemble is not None:
+        st = json.loads((ensemble / "sweep.json").read_text())
+        w = st.get("wall_time_total_s", st.get("wall_time_s"))
+        rows.append(f"| a 4-seed ensemble of the default pile in <= 90 s on 2 cores (`{sweep_command(ensemble, st)}`) | "
+                    f"{w:.0f} s for {len(st['points'])} runs (the sweep's wall, Dask's start included) | "
+                    f"{'yes' if w <= 90 else 'no'} |")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sweeps", nargs="+", required=True, type=Path)
     ap.add_argument("--timing", type=Path, help="one sweep of every ensemble's settings, for the wall times")
     ap.add_argument("--sizes", type=Path, help="a sweep of the pile-size preset's sizes at the new defaults")
+    ap.add_argument("--ensemble", type=Path, help="an ensemble sweep of the default pile, for its wall time")
     ap.add_argument("--doc")
     a = ap.parse_args(argv)
     groups, commands = ensembles(a.sweeps)
@@ -184,6 +220,7 @@ def main(argv=None):
     lines += ["", *rows]
     if a.sizes:
         lines += cost_against_n(a.sizes)
+    lines += targets(groups, timing, ref_key, a.sizes, a.ensemble)
     lines.append("")
     text = "\n".join(lines)
     print(text)
