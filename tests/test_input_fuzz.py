@@ -375,3 +375,20 @@ def test_a_directory_that_is_not_a_run_is_refused_saying_what_it_lacks(tmp_path,
         says = "one with config.toml; it has summary.json"  # a resume needs the configuration
     assert says in text, text
     assert sorted((p.name, p.read_bytes()) for p in d.iterdir()) == before  # nothing touched
+
+
+def test_a_finished_run_of_an_older_version_still_reads_complete(tmp_path):
+    """A finished run whose config.toml lacks a setting added since (an older version's) is complete by
+    its summary; the same config.toml without a summary (nothing to show for it) is refused."""
+    d = tmp_path / "old"
+    d.mkdir()
+    (d / "config.toml").write_text("\n".join(ln for ln in _config_text().splitlines() if "pour.sites" not in ln) + "\n")
+    (d / "summary.json").write_text('{"scene": "poured-pile", "steps": 100, "sim_time": 1.0, "wall_time_s": 2.0}')
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        assert main(["status", str(d)]) == 0
+    assert "complete; 100 steps, 1 s simulated" in out.getvalue()
+    (d / "summary.json").unlink()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        assert main(["status", str(d)]) == 2
+    assert "it lacks 1: pour.sites" in err.getvalue()

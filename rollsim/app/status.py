@@ -47,10 +47,10 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
     from ..params import configure, read_toml
     from ..runs.registry import get_scene
 
-    if not (d / "config.toml").is_file() and (d / "summary.json").is_file():
-        stored = run_summary(d)  # a finished run whose other files were cleared: its summary says
-    else:
-        stored = run_dir_config(d)
+    # a finished run is read from its summary (config.toml may be of an older version, with fewer
+    # settings; or cleared away); only an unfinished one must have a complete config.toml to go on from
+    finished = (d / "summary.json").is_file() and (not (d / "config.toml").is_file() or bool(read_summary(d)))
+    stored = run_summary(d) if finished else run_dir_config(d)
     head = f"{d}: {stored.get('scene')}" + (f" --case {stored['case']}" if stored.get("case") else "")
     pid = holder(d)
     if pid is not None:
