@@ -99,14 +99,21 @@ def page_walls(page: Path) -> dict:
     return out
 
 
-def cost_against_n(d: Path) -> list[str]:
-    """The section of ``--sizes``: wall time per run against N, and the fitted exponents."""
+def size_runs(d: Path) -> dict:
+    """N -> the finished runs' summaries of the ``--sizes`` sweep in d."""
     state = json.loads((d / "sweep.json").read_text())
     by = {}
     for p in state["points"]:
         s = read_summary(d / "points" / p["id"])
         if s:
             by.setdefault(int(s["config"]["pour.count"]), []).append(s)
+    return by
+
+
+def cost_against_n(d: Path, by: dict) -> list[str]:
+    """The section of ``--sizes``: wall time per run against N (``by``: ``size_runs``), and the fitted
+    exponents."""
+    state = json.loads((d / "sweep.json").read_text())
     today = page_walls(ROOT / "docs" / "pile-size.md")
     cfg = next(iter(by.values()))[0]["config"]
     rows = ["| N | runs | wall per run [s] | docs/pile-size.md [s] | ratio |", "|---|---|---|---|---|"]
@@ -130,7 +137,7 @@ def cost_against_n(d: Path) -> list[str]:
             f"pile-size page's times as N^{bt:.2f} ± {hbt:.2f}."]
 
 
-def targets(groups, timing, ref_key, sizes: Path | None, ensemble: Path | None) -> list[str]:
+def targets(groups, timing, ref_key, sizes: dict | None, ensemble: Path | None) -> list[str]:
     """The issue's targets against what the page measured (the new defaults: dt 4e-5 s, float32, 1e-9 J)."""
     default = (4e-5, "float32", 1e-9, 0.05, 2.0)
     rows = ["", "## Targets", "", "| target | measured | met |", "|---|---|---|"]
@@ -145,13 +152,11 @@ def targets(groups, timing, ref_key, sizes: Path | None, ensemble: Path | None) 
         rows.append(f"| the defaults' ensemble within +-0.5 deg of the reference (interval inside +-0.5 and holding 0) | "
                     f"{d:+.2f} ± {dh:.2f} deg (n = {len(groups[default])} and {len(groups[ref_key])}) | "
                     f"{'yes' if abs(d) <= dh and abs(d) + dh <= 0.5 else 'no'} |")
-    if sizes is not None:
-        big = [s for s in (read_summary(q) for q in sorted((sizes / "points").iterdir()))
-               if s and s["config"]["pour.count"] == 20000]
-        if big:
-            w = mean_ci([s["wall_time_s"] for s in big])[0]
-            rows.append(f"| a 20 000-sphere pile in <= 6 min | {w:.0f} s a run ({len(big)} runs) | "
-                        f"{'yes' if w <= 360 else 'no'} |")
+    big = (sizes or {}).get(20000)
+    if big:
+        w = mean_ci([s["wall_time_s"] for s in big])[0]
+        rows.append(f"| a 20 000-sphere pile in <= 6 min | {w:.0f} s a run ({len(big)} runs) | "
+                    f"{'yes' if w <= 360 else 'no'} |")
     if ensemble is not None:
         st = json.loads((ensemble / "sweep.json").read_text())
         w = st.get("wall_time_total_s", st.get("wall_time_s"))
@@ -218,9 +223,10 @@ def main(argv=None):
         lines += ["", f"The wall times per run: the same seeds of every setting, side by side in one sweep "
                       f"({len(next(iter(timing.values())))} a setting):", "", *[f"    {c}" for c in timing_cmd]]
     lines += ["", *rows]
-    if a.sizes:
-        lines += cost_against_n(a.sizes)
-    lines += targets(groups, timing, ref_key, a.sizes, a.ensemble)
+    sizes = size_runs(a.sizes) if a.sizes else None
+    if sizes:
+        lines += cost_against_n(a.sizes, sizes)
+    lines += targets(groups, timing, ref_key, sizes, a.ensemble)
     lines.append("")
     text = "\n".join(lines)
     print(text)

@@ -58,14 +58,6 @@ class CurveFit:
     M: np.ndarray
     levels: tuple
 
-    @property
-    def degree(self) -> int:
-        return len(self.beta) - 1
-
-    @property
-    def slope(self) -> float:
-        return float(self.beta[1])
-
     def value(self, x):
         u = np.asarray(x, dtype=float) - self.c
         return sum(b * u**k for k, b in enumerate(self.beta))

@@ -16,6 +16,7 @@ upper bound (the settle phase may end early) it is printed as ``ETA <= ...``.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -40,7 +41,7 @@ def duration(s, digits: int = 3) -> str:
 
 def _duration(s: float) -> str:
     """An ETA or elapsed time: whole seconds below a minute."""
-    return duration(s, digits=2 if isinstance(s, (int, float)) and 10 <= s < 60 else 1)
+    return duration(round(s) if isinstance(s, (int, float)) and math.isfinite(s) else s)
 
 
 def _amount(v: float, unit: str) -> str:

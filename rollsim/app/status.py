@@ -59,14 +59,13 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
                                           f"ago: {found[2].get('progress', '')}")
         return STATUS_RUNNING, head, (f"RUNNING (PID {pid or '?'} holds {d}/.rollsim.lock){where}" +
                                 (f"; 'rollsim status {d}' again later" if resume_hint else ""))
-    if (d / "summary.json").is_file():
-        s = read_summary(d) or None
-        if s is not None:
-            prov = s.get("provenance", {})
-            return STATUS_COMPLETE, head, (f"complete; {s.get('steps')} steps, {duration(s.get('sim_time'))} simulated "
-                                     f"in {duration(s.get('wall_time_s'))} wall; rollsim {prov.get('rollsim_version')} "
-                                     f"({prov.get('git_commit') or 'no git commit'})" +
-                                     (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
+    if finished:
+        s = stored
+        prov = s.get("provenance", {})
+        return STATUS_COMPLETE, head, (f"complete; {s.get('steps')} steps, {duration(s.get('sim_time'))} simulated "
+                                 f"in {duration(s.get('wall_time_s'))} wall; rollsim {prov.get('rollsim_version')} "
+                                 f"({prov.get('git_commit') or 'no git commit'})" +
+                                 (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
     found, bad = scan(d)
     notes = "".join(f"; checkpoint {b}" for b in bad)
     if found is None and bad:

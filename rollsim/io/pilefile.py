@@ -52,7 +52,7 @@ def read_pile(path, frame: int | None = None, *, skip_partial: bool = False) -> 
     if suffix == ".pvd":
         return _read_pvd(p, frame)
     if suffix == ".vtu":
-        return _read_vtu(p)
+        return read_vtu_frame(p)[0]
     if suffix == ".csv":
         return _read_csv(p)
     with p.open("rb") as fh:
@@ -114,12 +114,9 @@ def _validated(p: Path, cols: dict, where, *, source: str | None = None, skipped
                     id=ints.get("id"), source=source or str(p), skipped=skipped)
 
 
-def read_vtu_pile(p: Path, source: str | None = None) -> PileFile:
-    """A rollsim VTK frame (``.vtu``), validated (``_validated``)."""
-    return _read_vtu(p, source)
-
-
-def _read_vtu(p: Path, source: str | None = None) -> PileFile:
+def read_vtu_frame(p: Path, source: str | None = None):
+    """A VTK frame (``.vtu``) read once: (the validated pile, ``_validated``; the meshio mesh, for what else
+    its point data hold, e.g. the render's velocities)."""
     import warnings
 
     import meshio
@@ -148,7 +145,7 @@ def _read_vtu(p: Path, source: str | None = None) -> PileFile:
         if a.shape != (len(pts),) or not np.issubdtype(a.dtype, np.number):
             _refuse(p, f"a point array '{key}' of one number per point (it has shape {a.shape}, {len(pts)} points)")
         cols[name] = a.astype(float)
-    return _validated(p, cols, lambda i: f"point {i}", source=source)
+    return _validated(p, cols, lambda i: f"point {i}", source=source), mesh
 
 
 def pvd_frames(p: Path) -> list[tuple[float, Path]]:
@@ -190,7 +187,7 @@ def pvd_member(p: Path, frame: int | None) -> tuple[int, float, Path]:
 
 def _read_pvd(p: Path, frame: int | None) -> PileFile:
     frame, _, member = pvd_member(p, frame)
-    return _read_vtu(member, source=f"{p} (frame {frame}: {member.relative_to(p.parent)})")
+    return read_vtu_frame(member, source=f"{p} (frame {frame}: {member.relative_to(p.parent)})")[0]
 
 
 def _numbers(p: Path, rows: list[list[str]], lines: list[int], names: list[str], index: dict) -> dict:
@@ -266,8 +263,8 @@ def _read_dump(p: Path, skip_partial: bool = False) -> PileFile:
                     f"{len(cells)} fields")
     index = {c: i for i, c in enumerate(cols)}
     names = [c for c in ("x", "y", "z", "radius", "type", "id") if c in index]
-    nums = _numbers(p, [c for _, c in body], [n for n, _ in body], names, index)
     line_of = [n for n, _ in body]
+    nums = _numbers(p, [c for _, c in body], line_of, names, index)
     return _validated(p, nums, lambda i: f"line {line_of[i]}", skipped=skipped)
 
 

@@ -101,12 +101,9 @@ def color_range(vtus, color_by: str) -> tuple[float, float]:
 def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "speed", size=(1200, 800), clim=None):
     """Spheres at their true radii (glyphs), coloured by speed or height (over ``clim`` = (lo, hi) when
     given, else the file's own range), the base in grey, with axes."""
-    import meshio
+    from .pilefile import read_vtu_frame
 
-    from .pilefile import read_vtu_pile
-
-    read_vtu_pile(Path(vtu))  # a frame that is not a readable pile is refused in one line, naming it
-    mesh = meshio.read(vtu)
+    _, mesh = read_vtu_frame(Path(vtu))  # a frame that is not a readable pile is refused in one line, naming it
     pts = np.asarray(mesh.points)
     pdata = mesh.point_data
     v = np.asarray(pdata.get("velocity", np.zeros(0)))

@@ -65,7 +65,8 @@ def run_summary(d: Path) -> dict:
     if missing:
         raise ConfigError("DIR", str(d), f"a run directory whose summary.json a rollsim run wrote (it lacks "
                           f"{', '.join(missing)}: another program's file, or another version's)")
-    if s["scene"] not in all_scenes():
-        raise ConfigError("DIR", str(d), f"a run directory of a known scene, one of {', '.join(all_scenes())} "
+    scenes = all_scenes()
+    if s["scene"] not in scenes:
+        raise ConfigError("DIR", str(d), f"a run directory of a known scene, one of {', '.join(scenes)} "
                           f"(its summary.json names {s['scene']!r})")
     return s

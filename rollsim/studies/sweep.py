@@ -140,7 +140,7 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     configure(mod, defn["case"], None, defn["sets"])  # the common settings must be valid before any point runs
     if defn.get("seeds", 1) > 1 and any(k == "seed" for k in swept_keys(defn)):
         raise ConfigError("--seeds", defn["seeds"], "without seed among the --grid / --zip keys")
-    check_points(mod, defn)  # and every point, as its run will check it, before DIR is created
+    cfgs = check_points(mod, defn)  # and every point, as its run will check it, before DIR is created
     state = prepare(out, defn, overwrite)
     if "wall_time_open_s" in state and not report_only:
         # an invocation that was killed: its time up to its last finished point (all that it could record)
@@ -157,7 +157,8 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     # the costliest points first (where the scene estimates a point's cost), so that the cheap ones fill
     # the workers at the end, unless the preset asks for the cheapest first; the ETA weighs the points
     # by the same estimate
-    cost = {p["id"]: _point_cost(mod, defn, p) for p in state["points"]}
+    cost = {p["id"]: float(mod.cost(c)) if hasattr(mod, "cost") else 1.0
+            for p, c in zip(state["points"], cfgs, strict=True)}
     cheap_first = PRESETS.get(defn.get("preset") or "", {}).get("order") == "cheapest-first"
     todo.sort(key=lambda p: cost[p["id"]] if cheap_first else -cost[p["id"]])
     if report_only:
@@ -263,19 +264,6 @@ def run(defn: dict, out: Path, *, workers=None, scheduler=None, overwrite=False,
     if defn.get("preset") and not interrupted:
         write_preset_report(out, defn["preset"], rows, state)
     return result
-
-
-def _point_cost(mod, defn: dict, p: dict) -> float:
-    """The scene's estimate of a point's cost (``cost(cfg)``, any unit), 1 where it gives none."""
-    if not hasattr(mod, "cost"):
-        return 1.0
-    from ..params import configure
-
-    try:
-        cfg = configure(mod, defn["case"], None, point_sets(defn, p["values"]))
-    except ConfigError:
-        return 1.0  # a point with a bad value: it fails when it runs, and is recorded so
-    return float(mod.cost(cfg))
 
 
 def _eta(t0, finished, total):
