@@ -89,6 +89,9 @@ class ContactLaw:
     normal      sorted tuple of the normal laws the pairs use: ("linear",) (default), ("hertz",)
                 or both (then the pair's ``normal_model`` code selects at run time); a law not
                 in it is not compiled
+    sleep       True: particles whose neighbourhood has come to rest sleep (``kernels/sleep.py``: held at
+                rest, not integrated, their contacts with other sleepers not evaluated); False
+                (default): none of it is compiled
     """
 
     precision: str = "float64"
@@ -99,6 +102,7 @@ class ContactLaw:
     periodic: tuple[bool, bool, bool] = (False, False, False)
     orientation: bool = True
     normal: tuple[str, ...] = ("linear",)
+    sleep: bool = False
 
     @property
     def quaternion(self) -> bool:

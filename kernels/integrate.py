@@ -65,6 +65,11 @@ def make_motion_struct(law: ContactLaw):
         half_skin_sq: ft
         box_len: vec3
         rebuild: wp.array(dtype=wp.int32)
+        # sleeping particles (``sleep.py``; ``ContactLaw.sleep`` only, else unset)
+        particle_calm: wp.array(dtype=wp.int32)  # calm steps in a row
+        wake: wp.array(dtype=wp.int32)  # 1: a wake request this step
+        sleep_speed: ft  # v_s [m/s]
+        sleep_steps: int  # S
 
     return Motion
 
@@ -91,7 +96,17 @@ def motion(law: ContactLaw, model, state, gravity, dt, max_step: float = MAX_STE
     m.half_skin_sq = ft((0.5 * model.skin) ** 2)
     m.box_len = model.grid.length
     m.rebuild = state.rebuild
+    if law.sleep:
+        m.particle_calm = state.particle_calm
+        m.wake = state.wake
+        m.sleep_speed = ft(model.sleep_speed)
+        m.sleep_steps = sleep_steps(model, dt)
     return m
+
+
+def sleep_steps(model, dt: float) -> int:
+    """S, the calm steps after which a particle sleeps (``sleep.py``): sleep_time / dt, at least 1."""
+    return max(1, int(round(model.sleep_time / dt)))
 
 
 @functools.cache

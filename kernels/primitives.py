@@ -13,6 +13,7 @@ import warp as wp
 # particle_flags bits
 FLAG_ACTIVE = 1
 FLAG_FIXED = 2
+FLAG_ASLEEP = 4  # a moving particle held at rest while its neighbourhood is at rest (``sleep.py``)
 # a row entry that holds no partner (rows are sorted and end at the first free entry)
 SLOT_FREE = -1
 # overflow codes: 1 contact-slot overflow, 2 cell overflow (``neighbours.py``), 3 and 4 the integrator's
@@ -31,6 +32,12 @@ def wall_key(w: int):
 def is_moving(flags: wp.int32):
     """Whether a particle with these flags takes steps: active and not fixed."""
     return (flags & FLAG_ACTIVE) != 0 and (flags & FLAG_FIXED) == 0
+
+
+@wp.func
+def is_asleep(flags: wp.int32):
+    """Whether a particle sleeps (``sleep.py``): held at rest, not integrated."""
+    return (flags & FLAG_ASLEEP) != 0
 
 
 @wp.func

@@ -27,12 +27,13 @@ import warp as wp
 from .contact_law import make_contact_law
 from .integrate import make_advance, make_motion_struct
 from .neighbours import make_domain_keeper
-from .primitives import FAULT_OVERLAP, FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_moving, make_deferred_struct, \
+from .primitives import FAULT_OVERLAP, FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_asleep, is_moving, make_deferred_struct, \
     make_geometry, share_vector
+from .sleep import make_sleep_functions
 
 ROW_FUNCTIONS = ("load_springs", "store_springs", "set_outputs", "particle_state", "overlap_fault", "wall_contact",
                  "owns", "wall_entry", "pair_entry", "update_touch", "moving_partner", "row_pass",
-                 "row_pass_threaded", "take_step", "still")
+                 "row_pass_threaded", "take_step", "still", "wake_check")
 RowFunctions = collections.namedtuple("RowFunctions", ROW_FUNCTIONS)
 RowFunctions.__doc__ = "The shared ``@wp.func`` row functions of one ``ContactLaw`` (``make_row_functions``)."
 
@@ -53,6 +54,8 @@ def make_row_functions(law) -> RowFunctions:
     Motion = make_motion_struct(law)
     Deferred = make_deferred_struct(law)
     keep_in_domain = make_domain_keeper(law)
+    sl = make_sleep_functions(law)
+    resting, wake_on, settle_state = sl.resting, sl.wake_on, sl.settle_state
 
     @wp.func
     def load_springs(contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3), i: int, slot: int,
@@ -133,10 +136,11 @@ def make_row_functions(law) -> RowFunctions:
         contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
         i: int, k: int, w: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
         max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
-        fault_out: wp.array(dtype=wp.int64), outputs: int,
+        fault_out: wp.array(dtype=wp.int64), outputs: int, store: wp.bool,
     ):
         """Entry k of row i against wall w: (touching, force on i, torque on i, energy: with ``outputs``,
-        else 0); the entry's springs are updated when touching (those of an entry not in contact are zero)."""
+        else 0); the entry's springs are updated when touching (those of an entry not in contact are zero),
+        unless ``store`` is False (a sleeper's resting contact, ``sleep.py``: with ``ContactLaw.sleep`` only)."""
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f = zero
         t = zero
@@ -153,7 +157,11 @@ def make_row_functions(law) -> RowFunctions:
             f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
             if outputs != 0:
                 e = contact_energy(p, d, ri, s1, r1)
-            store_springs(contact_shear, contact_roll, i, k, s1, r1)
+            if wp.static(law.sleep):
+                if store:
+                    store_springs(contact_shear, contact_roll, i, k, s1, r1)
+            else:
+                store_springs(contact_shear, contact_roll, i, k, s1, r1)
         return touching, f, t, e
 
     @wp.func
@@ -165,10 +173,11 @@ def make_row_functions(law) -> RowFunctions:
         contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
         i: int, k: int, j: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
         box_len: vec3, max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
-        fault_out: wp.array(dtype=wp.int64), outputs: int,
+        fault_out: wp.array(dtype=wp.int64), outputs: int, store: wp.bool,
     ):
         """Entry k of row i, owned, partner particle j: (touching, force on i, torque on i, torque on j,
-        energy of each side = half the contact's); the springs are updated when touching."""
+        energy of each side = half the contact's); the springs are updated when touching, unless
+        ``store`` is False (as ``wall_entry``)."""
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         f = zero
         ti = zero
@@ -205,7 +214,11 @@ def make_row_functions(law) -> RowFunctions:
                     e = ft(0.5) * contact_energy(p, d, ri * rj / (ri + rj), s1, r1)  # half to each
                 if wp.static(law.rotation):
                     ti, tj = torques(n, f_t, m, ai, aj)
-                store_springs(contact_shear, contact_roll, i, k, s1, r1)
+                if wp.static(law.sleep):
+                    if store:
+                        store_springs(contact_shear, contact_roll, i, k, s1, r1)
+                else:
+                    store_springs(contact_shear, contact_roll, i, k, s1, r1)
         return touching, f, ti, tj, e
 
     @wp.func
@@ -228,6 +241,19 @@ def make_row_functions(law) -> RowFunctions:
         if (particle_flags[j] & FLAG_FIXED) != 0:
             jm = -1
         return jm
+
+    @wp.func
+    def wake_check(asleep: wp.bool, partner_asleep: wp.bool, touching: wp.bool, was: wp.int8, i: int, j: int,
+                   vi: vec3, wi: vec3, ri: ft, motion: Motion):
+        """A pair of one sleeper and one awake particle, evaluated by row i: the sleeper's wake request
+        (``sleep.wake_on``: a new contact, or an awake side that is not calm)."""
+        if asleep and not partner_asleep:
+            wj = vec3(ft(0.0), ft(0.0), ft(0.0))
+            if wp.static(law.rotation):
+                wj = motion.particle_omega[j]
+            wake_on(touching, was, motion.particle_v[j], wj, motion.particle_radius[j], i, motion)
+        elif partner_asleep and not asleep:
+            wake_on(touching, was, vi, wi, ri, j, motion)
 
     def make_row_pass(threaded: bool):
         """``row_pass``: particle i's owned entries, in row order (walls, partners of higher index,
@@ -260,6 +286,9 @@ def make_row_functions(law) -> RowFunctions:
             own_t = zero
             own_e = ft(0.0)
             count = int(0)
+            asleep = bool(False)  # a sleeper evaluates only its contacts with awake particles (``sleep.py``)
+            if wp.static(law.sleep):
+                asleep = is_asleep(particle_flags[i])
             k = int(0)  # a counted while loop, not range(): the compiler sees k >= 0 (``index_hint``)
             k_end = contact_id.shape[1]
             while k < k_end:
@@ -267,23 +296,42 @@ def make_row_functions(law) -> RowFunctions:
                 if key == SLOT_FREE:
                     break
                 if key < 0:
-                    touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count,
-                                                   pair_params, contact_shear, contact_roll, i, k, -2 - key, xi, vi,
-                                                   wi, ri, mi, inertia_i, dt, max_overlap, motion.overflow,
-                                                   motion.step, motion.fault, outputs)
-                    if touching:
-                        own_f = own_f + f
-                        own_t = own_t + t
-                        own_e = own_e + e
-                        count += 1
-                    update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                    if not asleep or outputs != 0:
+                        touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count,
+                                                       pair_params, contact_shear, contact_roll, i, k, -2 - key, xi,
+                                                       vi, wi, ri, mi, inertia_i, dt, max_overlap, motion.overflow,
+                                                       motion.step, motion.fault, outputs, not asleep)
+                        if touching:
+                            own_f = own_f + f
+                            own_t = own_t + t
+                            own_e = own_e + e
+                            count += 1
+                        if not asleep:
+                            update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
                 elif owns(i, key, particle_flags):
                     jm = moving_partner(key, particle_flags)
-                    touching, f, ti, tj, e = pair_entry(
-                        particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
-                        particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega, contact_shear,
-                        contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap,
-                        motion.overflow, motion.step, motion.fault, outputs)
+                    evaluate = bool(True)
+                    store = bool(True)
+                    partner_asleep = bool(False)
+                    was = wp.int8(0)
+                    if wp.static(law.sleep):
+                        fj = particle_flags[key]
+                        partner_asleep = is_asleep(fj)
+                        if asleep and (fj & FLAG_ACTIVE) != 0 and resting(fj):  # a resting pair
+                            store = False
+                            evaluate = outputs != 0
+                        was = contact_touch[i, k]
+                    touching = bool(False)
+                    f = vec3(ft(0.0), ft(0.0), ft(0.0))
+                    ti = f
+                    tj = f
+                    e = ft(0.0)
+                    if evaluate:
+                        touching, f, ti, tj, e = pair_entry(
+                            particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
+                            particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega,
+                            contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len,
+                            max_overlap, motion.overflow, motion.step, motion.fault, outputs, store)
                     if touching:
                         own_f = own_f + f
                         own_t = own_t + ti
@@ -299,7 +347,10 @@ def make_row_functions(law) -> RowFunctions:
                                     sink.partner[jm] = sink.partner[jm] + part
                             else:
                                 sink[jm] = sink[jm] + part
-                    update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                    if store:
+                        update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                        if wp.static(law.sleep):
+                            wake_check(asleep, partner_asleep, touching, was, i, key, vi, wi, ri, motion)
                 k += 1
             return own_f, own_t, own_e, count
 
@@ -316,7 +367,8 @@ def make_row_functions(law) -> RowFunctions:
                   contact_id: wp.array2d(dtype=wp.int32), removed_out: wp.array(dtype=wp.int32)):
         """Particle i's step from its mirror shares ``got`` and its own sums: F_i = (mirror shares in
         owner order) + (owned entries in row order), likewise T_i (the sum order of ``assemble_advance``);
-        the outputs, the integration, the periodic wrap or the removal."""
+        the outputs, the integration, the periodic wrap or the removal (a sleeper: none of the three,
+        ``sleep.py``), then the sleep state."""
         f_sum = vec3(got[0], got[1], got[2]) + own_f
         t_sum = vec3(ft(0.0), ft(0.0), ft(0.0))
         if wp.static(law.rotation):
@@ -324,9 +376,16 @@ def make_row_functions(law) -> RowFunctions:
         if outputs != 0:
             set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum,
                         int(got[7]) + count, got[6] + own_e)
-        advance(i, f_sum, t_sum, motion)
-        keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
-                       removed_out)
+        if wp.static(law.sleep):
+            if not is_asleep(particle_flags[i]):  # a sleeper is held at rest
+                advance(i, f_sum, t_sum, motion)
+                keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags,
+                               contact_id, removed_out)
+            settle_state(i, particle_flags, motion)
+        else:
+            advance(i, f_sum, t_sum, motion)
+            keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
+                           removed_out)
 
     @wp.func
     def still(particle_flags: wp.array(dtype=wp.int32), i: int, outputs: int,
@@ -356,4 +415,5 @@ def make_row_functions(law) -> RowFunctions:
         row_pass_threaded=row_pass_threaded,
         take_step=take_step,
         still=still,
+        wake_check=wake_check,
     )

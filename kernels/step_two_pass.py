@@ -22,8 +22,9 @@ import warp as wp
 from .contact_law import make_contact_law
 from .integrate import MAX_STEP_OVER_RADIUS, make_advance, make_motion_struct, motion
 from .neighbours import make_domain_keeper
-from .primitives import FLAG_ACTIVE, MAX_OVERLAP, SLOT_FREE, is_moving
+from .primitives import FLAG_ACTIVE, MAX_OVERLAP, SLOT_FREE, is_asleep, is_moving
 from .rows import make_row_functions
+from .sleep import make_sleep_functions
 
 
 TwoPass = collections.namedtuple("TwoPass", "pair_forces assemble_advance")
@@ -43,6 +44,8 @@ def make_two_pass_step(law) -> TwoPass:
     advance = make_advance(law)
     Motion = make_motion_struct(law)
     keep_in_domain = make_domain_keeper(law)
+    sl = make_sleep_functions(law)
+    resting, settle_state, wake_check = sl.resting, sl.settle_state, rf.wake_check
 
     @wp.func
     def set_entry(entry_f: wp.array2d(dtype=vec3), entry_t: wp.array2d(dtype=vec3), entry_e: wp.array2d(dtype=ft),
@@ -98,6 +101,7 @@ def make_two_pass_step(law) -> TwoPass:
         entry_e: wp.array2d(dtype=ft),
         overflow_out: wp.array(dtype=wp.int32),
         fault_out: wp.array(dtype=wp.int64),
+        motion: Motion,  # the step's ``integrate.Motion``: read here only for the sleep state (``sleep.py``)
     ):
         """Pass 1 of the two-pass step: each contact once, by the row that owns it (``owns``).  The owner
         writes its own entry and the partner's mirror entry (``contact_mirror``: where i stands in j's
@@ -108,31 +112,52 @@ def make_two_pass_step(law) -> TwoPass:
             return
         xi, vi, wi, ri, mi, inertia_i = particle_state(i, particle_x_in, particle_v_in, particle_omega_in,
                                                        particle_radius, particle_material, particle_rolling_inertia)
+        asleep = bool(False)  # a sleeper evaluates only its contacts with awake particles (``sleep.py``)
+        if wp.static(law.sleep):
+            asleep = is_asleep(particle_flags[i])
         for k in range(contact_id.shape[1]):
             key = contact_id[i, k]
             if key == SLOT_FREE:
                 break
             if key < 0:
-                touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count, pair_params,
-                                               contact_shear, contact_roll, i, k, -2 - key, xi, vi, wi, ri, mi,
-                                               inertia_i, dt, max_overlap, overflow_out, step_in, fault_out, outputs)
-                if touching:
-                    set_entry(entry_f, entry_t, entry_e, i, k, f, t, e)
-                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                if not asleep or outputs != 0:
+                    touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count,
+                                                   pair_params, contact_shear, contact_roll, i, k, -2 - key, xi, vi,
+                                                   wi, ri, mi, inertia_i, dt, max_overlap, overflow_out, step_in,
+                                                   fault_out, outputs, not asleep)
+                    if touching:
+                        set_entry(entry_f, entry_t, entry_e, i, k, f, t, e)
+                    if not asleep:
+                        update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
             elif owns(i, key, particle_flags):
                 jm = moving_partner(key, particle_flags)
-                touching, f, ti, tj, e = pair_entry(
-                    particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
-                    particle_flags, particle_x_in, particle_v_in, particle_omega_in, contact_shear, contact_roll,
-                    i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap, overflow_out, step_in,
-                    fault_out, outputs)
-                if touching:
-                    set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
-                    if jm >= 0:
-                        set_entry(entry_f, entry_t, entry_e, jm, contact_mirror[i, k], -f, tj, e)
-                update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
-                if jm >= 0:
-                    mirror_touch(contact_touch, jm, contact_mirror[i, k], touching)
+                evaluate = bool(True)
+                store = bool(True)
+                partner_asleep = bool(False)
+                was = wp.int8(0)
+                if wp.static(law.sleep):
+                    fj = particle_flags[key]
+                    partner_asleep = is_asleep(fj)
+                    if asleep and (fj & FLAG_ACTIVE) != 0 and resting(fj):  # a resting pair
+                        store = False
+                        evaluate = outputs != 0
+                    was = contact_touch[i, k]
+                if evaluate:
+                    touching, f, ti, tj, e = pair_entry(
+                        particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
+                        particle_flags, particle_x_in, particle_v_in, particle_omega_in, contact_shear, contact_roll,
+                        i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len, max_overlap, overflow_out, step_in,
+                        fault_out, outputs, store)
+                    if touching:
+                        set_entry(entry_f, entry_t, entry_e, i, k, f, ti, e)
+                        if jm >= 0:
+                            set_entry(entry_f, entry_t, entry_e, jm, contact_mirror[i, k], -f, tj, e)
+                    if store:
+                        update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
+                        if jm >= 0:
+                            mirror_touch(contact_touch, jm, contact_mirror[i, k], touching)
+                        if wp.static(law.sleep):
+                            wake_check(asleep, partner_asleep, touching, was, i, key, vi, wi, ri, motion)
             elif (particle_flags[key] & FLAG_ACTIVE) == 0 and contact_touch[i, k] != wp.int8(0):
                 contact_touch[i, k] = wp.int8(0)  # the partner left the domain after the last step
 
@@ -197,9 +222,16 @@ def make_two_pass_step(law) -> TwoPass:
             set_outputs(particle_f_out, particle_t_out, contact_count_out, particle_e_out, i, f_sum, t_sum, count,
                         mir_e + own_e)
         if moving:
-            advance(i, f_sum, t_sum, motion)
-            keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
-                           removed_out)
+            if wp.static(law.sleep):
+                if not is_asleep(flags):  # a sleeper is held at rest
+                    advance(i, f_sum, t_sum, motion)
+                    keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags,
+                                   contact_id, removed_out)
+                settle_state(i, particle_flags, motion)
+            else:
+                advance(i, f_sum, t_sum, motion)
+                keep_in_domain(i, domain_lo, domain_hi, motion.box_len, motion.particle_x, particle_flags, contact_id,
+                               removed_out)
 
     return TwoPass(pair_forces, assemble_advance)
 
@@ -222,7 +254,7 @@ def launch_two_pass_step(law, model, state, gravity, dt, first: int = 0, count: 
                           state.particle_flags, state.particle_x, state.particle_v, state.particle_omega,
                           state.contact_id, state.contact_mirror, state.step, int(first), int(outputs),
                           state.contact_touch, state.contact_shear, state.contact_roll, state.entry_f, state.entry_t,
-                          state.entry_e, state.overflow, state.fault],
+                          state.entry_e, state.overflow, state.fault, adv],
                   device=dev, record_cmd=record),
         wp.launch(kernels.assemble_advance, dim=dim,
                   inputs=[g.lo, g.hi, state.contact_touch, state.entry_f, state.entry_t, state.entry_e, int(first),

@@ -48,7 +48,8 @@ class ModelBuilder:
 
     def __init__(self, *, precision: str = "float64", device: str | None = None, contact_slots: int | None = None,
                  particle_pairs: bool | None = None, normal_tension: bool = False, origin=None,
-                 skin: float | None = None, orientation: bool = True, sort: bool = False):
+                 skin: float | None = None, orientation: bool = True, sort: bool = False,
+                 sleep: tuple[float, float] | None = None):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
         False = particles only meet walls (e.g. many independent balls, one per parameter set).
         normal_tension: False (default) clips the normal force at zero; True lets the dashpot pull.
@@ -67,7 +68,10 @@ class ModelBuilder:
         in the order of the cells of side 2 R_max they start in (z, then y, then x; inactive ones after
         them, in their order), so that contact partners sit close in memory (as LIGGGHTS' atom sorting
         does): ``Model.builder_index`` maps a particle back to its add_spheres index.  Done once, here:
-        particles that travel far lose the locality (no re-sorting at list rebuilds)."""
+        particles that travel far lose the locality (no re-sorting at list rebuilds).
+        sleep: None (default) or (speed [m/s], time [s]): a particle whose speed |v| and spin |w| R stay
+        below ``speed`` for ``time`` sleeps until a new contact or a faster neighbour wakes it
+        (``kernels/sleep.py``; with particle pairs only)."""
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, "one of " + ", ".join(PRECISIONS))
         self.precision = precision
@@ -82,6 +86,14 @@ class ModelBuilder:
         self.orientation = bool(orientation)
         self.sort = bool(sort)
         self.origin = origin
+        if sleep is not None:
+            speed, duration = sleep
+            if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+                raise ConfigError("sleep.speed", speed, "a finite speed > 0 m/s")
+            if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
+                raise ConfigError("sleep.time", duration, "a finite time >= 0 s")
+            sleep = (float(speed), float(duration))
+        self.sleep = sleep
         self.periodic = (False, False, False)
         self.domain = None
         self.cell_capacity = None
@@ -189,6 +201,7 @@ class ModelBuilder:
             tension=self.normal_tension,
             periodic=self.periodic if self._pairs() else (False, False, False),
             orientation=self.orientation,
+            sleep=self.sleep is not None and self._pairs(),
         )
 
     def _pairs(self) -> bool:
@@ -322,6 +335,8 @@ class ModelBuilder:
             skin=skin,
             origin=origin,
             builder_index=builder_index,
+            sleep_speed=self.sleep[0] if law.sleep else 0.0,
+            sleep_time=self.sleep[1] if law.sleep else 0.0,
         )
         q0 = np.zeros((n, 4), dtype=np_ft)
         q0[:, 3] = 1.0
@@ -349,6 +364,9 @@ class ModelBuilder:
             cell_count=wp.zeros(grid.cell_total, dtype=wp.int32, device=dev),
             cell_particles=wp.zeros((grid.cell_total, grid.capacity), dtype=wp.int32, device=dev),
         )
+        if law.sleep:
+            state.particle_calm = wp.zeros(n, dtype=wp.int32, device=dev)
+            state.wake = wp.zeros(n, dtype=wp.int32, device=dev)
         if law.pairs:
             state.scratch_id = wp.empty((n, k_slots), dtype=wp.int32, device=dev)
             state.scratch_touch = wp.empty((n, k_slots), dtype=wp.int8, device=dev)

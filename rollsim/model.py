@@ -68,6 +68,10 @@ class Model:
 
     # ModelBuilder(sort=True): builder_index[i] is the builder's index (add_spheres) of particle i; else None
     builder_index: np.ndarray | None = None
+    # sleeping particles (``kernels/sleep.py``, ``law.sleep``): a particle calm (|v|, |w| R below
+    # sleep_speed [m/s]) for sleep_time [s] sleeps
+    sleep_speed: float = 0.0
+    sleep_time: float = 0.0
 
     @property
     def vec3(self):
@@ -156,6 +160,9 @@ class State:
     defer_tail: wp.array | None = None
     defer_link: wp.array | None = None
     defer_share: wp.array | None = None
+    # sleeping particles (``law.sleep``, ``kernels/sleep.py``): calm steps in a row, wake requests
+    particle_calm: wp.array | None = None
+    wake: wp.array | None = None
 
     # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
     # per-entry results and shares): not checkpointed, not kept as the last good state

@@ -89,6 +89,10 @@ PARAMS = [
           lo_open=True),
     Param("settle.hold", 0.05, "s", "for this long", lo=0, hi=100),
     Param("settle.max_time", 2.0, "s", "give up settling after this long (the summary says so)", lo=0, hi=1e4),
+    Param("sleep.speed", 0.0, "m/s", "a grain whose speed and spin x radius stay below this for sleep.time "
+          "sleeps (held at rest, its resting contacts not evaluated) until a new contact or a faster neighbour "
+          "wakes it (kernels/sleep.py); 0: nothing sleeps", lo=0, hi=1),
+    Param("sleep.time", 0.01, "s", "how long a grain must stay below sleep.speed to sleep", lo=0, hi=10),
     Param("time.dt", 1e-5, "s", "time step (auto: time.dt_fraction x the stability limit)", lo=0, lo_open=True,
           nullable=True),
     Param("time.dt_fraction", rs.solver.DEFAULT_DT_FRACTION, "-", "fraction of the limit for an automatic dt",

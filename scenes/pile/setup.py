@@ -69,7 +69,9 @@ def build(cfg: dict, threads: int = 1):
     radii = r0 * (1.0 + w * rng.uniform(-1.0, 1.0, n))
     rho = cfg["particles.density"]
     m0 = rho * 4.0 / 3.0 * math.pi * r0**3
-    b = rs.ModelBuilder(precision=cfg["precision"], orientation=False)  # nothing here reads orientations
+    sleep = (cfg["sleep.speed"], cfg["sleep.time"]) if cfg.get("sleep.speed", 0.0) > 0 else None
+    b = rs.ModelBuilder(precision=cfg["precision"], orientation=False,  # nothing here reads orientations
+                        sleep=sleep)
     elastic = {"youngs_modulus": cfg["material.youngs_modulus"], "poisson_ratio": cfg["material.poisson_ratio"]} \
         if cfg["contact.model"] == "hertz" else {}
     grain = b.add_material(rs.Material("grain", rho, **elastic))
