@@ -205,12 +205,14 @@ def estimators(rep, prefix: str) -> dict:
             f"{prefix}_silhouette_deg": rep.silhouette_angle_deg}
 
 
-def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_config: bool = True) -> dict:
+def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_config: bool = True,
+              ours: dict | None = None) -> dict:
     """One seed of one mu_r in both codes at once (LIGGGHTS in the background, rollsim here), or the
     result.json a previous invocation left (refused where that point's deck is not the one this
     configuration writes now: a changed deck must go to another DIR).  Both final piles stay in the
     point's folder (liggghts/final.dump; rollsim/final.csv: x, y, z, r of the grains), for
-    ``rollsim angle``."""
+    ``rollsim angle``.  ``ours``: rollsim's own configuration where it differs from the deck's
+    (``--rollsim-set``; kept in rollsim/config.json)."""
     res = d / "result.json"
     wd = d / "liggghts"
     if res.exists():
@@ -223,6 +225,9 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_confi
             raise SystemExit(f"{d} was run with another LIGGGHTS deck than this configuration writes now "
                              f"(compare {wd / 'in.pile'} with a fresh one): give another --out")
         ran = ran_config(d)
+        own = d / "rollsim" / "config.json"
+        if check_config and ours is not None and (not own.exists() or json.loads(own.read_text()) != ours):
+            raise SystemExit(f"{d} was run with other rollsim settings than --rollsim-set gives: give another --out")
         if check_config and ran != cfg:
             keys = sorted(k for k in set(ran) | set(cfg) if ran.get(k) != cfg.get(k))
             raise SystemExit(f"{d} was run with another rollsim configuration ({', '.join(keys)}): give another --out")
@@ -231,7 +236,7 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_confi
     lg = start_deck(wd, "in.pile")
     try:
         t0 = time.perf_counter()
-        summary, rep, solver = pp.simulate(cfg)
+        summary, rep, solver = pp.simulate(ours or cfg)
         t_r = time.perf_counter() - t0
         t_l = lg.wait()
     except BaseException:
@@ -240,6 +245,8 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_confi
     moving = is_moving(solver.state.particle_flags.numpy())
     x = solver.state.particle_x.numpy().astype(float)[moving]
     (d / "rollsim").mkdir(parents=True, exist_ok=True)
+    if ours is not None:
+        (d / "rollsim" / "config.json").write_text(json.dumps(ours, indent=1))
     write_csv(d / "rollsim" / "final.csv", {"x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
                                             "r": solver.model.radius_np[moving]})
     dump = read_pile(wd / "final.dump")
@@ -358,6 +365,10 @@ def main(argv=None):
                     help="a comparison of the same case and seeds run with another LIGGGHTS deck or other rollsim "
                          "settings (read from its files): nothing is run there; the page sets both codes' ensembles "
                          "beside this one's (repeatable)")
+    ap.add_argument("--rollsim-set", metavar="KEY=VALUE", action="append", default=[],
+                    help="a setting for rollsim only (its own time step, precision, settling, sleep), the deck keeps "
+                         "LIGGGHTS at the case's: the two codes each at their own settings, on the same pile "
+                         "(repeatable)")
     a = ap.parse_args(argv)
     opts = DeckOptions(tension=a.liggghts_tension, light_base=a.liggghts_light_base)
     if shutil.which("liggghts") is None:
@@ -367,8 +378,11 @@ def main(argv=None):
     for mu_r, seed in [(m, s) for m in a.mu_r for s in a.seeds]:
         cfg = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + [f"rolling.mu_r={mu_r}", f"seed={seed}",
                                                                     "output.render=false", "output.frame_interval=0"])
+        ours = resolve(pp.PARAMS, pp.CASES, a.case, sets=a.set + a.rollsim_set + [
+            f"rolling.mu_r={mu_r}", f"seed={seed}", "output.render=false", "output.frame_interval=0"]) \
+            if a.rollsim_set else None
         name = f"mu_r={mu_r:g}-seed={seed}"
-        rows.append(run_point(cfg, out / name, opts))
+        rows.append(run_point(cfg, out / name, opts, ours=ours))
         print(json.dumps(rows[-1]), flush=True)
         for folder in a.other_deck:
             point = Path(folder) / name
@@ -395,6 +409,9 @@ def main(argv=None):
           f"{cfg['time.dt']:g} s. Same particles, law, dt, pour and simulated time in both codes; each seed runs "
           "both at once on this 2-core machine, one core each; angles from rollsim.repose for both "
           "(the sector fits of the free surface).", "",
+          *([f"rollsim at its own settings, the deck's otherwise: {', '.join(f'`{x}`' for x in a.rollsim_set)} "
+             "(LIGGGHTS keeps the case's dt and exactly its settling time; rollsim stops on its settling criterion)",
+             ""] if a.rollsim_set else []),
           "Per mu_r: each code's mean over the seeds ± 95 % confidence half-width (Student t), and the difference "
           "of the means with its 95 % interval (Welch); \"agree\" where that interval holds 0.", "",
           *ensemble_table(rows, a.mu_r), "",

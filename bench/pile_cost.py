@@ -1,15 +1,18 @@
 """Work against precision at pile level: what each lever of a pile's cost does to its angle.
 
-    python bench/pile_cost.py --sweeps out/pile-cost [out/... ...] [--timing out/pile-cost-timing]
+    python bench/pile_cost.py --sweeps out/pile-cost [out/... ...] [--timing out/pile-cost-timing [...]]
                               [--sizes out/pile-cost-n] [--ensemble out/pile-ensemble4]
-                              [--doc docs/bench/pile-cost.md]
+                              [--threads RUN1 RUN2] [--doc docs/bench/pile-cost.md]
 
 Each sweep directory holds ensembles of the default converged pile (``poured-pile --case rough``) that
-differ in the levers (time step, precision, settling), one ensemble per point of the sweep, each of K
-seeds; ``bench/pile_cost.py`` reads the finished runs of them all.  The reference ensemble is float64,
-dt = 1e-5 s and the scene's own settling (kinetic energy per particle below settle.ke = 1e-10 J for
-settle.hold = 0.05 s); an ensemble with exactly 1 s of settling (settle.ke = 1e-30, settle.hold =
-settle.max_time = 1) validates that criterion.  For every other ensemble the page gives the settings it changes, its angle (mean with its
+differ in the levers (time step, precision, settling, the neighbour lists' skin, sleeping grains:
+``rollsim/studies/pile_cost.py``), one ensemble per point of the sweep, each of K seeds;
+``bench/pile_cost.py`` reads the finished runs of them all.  The reference ensemble is float64, dt = 1e-5
+s, the scene's own settling (kinetic energy per particle below settle.ke = 1e-10 J for settle.hold = 0.05
+s), the builder's skin (0.2 r) and nothing asleep; an ensemble with exactly 1 s of settling (settle.ke =
+1e-30, settle.hold = settle.max_time = 1) validates that criterion.  A setting timed without an ensemble
+of its own that differs from one only in the skin takes that one's angles: the skin changes no bit of a
+pile.  For every other ensemble the page gives the settings it changes, its angle (mean with its
 95 % half-width), the difference of means against the reference with the 95 % interval of Welch's t
 (the difference is called *equal* when the interval holds 0, and *within 0.5 deg* when the whole interval
 lies inside +-0.5 deg), the same for 2H/D and the pile height, and the mean wall time per run with its
@@ -24,6 +27,9 @@ beside the wall times per run that ``docs/pile-size.md`` (float64, dt 1e-5 s) gi
 
 ``--ensemble DIR``: an ensemble of the default pile (``rollsim sweep poured-pile --case rough --seeds K``),
 whose sweep wall time on the machine's cores is the last of the targets the page checks.
+
+``--threads RUN1 RUN2``: one configuration run with ``--threads 1`` and ``--threads 2`` (one after the
+other, the machine otherwise idle): both wall times, their ratio, and whether the piles are bitwise equal.
 """
 
 import argparse
@@ -36,43 +42,16 @@ from pathlib import Path
 from rollsim.app.status import sweep_command
 from rollsim.runs.rundir import read_summary
 from rollsim.stats import mean_ci, slope_ci
+from rollsim.studies import pile_cost
+from rollsim.studies.pile_cost import LEVERS, REFERENCE, key_of
 from rollsim.studies.pile_size import welch
 
 ROOT = Path(__file__).resolve().parents[1]
 
-LEVERS = ("time.dt", "precision", "settle.ke", "settle.hold", "settle.max_time")
-# the reference: nothing cheapened, the scene's own settling (kinetic energy per particle below 1e-10 J
-# for 0.05 s, at most 2 s after the pour)
-REFERENCE = {"time.dt": 1e-5, "precision": "float64", "settle.ke": 1e-10, "settle.hold": 0.05,
-             "settle.max_time": 2.0}
-
-
-def pile_of(cfg: dict) -> dict:
-    """A configuration without its levers and seed: the pile itself."""
-    return {k: v for k, v in cfg.items() if k not in LEVERS and k != "seed"}
-
-
 def ensembles(sweeps: list[Path], base: dict | None = None) -> tuple[dict, list[str]]:
-    """(levers -> the finished runs' summaries, the sweeps' commands), an ensemble keyed by the tuple of
-    its lever settings; every run's other settings must be the first's (or ``base``'s): the same pile."""
-    out, commands = {}, []
-    base = pile_of(base) if base is not None else None
-    for d in sweeps:
-        state = json.loads((d / "sweep.json").read_text())
-        commands.append(sweep_command(d, state))
-        for p in state["points"]:
-            s = read_summary(d / "points" / p["id"])
-            if not s:
-                continue
-            cfg = s["config"]
-            rest = pile_of(cfg)
-            if base is None:
-                base = rest
-            elif rest != base:
-                diff = sorted(k for k in rest if rest[k] != base.get(k))
-                sys.exit(f"{d / 'points' / p['id']}: not the same pile as the others (differs in {', '.join(diff)})")
-            out.setdefault(tuple(cfg[k] for k in LEVERS), []).append(s)
-    return out, commands
+    """(levers -> the finished runs' summaries, the sweeps' commands): ``rollsim.studies.pile_cost.ensembles``."""
+    return pile_cost.ensembles(sweeps, base), [sweep_command(d, json.loads((d / "sweep.json").read_text()))
+                                               for d in sweeps]
 
 
 def describe(key: tuple) -> str:
@@ -86,6 +65,10 @@ def describe(key: tuple) -> str:
         parts.append(f"exactly {cfg['settle.max_time']:g} s of settling" if cfg["settle.ke"] < 1e-20 else
                      f"settled at KE < {cfg['settle.ke']:g} J per particle for {cfg['settle.hold']:g} s "
                      f"(at most {cfg['settle.max_time']:g} s)")
+    if cfg["neighbours.skin"] != REFERENCE["neighbours.skin"]:
+        parts.append(f"skin {cfg['neighbours.skin']:g} r")
+    if cfg["sleep.speed"]:
+        parts.append(f"asleep when below {cfg['sleep.speed'] * 1e3:g} mm/s for {cfg['sleep.time'] * 1e3:g} ms")
     return ", ".join(parts) or "reference"
 
 
@@ -137,9 +120,39 @@ def cost_against_n(d: Path, by: dict) -> list[str]:
             f"pile-size page's times as N^{bt:.2f} ± {hbt:.2f}."]
 
 
+def threads_section(runs: list[Path]) -> list[str]:
+    """``--threads DIR DIR``: one configuration run on one thread and on two (``rollsim run ... --threads``),
+    one after the other on the otherwise idle machine: their wall times, the ratio, and whether the final
+    piles are bitwise equal."""
+    got = []
+    for d in runs:
+        s = read_summary(d)
+        if not s:
+            sys.exit(f"{d}: not a finished run")
+        got.append((d, s, (d / "final.vtu").read_bytes()))
+    cfgs = [{k: v for k, v in s["config"].items() if not k.startswith("output.")} for _, s, _ in got]
+    if any(c != cfgs[0] for c in cfgs):
+        sys.exit("--threads: the runs must be of one configuration")
+    rows = ["| run | threads | particles | wall [s] | one thread / this |", "|---|---|---|---|---|"]
+    w1 = next(s["wall_time_s"] for _, s, _ in got if s["thread_steps"] == {"1": s["steps"]})
+    for d, s, _ in got:
+        t = ", ".join(f"{k} ({v} steps)" for k, v in s["thread_steps"].items())
+        rows.append(f"| `{d}` | {t} | {s['n_in_pile']} in the pile | {s['wall_time_s']:.0f} | {w1 / s['wall_time_s']:.2f} |")
+    same = all(b == got[0][2] for _, _, b in got)
+    c = got[0][1]["config"]
+    return ["", "## Two threads on a large pile", "",
+            f"The same {c['pour.count']}-sphere pour at the defaults (`rollsim run poured-pile` with the settings "
+            f"of each run's config.toml, `--threads 1` and `--threads 2`), one after the other on the otherwise "
+            f"idle 2-core machine; final piles {'bitwise equal' if same else '**not** bitwise equal'} "
+            f"(final.vtu).", "", *rows]
+
+
 def targets(groups, timing, ref_key, sizes: dict | None, ensemble: Path | None) -> list[str]:
-    """The issue's targets against what the page measured (the new defaults: dt 4e-5 s, float32, 1e-9 J)."""
-    default = (4e-5, "float32", 1e-9, 0.05, 2.0)
+    """The targets against what the page measured, for the defaults of ``poured-pile --case rough``."""
+    from rollsim.params import configure
+    from rollsim.runs.registry import get_scene
+
+    default = key_of(configure(get_scene("poured-pile"), "rough"))
     rows = ["", "## Targets", "", "| target | measured | met |", "|---|---|---|"]
     runs = (timing or groups).get(default)
     if runs:
@@ -169,13 +182,18 @@ def targets(groups, timing, ref_key, sizes: dict | None, ensemble: Path | None) 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sweeps", nargs="+", required=True, type=Path)
-    ap.add_argument("--timing", type=Path, help="one sweep of every ensemble's settings, for the wall times")
+    ap.add_argument("--timing", nargs="+", type=Path, default=[],
+                    help="sweeps of the ensembles' settings side by side with the reference, for the wall times")
     ap.add_argument("--sizes", type=Path, help="a sweep of the pile-size preset's sizes at the new defaults")
     ap.add_argument("--ensemble", type=Path, help="an ensemble sweep of the default pile, for its wall time")
+    ap.add_argument("--threads", nargs=2, type=Path, metavar="RUN",
+                    help="two run directories of one configuration, on one thread and on two")
     ap.add_argument("--doc")
     a = ap.parse_args(argv)
     groups, commands = ensembles(a.sweeps)
-    timing, timing_cmd = ensembles([a.timing], next(iter(groups.values()))[0]["config"]) if a.timing else ({}, [])
+    base = next(iter(groups.values()))[0]["config"]
+    timings = [ensembles([d], base) for d in a.timing]  # [(key -> runs, [command])], one per sweep
+    timing_cmd = [c for _, cmds in timings for c in cmds]
     ref_key = tuple(REFERENCE[k] for k in LEVERS)
     if ref_key not in groups:
         sys.exit("no finished run of the reference ensemble (float64, dt 1e-5 s, the scene's settling)")
@@ -185,10 +203,16 @@ def main(argv=None):
         return [float(s[key]) for s in runs]
 
     def wall_of(key):
-        runs = timing.get(key) if timing else groups[key]
-        return mean_ci(col(runs, "wall_time_s"))[0] if runs else float("nan")
+        """(wall per run, reference's wall / this one): from the last timing sweep that ran this setting
+        beside the reference, else from the ensemble's own runs against the reference ensemble's."""
+        for t, _ in reversed(timings):
+            if key in t and ref_key in t:
+                w = mean_ci(col(t[key], "wall_time_s"))[0]
+                return w, mean_ci(col(t[ref_key], "wall_time_s"))[0] / w
+        w = mean_ci(col(groups[key], "wall_time_s"))[0]
+        return w, mean_ci(col(groups[ref_key], "wall_time_s"))[0] / w
 
-    ref_wall = wall_of(ref_key)
+    timing = {k: v for t, _ in timings for k, v in t.items()}  # every setting timed side by side
     limit = ref[0]["dt_limit"]
     rows = ["| ensemble | n | angle [deg] | vs reference (Welch 95 %) | 2H/D vs reference | height vs reference "
             "[mm] | settled after pour [s] | wall per run [s] | wall ratio ref / this |",
@@ -196,7 +220,7 @@ def main(argv=None):
     for key in sorted(groups, key=lambda k: (k != ref_key, -mean_ci(col(groups[k], "wall_time_s"))[0])):
         runs = groups[key]
         m, _, h, n = mean_ci(col(runs, "angle_of_repose_deg"))
-        wall = wall_of(key)
+        wall, ratio = wall_of(key)
         settle = mean_ci([s["sim_time"] - s["pour_time"] for s in runs])[0]
         name = describe(key) + (f" ({key[0] / limit:.2f} of the limit)" if key[0] != ref_key[0] else "")
         if key == ref_key:
@@ -211,21 +235,36 @@ def main(argv=None):
         d, dh = welch(col(runs, "angle_of_repose_deg"), col(ref, "angle_of_repose_deg"))
         verdict = ("equal" if abs(d) <= dh else "**differ**") + (", within 0.5°" if abs(d) + dh <= 0.5 else "")
         cells[0] += f" ({verdict})"
-        rows.append(f"| {name} | {n} | {m:.2f} ± {h:.2f} | {' | '.join(cells)} | {settle:.2f} | {wall:.0f} | "
-                    f"{ref_wall / wall:.2f} |")
+        rows.append(f"| {name} | {n} | {m:.2f} ± {h:.2f} | {' | '.join(cells)} | {settle:.2f} | {wall:.1f} | "
+                    f"{ratio:.2f} |")
+    # a timed setting without an ensemble of its own that differs from one only in the skin: the skin changes
+    # no bit of a pile (tests/test_pile.py), so that ensemble is its ensemble
+    skin_at = LEVERS.index("neighbours.skin")
+    for key in timing:
+        if key in groups:
+            continue
+        same = [g for g in groups if g[:skin_at] + g[skin_at + 1:] == key[:skin_at] + key[skin_at + 1:]]
+        if not same:
+            continue
+        wall, ratio = wall_of(key)
+        rows.append(f"| {describe(key)} | - | the same bits as \"{describe(same[0])}\" (the skin changes which pairs the "
+                    f"rows list, not which touch) | | | | | {wall:.1f} | {ratio:.2f} |")
     cmd = "python bench/pile_cost.py " + " ".join(sys.argv[1:] if argv is None else argv)
     lines = [f"# Work against precision on the converged pile (`{cmd}`)", "",
              f"The default converged pile (`poured-pile --case rough`: {ref[0]['config']['pour.count']} spheres, "
              f"mu_r = {ref[0]['config']['rolling.mu_r']:g}), one ensemble per row, each run on one core, two at a time; "
              f"the stability limit is {limit:.3g} s. The runs:", ""]
     lines += [f"    {c}" for c in commands]
-    if timing:
-        lines += ["", f"The wall times per run: the same seeds of every setting, side by side in one sweep "
-                      f"({len(next(iter(timing.values())))} a setting):", "", *[f"    {c}" for c in timing_cmd]]
+    if timings:
+        lines += ["", "The wall times per run: the same seeds of each setting and of the reference, side by side "
+                      "in one sweep (a setting's ratio is to the reference of its own sweep; a setting in "
+                      "several takes the last):", "", *[f"    {c}" for c in timing_cmd]]
     lines += ["", *rows]
     sizes = size_runs(a.sizes) if a.sizes else None
     if sizes:
         lines += cost_against_n(a.sizes, sizes)
+    if a.threads:
+        lines += threads_section(a.threads)
     lines += targets(groups, timing, ref_key, sizes, a.ensemble)
     lines.append("")
     text = "\n".join(lines)

@@ -252,3 +252,19 @@ def next_run(fit: CurveFit, cal: Calibrated, target: float, u95: float, lo: floa
     if not math.isfinite(best_w):  # the farthest option from the runs' centre: the most leverage
         best = max(options, key=lambda v: abs(v - fit.c))
     return best
+
+
+def next_runs(fit: CurveFit, cal: Calibrated, target: float, u95: float, lo: float, hi: float, k: int,
+              resolution: float | None = None, bandwidth: float | None = None) -> list[float]:
+    """``k`` runs to make at once (one per free worker): ``next_run``, then again with the design grown by
+    the runs chosen so far (their results unknown: the curve and its scatter as now, only the design
+    matrix grows), so that the batch spreads where one run after another would go."""
+    out = []
+    for _ in range(k):
+        v = next_run(fit, cal, target, u95, lo, hi, resolution, bandwidth)
+        out.append(v)
+        phi = np.array([(v - fit.c) ** j for j in range(len(fit.beta))])
+        fit = dataclasses.replace(fit, n=fit.n + 1, M=np.linalg.inv(np.linalg.inv(fit.M) + np.outer(phi, phi)),
+                                  levels=tuple(sorted(set(fit.levels) | {float(v)})))
+        cal = calibrate(fit, target, u95)
+    return out

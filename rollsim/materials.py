@@ -181,7 +181,8 @@ def hertz_beta(e: float) -> float:
 @dataclasses.dataclass(frozen=True)
 class HertzMindlin:
     """Hertz-Mindlin contact of a material pair (``kernels/contact_law.py``: ``normal_hertz``,
-    ``tangential_mindlin``).  restitution e in (0, 1] (sets the Tsuji damping, beta = ``hertz_beta``),
+    ``tangential_mindlin``).  restitution e in (0, 1] (sets the Tsuji damping, beta = ``hertz_beta``; with
+    restitution_mode ``exact`` the beta whose impact with the force clipped at zero returns e),
     mu [-] >= 0 the Coulomb friction, rolling the rolling resistance on top.  E* and G* come from the
     two materials' E and nu,
 
@@ -197,11 +198,13 @@ class HertzMindlin:
     e_star: float | None = None
     g_star: float | None = None
     tangential_force: bool = True
+    restitution_mode: str = "tsuji"  # "exact": beta whose clipped impact returns e (rollsim/restitution.py)
 
     def __post_init__(self):
         _check("contact.restitution", self.restitution, isinstance(self.restitution, (int, float)) and
                0.0 < self.restitution <= 1.0, "> 0 and <= 1")
         _finite_ge("contact.mu", self.mu)
+        _check_mode(self.restitution_mode)
         for name in ("e_star", "g_star"):
             v = getattr(self, name)
             if v is not None:
@@ -213,7 +216,11 @@ class HertzMindlin:
 
     @property
     def beta(self) -> float:
-        return hertz_beta(self.restitution)
+        if self.restitution_mode == "tsuji":
+            return hertz_beta(self.restitution)
+        from .restitution import beta
+
+        return beta(self.restitution, self.restitution_mode)
 
     def moduli(self, a: Material, b: Material) -> tuple[float, float]:
         """(E*, G*) [Pa] of this pair of materials (the overrides where given)."""
@@ -258,11 +265,20 @@ def hertz_contact_time(e_star: float, rstar: float, mstar: float, v: float) -> f
     return 2.868 * (mstar**2 / (rstar * e_star**2 * v)) ** 0.2
 
 
-def damping_from_restitution(e: float, kn: float, mstar: float) -> float:
+def damping_from_restitution(e: float, kn: float, mstar: float, mode: str = "tsuji") -> float:
     """c_n [N s/m] giving the normal coefficient of restitution e for a linear spring-dashpot of stiffness
-    k_n on the reduced mass m* (``shared/reference/verification.md`` 3.3; Tsuji et al. 1992 for the
-    linear law): c_n = 2 zeta sqrt(m* k_n), zeta = -ln e / sqrt(pi^2 + ln^2 e); 0 for e >= 1."""
-    if e >= 1.0:
-        return 0.0
-    zeta = -math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2)
-    return 2.0 * zeta * math.sqrt(mstar * kn)
+    k_n on the reduced mass m*: c_n = 2 zeta sqrt(m* k_n); 0 for e >= 1.  ``tsuji``: zeta = -ln e /
+    sqrt(pi^2 + ln^2 e) (``shared/reference/verification.md`` 3.3; Tsuji et al. 1992), exact for a
+    contact that lasts to zero overlap; ``exact``: the zeta whose impact with the normal force clipped at
+    zero returns e (``rollsim/restitution.py``)."""
+    from .restitution import zeta
+
+    _check_mode(mode)
+    return 2.0 * zeta(e, mode) * math.sqrt(mstar * kn)
+
+
+def _check_mode(mode: str):
+    from .restitution import MODES
+
+    if mode not in MODES:
+        raise ConfigError("contact.restitution_mode", mode, "one of " + ", ".join(MODES))

@@ -51,6 +51,9 @@ PARAMS = [
           hi=0.5),
     Param("contact.restitution", 1.0, "-", "hertz: coefficient of restitution e (Tsuji damping)", lo=0,
           lo_open=True, hi=1.0),
+    Param("contact.restitution_mode", "tsuji", "-", "hertz: how contact.restitution sets the damping: 'tsuji' (Tsuji's "
+          "beta, as LIGGGHTS: an impact clipped at zero force returns a little more) or 'exact' (the beta whose "
+          "clipped impact returns contact.restitution: rollsim/restitution.py)", kind=str, choices=("tsuji", "exact")),
     Param("contact.tension", False, "-", "let the damped normal force pull (negative) at the end of a contact, as "
           "LIGGGHTS does unless limitForce is on (default: clipped at zero)", kind=bool),
     Param("contact.kn", KN, "N/m", "normal stiffness K_n", lo=0, lo_open=True, hi=1e12),
@@ -160,7 +163,7 @@ def build(cfg: dict):
                          width=width)
     if hertz:
         b.set_contact(ball, plate, rs.HertzMindlin(restitution=cfg["contact.restitution"], mu=cfg["contact.mu"],
-                                                   rolling=rolling))
+                                                   rolling=rolling, restitution_mode=cfg["contact.restitution_mode"]))
     else:
         b.set_contact(ball, plate, rs.ContactParams(kn=cfg["contact.kn"], kt=cfg["contact.kt"], cn=cfg["contact.cn"],
                                                     ct=cfg["contact.ct"], mu=cfg["contact.mu"], rolling=rolling))

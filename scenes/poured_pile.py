@@ -37,6 +37,7 @@ import rollsim as rs
 from rollsim.flags import is_active, is_moving
 from rollsim.params import Case, Param, exact
 from rollsim.repose import angle_of_repose
+from rollsim.settle import settle
 
 from .pile.insertion import Pour, insertion_sites
 from .pile.report import particle_point_data, report, write_profile  # noqa: F401 (report: the runner prints it)
@@ -61,6 +62,10 @@ PARAMS = [
     Param("contact.kt_over_kn", 2.0 / 7.0, "-", "tangential / normal stiffness", lo=0, hi=10),
     Param("contact.restitution", 0.5, "-", "normal coefficient of restitution (linear: sets c_n per pair; hertz: Tsuji's damping)",
           lo=0.01, hi=1.0),
+    Param("contact.restitution_mode", "tsuji", "-", "how contact.restitution sets the damping: 'tsuji' (the usual "
+          "formula, as LIGGGHTS and EDEM: a contact clipped at zero force returns a little more, 0.55 for 0.5) or "
+          "'exact' (the damping whose clipped impact returns contact.restitution: rollsim/restitution.py)",
+          kind=str, choices=("tsuji", "exact")),
     Param("contact.ct_over_cn", 0.0, "-", "tangential / normal damping coefficient", lo=0, hi=10),
     Param("contact.mu", 0.5, "-", "friction coefficient (particles, base and floor)", lo=0, hi=10),
     Param("rolling.model", "epsd", "-", "rolling-resistance model", kind=str, choices=ROLL_MODELS),
@@ -89,10 +94,14 @@ PARAMS = [
           lo_open=True),
     Param("settle.hold", 0.05, "s", "for this long", lo=0, hi=100),
     Param("settle.max_time", 2.0, "s", "give up settling after this long (the summary says so)", lo=0, hi=1e4),
+    Param("neighbours.skin", 0.6, "-", "Verlet skin of the neighbour lists, x the smallest radius: pairs closer than "
+          "2 r_max + skin are listed, and the lists are rebuilt when a grain has moved skin / 2; larger means "
+          "fewer rebuilds and longer rows, the same contacts: the result is bitwise the same for any skin "
+          "(docs/bench/pile-cost.md measures the time)", lo=0, hi=10),
     Param("sleep.speed", 0.0, "m/s", "a grain whose speed and spin x radius stay below this for sleep.time "
           "sleeps (held at rest, its resting contacts not evaluated) until a new contact or a faster neighbour "
           "wakes it (kernels/sleep.py); 0: nothing sleeps", lo=0, hi=1),
-    Param("sleep.time", 0.01, "s", "how long a grain must stay below sleep.speed to sleep", lo=0, hi=10),
+    Param("sleep.time", 0.005, "s", "how long a grain must stay below sleep.speed to sleep", lo=0, hi=10),
     Param("time.dt", 1e-5, "s", "time step (auto: time.dt_fraction x the stability limit)", lo=0, lo_open=True,
           nullable=True),
     Param("time.dt_fraction", rs.solver.DEFAULT_DT_FRACTION, "-", "fraction of the limit for an automatic dt",
@@ -111,10 +120,11 @@ CASES = {
     "rough": Case("the converged pile (docs/pile-size.md: within 1 deg of the 20 000-sphere pile): 4000 spheres poured "
                   "gently at random sites of a cylinder of radius 28.2 mm kept 20 mm above the pile, 7084/s, onto a "
                   "rough base of radius 94.1 mm (the pile-size preset's N = 4000); dt 4e-5 s, float32, settled at "
-                  "1e-9 J per particle: each equal to float64 at dt 1e-5 s and 1e-10 J (docs/bench/pile-cost.md)",
+                  "1e-9 J per particle, grains below 3 mm/s for 5 ms asleep: together equal to float64 at dt 1e-5 s "
+                  "and 1e-10 J with nothing asleep (docs/bench/pile-cost.md)",
                   {"base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000, "pour.radius": 0.02823,
                    "pour.rate": 7084.0, "pour.sites": "random", "time.dt": 4e-5, "precision": "float32",
-                   "settle.ke": 1e-9}),
+                   "settle.ke": 1e-9, "sleep.speed": 3e-3, "sleep.time": 0.005}),
     "small": Case("600 spheres poured gently onto a rough base of radius 50 mm, for quick looks: NOT converged "
                   "(docs/pile-size.md: -2.8 +- 3.4 deg at mu_r 0.1 and -5.7 +- 3.4 deg at mu_r 0.4 against the "
                   "20 000-sphere pile, 3 seeds each; about 12 s a run)",
@@ -309,18 +319,11 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     if loop["phase"] == "pour":
         loop["phase"] = "settle"
         loop["pour_end"] = solver.time
-    # settle: kinetic energy per moving particle below the threshold for settle.hold seconds
+    # settle: kinetic energy per moving particle below the threshold for settle.hold seconds (rollsim/settle.py)
     bar.phase("settle", cfg["settle.max_time"], "s simulated", solver.time - loop["pour_end"], bound=True)
-    while loop["phase"] == "settle" and solver.time - loop["pour_end"] < cfg["settle.max_time"]:
-        advance(check)
-        en = solver.energy()
-        e, cnt = en["kinetic"], en["count"]
-        loop["ke_per"] = e / max(cnt, 1.0)
-        loop["calm_for"] = loop["calm_for"] + check if loop["ke_per"] < cfg["settle.ke"] else 0
-        if loop["calm_for"] >= hold_steps:
-            loop["settled"] = True
-            break
-        maybe_checkpoint()
+    if loop["phase"] == "settle":
+        settle(solver, loop, advance, start=loop["pour_end"], ke=cfg["settle.ke"], hold_steps=hold_steps, check=check,
+               max_time=cfg["settle.max_time"], between=maybe_checkpoint)
     loop["phase"] = "done"
     wall_s = wall()
     bar.close()

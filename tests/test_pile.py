@@ -192,3 +192,21 @@ def test_flat_floor_preset_angle_rises_with_rolling_resistance():
     a = [x["angle_of_repose_deg"] for x in s]
     assert a[0] < a[1] < a[2], a
     assert a[0] < 3.0
+
+
+def test_the_skin_changes_no_bit_of_a_pour():
+    """The Verlet skin sets how often the lists are rebuilt and how long the rows are, not which pairs
+    touch: a pour with the builder's skin (0.2 r) and with the scene's default (0.6 r) is bitwise the same."""
+    from rollsim.params import resolve
+    from rollsim.scenes import poured_pile as pp
+
+    out = []
+    for skin in ("0.2", "0.6"):
+        cfg = resolve(pp.PARAMS, pp.CASES, "small", sets=["pour.count=150", "base.radius=0.02", "settle.max_time=0.05",
+                                                          "output.frame_interval=0", f"neighbours.skin={skin}"])
+        summary, _, solver = pp.simulate(cfg)
+        out.append((summary, solver.state.numpy(), solver.rebuilds))
+    for f in ("particle_x", "particle_v", "particle_omega", "particle_f", "contact_count", "particle_e", "step"):
+        np.testing.assert_array_equal(out[0][1][f], out[1][1][f], err_msg=f)
+    assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
+    assert out[1][2] < 0.6 * out[0][2]  # fewer rebuilds

@@ -1,4 +1,4 @@
-"""Command line: ``rollsim list | show | run | sweep | status | angle | render | bench | compare-paper``.
+"""Command line: ``rollsim list | show | run | sweep | calibrate | status | angle | render | bench | compare-paper``.
 
 Bad input (unknown key, value out of range, a non-empty --out) prints one line
 ``rollsim: error: ...`` naming the parameter and exits with code 2, without a traceback; the exit
@@ -176,10 +176,12 @@ def cmd_bench(args) -> int:
         return 1 if failed else 0
     if args.case:
         raise ConfigError("--case", args.case, "only with 'rollsim bench stability'")
+    if args.pile_ensembles and args.what != "accuracy":
+        raise ConfigError("--pile-ensembles", " ".join(args.pile_ensembles), "only with 'rollsim bench accuracy'")
     if args.what == "accuracy":
         from ..studies.bench_accuracy import run
 
-        run(out, quick=args.quick, log=log)
+        run(out, quick=args.quick, log=log, pile_ensembles=[Path(d) for d in args.pile_ensembles] or None)
         print(f"wrote {out / 'accuracy.md'}, accuracy.csv, accuracy.png")
         return 0
     from ..studies.bench_speed import run
@@ -269,6 +271,42 @@ def cmd_sweep(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_calibrate(args) -> int:
+    """The value of one parameter that reproduces a measured quantity (rollsim/studies/calibrate.py); exit
+    2 on bad input (an unreachable target included), 130 if interrupted (rerun to continue)."""
+    from ..runs.registry import get_scene
+    from ..studies import calibrate as cal
+    from ..studies.sweep_design import SCENE_RESULTS
+
+    mod = get_scene(args.scene)
+    if len(args.target) != 1 or len(args.over) != 1:
+        raise ConfigError("--target" if len(args.target) != 1 else "--over",
+                          f"{len(args.target) if len(args.target) != 1 else len(args.over)} given",
+                          "exactly one --target QTY=VALUE+-U and one --over KEY=LO,HI")
+    quantities = [q for q in SCENE_RESULTS.get(mod.NAME, ([],))[0] if q not in ("settled", "steps")]
+    target = cal.parse_target(args.target[0], quantities)
+    over = cal.parse_over(args.over[0], mod, args.case, args.set)
+    defn = cal.define(mod.NAME, args.case, args.set, target, over, args.tolerance, args.budget)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", args.workers, "an integer >= 1")
+    if args.checkpoint_every:
+        from ..io.checkpoint import parse_interval
+
+        parse_interval(args.checkpoint_every)
+    res = cal.run(defn, Path(args.out), workers=args.workers, scheduler=args.scheduler, overwrite=args.overwrite,
+                  checkpoint_every=args.checkpoint_every, log=lambda m: print(m, flush=True))
+    if res["bounded"]:
+        lo, hi = res["interval"]
+        print(f"calibration: {res['key']} = {res['value']:.4g}, 95 % interval [{lo:.4g}, {hi:.4g}] (+-{res['half_width']:.3g}) "
+              f"for {res['quantity']} = {res['target']:g} +- {res['u95']:g}; {res['runs']} runs, stopped on "
+              f"{res['stopping']}; {Path(args.out) / 'report.md'}")
+    else:
+        print(f"calibration: {res['key']} = {res['value']:.4g} without a bounded 95 % interval after {res['runs']} runs "
+              f"({res['stopping']}): more runs (--budget), a narrower bracket, or another quantity; "
+              f"{Path(args.out) / 'report.md'}")
+    return 0
+
+
 def _ensemble_lines(point: dict, aggregates) -> list[str]:
     """The mean, sample standard deviation and 95 % half-width (Student t) of each averaged quantity of an
     ensemble of one configuration (its row of points.csv)."""
@@ -325,6 +363,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report-only", action="store_true", help="run nothing: the tables, plots and report of the "
                    "points finished so far (a sweep cut short)")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("calibrate", help="the value of a parameter that reproduces a measured quantity, with its "
+                       "95 %% interval, by a sequential design of runs on Dask")
+    p.add_argument("scene")
+    p.add_argument("--case", help="the case every run starts from")
+    p.add_argument("--target", action="append", default=[], metavar="QTY=VALUE+-U",
+                   help="the measured quantity and its 95 %% half-width U (0 allowed), e.g. "
+                        "angle_of_repose_deg=26.5+-0.5")
+    p.add_argument("--over", action="append", default=[], metavar="KEY=LO,HI", help="the parameter and its bracket")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting common to every run")
+    p.add_argument("--tolerance", type=float, metavar="W", help="stop once the interval's half-width is <= W")
+    p.add_argument("--budget", metavar="RUNS|TIME", help="stop after this many runs (e.g. 40) or this much wall "
+                   "time (e.g. 10min); default 200 runs")
+    p.add_argument("--out", required=True, metavar="DIR", help="calibration directory (rerun the command to resume)")
+    p.add_argument("--overwrite", action="store_true", help="clear DIR and start again")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--checkpoint-every", metavar="T", help="checkpoint interval of each run (default 1min)")
+    p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("status", help="is a run (or sweep) directory complete, or where can it resume")
     p.add_argument("dir")
     p.set_defaults(func=cmd_status)
@@ -366,6 +422,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "machine's cores; 1: none)")
     p.add_argument("--repeats", type=int, metavar="R", help="speed: timed runs per row, ours and LIGGGHTS "
                    "alternating, best of each (default 3; --quick 1)")
+    p.add_argument("--pile-ensembles", nargs="+", default=[], metavar="DIR", help="accuracy: the pile rows from "
+                   "these sweeps of the converged pile (bench/pile_cost.py's) instead of small piles run here")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("compare-paper", help="run every paper case and write the comparison table")
     p.add_argument("--out", default="docs/paper-comparison.md", metavar="FILE.md")

@@ -22,7 +22,10 @@ and the cost are recorded:
 * ``pile``: the angle of repose of a small poured pile, as an ensemble of ``PILE_SEEDS`` seeds per dt and
   precision (a pile is chaotic: one realisation against another is scatter, not error): the mean
   with its 95 % half-width, against the finest-dt float64 ensemble, and whether the two means differ
-  at 95 % (Welch's interval of the difference excludes 0).
+  at 95 % (Welch's interval of the difference excludes 0).  With ``--pile-ensembles DIR ...`` the pile
+  rows are instead the converged pile's ensembles of ``docs/bench/pile-cost.md`` (the sweeps of
+  ``bench/pile_cost.py``): every ensemble that differs from its reference (float64, dt 1e-5 s) only in
+  the time step and the precision, against that reference.
 
 Outputs: accuracy.csv, accuracy.png (error against wall time, log-log: a
 work-precision diagram) and accuracy.md (the measured convergence orders, the errors
@@ -36,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..solver import DEFAULT_DT_FRACTION
 
 FRACTIONS = (0.9, 0.5, 0.2, 0.1, 0.05, 0.02, 0.01)
@@ -171,7 +175,28 @@ def _pile(frac, precision, quick, seed=1):
     return solver, summary["wall_time_s"], summary, rep.angle_deg
 
 
-def run(out: Path, quick: bool = False, log=print) -> list[dict]:
+def pile_ensemble_runs(sweeps) -> list:
+    """(precision, dt / limit, dt, [summaries]) of the pile-cost sweeps' ensembles that differ from the
+    reference only in the time step and the precision, the reference first."""
+    from .pile_cost import LEVERS, REFERENCE, ensembles
+
+    groups = ensembles(sweeps)
+    rest = [k for k in LEVERS if k not in ("time.dt", "precision")]
+    ref_rest = tuple(REFERENCE[k] for k in rest)
+    chosen = []
+    for key, runs in groups.items():
+        c = dict(zip(LEVERS, key))
+        if tuple(c[k] for k in rest) == ref_rest:
+            limit = runs[0]["dt_limit"]
+            chosen.append((c["precision"], c["time.dt"] / limit, c["time.dt"], runs))
+    chosen.sort(key=lambda g: (g[0] != REFERENCE["precision"] or g[2] != REFERENCE["time.dt"], g[0], g[2]))
+    if not chosen or (chosen[0][0], chosen[0][2]) != (REFERENCE["precision"], REFERENCE["time.dt"]):
+        raise ConfigError("--pile-ensembles", " ".join(map(str, sweeps)), "sweeps holding the reference ensemble "
+                          "(float64, dt 1e-5 s: bench/pile_cost.py)")
+    return chosen
+
+
+def run(out: Path, quick: bool = False, log=print, pile_ensembles=None) -> list[dict]:
     fracs = QUICK_FRACTIONS if quick else FRACTIONS
     precisions = ("float64",) if quick else ("float64", "float32")
     rows = []
@@ -205,24 +230,31 @@ def run(out: Path, quick: bool = False, log=print) -> list[dict]:
     from ..stats import mean_ci
     from .pile_size import welch
 
-    pile_fracs = (0.4, 0.1) if quick else (0.5, 0.2, 0.1, 0.05)
-    seeds = QUICK_PILE_SEEDS if quick else PILE_SEEDS
-    pile = []
-    for precision in precisions:
-        for f in pile_fracs:
-            runs = [_pile(f, precision, quick, seed) for seed in range(1, seeds + 1)]
-            angles = [a for *_, a in runs]
-            pile.append((precision, f, runs[0][0], sum(r[1] for r in runs), runs, angles))
-            m, _, hw, _ = mean_ci(angles)
-            log(f"pile {precision} dt/limit {f}: {m:.2f} +- {hw:.2f} deg over {seeds} seeds")
-    ref_angles = next(a for p, f, *_, a in pile if p == "float64" and f == min(pile_fracs))
+    pile = []  # (precision, dt / limit, dt, wall of the runs, [(wall, summary)], angles)
+    if pile_ensembles:
+        for precision, f, dt, runs in pile_ensemble_runs(pile_ensembles):
+            pile.append((precision, f, dt, sum(s["wall_time_s"] for s in runs), [(s["wall_time_s"], s) for s in runs],
+                         [s["angle_of_repose_deg"] for s in runs]))
+        ref_angles = pile[0][5]
+    else:
+        pile_fracs = (0.4, 0.1) if quick else (0.5, 0.2, 0.1, 0.05)
+        seeds = QUICK_PILE_SEEDS if quick else PILE_SEEDS
+        for precision in precisions:
+            for f in pile_fracs:
+                runs = [_pile(f, precision, quick, seed) for seed in range(1, seeds + 1)]
+                angles = [a for *_, a in runs]
+                pile.append((precision, f, runs[0][0].dt, sum(r[1] for r in runs), [(r[1], r[2]) for r in runs],
+                             angles))
+                m, _, hw, _ = mean_ci(angles)
+                log(f"pile {precision} dt/limit {f}: {m:.2f} +- {hw:.2f} deg over {seeds} seeds")
+        ref_angles = next(a for p, f, *_, a in pile if p == "float64" and f == min(pile_fracs))
     ref = mean_ci(ref_angles)[0]
-    for precision, f, solver, wall, runs, angles in pile:
-        psteps = sum((r[2]["particle_steps_per_s"] or 0) * r[1] for r in runs)
+    for precision, f, dt, wall, runs, angles in pile:
+        psteps = sum((s["particle_steps_per_s"] or 0) * w for w, s in runs)
         m, _, hw, n = mean_ci(angles)
         is_ref = angles is ref_angles
         diff, dhw = (0.0, 0.0) if is_ref else welch(angles, ref_angles)
-        rows.append({"case": "pile", "quantity": "angle_deg", "precision": precision, "dt": solver.dt,
+        rows.append({"case": "pile", "quantity": "angle_deg", "precision": precision, "dt": dt,
                      "dt_over_limit": f, "value": m, "reference": ref,
                      "rel_error": abs(m - ref) / abs(ref) if ref else None, "wall_s": wall,
                      "particle_steps_per_s": psteps / wall if wall > 0 else None, "ci95": hw, "n": n,
@@ -234,7 +266,7 @@ def run(out: Path, quick: bool = False, log=print) -> list[dict]:
                   key=lambda q: q["dt_over_limit"])
         ok = r["value"] is not None and fin["value"] not in (None, 0) and fin is not r
         r["rel_error_vs_finest"] = abs(r["value"] - fin["value"]) / abs(fin["value"]) if ok else None
-    write(out, rows, quick)
+    write(out, rows, quick, pile_ensembles)
     return rows
 
 
@@ -255,7 +287,7 @@ EXPECTED = {("impact-clip", "cor"): "1 (damped, SE)", ("impact-tension", "cor"):
             ("impact-clip", "x_max"): "1", ("impact-tension", "x_max"): "1"}
 
 
-def write(out: Path, rows, quick):
+def write(out: Path, rows, quick, pile_ensembles=None):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -293,7 +325,9 @@ def write(out: Path, rows, quick):
     fig.savefig(tmp, dpi=110)
     plt.close(fig)
     tmp.replace(out / "accuracy.png")
-    md = ["# Speed against error", "", f"`rollsim bench accuracy{' --quick' if quick else ''}`; relative errors "
+    flags = (" --quick" if quick else "") + (" --pile-ensembles " + " ".join(map(str, pile_ensembles))
+                                             if pile_ensembles else "")
+    md = ["# Speed against error", "", f"`rollsim bench accuracy{flags}`; relative errors "
           "against the analytic values (pile: against the finest-dt float64 run).  Order = slope of log error against "
           "log dt over dt <= 0.2 x limit, against the reference and (self-convergence) against the finest dt of the "
           "same case; an error that stops falling is a floor set by the model, not by dt (see the notes below).", "",
@@ -327,8 +361,11 @@ def write(out: Path, rows, quick):
            "- cdt / epsd: 7 v0^2/(10 mu_r g) is the rigid-body distance; epsd adds the elastic rolling spring's "
            "rocking (R theta_y, about 0.36 %), so its floor is the model's, not dt's.",
            "- pile: a poured pile is chaotic: runs at different dt are different realisations, so each row is an "
-           "ensemble of seeds; its mean ± 95 % half-width and whether it differs from the finest float64 "
-           "ensemble at 95 % (Welch):"]
+           "ensemble of seeds; its mean ± 95 % half-width and whether it differs from the "
+           + ("reference ensemble (float64, dt 1e-5 s) at 95 % (Welch); the ensembles are the converged pile's of "
+              "docs/bench/pile-cost.md (its sweeps: the directories above), those that differ from the reference "
+              "only in dt and precision:" if pile_ensembles else
+              "finest float64 ensemble at 95 % (Welch):")]
     for r in rows:
         if r["case"] == "pile":
             md.append(f"  - {r['precision']} at {r['dt_over_limit']:g}x: {r['value']:.2f} ± {r['ci95']:.2f}° "

@@ -34,12 +34,14 @@ def contact_params(cfg: dict, mstar: float):
     with the rolling model (``none`` when rolling.mu_r = 0, except the paper's model, whose spring needs no
     mu_r)."""
     kn = cfg["contact.kn"]
-    cn = damping_from_restitution(cfg["contact.restitution"], kn, mstar)
+    mode = cfg.get("contact.restitution_mode", "tsuji")
+    cn = damping_from_restitution(cfg["contact.restitution"], kn, mstar, mode) if cfg["contact.model"] == "linear" else 0.0
     model = cfg["rolling.model"] if cfg["rolling.mu_r"] > 0 or cfg["rolling.model"] == "paper" else "none"
     rolling = rs.Rolling(model=model, mu_r=cfg["rolling.mu_r"], eta_r=cfg["rolling.eta_r"], c_r=cfg["rolling.c_r"],
                          gamma=cfg["rolling.gamma"], zeta_r=cfg["rolling.zeta_r"])
     if cfg["contact.model"] == "hertz":  # E*, G* from the materials; m* per contact (kernels/contact_law.py)
-        return rs.HertzMindlin(restitution=cfg["contact.restitution"], mu=cfg["contact.mu"], rolling=rolling)
+        return rs.HertzMindlin(restitution=cfg["contact.restitution"], mu=cfg["contact.mu"], rolling=rolling,
+                               restitution_mode=mode)
     return rs.ContactParams(kn=kn, kt=cfg["contact.kt_over_kn"] * kn, cn=cn, ct=cfg["contact.ct_over_cn"] * cn,
                             mu=cfg["contact.mu"], rolling=rolling)
 
@@ -70,8 +72,9 @@ def build(cfg: dict, threads: int = 1):
     rho = cfg["particles.density"]
     m0 = rho * 4.0 / 3.0 * math.pi * r0**3
     sleep = (cfg["sleep.speed"], cfg["sleep.time"]) if cfg.get("sleep.speed", 0.0) > 0 else None
+    skin = cfg.get("neighbours.skin", rs.model.SKIN_FRACTION) * float(radii.min(initial=r0))
     b = rs.ModelBuilder(precision=cfg["precision"], orientation=False,  # nothing here reads orientations
-                        sleep=sleep)
+                        sleep=sleep, skin=skin)
     elastic = {"youngs_modulus": cfg["material.youngs_modulus"], "poisson_ratio": cfg["material.poisson_ratio"]} \
         if cfg["contact.model"] == "hertz" else {}
     grain = b.add_material(rs.Material("grain", rho, **elastic))

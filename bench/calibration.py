@@ -1,0 +1,173 @@
+"""Calibration end to end: ``rollsim calibrate`` recovers a known mu_r, from rollsim's own piles and from
+LIGGGHTS' piles, and what it costs.
+
+    python bench/calibration.py --out out/calibration [--mu-r 0.15 0.3] [--seeds 6]
+                                [--liggghts out/pile-liggghts-4000] [--doc docs/calibration.md]
+
+1. Targets made by rollsim at known mu_r: an ensemble of ``--seeds`` seeds of the default converged pile
+   (``rollsim sweep poured-pile --case rough --grid rolling.mu_r=... --seeds K``, seeds 101 on, which the
+   calibration's own runs, from seed 1 on, do not reuse); each target is the ensemble's mean angle, its U the
+   ensemble's 95 % half-width (Student t): what a laboratory reporting the mean of K piles would give.
+2. For each target, ``rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=T+-U --over
+   rolling.mu_r=0.02,0.5 --tolerance 0.02 --budget 10min``: its estimate and 95 % interval against the
+   known mu_r, its runs and wall time, and why it stopped.
+3. ``--liggghts DIR``: the other code as the truth: the LIGGGHTS angles of a ``bench/liggghts_pile.py``
+   comparison (its case and mu_r; its deck and rollsim's pile are the same set-up) as the target, which
+   rollsim, at its default speed settings on that case, must recover within its interval.
+4. The cost beside a uniform grid: for each calibration, the runs a 5-level grid adding one seed per level a
+   round would need to reach the same half-width, on a synthetic response with the calibration's own fitted
+   curve and scatter (20 trials: ``rollsim.calibration`` on NumPy draws, no DEM), beside the runs the
+   sequential design took.
+
+Every step is a command a user would type and is resumable (rerun this script to continue); the page
+quotes the commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+BRACKET = (0.02, 0.5)
+TOLERANCE = 0.02
+BUDGET = "10min"
+FAST = ["time.dt=4e-5", "precision=float32", "settle.ke=1e-9", "settle.hold=0.05", "settle.max_time=2",
+        "sleep.speed=3e-3", "sleep.time=0.005"]  # the rough case's speed settings, for other cases
+
+
+def rollsim(*args) -> None:
+    cmd = [sys.executable, "-m", "rollsim", *map(str, args)]
+    print("$", " ".join(cmd[2:]), flush=True)
+    res = subprocess.run(cmd)
+    if res.returncode != 0:
+        sys.exit(f"rollsim {args[0]} failed (exit {res.returncode})")
+
+
+def command(*args) -> str:
+    return "rollsim " + " ".join(str(a) for a in args)
+
+
+def mean_u(values) -> tuple[float, float, int]:
+    from rollsim.stats import mean_ci
+
+    m, _, h, n = mean_ci(values)
+    return m, h, n
+
+
+def grid_runs(res: dict, trials: int = 20, seed: int = 11, budget: int = 400) -> float:
+    """Runs a 5-level grid over the bracket (one more seed at every level per round, starting from two) needs
+    to reach the calibration's half-width, on its own fitted curve and scatter (the mean over trials)."""
+    from rollsim import calibration as cb
+
+    f = res["fit"]
+    beta, c, sd = np.array(f["beta"]), f["centre"], f["scatter_sd"]
+    target, u95, width = res["target"], res["u95"], res["half_width"]
+
+    def truth(x):
+        return sum(b * (np.asarray(x) - c) ** k for k, b in enumerate(beta))
+
+    rng = np.random.default_rng(seed)
+    levels = np.linspace(*res["bracket"], 5)
+    counts = []
+    for _ in range(trials):
+        xs = [*levels, *levels]
+        ys = list(truth(np.array(xs)) + rng.normal(0.0, sd, len(xs)))
+        while True:
+            _, cal = cb.estimate(xs, ys, target, u95)
+            if (cal.bounded and cal.half_width <= width) or len(xs) >= budget:
+                break
+            xs += list(levels)
+            ys += list(truth(levels) + rng.normal(0.0, sd, len(levels)))
+        counts.append(len(xs))
+    return float(np.mean(counts))
+
+
+def calibrate(out: Path, case: str, sets: list[str], target: float, u: float) -> tuple[dict, str]:
+    args = ["calibrate", "poured-pile", "--case", case, *[a for s in sets for a in ("--set", s)],
+            "--target", f"angle_of_repose_deg={target:.4f}+-{u:.4f}", "--over", f"rolling.mu_r={BRACKET[0]},{BRACKET[1]}",
+            "--tolerance", TOLERANCE, "--budget", BUDGET, "--out", out]
+    if not (out / "calibration.json").is_file():
+        rollsim(*args)
+    return json.loads((out / "calibration.json").read_text()), command(*args)
+
+
+def row(label, known, res, cmd) -> str:
+    lo, hi = res["interval"] if res["bounded"] else (-math.inf, math.inf)
+    held = "yes" if lo <= known <= hi else "**no**"
+    return (f"| {label} | {known:g} | {res['target']:.2f} ± {res['u95']:.2f} | {res['value']:.4f} | "
+            f"[{lo:.4f}, {hi:.4f}] (±{res['half_width'] or math.inf:.4f}) | ±{res['lab_floor']:.4f} | {held} | {res['runs']} | "
+            f"{grid_runs(res):.0f} | {res['wall_time_s'] / 60:.1f} | {res['stopping']} |")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--mu-r", type=float, nargs="+", default=[0.15, 0.3])
+    ap.add_argument("--seeds", type=int, default=6)
+    ap.add_argument("--liggghts", type=Path, help="a bench/liggghts_pile.py comparison directory")
+    ap.add_argument("--doc")
+    a = ap.parse_args(argv)
+    out = a.out
+    out.mkdir(parents=True, exist_ok=True)
+    tgt_dir = out / "targets"
+    sweep = ["sweep", "poured-pile", "--case", "rough", "--grid", "rolling.mu_r=" + ",".join(f"{m:g}" for m in a.mu_r),
+             "--set", "seed=101", "--set", "output.frame_interval=0", "--set", "output.render=false",
+             "--seeds", a.seeds, "--out", tgt_dir]
+    rollsim(*sweep)
+    from rollsim.runs.rundir import read_summary
+
+    state = json.loads((tgt_dir / "sweep.json").read_text())
+    angles = {}
+    for p in state["points"]:
+        s = read_summary(tgt_dir / "points" / p["id"])
+        angles.setdefault(float(s["config"]["rolling.mu_r"]), []).append(s["angle_of_repose_deg"])
+    rows, cmds = [], [command(*sweep)]
+    for mu in a.mu_r:
+        t, u, n = mean_u(angles[mu])
+        res, cmd = calibrate(out / f"recover-{mu:g}", "rough", [], t, u)
+        cmds.append(cmd)
+        rows.append(row(f"rollsim's own ensemble (n = {n}, seeds 101-{100 + n})", mu, res, cmd))
+    if a.liggghts:
+        results = [json.loads(p.read_text()) for p in sorted(a.liggghts.glob("*/result.json"))]
+        mus = sorted({r["mu_r"] for r in results})
+        first = json.loads(next(a.liggghts.glob("*/liggghts/config.json")).read_text())
+        case = "compare-4000" if first.get("pour.count") == 4000 and not first.get("pour.follow") else None
+        if case is None:
+            sys.exit(f"{a.liggghts}: a compare-4000 comparison expected")
+        for mu in mus:
+            t, u, n = mean_u([r["liggghts_angle_deg"] for r in results if r["mu_r"] == mu])
+            res, cmd = calibrate(out / f"liggghts-{mu:g}", case, FAST, t, u)
+            cmds.append(cmd)
+            rows.append(row(f"LIGGGHTS' ensemble (`{a.liggghts}`, n = {n}; case {case})", mu, res, cmd))
+    this = "python bench/calibration.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    md = [f"# Calibration: known mu_r recovered (`{this}`)", "",
+          "A target angle made at a known mu_r, with its own 95 % half-width as the laboratory's U, handed to "
+          "`rollsim calibrate`, which must return an interval holding the known value. Each calibration starts "
+          f"from 2 seeds at the ends and the middle of rolling.mu_r in [{BRACKET[0]}, {BRACKET[1]}] and stops at "
+          f"a half-width of {TOLERANCE} or after {BUDGET} of wall time on this 2-core machine (two runs at a "
+          "time). \"grid runs\": what a uniform 5-level grid (one more seed per level a round) needs for the "
+          "same half-width on the calibration's own fitted curve and scatter (20 synthetic trials).", "",
+          "The commands:", "", *[f"    {c}" for c in cmds], "",
+          "| target from | known mu_r | target T ± U [deg] | calibrated mu_r | 95 % interval | U alone allows | "
+          "holds the known | runs | grid runs | wall [min] | stopped on |", "|---|---|---|---|---|---|---|---|---|---|---|",
+          *rows, "",
+          "\"U alone allows\": the half-width the target's U leaves even with exact simulations, U / |d angle / "
+          "d mu_r| at the estimate (`lab_floor` in calibration.json): no number of runs gets below it, and it "
+          "grows where the angle flattens.", ""]
+    text = "\n".join(md)
+    print(text)
+    if a.doc:
+        from rollsim.io.output import write_text
+
+        write_text(ROOT / a.doc if not Path(a.doc).is_absolute() else a.doc, text)
+
+
+if __name__ == "__main__":
+    main()

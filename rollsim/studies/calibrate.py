@@ -1,0 +1,358 @@
+"""``rollsim calibrate``: the value of one scene parameter (e.g. rolling.mu_r) that reproduces a measured
+quantity (e.g. the angle of repose T +- U of a laboratory), with its 95 % interval, by a sequential design.
+
+    rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=26.5+-0.5 \\
+        --over rolling.mu_r=0.05,0.4 --tolerance 0.02 --budget 40 --out DIR
+
+The design.  It starts from ``START_SEEDS`` seeds at the bracket's ends and middle, then, a batch of one
+run per worker at a time, puts each next run where it shrinks the calibrated value's interval most (a new
+level, or another seed at a level already run: ``calibration.next_runs``), until the interval's half-width
+is at most ``--tolerance`` or ``--budget`` (runs, or wall time such as 10min) is spent; the result says which.
+The statistics (the fitted local curve, the run-to-run scatter from the seeds, the Fieller interval with
+the laboratory's U, and why) are ``rollsim/calibration.py``'s.
+
+Each run is a run directory, DIR/runs/rNNN (seed = the first seed + NNN), run on Dask workers as a sweep's
+points are (``sweep.run_point``).  DIR/calibration-state.json records every run before it starts, so a
+calibration killed at any moment and started again with the same command reruns what was unfinished (a
+run is deterministic: the same seed gives the same bits) and goes on to the same answer; with a budget in
+wall time the point where it stops depends on the machine's speed.  The outputs: calibration.json (value,
+interval, runs, stopping reason, the fit) and report.md with calibration.png (the quantity against the key
+with the fitted band, the target band and the calibrated interval), written only once the calibration
+ends; nothing of them exists before.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import calibration as cb
+from ..errors import ConfigError, SimulationError
+from ..runs.rundir import read_summary
+from ..stats import t_quantile
+
+START_SEEDS = 2  # seeds at each of the bracket's ends and its middle before the sequential design
+STATE = "calibration-state.json"
+NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def parse_target(text: str, quantities: list[str]) -> tuple[str, float, float]:
+    """QTY=VALUE+-U (or VALUE±U, or VALUE alone: U = 0) -> (QTY, VALUE, U)."""
+    rule = "QTY=VALUE+-U, e.g. angle_of_repose_deg=26.5+-0.5 (U: the laboratory's 95 % half-width, 0 allowed)"
+    if "=" not in text:
+        raise ConfigError("--target", text, rule)
+    qty, rest = (s.strip() for s in text.split("=", 1))
+    if qty not in quantities:
+        raise ConfigError("--target", qty, "a quantity the scene reports: one of " + ", ".join(quantities))
+    m = re.fullmatch(rf"({NUMBER})\s*(?:(?:\+-|±|\+/-)\s*({NUMBER}))?", rest)
+    if not m:
+        raise ConfigError("--target", text, rule)
+    value, u = float(m.group(1)), float(m.group(2) or 0.0)
+    if not math.isfinite(value):
+        raise ConfigError(f"--target {qty}", rest, "a finite value")
+    if not (math.isfinite(u) and u >= 0):
+        raise ConfigError(f"--target {qty} U", m.group(2), "a finite laboratory half-width U >= 0")
+    return qty, value, u
+
+
+def parse_over(text: str, mod, case, sets) -> tuple[str, float, float]:
+    """KEY=LO,HI -> (KEY, LO, HI): KEY a numeric parameter of the scene, LO < HI, both allowed values of it."""
+    from ..params import configure, specs_of, unknown_key
+
+    if "=" not in text or text.count(",") != 1:
+        raise ConfigError("--over", text, "KEY=LO,HI, e.g. rolling.mu_r=0.05,0.4")
+    key, rng = (s.strip() for s in text.split("=", 1))
+    specs = specs_of(mod)
+    if key not in specs:
+        raise unknown_key(key, specs)
+    if specs[key].kind is not float:
+        raise ConfigError("--over", key, "a parameter that takes a number (e.g. rolling.mu_r, contact.mu)")
+    if key == "seed":
+        raise ConfigError("--over", key, "a physical parameter (the seeds are the calibration's own)")
+    lo_s, hi_s = (s.strip() for s in rng.split(","))
+    for s in (lo_s, hi_s):  # each end as a run would take it (its range, with the scene's own checks)
+        configure(mod, case, None, [*sets, f"{key}={s}"])
+    lo, hi = float(lo_s), float(hi_s)
+    if not lo < hi:
+        raise ConfigError(f"--over {key}", rng, "LO < HI")
+    return key, lo, hi
+
+
+def parse_budget(text: str | None) -> tuple[int | None, float | None]:
+    """'40' (runs) or '10min' / '600s' / '1h' (wall time) -> (runs, seconds)."""
+    if text is None:
+        return None, None
+    m = re.fullmatch(r"\s*(\d+)\s*", text)
+    if m and int(m.group(1)) >= 1:
+        return int(m.group(1)), None
+    m = re.fullmatch(rf"\s*({NUMBER})\s*(s|min|h)\s*", text)
+    if m and float(m.group(1)) > 0:
+        return None, float(m.group(1)) * {"s": 1, "min": 60, "h": 3600}[m.group(2)]
+    raise ConfigError("--budget", text, "a number of runs >= 1 (e.g. 40) or a wall time (e.g. 10min, 600s, 1h)")
+
+
+def define(scene: str, case, sets, target: tuple, over: tuple, tolerance: float | None, budget: str | None,
+           max_runs: int = 200) -> dict:
+    """The calibration's definition (what the state file records and a rerun must match)."""
+    if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0):
+        raise ConfigError("--tolerance", tolerance, "a half-width > 0 in the units of the --over key")
+    runs, seconds = parse_budget(budget)
+    if tolerance is None and runs is None and seconds is None:
+        raise ConfigError("--tolerance", "(none given)", "a --tolerance W (the interval's half-width to reach), a "
+                          "--budget, or both")
+    qty, value, u95 = target
+    key, lo, hi = over
+    return {"scene": scene, "case": case, "sets": list(sets), "quantity": qty, "target": value, "u95": u95,
+            "key": key, "lo": lo, "hi": hi, "tolerance": tolerance, "budget_runs": runs or max_runs,
+            "budget_s": seconds}
+
+
+def start_levels(defn: dict) -> list[float]:
+    lo, hi = defn["lo"], defn["hi"]
+    return [v for v in (lo, 0.5 * (lo + hi), hi) for _ in range(START_SEEDS)]
+
+
+def status(defn: dict, xs: list[float], ys: list[float], elapsed: float):
+    """(fit, calibrated, stopping reason or None) of the runs so far."""
+    if len(xs) < 3 or len(set(xs)) < 2:
+        return None, None, None
+    fit, cal = cb.estimate(xs, ys, defn["target"], defn["u95"])
+    tol = defn["tolerance"]
+    if tol is not None and cal.bounded and cal.half_width <= tol:
+        return fit, cal, f"tolerance: the half-width {cal.half_width:.4g} <= {tol:g}"
+    if len(xs) >= defn["budget_runs"]:
+        return fit, cal, f"budget: {len(xs)} runs"
+    if defn["budget_s"] is not None and elapsed >= defn["budget_s"]:
+        return fit, cal, f"budget: {elapsed:.0f} s of wall time (of {defn['budget_s']:.0f} s)"
+    return fit, cal, None
+
+
+def unreachable(defn: dict, fit, xs, ys) -> str | None:
+    """Where the target lies beyond what the bracket reaches (the fitted curve at its ends with their 95 %
+    band, widened by U) once the start design has run: the rule it breaks, else None."""
+    lo, hi = defn["lo"], defn["hi"]
+    p = len(fit.beta)
+    q = t_quantile(0.975, fit.n - p) if fit.n > p else math.inf
+    ends = [(float(fit.value(v)), q * math.sqrt(fit.s2 * float(fit.variance_factor(v))) + defn["u95"]) for v in (lo, hi)]
+    low = min(f - h for f, h in ends)
+    high = max(f + h for f, h in ends)
+    t = defn["target"]
+    if low <= t <= high:
+        return None
+    return (f"a value reachable over {defn['key']} in [{lo:g}, {hi:g}], where the runs give "
+            f"{ends[0][0]:.4g} +- {ends[0][1]:.2g} at {lo:g} and {ends[1][0]:.4g} +- {ends[1][1]:.2g} at {hi:g} "
+            f"(widen --over, or check the target)")
+
+
+def calibrate_runs(defn: dict, out: Path, evaluate, workers: int = 1, log=print, elapsed0: float = 0.0) -> dict:
+    """The sequential design over ``evaluate(runs) -> values`` (runs: dicts with id, x, seed; values: the
+    quantity of each, in order), recorded in DIR/calibration-state.json before each batch starts.  Returns
+    the result (calibration.json's content); raises ConfigError where the target is not reachable."""
+    from ..io.output import write_json
+
+    state_path = out / STATE
+    state = json.loads(state_path.read_text()) if state_path.is_file() else {"definition": defn, "runs": []}
+    runs = state["runs"]
+    seed0 = defn.get("seed0")
+    t0 = time.perf_counter()
+
+    def elapsed():
+        return elapsed0 + time.perf_counter() - t0
+
+    def launch(xs_new):
+        for v in xs_new:
+            k = len(runs)
+            runs.append({"id": f"r{k:03d}", "x": float(v), "seed": None if seed0 is None else seed0 + k, "y": None})
+        write_json(state_path, state | {"elapsed_s": elapsed()})
+
+    def finish():
+        todo = [r for r in runs if r["y"] is None]
+        if todo:
+            for r, y in zip(todo, evaluate(todo), strict=True):
+                r["y"] = y
+            write_json(state_path, state | {"elapsed_s": elapsed()})
+
+    if not runs:
+        launch(start_levels(defn))
+    finish()
+    checked = False
+    while True:
+        xs = [r["x"] for r in runs]
+        ys = [r["y"] for r in runs]
+        fit, cal, reason = status(defn, xs, ys, elapsed())
+        if not checked and len(runs) >= len(start_levels(defn)):
+            why = unreachable(defn, fit, xs, ys)
+            if why:
+                raise ConfigError("--target", f"{defn['quantity']}={defn['target']:g}", why)
+            checked = True
+        if cal is not None:
+            log(f"calibrate: {len(runs)} runs: {defn['key']} = {cal.x:.4g}, 95 % interval "
+                + (f"[{cal.lo:.4g}, {cal.hi:.4g}] (+-{cal.half_width:.3g})" if cal.bounded else "unbounded so far")
+                + (f"; stop: {reason}" if reason else ""))
+        if reason:
+            break
+        k = min(max(1, workers), defn["budget_runs"] - len(runs))
+        launch(cb.next_runs(fit, cal, defn["target"], defn["u95"], defn["lo"], defn["hi"], k))
+        finish()
+    return result(defn, runs, fit, cal, reason, elapsed())
+
+
+def result(defn, runs, fit, cal, reason, elapsed) -> dict:
+    p = len(fit.beta)
+    levels = {}
+    for r in runs:
+        levels[r["x"]] = levels.get(r["x"], 0) + 1
+    return {
+        "quantity": defn["quantity"], "target": defn["target"], "u95": defn["u95"], "key": defn["key"],
+        "bracket": [defn["lo"], defn["hi"]], "value": cal.x, "interval": [cal.lo, cal.hi] if cal.bounded else None,
+        "half_width": cal.half_width if cal.bounded else None, "bounded": cal.bounded,
+        "lab_floor": cal.lab_floor, "runs": len(runs), "levels": [[x, n] for x, n in sorted(levels.items())],
+        "stopping": reason, "wall_time_s": elapsed,
+        "fit": {"degree": p - 1, "centre": fit.c, "beta": list(fit.beta), "scatter_sd": math.sqrt(fit.s2),
+                "dof_scatter": fit.n - p, "dof_interval": cal.dof, "levels_used": list(fit.levels)},
+        "each_run": [{k: r[k] for k in ("id", "x", "seed", "y")} for r in runs],
+    }
+
+
+def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
+    """calibration.json, runs.csv, calibration.png and report.md (the figure: the runs, the fitted curve
+    with its 95 % band of the mean, the target band T +- U and the calibrated interval)."""
+    from ..io.output import atomic_path, write_json, write_text
+    from ..io.plots import _plt
+
+    runs = res["each_run"]
+    write_text(out / "runs.csv", "\n".join([f"id,{defn['key']},seed,{defn['quantity']}"] + [
+        f"{r['id']},{r['x']!r},{'' if r['seed'] is None else r['seed']},{r['y']!r}" for r in runs]) + "\n")
+    f = res["fit"]
+    xs = np.array([r["x"] for r in runs])
+    ys = np.array([r["y"] for r in runs])
+    fit, _ = cb.estimate(xs, ys, defn["target"], defn["u95"])
+    grid = np.linspace(defn["lo"], defn["hi"], 200)
+    q = t_quantile(0.975, fit.n - len(fit.beta)) if fit.n > len(fit.beta) else math.nan
+    band = q * np.sqrt(fit.s2 * fit.variance_factor(grid))
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    ax.plot(xs, ys, "o", ms=4, color="0.3", label=f"runs (n = {len(xs)})")
+    ax.plot(grid, fit.value(grid), color="C0", label=f"fit (degree {f['degree']})")
+    ax.fill_between(grid, fit.value(grid) - band, fit.value(grid) + band, color="C0", alpha=0.2,
+                    label="95 % band of the fitted mean")
+    t, u = defn["target"], defn["u95"]
+    ax.axhspan(t - u, t + u, color="C1", alpha=0.25, label=f"target {t:g} +- {u:g}")
+    ax.axhline(t, color="C1", lw=1)
+    if res["bounded"]:
+        ax.axvspan(*res["interval"], color="C2", alpha=0.2, label="calibrated 95 % interval")
+    if math.isfinite(res["value"]):
+        ax.axvline(res["value"], color="C2", lw=1)
+    ax.set_xlabel(defn["key"])
+    ax.set_ylabel(defn["quantity"])
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    png = out / "calibration.png"
+    with atomic_path(png) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    value = (f"{defn['key']} = {res['value']:.4g}, 95 % interval [{res['interval'][0]:.4g}, {res['interval'][1]:.4g}] "
+             f"(+-{res['half_width']:.3g})" if res["bounded"] else
+             f"{defn['key']} = {res['value']:.4g}, no bounded 95 % interval from these runs")
+    md = [f"# Calibration of {defn['key']} to {defn['quantity']} = {t:g} +- {u:g}", "",
+          f"Scene `{defn['scene']}`" + (f", case `{defn['case']}`" if defn["case"] else "") +
+          (", settings " + ", ".join(f"`{s}`" for s in defn["sets"]) if defn["sets"] else "") +
+          f"; bracket {defn['key']} in [{defn['lo']:g}, {defn['hi']:g}].", "",
+          f"**{value}.** {res['runs']} runs; stopped on {res['stopping']}; {res['wall_time_s']:.0f} s of wall time.",
+          "", f"The fit: degree {f['degree']} through the runs at {len(f['levels_used'])} levels, run-to-run "
+          f"scatter {f['scatter_sd']:.3g} (standard deviation, {f['dof_scatter']} degrees of freedom); the "
+          f"laboratory's U alone would allow +-{res['lab_floor']:.3g}. Method: rollsim/calibration.py.", "",
+          "![calibration](calibration.png)", "", f"| level of {defn['key']} | runs |", "|---|---|",
+          *[f"| {x:g} | {n} |" for x, n in res["levels"]], ""]
+    write_json(out / "calibration.json", res)
+    write_text(out / "report.md", "\n".join(md))
+    return [out / "calibration.json", out / "report.md", png, out / "runs.csv"]
+
+
+def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | None, checkpoint_every: str | None):
+    """``evaluate(runs)`` for ``calibrate_runs``: the runs as run directories DIR/runs/rNNN on Dask workers
+    (started on first use; ``close()`` stops them), each with the key at its level and its seed; the
+    quantity from each summary.  A failed run stops the calibration (SimulationError naming it)."""
+    from .sweep import _cluster, run_point
+
+    box = {}
+
+    def evaluate(batch):
+        if "client" not in box:
+            box["client"], box["cluster"] = _cluster(workers, scheduler)
+        client = box["client"]
+        futures = []
+        for r in batch:
+            sets = [*defn["sets"], f"{defn['key']}={r['x']!r}"] + ([f"seed={r['seed']}"] if r["seed"] is not None else [])
+            futures.append(client.submit(run_point, defn["scene"], defn["case"], sets, str(out / "runs" / r["id"]),
+                                         checkpoint_every, key=f"rollsim-cal-{r['id']}-{time.time_ns()}", pure=False))
+        values = []
+        for r, fut in zip(batch, futures, strict=True):
+            res = fut.result()
+            if res["status"] != "done":
+                raise SimulationError(f"calibration run {r['id']} ({defn['key']} = {r['x']:g}) {res['status']}: "
+                                      f"{res['error']} (its directory: {out / 'runs' / r['id']})")
+            s = read_summary(out / "runs" / r["id"])
+            values.append(float(s[defn["quantity"]]))
+        return values
+
+    def close():
+        import contextlib
+
+        if "client" in box:
+            with contextlib.suppress(Exception):
+                box["client"].close(timeout=10)
+            if box["cluster"] is not None:
+                with contextlib.suppress(Exception):
+                    box["cluster"].close(timeout=10)
+
+    evaluate.close = close
+    return evaluate
+
+
+def prepare(out: Path, defn: dict, overwrite: bool) -> float:
+    """Create DIR for this calibration, or reopen it (the same definition: a calibration cut short);
+    returns the wall time its earlier invocations spent."""
+    from ..io.output import prepare_out_dir
+
+    state_path = out / STATE
+    if state_path.is_file() and not overwrite:
+        state = json.loads(state_path.read_text())
+        if state.get("definition") != defn:
+            raise ConfigError("--out", str(out), "a new directory, or one holding this same calibration (it holds "
+                              "another: another --out, or --overwrite)")
+        return float(state.get("elapsed_s", 0.0))
+    prepare_out_dir(out, overwrite)
+    return 0.0
+
+
+def run(defn: dict, out: Path, *, workers: int | None = None, scheduler: str | None = None, overwrite: bool = False,
+        checkpoint_every: str | None = None, log=print, evaluate=None) -> dict:
+    """Check every input, then calibrate (module docstring) and write the outputs; ``evaluate``: in place of
+    the Dask runs (the synthetic-response tests)."""
+    import os
+
+    from ..params import configure
+    from ..runs.registry import get_scene
+
+    mod = get_scene(defn["scene"])
+    base = configure(mod, defn["case"], None, defn["sets"])
+    if "seed" in base:
+        defn = defn | {"seed0": int(base["seed"])}
+    elapsed0 = prepare(out, defn, overwrite)
+    for stale in ("calibration.json", "report.md", "calibration.png", "runs.csv"):  # a new answer replaces them
+        (out / stale).unlink(missing_ok=True)
+    n_workers = workers or (None if scheduler else os.cpu_count() or 1)
+    ev = evaluate or dask_evaluator(defn, out, workers, scheduler, checkpoint_every)
+    try:
+        res = calibrate_runs(defn, out, ev, n_workers or 1, log, elapsed0)
+    finally:
+        if hasattr(ev, "close"):
+            ev.close()
+    write_outputs(out, defn, res)
+    return res

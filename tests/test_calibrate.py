@@ -1,0 +1,138 @@
+"""``rollsim calibrate`` (``rollsim/studies/calibrate.py``): the sequential design on a synthetic response
+of known truth and noise (NumPy, no DEM) holds the truth in its 95 % intervals 93-97 % of the time and
+stops on what it says; killed and started again it gives the same answer; the command end to end on a
+scene, and its refusals of bad input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rollsim.app.cli import main
+from rollsim.studies import calibrate as cal
+
+A, B, SIGMA = 20.0, 25.0, 0.8  # an angle-like response: 20 deg at x = 0, 25 deg per unit x, 0.8 deg scatter
+
+
+def synthetic(truth, trial: int):
+    """evaluate(runs): the truth at each run's x plus a normal error drawn from (trial, the run's seed), so
+    that a run gives the same value however often it is asked for."""
+    def evaluate(batch):
+        return [float(truth(r["x"]) + np.random.default_rng([trial, r["seed"]]).normal(0.0, SIGMA)) for r in batch]
+    return evaluate
+
+
+def line(x):
+    return A + B * x
+
+
+def curved(x):
+    return 18.5 + 62.0 * x - 80.0 * x**2
+
+
+def defn_for(truth, x_true, u95, tolerance=0.03, budget="60", lo=0.0, hi=0.4, target=None):
+    return cal.define("poured-pile", "small", [], ("angle_of_repose_deg", truth(x_true) if target is None else target,
+                                                   u95), ("rolling.mu_r", lo, hi), tolerance, budget) | {"seed0": 0}
+
+
+def calibrated(tmp_path, defn, evaluate, workers=2):
+    return cal.calibrate_runs(defn, tmp_path, evaluate, workers, log=lambda m: None)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("truth,x_true,u95", [(line, 0.27, 0.5), (curved, 0.15, 0.5)], ids=["line", "curved"])
+def test_the_sequential_intervals_hold_the_truth_95_percent_of_the_time(tmp_path, truth, x_true, u95):
+    """1000 calibrations, each to +-0.03 or 60 runs, the laboratory's target itself drawn with its U."""
+    hits = bounded = 0
+    rng = np.random.default_rng(7)
+    for trial in range(1000):
+        target = truth(x_true) + rng.normal(0.0, u95 / 1.96)
+        d = tmp_path / f"t{trial}"
+        d.mkdir()
+        res = calibrated(d, defn_for(truth, x_true, u95, target=target), synthetic(truth, trial))
+        bounded += res["bounded"]
+        hits += res["bounded"] and res["interval"][0] <= x_true <= res["interval"][1]
+    assert bounded == 1000
+    assert 0.93 <= hits / 1000 <= 0.97, hits
+
+
+def test_it_stops_on_the_tolerance_or_the_budget_and_says_which(tmp_path):
+    res = calibrated(tmp_path / "a", defn_for(line, 0.27, 0.5, tolerance=0.05), synthetic(line, 1))
+    assert res["stopping"].startswith("tolerance") and res["half_width"] <= 0.05
+    assert res["runs"] >= 6 and res["interval"][0] < res["value"] < res["interval"][1]
+    res = calibrated(tmp_path / "b", defn_for(line, 0.27, 0.5, tolerance=0.001, budget="14"), synthetic(line, 1))
+    assert res["stopping"] == "budget: 14 runs" and res["runs"] == 14 and res["half_width"] > 0.001
+    # the runs gather near the estimate: after the six of the start design, most lie within 0.1 of it
+    later = [r["x"] for r in res["each_run"][6:]]
+    assert np.mean(np.abs(np.array(later) - 0.27) <= 0.1) >= 0.6
+
+
+def test_a_calibration_killed_and_started_again_gives_the_same_answer(tmp_path):
+    defn = defn_for(curved, 0.2, 0.3, tolerance=0.02)
+    whole = calibrated(tmp_path / "whole", defn, synthetic(curved, 3))
+    calls = {"n": 0}
+    base = synthetic(curved, 3)
+
+    def dies(batch):
+        calls["n"] += 1
+        if calls["n"] == 3:  # killed in the middle of the third batch: its runs recorded, not finished
+            raise KeyboardInterrupt
+        return base(batch)
+
+    with pytest.raises(KeyboardInterrupt):
+        calibrated(tmp_path / "cut", defn, dies)
+    state = json.loads((tmp_path / "cut" / cal.STATE).read_text())
+    assert any(r["y"] is None for r in state["runs"])  # a batch was under way
+    again = calibrated(tmp_path / "cut", defn, base)
+    for k in ("value", "interval", "runs", "stopping", "levels"):
+        assert again[k] == whole[k], k
+
+
+def test_an_unreachable_target_is_refused_once_the_bracket_has_run(tmp_path):
+    from rollsim.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="reachable over rolling.mu_r in \\[0, 0.4\\]"):
+        calibrated(tmp_path, defn_for(line, 0.0, 0.0, target=40.0), synthetic(line, 2))
+    assert not (tmp_path / "calibration.json").exists()
+
+
+BALL = ["ball-on-plate", "--case", "cdt", "--set", "output.render=false"]
+
+
+def test_the_command_end_to_end_and_its_report(tmp_path, capsys):
+    """The ball's stop distance D = 7 v0^2 / (10 mu_r g) against mu_r (deterministic: no scatter, the
+    interval is the laboratory's U carried through the fitted curve): D = 7 mm at mu_r = 0.1019."""
+    out = tmp_path / "cal"
+    rc = main(["calibrate", *BALL, "--target", "max_displacement=0.007+-0.0005", "--over", "rolling.mu_r=0.08,0.13",
+               "--tolerance", "0.01", "--budget", "12", "--workers", "2", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    res = json.loads((out / "calibration.json").read_text())
+    assert res["bounded"] and res["interval"][0] <= res["value"] <= res["interval"][1]
+    truth = 7 * 0.1**2 / (10 * 9.81 * 0.007)
+    assert res["interval"][0] < truth < res["interval"][1] and res["value"] == pytest.approx(truth, rel=0.02)
+    assert "calibration: rolling.mu_r = " in text and res["stopping"] in text
+    for f in ("report.md", "calibration.png", "runs.csv"):
+        assert (out / f).stat().st_size > 0
+    assert len(list((out / "runs").iterdir())) == res["runs"]
+    assert "![calibration](calibration.png)" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize("args,says", [
+    (["--target", "max_displacement=0.007+-0.0005", "--over", "rolling.nope=0.05,0.2"], "rolling.nope"),
+    (["--target", "max_displacement=0.007+--0.0005", "--over", "rolling.mu_r=0.05,0.2"], "--target"),
+    (["--target", "max_displacement=0.007+-0.0005", "--over", "rolling.mu_r=0.2,0.05"], "LO < HI"),
+    (["--target", "max_displacement=0.007+-0.0005", "--over", "rolling.mu_r=0.05,2"], "rolling.mu_r"),
+    (["--target", "nothing=1", "--over", "rolling.mu_r=0.05,0.2"], "one of"),
+    (["--target", "max_displacement=0.007", "--over", "rolling.mu_r=0.05,0.2", "--tolerance", "-1"], "--tolerance"),
+    (["--target", "max_displacement=0.007", "--over", "rolling.mu_r=0.05,0.2", "--budget", "soon"], "--budget"),
+    (["--target", "max_displacement=0.007", "--over", "rolling.mu_r=0.05,0.2"], "--tolerance"),
+])
+def test_bad_input_is_refused_in_one_line_and_nothing_is_written(tmp_path, capsys, args, says):
+    out = tmp_path / "cal"
+    rc = main(["calibrate", *BALL, *args, *([] if "--tolerance" in args or "--budget" in args or says == "--tolerance"
+                                              else ["--tolerance", "0.01"]), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("rollsim: error:") and says in err and err.count("\n") == 1, err
+    assert not out.exists()
