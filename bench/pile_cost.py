@@ -93,18 +93,27 @@ def size_runs(d: Path) -> dict:
     return by
 
 
-def cost_against_n(d: Path, by: dict) -> list[str]:
+def cost_against_n(d: Path, by: dict, before: tuple[Path, dict] | None = None) -> list[str]:
     """The section of ``--sizes``: wall time per run against N (``by``: ``size_runs``), and the fitted
-    exponents."""
+    exponents; ``before``: (DIR, its ``size_runs``) of the same sizes at other settings, as a column."""
     state = json.loads((d / "sweep.json").read_text())
     today = page_walls(ROOT / "docs" / "pile-size.md")
     cfg = next(iter(by.values()))[0]["config"]
-    rows = ["| N | runs | wall per run [s] | docs/pile-size.md [s] | ratio |", "|---|---|---|---|---|"]
+    other = ""
+    if before:
+        ocfg = next(iter(before[1].values()))[0]["config"]
+        other = f" {describe(key_of(ocfg))} [s] |"
+    rows = [f"| N | runs | wall per run [s] |{other} docs/pile-size.md [s] | ratio to pile-size.md |",
+            "|---|---|---|---|---|" + ("---|" if before else "")]
     xs, ys, xt, yt = [], [], [], []
     for n in sorted(by):
         w = mean_ci([s["wall_time_s"] for s in by[n]])[0]
         old = today.get(n)
-        rows.append(f"| {n} | {len(by[n])} | {w:.1f} | {old if old is not None else '-'} | "
+        was = ""
+        if before:
+            o = before[1].get(n)
+            was = f" {mean_ci([s['wall_time_s'] for s in o])[0]:.1f} |" if o else " - |"
+        rows.append(f"| {n} | {len(by[n])} | {w:.1f} |{was} {old if old is not None else '-'} | "
                     f"{f'{old / w:.1f}' if old else '-'} |")
         xs += [math.log(n)] * len(by[n])
         ys += [math.log(s["wall_time_s"]) for s in by[n]]
@@ -113,11 +122,18 @@ def cost_against_n(d: Path, by: dict) -> list[str]:
             yt.append(math.log(old))
     b, hb, _ = slope_ci(xs, ys)
     bt, hbt, _ = slope_ci(xt, yt)
-    return ["", "## Cost against N", "", f"`{sweep_command(d, state)}`: the pile-size preset's sizes with dt "
-            f"{cfg['time.dt']:g} s, {cfg['precision']}, settle.ke {cfg['settle.ke']:g} J (rolling.mu_r "
-            f"{cfg['rolling.mu_r']:g}), each run on one core, two at a time.", "", *rows, "",
-            f"Wall time grows as N^{b:.2f} ± {hb:.2f} (95 %, least squares of log t on log N over the runs); the "
-            f"pile-size page's times as N^{bt:.2f} ± {hbt:.2f}."]
+    lines = ["", "## Cost against N", "", f"`{sweep_command(d, state)}`: the pile-size preset's sizes with "
+             f"{describe(key_of(cfg))} (rolling.mu_r {cfg['rolling.mu_r']:g}), each run on one core, two at a time"
+             + (f"; beside them the same sizes with {describe(key_of(ocfg))} (`{sweep_command(before[0], json.loads((before[0] / 'sweep.json').read_text()))}`)"
+                if before else "") + ".", "", *rows, ""]
+    if before:
+        bx = [math.log(n) for n in sorted(before[1]) for _ in before[1][n]]
+        bw = [math.log(s["wall_time_s"]) for n in sorted(before[1]) for s in before[1][n]]
+        bb, hbb, _ = slope_ci(bx, bw)
+    return [*lines,
+            f"Wall time grows as N^{b:.2f} ± {hb:.2f} (95 %, least squares of log t on log N over the runs)"
+            + (f"; at the other settings as N^{bb:.2f} ± {hbb:.2f}" if before else "")
+            + f"; the pile-size page's times as N^{bt:.2f} ± {hbt:.2f}."]
 
 
 def threads_section(runs: list[Path]) -> list[str]:
@@ -185,6 +201,7 @@ def main(argv=None):
     ap.add_argument("--timing", nargs="+", type=Path, default=[],
                     help="sweeps of the ensembles' settings side by side with the reference, for the wall times")
     ap.add_argument("--sizes", type=Path, help="a sweep of the pile-size preset's sizes at the new defaults")
+    ap.add_argument("--sizes-before", type=Path, help="the same sizes at other settings, as a column beside them")
     ap.add_argument("--ensemble", type=Path, help="an ensemble sweep of the default pile, for its wall time")
     ap.add_argument("--threads", nargs=2, type=Path, metavar="RUN",
                     help="two run directories of one configuration, on one thread and on two")
@@ -262,7 +279,7 @@ def main(argv=None):
     lines += ["", *rows]
     sizes = size_runs(a.sizes) if a.sizes else None
     if sizes:
-        lines += cost_against_n(a.sizes, sizes)
+        lines += cost_against_n(a.sizes, sizes, (a.sizes_before, size_runs(a.sizes_before)) if a.sizes_before else None)
     if a.threads:
         lines += threads_section(a.threads)
     lines += targets(groups, timing, ref_key, sizes, a.ensemble)

@@ -139,6 +139,10 @@ def main(argv=None):
     flags = thr.state.particle_flags.numpy()
     n_active = int(np.count_nonzero(is_active(flags)))
     thr.run(steps=1)  # makes the thread driver (``threads.ThreadDriver``), whose methods are timed below
+    # each one-thread solver captures its graphs now, alone: Warp records one CPU graph at a time, and a
+    # capture on one Python thread while the other replays is refused
+    for solver in pair:
+        solver.run(steps=a.steps)
     drv = thr._driver
     acc = instrument(drv, hz)
     steps = a.steps

@@ -57,6 +57,7 @@ class CurveFit:
     n: int
     M: np.ndarray
     levels: tuple
+    s2_dof: float | None = None  # the degrees of freedom of s2 where it is not the residuals' (``pure_error``)
 
     def value(self, x):
         u = np.asarray(x, dtype=float) - self.c
@@ -135,7 +136,8 @@ def calibrate(fit: CurveFit, target: float, u95: float = 0.0, level: float = 0.9
     floor = abs(u95 / slope) if slope else math.inf
     sim = fit.s2 * float(fit.variance_factor(x_hat))
     total = sigma_t2 + sim
-    dof = math.inf if sim == 0 else total**2 / (sim**2 / (fit.n - p))
+    s2_dof = fit.s2_dof if fit.s2_dof is not None else fit.n - p
+    dof = math.inf if sim == 0 else total**2 / (sim**2 / s2_dof)
     if total == 0:
         return Calibrated(x_hat, x_hat, x_hat, True, dof, floor)
     q = Z95 if dof > 1e7 else t_quantile(0.5 + level / 2.0, dof)
@@ -178,6 +180,22 @@ def local_runs(x, x_hat: float, bandwidth: float | None) -> np.ndarray:
             break
         chosen.add(float(v))
     return np.isin(x, sorted(chosen))
+
+
+def pure_error(x, y) -> tuple[float, int]:
+    """(s^2, degrees of freedom) of the run-to-run scatter from the seeds alone: the pooled variance of the
+    runs about their own level's mean (levels with two runs or more).  It does not depend on any curve, so a
+    curve that misses the response cannot pass its miss off as scatter, and it has every level's seeds
+    behind it, not only the window's; (nan, 0) without replicates."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ss, dof = 0.0, 0
+    for v in np.unique(x):
+        g = y[x == v]
+        if len(g) > 1:
+            ss += float(((g - g.mean()) ** 2).sum())
+            dof += len(g) - 1
+    return (ss / dof, dof) if dof else (math.nan, 0)
 
 
 def choose_fit(x, y) -> CurveFit:

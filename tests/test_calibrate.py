@@ -4,7 +4,6 @@ stops on what it says; killed and started again it gives the same answer; the co
 scene, and its refusals of bad input."""
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -60,7 +59,7 @@ def test_the_sequential_intervals_hold_the_truth_95_percent_of_the_time(tmp_path
 def test_it_stops_on_the_tolerance_or_the_budget_and_says_which(tmp_path):
     res = calibrated(tmp_path / "a", defn_for(line, 0.27, 0.5, tolerance=0.05), synthetic(line, 1))
     assert res["stopping"].startswith("tolerance") and res["half_width"] <= 0.05
-    assert res["runs"] >= 6 and res["interval"][0] < res["value"] < res["interval"][1]
+    assert res["runs"] >= cal.MIN_RUNS and res["interval"][0] < res["value"] < res["interval"][1]
     res = calibrated(tmp_path / "b", defn_for(line, 0.27, 0.5, tolerance=0.001, budget="14"), synthetic(line, 1))
     assert res["stopping"] == "budget: 14 runs" and res["runs"] == 14 and res["half_width"] > 0.001
     # the runs gather near the estimate: after the six of the start design, most lie within 0.1 of it

@@ -279,14 +279,20 @@ def cmd_calibrate(args) -> int:
     from ..studies.sweep_design import SCENE_RESULTS
 
     mod = get_scene(args.scene)
-    if len(args.target) != 1 or len(args.over) != 1:
-        raise ConfigError("--target" if len(args.target) != 1 else "--over",
-                          f"{len(args.target) if len(args.target) != 1 else len(args.over)} given",
-                          "exactly one --target QTY=VALUE+-U and one --over KEY=LO,HI")
+    if not ((len(args.target), len(args.over)) in ((1, 1), (2, 2))):
+        raise ConfigError("--target" if len(args.target) not in (1, 2) else "--over",
+                          f"{len(args.target)} --target and {len(args.over)} --over",
+                          "one --target QTY=VALUE+-U and one --over KEY=LO,HI, or two of each (both parameters "
+                          "from two measurements)")
     quantities = [q for q in SCENE_RESULTS.get(mod.NAME, ([],))[0] if q not in ("settled", "steps")]
-    target = cal.parse_target(args.target[0], quantities)
-    over = cal.parse_over(args.over[0], mod, args.case, args.set)
-    defn = cal.define(mod.NAME, args.case, args.set, target, over, args.tolerance, args.budget)
+    targets = [cal.parse_target(t, quantities) for t in args.target]
+    overs = [cal.parse_over(o, mod, args.case, args.set) for o in args.over]
+    if len(targets) == 2:
+        from ..studies import calibrate_joint as cjs
+
+        defn = cjs.define(mod.NAME, args.case, args.set, targets, overs, args.tolerance, args.budget)
+    else:
+        defn = cal.define(mod.NAME, args.case, args.set, targets[0], overs[0], args.tolerance, args.budget)
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", args.workers, "an integer >= 1")
     if args.checkpoint_every:
@@ -295,6 +301,14 @@ def cmd_calibrate(args) -> int:
         parse_interval(args.checkpoint_every)
     res = cal.run(defn, Path(args.out), workers=args.workers, scheduler=args.scheduler, overwrite=args.overwrite,
                   checkpoint_every=args.checkpoint_every, log=lambda m: print(m, flush=True))
+    if "keys" in defn:
+        ivs = ", ".join(f"{k} {'unbounded' if v is None else f'[{v[0]:.4g}, {v[1]:.4g}]'}"
+                        for k, v in zip(res["keys"], res["intervals"]))
+        print(f"calibration: ({', '.join(res['keys'])}) = ({res['estimate'][0]:.4g}, {res['estimate'][1]:.4g}); "
+              f"simultaneous 95 %: {ivs}; " + ("identifiable" if res["identifiable"] else "NOT identifiable from "
+              "these measurements") + f"; {res['runs']} runs, stopped on {res['stopping']}; "
+              f"{Path(args.out) / 'report.md'}")
+        return 0
     if res["bounded"]:
         lo, hi = res["interval"]
         print(f"calibration: {res['key']} = {res['value']:.4g}, 95 % interval [{lo:.4g}, {hi:.4g}] (+-{res['half_width']:.3g}) "

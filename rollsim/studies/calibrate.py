@@ -7,7 +7,12 @@ quantity (e.g. the angle of repose T +- U of a laboratory), with its 95 % interv
 The design.  It starts from ``START_SEEDS`` seeds at the bracket's ends and middle, then, a batch of one
 run per worker at a time, puts each next run where it shrinks the calibrated value's interval most (a new
 level, or another seed at a level already run: ``calibration.next_runs``), until the interval's half-width
-is at most ``--tolerance`` or ``--budget`` (runs, or wall time such as 10min) is spent; the result says which.
+is at most ``--tolerance`` (with ``MIN_RUNS`` runs at least) or ``--budget`` (runs, or wall time such as
+10min) is spent; the result says which.  The curve is fitted to every run, its scatter the seeds' pure
+error (``estimate``).  Tried and measured worse on synthetic responses (``tests/test_calibrate.py``'s
+kind): a window around the estimate chosen from the runs then fitted in it (86 % coverage), and a
+second phase in such a window (70 % on a response that flattens); what a wide bracket costs instead is
+the parabola's miss of such a response, which is why the bracket should stay within a factor of about 5.
 The statistics (the fitted local curve, the run-to-run scatter from the seeds, the Fieller interval with
 the laboratory's U, and why) are ``rollsim/calibration.py``'s.
 
@@ -37,6 +42,11 @@ from ..runs.rundir import read_summary
 from ..stats import t_quantile
 
 START_SEEDS = 2  # seeds at each of the bracket's ends and its middle before the sequential design
+# the fewest runs the tolerance may stop at: an interval that is narrow enough at once rests on a scatter
+# of a few degrees of freedom, and stopping on the first narrow one picks those whose scatter came out low
+# (measured on synthetic responses, 200 calibrations each: 92.5 % coverage stopping from 6 runs on, 95.5
+# and 96.5 % from 12)
+MIN_RUNS = 12
 STATE = "calibration-state.json"
 NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
@@ -96,20 +106,40 @@ def parse_budget(text: str | None) -> tuple[int | None, float | None]:
     raise ConfigError("--budget", text, "a number of runs >= 1 (e.g. 40) or a wall time (e.g. 10min, 600s, 1h)")
 
 
-def define(scene: str, case, sets, target: tuple, over: tuple, tolerance: float | None, budget: str | None,
-           max_runs: int = 200) -> dict:
-    """The calibration's definition (what the state file records and a rerun must match)."""
+def stopping(tolerance: float | None, budget: str | None) -> tuple[int | None, float | None]:
+    """The stopping rules checked: a tolerance > 0 and/or a budget (runs, seconds), at least one of them."""
     if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0):
-        raise ConfigError("--tolerance", tolerance, "a half-width > 0 in the units of the --over key")
+        raise ConfigError("--tolerance", tolerance, "a half-width > 0 in the units of the --over key(s)")
     runs, seconds = parse_budget(budget)
     if tolerance is None and runs is None and seconds is None:
         raise ConfigError("--tolerance", "(none given)", "a --tolerance W (the interval's half-width to reach), a "
                           "--budget, or both")
+    return runs, seconds
+
+
+def define(scene: str, case, sets, target: tuple, over: tuple, tolerance: float | None, budget: str | None,
+           max_runs: int = 200) -> dict:
+    """The calibration's definition (what the state file records and a rerun must match)."""
+    runs, seconds = stopping(tolerance, budget)
     qty, value, u95 = target
     key, lo, hi = over
     return {"scene": scene, "case": case, "sets": list(sets), "quantity": qty, "target": value, "u95": u95,
             "key": key, "lo": lo, "hi": hi, "tolerance": tolerance, "budget_runs": runs or max_runs,
             "budget_s": seconds}
+
+
+def estimate(defn: dict, xs, ys):
+    """(fit, calibrated) of these runs: the curve through all of them (``calibration.choose_fit``), its
+    scatter the seeds' pure error (``calibration.pure_error``) where that has more degrees of freedom than
+    the residuals: it holds no part of a curve's miss."""
+    import dataclasses
+
+    fit, cal = cb.estimate(xs, ys, defn["target"], defn["u95"])
+    s2, dof = cb.pure_error(xs, ys)
+    if dof > fit.n - len(fit.beta):
+        fit = dataclasses.replace(fit, s2=s2, s2_dof=dof)
+        cal = cb.calibrate(fit, defn["target"], defn["u95"])
+    return fit, cal
 
 
 def start_levels(defn: dict) -> list[float]:
@@ -121,15 +151,20 @@ def status(defn: dict, xs: list[float], ys: list[float], elapsed: float):
     """(fit, calibrated, stopping reason or None) of the runs so far."""
     if len(xs) < 3 or len(set(xs)) < 2:
         return None, None, None
-    fit, cal = cb.estimate(xs, ys, defn["target"], defn["u95"])
+    fit, cal = estimate(defn, xs, ys)
     tol = defn["tolerance"]
-    if tol is not None and cal.bounded and cal.half_width <= tol:
+    if tol is not None and cal.bounded and cal.half_width <= tol and len(xs) >= MIN_RUNS:
         return fit, cal, f"tolerance: the half-width {cal.half_width:.4g} <= {tol:g}"
-    if len(xs) >= defn["budget_runs"]:
-        return fit, cal, f"budget: {len(xs)} runs"
+    return fit, cal, spent(defn, len(xs), elapsed)
+
+
+def spent(defn: dict, runs: int, elapsed: float) -> str | None:
+    """The budget's stopping reason, where it is spent."""
+    if runs >= defn["budget_runs"]:
+        return f"budget: {runs} runs"
     if defn["budget_s"] is not None and elapsed >= defn["budget_s"]:
-        return fit, cal, f"budget: {elapsed:.0f} s of wall time (of {defn['budget_s']:.0f} s)"
-    return fit, cal, None
+        return f"budget: {elapsed:.0f} s of wall time (of {defn['budget_s']:.0f} s)"
+    return None
 
 
 def unreachable(defn: dict, fit, xs, ys) -> str | None:
@@ -149,33 +184,50 @@ def unreachable(defn: dict, fit, xs, ys) -> str | None:
             f"(widen --over, or check the target)")
 
 
+class RunBook:
+    """A calibration's runs as DIR/calibration-state.json records them: ``launch`` enters new runs (id,
+    level x, seed = the first seed + their index, no value yet) and writes the file before any of them
+    starts; ``finish`` evaluates those without a value and writes it again.  Reopened, it holds what the
+    killed invocation had entered, so the same command goes on with the same runs."""
+
+    def __init__(self, defn: dict, out: Path, evaluate, elapsed0: float = 0.0):
+        self.path = out / STATE
+        self.state = json.loads(self.path.read_text()) if self.path.is_file() else {"definition": defn, "runs": []}
+        self.runs = self.state["runs"]
+        self.seed0 = defn.get("seed0")
+        self.evaluate = evaluate
+        self.t0, self.elapsed0 = time.perf_counter(), elapsed0
+
+    def elapsed(self) -> float:
+        return self.elapsed0 + time.perf_counter() - self.t0
+
+    def _write(self):
+        from ..io.output import write_json
+
+        write_json(self.path, self.state | {"elapsed_s": self.elapsed()})
+
+    def launch(self, levels, convert=float):
+        for v in levels:
+            k = len(self.runs)
+            self.runs.append({"id": f"r{k:03d}", "x": convert(v), "seed": None if self.seed0 is None else self.seed0 + k,
+                              "y": None})
+        self._write()
+
+    def finish(self, convert=lambda y: y):
+        todo = [r for r in self.runs if r["y"] is None]
+        if todo:
+            for r, y in zip(todo, self.evaluate(todo), strict=True):
+                r["y"] = convert(y)
+            self._write()
+
+
 def calibrate_runs(defn: dict, out: Path, evaluate, workers: int = 1, log=print, elapsed0: float = 0.0) -> dict:
     """The sequential design over ``evaluate(runs) -> values`` (runs: dicts with id, x, seed; values: the
-    quantity of each, in order), recorded in DIR/calibration-state.json before each batch starts.  Returns
-    the result (calibration.json's content); raises ConfigError where the target is not reachable."""
-    from ..io.output import write_json
-
-    state_path = out / STATE
-    state = json.loads(state_path.read_text()) if state_path.is_file() else {"definition": defn, "runs": []}
-    runs = state["runs"]
-    seed0 = defn.get("seed0")
-    t0 = time.perf_counter()
-
-    def elapsed():
-        return elapsed0 + time.perf_counter() - t0
-
-    def launch(xs_new):
-        for v in xs_new:
-            k = len(runs)
-            runs.append({"id": f"r{k:03d}", "x": float(v), "seed": None if seed0 is None else seed0 + k, "y": None})
-        write_json(state_path, state | {"elapsed_s": elapsed()})
-
-    def finish():
-        todo = [r for r in runs if r["y"] is None]
-        if todo:
-            for r, y in zip(todo, evaluate(todo), strict=True):
-                r["y"] = y
-            write_json(state_path, state | {"elapsed_s": elapsed()})
+    quantity of each, in order), recorded in DIR/calibration-state.json before each batch starts
+    (``RunBook``).  Returns the result (calibration.json's content); raises ConfigError where the target is
+    not reachable."""
+    book = RunBook(defn, out, evaluate, elapsed0)
+    runs, launch, finish, elapsed = book.runs, book.launch, book.finish, book.elapsed
 
     if not runs:
         launch(start_levels(defn))
@@ -229,9 +281,10 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
     write_text(out / "runs.csv", "\n".join([f"id,{defn['key']},seed,{defn['quantity']}"] + [
         f"{r['id']},{r['x']!r},{'' if r['seed'] is None else r['seed']},{r['y']!r}" for r in runs]) + "\n")
     f = res["fit"]
-    xs = np.array([r["x"] for r in runs])
-    ys = np.array([r["y"] for r in runs])
-    fit, _ = cb.estimate(xs, ys, defn["target"], defn["u95"])
+    final = runs
+    xs = np.array([r["x"] for r in final])
+    ys = np.array([r["y"] for r in final])
+    fit, _ = estimate(defn, xs, ys)
     grid = np.linspace(defn["lo"], defn["hi"], 200)
     q = t_quantile(0.975, fit.n - len(fit.beta)) if fit.n > len(fit.beta) else math.nan
     band = q * np.sqrt(fit.s2 * fit.variance_factor(grid))
@@ -275,9 +328,10 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
 
 
 def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | None, checkpoint_every: str | None):
-    """``evaluate(runs)`` for ``calibrate_runs``: the runs as run directories DIR/runs/rNNN on Dask workers
-    (started on first use; ``close()`` stops them), each with the key at its level and its seed; the
-    quantity from each summary.  A failed run stops the calibration (SimulationError naming it)."""
+    """``evaluate(runs)`` for ``calibrate_runs`` (and ``calibrate_joint``): the runs as run directories
+    DIR/runs/rNNN on Dask workers (started on first use; ``close()`` stops them), each with the key(s) at
+    its level and its seed; the quantity (or the list of quantities) from each summary.  A failed run stops
+    the calibration (SimulationError naming it)."""
     from .sweep import _cluster, run_point
 
     box = {}
@@ -287,18 +341,23 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
             box["client"], box["cluster"] = _cluster(workers, scheduler)
         client = box["client"]
         futures = []
+        keys = defn["keys"] if "keys" in defn else [defn["key"]]
+        quantities = defn["quantities"] if "quantities" in defn else [defn["quantity"]]
         for r in batch:
-            sets = [*defn["sets"], f"{defn['key']}={r['x']!r}"] + ([f"seed={r['seed']}"] if r["seed"] is not None else [])
+            xs = r["x"] if "keys" in defn else [r["x"]]
+            sets = [*defn["sets"], *[f"{k}={v!r}" for k, v in zip(keys, xs)]] + (
+                [f"seed={r['seed']}"] if r["seed"] is not None else [])
             futures.append(client.submit(run_point, defn["scene"], defn["case"], sets, str(out / "runs" / r["id"]),
                                          checkpoint_every, key=f"rollsim-cal-{r['id']}-{time.time_ns()}", pure=False))
         values = []
         for r, fut in zip(batch, futures, strict=True):
             res = fut.result()
             if res["status"] != "done":
-                raise SimulationError(f"calibration run {r['id']} ({defn['key']} = {r['x']:g}) {res['status']}: "
+                raise SimulationError(f"calibration run {r['id']} ({', '.join(keys)} = {r['x']}) {res['status']}: "
                                       f"{res['error']} (its directory: {out / 'runs' / r['id']})")
             s = read_summary(out / "runs" / r["id"])
-            values.append(float(s[defn["quantity"]]))
+            ys = [float(s[q]) for q in quantities]
+            values.append(ys if "quantities" in defn else ys[0])
         return values
 
     def close():
@@ -333,8 +392,8 @@ def prepare(out: Path, defn: dict, overwrite: bool) -> float:
 
 def run(defn: dict, out: Path, *, workers: int | None = None, scheduler: str | None = None, overwrite: bool = False,
         checkpoint_every: str | None = None, log=print, evaluate=None) -> dict:
-    """Check every input, then calibrate (module docstring) and write the outputs; ``evaluate``: in place of
-    the Dask runs (the synthetic-response tests)."""
+    """Check every input, then calibrate (module docstring; two keys: ``calibrate_joint``) and write the
+    outputs; ``evaluate``: in place of the Dask runs (the synthetic-response tests)."""
     import os
 
     from ..params import configure
@@ -349,10 +408,19 @@ def run(defn: dict, out: Path, *, workers: int | None = None, scheduler: str | N
         (out / stale).unlink(missing_ok=True)
     n_workers = workers or (None if scheduler else os.cpu_count() or 1)
     ev = evaluate or dask_evaluator(defn, out, workers, scheduler, checkpoint_every)
+    joint = "keys" in defn
+    if joint:
+        from . import calibrate_joint as cjs
     try:
-        res = calibrate_runs(defn, out, ev, n_workers or 1, log, elapsed0)
+        if joint:
+            res = cjs.calibrate_runs(defn, out, ev, n_workers or 1, log, elapsed0)
+        else:
+            res = calibrate_runs(defn, out, ev, n_workers or 1, log, elapsed0)
     finally:
         if hasattr(ev, "close"):
             ev.close()
-    write_outputs(out, defn, res)
+    if joint:
+        cjs.write_outputs(out, defn, res)
+    else:
+        write_outputs(out, defn, res)
     return res

@@ -1,0 +1,167 @@
+"""``rollsim calibrate`` with two targets and two keys: both parameters from two measurements, with their
+joint 95 % region (``rollsim/calibration_joint.py``) and whether the pair is identifiable from them.
+
+    rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=25.6+-0.4 \\
+        --target height_diameter_angle_deg=24.9+-0.4 --over contact.mu=0.3,0.7 --over rolling.mu_r=0.05,0.3 \\
+        --tolerance 0.05 --budget 60 --out DIR
+
+The design: a 3 x 3 grid over the two brackets, ``calibrate.START_SEEDS`` seeds each; then, one batch of a
+run per worker at a time, each next run at the candidate (a grid point, or the current estimate on a
+lattice of a twentieth of each bracket) whose run would shrink the region most (its area on the grid, the
+surfaces and scatter as now, only the design matrix grown), until the pair is identifiable with both
+simultaneous half-widths at most ``--tolerance`` (in each key's own units) or ``--budget`` is spent.  The
+state file, the resumption and the outputs (calibration.json, runs.csv, report.md with calibration.png:
+the region, each target's level line, the runs) are those of ``calibrate.py``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .. import calibration_joint as cj
+from .calibrate import START_SEEDS, RunBook, spent, stopping
+
+
+def define(scene: str, case, sets, targets: list, overs: list, tolerance: float | None, budget: str | None,
+           max_runs: int = 300) -> dict:
+    from ..errors import ConfigError
+
+    runs, seconds = stopping(tolerance, budget)
+    if overs[0][0] == overs[1][0]:
+        raise ConfigError("--over", overs[1][0], "two different keys")
+    if targets[0][0] == targets[1][0]:
+        raise ConfigError("--target", targets[1][0], "two different quantities")
+    return {"scene": scene, "case": case, "sets": list(sets), "quantities": [t[0] for t in targets],
+            "targets": [t[1] for t in targets], "u95": [t[2] for t in targets], "keys": [o[0] for o in overs],
+            "lo": [o[1] for o in overs], "hi": [o[2] for o in overs], "tolerance": tolerance,
+            "budget_runs": runs or max_runs, "budget_s": seconds}
+
+
+def grid_points(defn: dict) -> list[list[float]]:
+    return [[a, b] for b in np.linspace(defn["lo"][1], defn["hi"][1], 3).tolist()
+            for a in np.linspace(defn["lo"][0], defn["hi"][0], 3).tolist()]
+
+
+def _area(fit: cj.SurfaceFit, defn: dict) -> float:
+    reg = cj.region(fit, defn["targets"], defn["u95"])
+    return float(reg.inside.mean())
+
+
+def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[list[float]]:
+    """``k`` runs, one after another by the region's area after one more run at each candidate."""
+    import dataclasses
+
+    step = [(h - l) / 20.0 for l, h in zip(defn["lo"], defn["hi"])]
+    est = [min(max(round(v / s) * s, l), h) for v, s, l, h in zip(reg.estimate, step, defn["lo"], defn["hi"])]
+    options = grid_points(defn) + ([est] if est not in grid_points(defn) else [])
+    out = []
+    for _ in range(k):
+        best, best_a = None, math.inf
+        for x in options:
+            phi = cj._phi(np.array(x[0] - fit.c[0]), np.array(x[1] - fit.c[1]))
+            grown = dataclasses.replace(fit, M=np.linalg.inv(np.linalg.inv(fit.M) + np.outer(phi, phi)))
+            a = _area(grown, defn)
+            if a < best_a - 1e-12:
+                best, best_a = x, a
+        out.append([float(v) for v in best])
+        phi = cj._phi(np.array(best[0] - fit.c[0]), np.array(best[1] - fit.c[1]))
+        fit = dataclasses.replace(fit, M=np.linalg.inv(np.linalg.inv(fit.M) + np.outer(phi, phi)))
+    return out
+
+
+def status(defn, runs, elapsed):
+    x1 = [r["x"][0] for r in runs]
+    x2 = [r["x"][1] for r in runs]
+    fit = cj.fit_surfaces(x1, x2, [r["y"] for r in runs])
+    reg = cj.region(fit, defn["targets"], defn["u95"])
+    tol = defn["tolerance"]
+    widths = [None if iv is None else 0.5 * (iv[1] - iv[0]) for iv in (reg.interval1, reg.interval2)]
+    if tol is not None and reg.identifiable and all(w is not None and w <= tol for w in widths):
+        return fit, reg, f"tolerance: half-widths {widths[0]:.4g} and {widths[1]:.4g} <= {tol:g}"
+    return fit, reg, spent(defn, len(runs), elapsed)
+
+
+def calibrate_runs(defn: dict, out: Path, evaluate, workers: int = 1, log=print, elapsed0: float = 0.0) -> dict:
+    """The joint design (module docstring) over ``evaluate``, recorded as ``calibrate.calibrate_runs`` does."""
+    book = RunBook(defn, out, evaluate, elapsed0)
+    runs, elapsed = book.runs, book.elapsed
+
+    def launch(points):
+        book.launch(points, convert=lambda x: [float(v) for v in x])
+
+    def finish():
+        book.finish(convert=lambda y: [float(v) for v in y])
+
+    if not runs:
+        launch([x for x in grid_points(defn) for _ in range(START_SEEDS)])
+    finish()
+    while True:
+        fit, reg, reason = status(defn, runs, elapsed())
+        k1, k2 = defn["keys"]
+
+        def iv(v):
+            return "unbounded" if v is None else f"[{v[0]:.4g}, {v[1]:.4g}]"
+
+        log(f"calibrate: {len(runs)} runs: ({k1}, {k2}) = ({reg.estimate[0]:.4g}, {reg.estimate[1]:.4g}), 95 % "
+            f"{k1} {iv(reg.interval1)}, {k2} {iv(reg.interval2)}"
+            + ("" if reg.identifiable else " (not identified yet)") + (f"; stop: {reason}" if reason else ""))
+        if reason:
+            break
+        launch(next_runs(fit, reg, defn, min(max(1, workers), defn["budget_runs"] - len(runs))))
+        finish()
+    return {"quantities": defn["quantities"], "targets": defn["targets"], "u95": defn["u95"], "keys": defn["keys"],
+            "brackets": [[a, b] for a, b in zip(defn["lo"], defn["hi"])], "estimate": list(reg.estimate),
+            "intervals": [None if v is None else list(v) for v in (reg.interval1, reg.interval2)],
+            "identifiable": reg.identifiable, "runs": len(runs), "stopping": reason, "wall_time_s": elapsed(),
+            "fit": {"B": fit.B.tolist(), "centre": list(fit.c), "sigma": fit.sigma.tolist(), "dof": fit.nu,
+                    "threshold": reg.threshold},
+            "each_run": [{k: r[k] for k in ("id", "x", "seed", "y")} for r in runs]}
+
+
+def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
+    from ..io.output import atomic_path, write_json, write_text
+    from ..io.plots import _plt
+
+    runs = res["each_run"]
+    q1, q2 = defn["quantities"]
+    k1, k2 = defn["keys"]
+    write_text(out / "runs.csv", "\n".join([f"id,{k1},{k2},seed,{q1},{q2}"] + [
+        f"{r['id']},{r['x'][0]!r},{r['x'][1]!r},{'' if r['seed'] is None else r['seed']},{r['y'][0]!r},{r['y'][1]!r}"
+        for r in runs]) + "\n")
+    fit = cj.fit_surfaces([r["x"][0] for r in runs], [r["x"][1] for r in runs], [r["y"] for r in runs])
+    reg = cj.region(fit, defn["targets"], defn["u95"])
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.6, 4.4))
+    ax.contourf(reg.g1, reg.g2, reg.inside.astype(float), levels=[0.5, 1.5], colors=["C2"], alpha=0.35)
+    ax.contour(reg.g1, reg.g2, reg.q, levels=[reg.threshold], colors=["C2"])
+    G = np.meshgrid(reg.g1, reg.g2)
+    for k, c in enumerate(("C0", "C1")):
+        ax.contour(reg.g1, reg.g2, fit.value(*G)[..., k], levels=[defn["targets"][k]], colors=[c], linestyles="--")
+    ax.plot([r["x"][0] for r in runs], [r["x"][1] for r in runs], "k.", ms=4)
+    ax.set_xlabel(k1)
+    ax.set_ylabel(k2)
+    ax.set_title(f"joint 95 % region; dashed: {q1} (blue), {q2} (orange) at their targets", fontsize=8)
+    fig.tight_layout()
+    png = out / "calibration.png"
+    with atomic_path(png) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+    def iv(v):
+        return "reaches the bracket's edge" if v is None else f"[{v[0]:.4g}, {v[1]:.4g}]"
+
+    md = [f"# Joint calibration of {k1} and {k2}", "",
+          f"Targets {q1} = {defn['targets'][0]:g} ± {defn['u95'][0]:g}, {q2} = {defn['targets'][1]:g} ± "
+          f"{defn['u95'][1]:g}; scene `{defn['scene']}`" + (f", case `{defn['case']}`" if defn["case"] else "") + ".", "",
+          f"**({k1}, {k2}) = ({res['estimate'][0]:.4g}, {res['estimate'][1]:.4g}); simultaneous 95 %: {k1} "
+          f"{iv(res['intervals'][0])}, {k2} {iv(res['intervals'][1])}; "
+          + ("identifiable" if res["identifiable"] else "not identifiable from these two measurements over these "
+             "brackets (the region reaches the edge: they fix one combination of the two)") + f".** {res['runs']} "
+          f"runs; stopped on {res['stopping']}; {res['wall_time_s']:.0f} s of wall time. Method: "
+          "rollsim/calibration_joint.py.", "", "![joint region](calibration.png)", ""]
+    write_json(out / "calibration.json", res)
+    write_text(out / "report.md", "\n".join(md))
+    return [out / "calibration.json", out / "report.md", png, out / "runs.csv"]
