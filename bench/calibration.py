@@ -48,8 +48,12 @@ def bracket(known: float) -> tuple[float, float]:
     return round(max(0.02, 0.4 * known), 4), round(min(0.6, 2.0 * known), 4)
 TOLERANCE = 0.02
 BUDGET = "10min"
-FAST = ["time.dt=4e-5", "precision=float32", "settle.ke=1e-9", "settle.hold=0.05", "settle.max_time=2",
-        "sleep.speed=3e-3", "sleep.time=0.005"]  # the rough case's speed settings, for other cases
+# the rough case's speed settings for the LIGGGHTS case, in float64: its pour falls from a fixed cylinder
+# higher than the rough case's, and in float32 at dt 4e-5 one of its runs at mu_r 0.2 stops on the overlap
+# guard ('rollsim run poured-pile --case compare-4000 --set time.dt=4e-5 --set precision=float32 --set
+# rolling.mu_r=0.2 --set seed=15' at t = 0.09 s; float64, or float32 at dt 2e-5, runs through)
+FAST = ["time.dt=4e-5", "precision=float64", "settle.ke=1e-9", "settle.hold=0.05", "settle.max_time=2",
+        "sleep.speed=3e-3", "sleep.time=0.005"]
 
 
 def rollsim(*args) -> None:

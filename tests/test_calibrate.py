@@ -42,18 +42,21 @@ def calibrated(tmp_path, defn, evaluate, workers=2):
 @pytest.mark.slow
 @pytest.mark.parametrize("truth,x_true,u95", [(line, 0.27, 0.5), (curved, 0.15, 0.5)], ids=["line", "curved"])
 def test_the_sequential_intervals_hold_the_truth_95_percent_of_the_time(tmp_path, truth, x_true, u95):
-    """1000 calibrations, each to +-0.03 or 60 runs, the laboratory's target itself drawn with its U."""
+    """400 calibrations each, to +-0.03 or 60 runs, the laboratory's target itself drawn with its U (the
+    estimator alone is checked over 1000 trials in test_calibration.py; 400 sequential calibrations are a
+    minute here): 93-97 % +- the binomial scatter of 400 (1.1 %)."""
     hits = bounded = 0
     rng = np.random.default_rng(7)
-    for trial in range(1000):
+    trials = 400
+    for trial in range(trials):
         target = truth(x_true) + rng.normal(0.0, u95 / 1.96)
         d = tmp_path / f"t{trial}"
         d.mkdir()
         res = calibrated(d, defn_for(truth, x_true, u95, target=target), synthetic(truth, trial))
         bounded += res["bounded"]
         hits += res["bounded"] and res["interval"][0] <= x_true <= res["interval"][1]
-    assert bounded == 1000
-    assert 0.93 <= hits / 1000 <= 0.97, hits
+    assert bounded == trials
+    assert 0.92 <= hits / trials <= 0.98, hits / trials
 
 
 def test_it_stops_on_the_tolerance_or_the_budget_and_says_which(tmp_path):

@@ -287,10 +287,12 @@ def cmd_calibrate(args) -> int:
     quantities = [q for q in SCENE_RESULTS.get(mod.NAME, ([],))[0] if q not in ("settled", "steps")]
     targets = [cal.parse_target(t, quantities) for t in args.target]
     overs = [cal.parse_over(o, mod, args.case, args.set) for o in args.over]
+    design = None
     if len(targets) == 2:
         from ..studies import calibrate_joint as cjs
 
         defn = cjs.define(mod.NAME, args.case, args.set, targets, overs, args.tolerance, args.budget)
+        design = (cjs.calibrate_runs, cjs.write_outputs)
     else:
         defn = cal.define(mod.NAME, args.case, args.set, targets[0], overs[0], args.tolerance, args.budget)
     if args.workers is not None and args.workers < 1:
@@ -300,7 +302,7 @@ def cmd_calibrate(args) -> int:
 
         parse_interval(args.checkpoint_every)
     res = cal.run(defn, Path(args.out), workers=args.workers, scheduler=args.scheduler, overwrite=args.overwrite,
-                  checkpoint_every=args.checkpoint_every, log=lambda m: print(m, flush=True))
+                  checkpoint_every=args.checkpoint_every, log=lambda m: print(m, flush=True), design=design)
     if "keys" in defn:
         ivs = ", ".join(f"{k} {'unbounded' if v is None else f'[{v[0]:.4g}, {v[1]:.4g}]'}"
                         for k, v in zip(res["keys"], res["intervals"]))

@@ -335,6 +335,12 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
     from .sweep import _cluster, run_point
 
     box = {}
+    from ..params import specs_of
+    from ..runs.registry import get_scene
+
+    # a calibration's runs need their summaries, not pictures or frames (a --set of the user's still wins)
+    specs = specs_of(get_scene(defn["scene"]))
+    quiet = [kv for kv in ("output.render=false", "output.frame_interval=0") if kv.split("=")[0] in specs]
 
     def evaluate(batch):
         if "client" not in box:
@@ -345,7 +351,7 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
         quantities = defn["quantities"] if "quantities" in defn else [defn["quantity"]]
         for r in batch:
             xs = r["x"] if "keys" in defn else [r["x"]]
-            sets = [*defn["sets"], *[f"{k}={v!r}" for k, v in zip(keys, xs)]] + (
+            sets = [*quiet, *defn["sets"], *[f"{k}={v!r}" for k, v in zip(keys, xs)]] + (
                 [f"seed={r['seed']}"] if r["seed"] is not None else [])
             futures.append(client.submit(run_point, defn["scene"], defn["case"], sets, str(out / "runs" / r["id"]),
                                          checkpoint_every, key=f"rollsim-cal-{r['id']}-{time.time_ns()}", pure=False))
@@ -391,9 +397,10 @@ def prepare(out: Path, defn: dict, overwrite: bool) -> float:
 
 
 def run(defn: dict, out: Path, *, workers: int | None = None, scheduler: str | None = None, overwrite: bool = False,
-        checkpoint_every: str | None = None, log=print, evaluate=None) -> dict:
-    """Check every input, then calibrate (module docstring; two keys: ``calibrate_joint``) and write the
-    outputs; ``evaluate``: in place of the Dask runs (the synthetic-response tests)."""
+        checkpoint_every: str | None = None, log=print, evaluate=None, design=None) -> dict:
+    """Check every input, then calibrate (module docstring) and write the outputs; ``evaluate``: in place of
+    the Dask runs (the synthetic-response tests); ``design``: (calibrate_runs, write_outputs) of another
+    design (``calibrate_joint``'s, for two keys)."""
     import os
 
     from ..params import configure
@@ -408,19 +415,11 @@ def run(defn: dict, out: Path, *, workers: int | None = None, scheduler: str | N
         (out / stale).unlink(missing_ok=True)
     n_workers = workers or (None if scheduler else os.cpu_count() or 1)
     ev = evaluate or dask_evaluator(defn, out, workers, scheduler, checkpoint_every)
-    joint = "keys" in defn
-    if joint:
-        from . import calibrate_joint as cjs
+    runs_of, outputs_of = design or (calibrate_runs, write_outputs)
     try:
-        if joint:
-            res = cjs.calibrate_runs(defn, out, ev, n_workers or 1, log, elapsed0)
-        else:
-            res = calibrate_runs(defn, out, ev, n_workers or 1, log, elapsed0)
+        res = runs_of(defn, out, ev, n_workers or 1, log, elapsed0)
     finally:
         if hasattr(ev, "close"):
             ev.close()
-    if joint:
-        cjs.write_outputs(out, defn, res)
-    else:
-        write_outputs(out, defn, res)
+    outputs_of(out, defn, res)
     return res
