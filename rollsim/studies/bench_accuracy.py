@@ -368,7 +368,7 @@ def write(out: Path, rows, quick, pile_ensembles=None):
               "finest float64 ensemble at 95 % (Welch):")]
     for r in rows:
         if r["case"] == "pile":
-            md.append(f"  - {r['precision']} at {r['dt_over_limit']:g}x: {r['value']:.2f} ± {r['ci95']:.2f}° "
+            md.append(f"  - {r['precision']} at {r['dt_over_limit']:.3g}x: {r['value']:.2f} ± {r['ci95']:.2f}° "
                       f"(n = {r['n']}), difference {r['value'] - r['reference']:+.2f} ± {r['diff_ci95']:.2f}°: "
                       + ("the reference" if r["differs"] is None and r["diff_ci95"] == 0 else
                          "differs at 95 %" if r["differs"] else "equal at 95 %"))
