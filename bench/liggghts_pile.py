@@ -226,7 +226,9 @@ def run_point(cfg: dict, d: Path, opts: DeckOptions = DeckOptions(), check_confi
                              f"(compare {wd / 'in.pile'} with a fresh one): give another --out")
         ran = ran_config(d)
         own = d / "rollsim" / "config.json"
-        if check_config and ours is not None and (not own.exists() or json.loads(own.read_text()) != ours):
+        # a key the saved configuration predates ran at its default
+        saved = {q.key: q.default for q in pp.PARAMS} | json.loads(own.read_text()) if own.exists() else None
+        if check_config and ours is not None and saved != ours:
             raise SystemExit(f"{d} was run with other rollsim settings than --rollsim-set gives: give another --out")
         if check_config and ran != cfg:
             keys = sorted(k for k in set(ran) | set(cfg) if ran.get(k) != cfg.get(k))
