@@ -33,6 +33,7 @@ def test_two_by_two_sweep_on_two_local_workers_resumes_after_ctrl_c(tmp_path):
     cmd = [sys.executable, "-m", "rollsim", "sweep", "poured-pile", *GRID, *TINY, "--workers", "2",
            "--checkpoint-every", "200steps", "--out", str(out)]
     cmd = [c if c != "settle.max_time=0.15" else "settle.max_time=0.6" for c in cmd]  # points of a few seconds
+    cmd[-2:-2] = ["--set", "settle.ke=1e-30"]  # each settles the whole 0.6 s: none ends between check and Ctrl-C
     # SIGINT as a terminal delivers it, even when this test itself runs as a background job (a shell
     # starts those with SIGINT ignored, and an ignored SIGINT is inherited: Ctrl-C would never arrive)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
