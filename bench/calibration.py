@@ -143,6 +143,7 @@ def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
     from rollsim import calibration_joint as cj
     from rollsim.io.output import atomic_path
     from rollsim.io.plots import _plt
+    from rollsim.studies.calibrate_joint import draw_region
 
     d = out / "joint"
     sweep = ["sweep", "poured-pile", "--case", "rough", "--grid", "contact.mu=" + ",".join(map(str, JOINT_MU)),
@@ -163,12 +164,7 @@ def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
     reg = cj.region(fit, [t for t, _, _ in tv], [u for _, u, _ in tv])
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.6, 4.4))
-    ax.contourf(reg.g1, reg.g2, reg.inside.astype(float), levels=[0.5, 1.5], colors=["C2"], alpha=0.35)
-    ax.contour(reg.g1, reg.g2, reg.q, levels=[reg.threshold], colors=["C2"])
-    for k, (q, style) in enumerate(zip(QUANTITIES, ("C0", "C1"))):
-        ax.contour(reg.g1, reg.g2, fit.value(*np.meshgrid(reg.g1, reg.g2))[..., k], levels=[tv[k][0]], colors=[style],
-                   linestyles="--")
-    ax.plot(x1, x2, "k.", ms=4, label="runs")
+    draw_region(ax, fit, reg, [t for t, _, _ in tv], x1, x2, runs_label="runs")
     ax.plot([0.5], [mu_r], "r*", ms=10, label="known (0.5, %g)" % mu_r)
     ax.set_xlabel("contact.mu")
     ax.set_ylabel("rolling.mu_r")
@@ -220,16 +216,10 @@ def main(argv=None):
              "--set", "seed=101", "--set", "output.frame_interval=0", "--set", "output.render=false",
              "--seeds", a.seeds, "--out", tgt_dir]
     rollsim(*sweep)
-    from rollsim.runs.rundir import read_summary
-
-    state = json.loads((tgt_dir / "sweep.json").read_text())
-    angles = {}
-    for p in state["points"]:
-        s = read_summary(tgt_dir / "points" / p["id"])
-        angles.setdefault(float(s["config"]["rolling.mu_r"]), []).append(s["angle_of_repose_deg"])
+    targets = angles_of(tgt_dir)
     rows, cmds = [], [command(*sweep)]
     for mu in a.mu_r:
-        t, u, n = mean_u(angles[mu])
+        t, u, n = mean_u([s["angle_of_repose_deg"] for s in targets[mu]])
         res, cmd = calibrate(out / f"recover-{mu:g}", "rough", [], t, u, mu)
         cmds.append(cmd)
         rows.append(row(f"rollsim's own ensemble (n = {n}, seeds 101-{100 + n})", mu, res, cmd))
@@ -245,7 +235,7 @@ def main(argv=None):
             res, cmd = calibrate(out / f"liggghts-{mu:g}", case, FAST, t, u, mu)
             cmds.append(cmd)
             rows.append(row(f"LIGGGHTS' ensemble (`{a.liggghts}`, n = {n}; case {case})", mu, res, cmd))
-    joint_md = joint(out, a, angles_of(tgt_dir), cmds) if a.joint else []
+    joint_md = joint(out, a, targets, cmds) if a.joint else []
     this = "python bench/calibration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     md = [f"# Calibration: known mu_r recovered (`{this}`)", "",
           "A target angle made at a known mu_r, with its own 95 % half-width as the laboratory's U, handed to "

@@ -33,7 +33,7 @@ from .sleep import make_sleep_functions
 
 ROW_FUNCTIONS = ("load_springs", "store_springs", "set_outputs", "particle_state", "overlap_fault", "wall_contact",
                  "owns", "wall_entry", "pair_entry", "update_touch", "moving_partner", "row_pass",
-                 "row_pass_threaded", "take_step", "still", "wake_check")
+                 "row_pass_threaded", "take_step", "still", "pair_mode", "wake_check")
 RowFunctions = collections.namedtuple("RowFunctions", ROW_FUNCTIONS)
 RowFunctions.__doc__ = "The shared ``@wp.func`` row functions of one ``ContactLaw`` (``make_row_functions``)."
 
@@ -243,6 +243,26 @@ def make_row_functions(law) -> RowFunctions:
         return jm
 
     @wp.func
+    def pair_mode(asleep: wp.bool, particle_flags: wp.array(dtype=wp.int32), contact_touch: wp.array2d(dtype=wp.int8),
+                  i: int, k: int, j: int, outputs: int):
+        """How row i treats its owned entry k with particle j (``sleep.py``): (evaluate, store the springs,
+        j asleep, the entry's touch flag before this step).  A resting pair (row i asleep, j an active
+        sleeper or fixed) is evaluated only on output steps, without storing; without ``ContactLaw.sleep``
+        always (True, True, False, 0)."""
+        evaluate = bool(True)
+        store = bool(True)
+        partner_asleep = bool(False)
+        was = wp.int8(0)
+        if wp.static(law.sleep):
+            fj = particle_flags[j]
+            partner_asleep = is_asleep(fj)
+            if asleep and (fj & FLAG_ACTIVE) != 0 and resting(fj):  # a resting pair
+                store = False
+                evaluate = outputs != 0
+            was = contact_touch[i, k]
+        return evaluate, store, partner_asleep, was
+
+    @wp.func
     def wake_check(asleep: wp.bool, partner_asleep: wp.bool, touching: wp.bool, was: wp.int8, i: int, j: int,
                    vi: vec3, wi: vec3, ri: ft, motion: Motion):
         """A pair of one sleeper and one awake particle, evaluated by row i: the sleeper's wake request
@@ -310,17 +330,8 @@ def make_row_functions(law) -> RowFunctions:
                             update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
                 elif owns(i, key, particle_flags):
                     jm = moving_partner(key, particle_flags)
-                    evaluate = bool(True)
-                    store = bool(True)
-                    partner_asleep = bool(False)
-                    was = wp.int8(0)
-                    if wp.static(law.sleep):
-                        fj = particle_flags[key]
-                        partner_asleep = is_asleep(fj)
-                        if asleep and (fj & FLAG_ACTIVE) != 0 and resting(fj):  # a resting pair
-                            store = False
-                            evaluate = outputs != 0
-                        was = contact_touch[i, k]
+                    evaluate, store, partner_asleep, was = pair_mode(asleep, particle_flags, contact_touch, i, k,
+                                                                     key, outputs)
                     touching = bool(False)
                     f = vec3(ft(0.0), ft(0.0), ft(0.0))
                     ti = f
@@ -415,5 +426,6 @@ def make_row_functions(law) -> RowFunctions:
         row_pass_threaded=row_pass_threaded,
         take_step=take_step,
         still=still,
+        pair_mode=pair_mode,
         wake_check=wake_check,
     )

@@ -45,7 +45,7 @@ def make_two_pass_step(law) -> TwoPass:
     Motion = make_motion_struct(law)
     keep_in_domain = make_domain_keeper(law)
     sl = make_sleep_functions(law)
-    resting, settle_state, wake_check = sl.resting, sl.settle_state, rf.wake_check
+    settle_state, pair_mode, wake_check = sl.settle_state, rf.pair_mode, rf.wake_check
 
     @wp.func
     def set_entry(entry_f: wp.array2d(dtype=vec3), entry_t: wp.array2d(dtype=vec3), entry_e: wp.array2d(dtype=ft),
@@ -131,17 +131,8 @@ def make_two_pass_step(law) -> TwoPass:
                         update_touch(contact_touch, contact_shear, contact_roll, i, k, touching)
             elif owns(i, key, particle_flags):
                 jm = moving_partner(key, particle_flags)
-                evaluate = bool(True)
-                store = bool(True)
-                partner_asleep = bool(False)
-                was = wp.int8(0)
-                if wp.static(law.sleep):
-                    fj = particle_flags[key]
-                    partner_asleep = is_asleep(fj)
-                    if asleep and (fj & FLAG_ACTIVE) != 0 and resting(fj):  # a resting pair
-                        store = False
-                        evaluate = outputs != 0
-                    was = contact_touch[i, k]
+                evaluate, store, partner_asleep, was = pair_mode(asleep, particle_flags, contact_touch, i, k, key,
+                                                                 outputs)
                 if evaluate:
                     touching, f, ti, tj, e = pair_entry(
                         particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,

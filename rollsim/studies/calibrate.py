@@ -332,12 +332,11 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
     DIR/runs/rNNN on Dask workers (started on first use; ``close()`` stops them), each with the key(s) at
     its level and its seed; the quantity (or the list of quantities) from each summary.  A failed run stops
     the calibration (SimulationError naming it)."""
+    from ..params import specs_of
+    from ..runs.registry import get_scene
     from .sweep import _cluster, run_point
 
     box = {}
-    from ..params import specs_of
-    from ..runs.registry import get_scene
-
     # a calibration's runs need their summaries, not pictures or frames (a --set of the user's still wins)
     specs = specs_of(get_scene(defn["scene"]))
     quiet = [kv for kv in ("output.render=false", "output.frame_interval=0") if kv.split("=")[0] in specs]

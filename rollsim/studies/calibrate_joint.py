@@ -56,7 +56,8 @@ def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[li
 
     step = [(h - l) / 20.0 for l, h in zip(defn["lo"], defn["hi"])]
     est = [min(max(round(v / s) * s, l), h) for v, s, l, h in zip(reg.estimate, step, defn["lo"], defn["hi"])]
-    options = grid_points(defn) + ([est] if est not in grid_points(defn) else [])
+    grid = grid_points(defn)
+    options = grid + ([est] if est not in grid else [])
     out = []
     for _ in range(k):
         best, best_a = None, math.inf
@@ -121,6 +122,17 @@ def calibrate_runs(defn: dict, out: Path, evaluate, workers: int = 1, log=print,
             "each_run": [{k: r[k] for k in ("id", "x", "seed", "y")} for r in runs]}
 
 
+def draw_region(ax, fit: cj.SurfaceFit, reg: cj.Region, targets, x1, x2, runs_label=None):
+    """The joint region (filled, with its edge), each target's level line on its fitted surface (dashed:
+    blue the first quantity, orange the second) and the runs, on matplotlib axes ``ax``."""
+    ax.contourf(reg.g1, reg.g2, reg.inside.astype(float), levels=[0.5, 1.5], colors=["C2"], alpha=0.35)
+    ax.contour(reg.g1, reg.g2, reg.q, levels=[reg.threshold], colors=["C2"])
+    G = np.meshgrid(reg.g1, reg.g2)
+    for k, c in enumerate(("C0", "C1")):
+        ax.contour(reg.g1, reg.g2, fit.value(*G)[..., k], levels=[targets[k]], colors=[c], linestyles="--")
+    ax.plot(x1, x2, "k.", ms=4, label=runs_label)
+
+
 def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
     from ..io.output import atomic_path, write_json, write_text
     from ..io.plots import _plt
@@ -135,12 +147,7 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
     reg = cj.region(fit, defn["targets"], defn["u95"])
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.6, 4.4))
-    ax.contourf(reg.g1, reg.g2, reg.inside.astype(float), levels=[0.5, 1.5], colors=["C2"], alpha=0.35)
-    ax.contour(reg.g1, reg.g2, reg.q, levels=[reg.threshold], colors=["C2"])
-    G = np.meshgrid(reg.g1, reg.g2)
-    for k, c in enumerate(("C0", "C1")):
-        ax.contour(reg.g1, reg.g2, fit.value(*G)[..., k], levels=[defn["targets"][k]], colors=[c], linestyles="--")
-    ax.plot([r["x"][0] for r in runs], [r["x"][1] for r in runs], "k.", ms=4)
+    draw_region(ax, fit, reg, defn["targets"], [r["x"][0] for r in runs], [r["x"][1] for r in runs])
     ax.set_xlabel(k1)
     ax.set_ylabel(k2)
     ax.set_title(f"joint 95 % region; dashed: {q1} (blue), {q2} (orange) at their targets", fontsize=8)
