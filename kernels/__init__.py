@@ -4,6 +4,7 @@ Installed as ``rollsim.kernels``.  Modules, bottom up (each imports only those a
 
 * ``primitives``   flags, keys, fault codes, the periodic separation, ``is_moving``, ``index_hint``
 * ``contact_law``  the contact law: every term, with its source
+* ``walls``        wall geometry (planes, cylinders, cone frustums) and wall motion: overlap, normal, surface velocity
 * ``sync``         the threads' spin barrier and cycle counter (native snippets)
 * ``integrate``    semi-implicit Euler and the blow-up guards (``advance``, fused into the step kernels)
 * ``neighbours``   Verlet rows on a cell grid, rebuilt on a displacement trigger; the domain keeper

@@ -8,8 +8,9 @@ runtime data in a :class:`PairParams` ``wp.struct``.
 
 Conventions (contact between particle i and j, or i and a plane wall):
 
-* ``n`` is the unit normal pointing from j to i (wall: the wall normal);
-  overlap ``d = R_i + R_j - |x_i - x_j| > 0`` (wall: ``d = R_i - (x_i - p).n``).
+* ``n`` is the unit normal pointing from j to i (wall: from the wall's closest point to i);
+  overlap ``d = R_i + R_j - |x_i - x_j| > 0`` (wall: ``d = R_i - (x_i - p).n`` for a plane, every
+  primitive's in ``walls.py``; a moving wall's surface velocity and spin are the partner's v_j, w_j).
 * Effective radius ``R* = R_i R_j / (R_i + R_j)`` (wall: ``R* = R_i``).
 * Lever arms ``a_i = R_i - d/2`` and ``a_j = R_j - d/2``: the contact point is
   the middle of the overlap, for a wall too (LAMMPS/LIGGGHTS ``cr = r - d/2``).
@@ -92,6 +93,10 @@ class ContactLaw:
     sleep       True: particles whose neighbourhood has come to rest sleep (``kernels/sleep.py``: held at
                 rest, not integrated, their contacts with other sleepers not evaluated); False
                 (default): none of it is compiled
+    shaped_walls True: walls beyond planes (cylinders, cone frustums: ``kernels/walls.py``) are compiled in;
+                False (default): every wall is a plane
+    moving_walls True: walls translate and spin (``walls.py``: a velocity and a spin about the axis, on during
+                a time window); False (default): walls are fixed
     """
 
     precision: str = "float64"
@@ -103,6 +108,8 @@ class ContactLaw:
     orientation: bool = True
     normal: tuple[str, ...] = ("linear",)
     sleep: bool = False
+    shaped_walls: bool = False
+    moving_walls: bool = False
 
     @property
     def quaternion(self) -> bool:

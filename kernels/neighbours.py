@@ -10,7 +10,7 @@ springs where it reads the partner, without searching.
 Cut-off and trigger (Verlet 1967; Allen & Tildesley 1987, sec. 5.3; LIGGGHTS ``neighbor
 skin bin`` with ``neigh_modify delay 0``).  A row lists partner j when
 
-    |x_i - x_j| < R_i + R_j + s          (s: the skin; wall w: R_i - (x_i - p_w).n_w > -s)
+    |x_i - x_j| < R_i + R_j + s          (s: the skin; wall w: overlap > -s, ``walls.wall_listed``)
 
 at the rebuild.  The integrator flags a rebuild as soon as any particle has moved more than
 s/2 from its position at the last rebuild (``x_ref``, minimum image along periodic axes), so
@@ -73,6 +73,7 @@ import warp as wp
 
 from .contact_law import ContactLaw
 from .primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_moving, make_geometry
+from .walls import make_wall_functions, make_wall_shape_struct
 
 # rebuild flags (an int32 array of 3): [0] rebuild in this step, [1] requested for the next step
 # (set by the integrator), [2] rebuilds done so far
@@ -188,6 +189,8 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
     separation = make_geometry(law)
 
     keep_in_domain = make_domain_keeper(law)
+    WallShape = make_wall_shape_struct(law)
+    _, wall_listed = make_wall_functions(law)
 
     @wp.func
     def cell_of(x: vec3, domain_lo: vec3, inv_h: vec3, dims: wp.vec3i):
@@ -287,6 +290,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         wall_count: int,
         wall_point: wp.array(dtype=vec3),
         wall_normal: wp.array(dtype=vec3),
+        wall_shape: WallShape,
         domain_lo: vec3,
         box_len: vec3,
         inv_h: vec3,
@@ -339,7 +343,8 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         x_ref[i] = xi
         n = int(0)
         for w in range(wall_count):
-            if ri - wp.dot(xi - wall_point[w], wall_normal[w]) > -skin:
+            # t = 0: a wall whose place changes with t (a translating one) is listed whatever its place
+            if wall_listed(wall_point, wall_normal, wall_shape, w, xi, ri, ft(0.0), skin):
                 n = insert_key(contact_id, i, n, -2 - w, overflow_out)
         cc = cell_of(xi, domain_lo, inv_h, dims)
         cx = cc[0]
@@ -550,7 +555,7 @@ def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int 
     return wp.launch(
         build_rows, dim=model.particle_count - first if count is None else count,
         inputs=[law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point,
-                model.wall_normal, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
+                model.wall_normal, model.wall_shape, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
                 state.cell_particles, state.particle_flags, state.particle_x, int(first), int(owned_only), state.x_ref,
                 state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.scratch_id,
                 state.scratch_touch, state.scratch_shear, state.scratch_roll, state.overflow],

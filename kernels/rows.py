@@ -30,10 +30,11 @@ from .neighbours import make_domain_keeper
 from .primitives import FAULT_OVERLAP, FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_asleep, is_moving, make_deferred_struct, \
     make_geometry, share_vector
 from .sleep import make_sleep_functions
+from .walls import make_wall_functions, make_wall_shape_struct
 
 ROW_FUNCTIONS = ("load_springs", "store_springs", "set_outputs", "particle_state", "overlap_fault", "wall_contact",
                  "owns", "wall_entry", "pair_entry", "update_touch", "moving_partner", "row_pass",
-                 "row_pass_threaded", "take_step", "still", "pair_mode", "wake_check")
+                 "row_pass_threaded", "take_step", "still", "pair_mode", "wake_check", "wall_wake")
 RowFunctions = collections.namedtuple("RowFunctions", ROW_FUNCTIONS)
 RowFunctions.__doc__ = "The shared ``@wp.func`` row functions of one ``ContactLaw`` (``make_row_functions``)."
 
@@ -56,6 +57,8 @@ def make_row_functions(law) -> RowFunctions:
     keep_in_domain = make_domain_keeper(law)
     sl = make_sleep_functions(law)
     resting, wake_on, settle_state = sl.resting, sl.wake_on, sl.settle_state
+    WallShape = make_wall_shape_struct(law)
+    wall_gap, _ = make_wall_functions(law)
 
     @wp.func
     def load_springs(contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3), i: int, slot: int,
@@ -113,11 +116,12 @@ def make_row_functions(law) -> RowFunctions:
             fault[1] = step[0]
 
     @wp.func
-    def wall_contact(p: PairParams, nw: vec3, d: ft, ri: ft, vi: vec3, wi: vec3, inertia_i: ft, s: vec3, r: vec3,
-                     dt: ft):
-        """One sphere-wall contact: (force on i, torque on i, new springs s and r)."""
+    def wall_contact(p: PairParams, nw: vec3, d: ft, ri: ft, vi: vec3, wi: vec3, vw: vec3, ww: vec3, inertia_i: ft,
+                     s: vec3, r: vec3, dt: ft):
+        """One sphere-wall contact, the wall's surface moving with vw and turning with ww (``walls.py``):
+        (force on i, torque on i, new springs s and r)."""
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
-        f, f_t, m, s1, r1, ai, aj = contact_pair(p, nw, d, ri, ft(0.0), True, vi, wi, zero, zero, inertia_i, s, r, dt)
+        f, f_t, m, s1, r1, ai, aj = contact_pair(p, nw, d, ri, ft(0.0), True, vi, wi, vw, ww, inertia_i, s, r, dt)
         t = zero
         if wp.static(law.rotation):
             t, tw = torques(nw, f_t, m, ai, aj)
@@ -132,7 +136,7 @@ def make_row_functions(law) -> RowFunctions:
     @wp.func
     def wall_entry(
         wall_point: wp.array(dtype=vec3), wall_normal: wp.array(dtype=vec3), wall_material: wp.array(dtype=wp.int32),
-        material_count: int, pair_params: wp.array(dtype=PairParams),
+        wall_shape: WallShape, material_count: int, pair_params: wp.array(dtype=PairParams),
         contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3),
         i: int, k: int, w: int, xi: vec3, vi: vec3, wi: vec3, ri: ft, mi: int, inertia_i: ft, dt: ft,
         max_overlap: ft, overflow_out: wp.array(dtype=wp.int32), step_in: wp.array(dtype=wp.int64),
@@ -146,15 +150,17 @@ def make_row_functions(law) -> RowFunctions:
         t = zero
         e = ft(0.0)
         touching = bool(False)
-        nw = wall_normal[w]
-        d = ri - wp.dot(xi - wall_point[w], nw)
+        t_wall = ft(0.0)  # the time the wall's motion is taken at, the step's start (``walls.py``)
+        if wp.static(law.moving_walls):
+            t_wall = ft(step_in[0]) * dt
+        d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, t_wall)
         if d > ft(0.0):
             touching = True
             if d > max_overlap * ri:
                 overlap_fault(overflow_out, fault_out, i, step_in)
             p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
             s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
-            f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, dt)
+            f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, vw, ww, inertia_i, s, r, dt)
             if outputs != 0:
                 e = contact_energy(p, d, ri, s1, r1)
             if wp.static(law.sleep):
@@ -163,6 +169,16 @@ def make_row_functions(law) -> RowFunctions:
             else:
                 store_springs(contact_shear, contact_roll, i, k, s1, r1)
         return touching, f, t, e
+
+    @wp.func
+    def wall_wake(wall_point: wp.array(dtype=vec3), wall_normal: wp.array(dtype=vec3), wall_shape: WallShape,
+                  w: int, i: int, xi: vec3, ri: ft, motion: Motion):
+        """A sleeper touching wall w while the wall's surface moves at v_s or faster wakes
+        (``sleep.py``; ``ContactLaw.sleep`` with ``moving_walls`` only): a lifted tube or a turning drum
+        does not leave the grains it carries asleep."""
+        d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, ft(motion.step[0]) * motion.dt)
+        if d > ft(0.0):
+            wake_on(True, wp.int8(1), vw, ww, ri, i, motion)
 
     @wp.func
     def pair_entry(
@@ -290,7 +306,8 @@ def make_row_functions(law) -> RowFunctions:
         def row_pass(
             particle_radius: wp.array(dtype=ft), particle_rolling_inertia: wp.array(dtype=ft),
             particle_material: wp.array(dtype=wp.int32), wall_point: wp.array(dtype=vec3),
-            wall_normal: wp.array(dtype=vec3), wall_material: wp.array(dtype=wp.int32), material_count: int,
+            wall_normal: wp.array(dtype=vec3), wall_material: wp.array(dtype=wp.int32), wall_shape: WallShape,
+            material_count: int,
             pair_params: wp.array(dtype=PairParams), particle_flags: wp.array(dtype=wp.int32),
             contact_id: wp.array2d(dtype=wp.int32), contact_touch: wp.array2d(dtype=wp.int8),
             contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3), sink: Sink,
@@ -316,8 +333,11 @@ def make_row_functions(law) -> RowFunctions:
                 if key == SLOT_FREE:
                     break
                 if key < 0:
+                    if wp.static(law.sleep and law.moving_walls):
+                        if asleep:
+                            wall_wake(wall_point, wall_normal, wall_shape, -2 - key, i, xi, ri, motion)
                     if not asleep or outputs != 0:
-                        touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count,
+                        touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, wall_shape, material_count,
                                                        pair_params, contact_shear, contact_roll, i, k, -2 - key, xi,
                                                        vi, wi, ri, mi, inertia_i, dt, max_overlap, motion.overflow,
                                                        motion.step, motion.fault, outputs, not asleep)
@@ -428,4 +448,5 @@ def make_row_functions(law) -> RowFunctions:
         still=still,
         pair_mode=pair_mode,
         wake_check=wake_check,
+        wall_wake=wall_wake,
     )

@@ -27,8 +27,9 @@ it: a steady net force F would change the speed by F S dt / m over the window, s
 
 What wakes a sleeper (``wake_on``).  A touching contact with an awake particle j that is new this step
 (a grain lands on it or rolls against it), or whose awake side moves at v_s or faster (|v_j| or
-|w_j| R_j).  A woken particle starts from rest with its springs as they were and needs S calm steps to
-sleep again.  Walls are fixed planes: a scene with moving walls must not sleep.
+|w_j| R_j); and a wall it touches whose surface moves at v_s or faster (``rows.wall_wake``, with
+``ContactLaw.moving_walls`` only: a lifted tube, a turning drum).  A woken particle starts from rest with
+its springs as they were and needs S calm steps to sleep again.
 
 The same bits on every way of stepping.  A wake request is a 1 written into ``Motion.wake[i]`` by the
 row that evaluates the pair (every writer writes the same value), and the sleep state of i changes only

@@ -14,6 +14,7 @@ from .integrate import make_motion_struct
 from .neighbours import finish_step
 from .primitives import MAX_OVERLAP, index_hint, share_vector
 from .rows import make_row_functions
+from .walls import make_wall_shape_struct
 
 
 @functools.cache
@@ -27,6 +28,7 @@ def make_one_kernel_step(law):
     row_pass, take_step, still = rf.row_pass, rf.take_step, rf.still
     Share = share_vector(law)
     Motion = make_motion_struct(law)
+    WallShape = make_wall_shape_struct(law)
 
     @wp.kernel(enable_backward=False, module="unique")
     def pair_step(
@@ -37,6 +39,7 @@ def make_one_kernel_step(law):
         wall_point: wp.array(dtype=vec3),
         wall_normal: wp.array(dtype=vec3),
         wall_material: wp.array(dtype=wp.int32),
+        wall_shape: WallShape,  # the walls beyond planes and their motion (``walls.py``; unset without)
         material_count: int,
         pair_params: wp.array(dtype=PairParams),
         max_overlap: ft,
@@ -76,7 +79,7 @@ def make_one_kernel_step(law):
         if not still(particle_flags, i, outputs, particle_f_out, particle_t_out, contact_count_out, particle_e_out):
             own_f, own_t, own_e, count = row_pass(
                 particle_radius, particle_rolling_inertia, particle_material, wall_point, wall_normal, wall_material,
-                material_count, pair_params, particle_flags, contact_id, contact_touch, contact_shear, contact_roll,
+                wall_shape, material_count, pair_params, particle_flags, contact_id, contact_touch, contact_shear, contact_roll,
                 share, max_overlap, motion, outputs, i)
             got = share[i]
             share[i] = Share()
@@ -92,7 +95,7 @@ def model_inputs(law, model, max_overlap: float) -> list:
     """The ``# Model`` arguments of ``pair_step`` and ``step_threads.pair_threads``."""
     g = model.grid
     return [model.particle_radius, model.particle_rolling_inertia, model.particle_material, model.wall_point,
-            model.wall_normal, model.wall_material, model.material_count, model.pair_params,
+            model.wall_normal, model.wall_material, model.wall_shape, model.material_count, model.pair_params,
             law.float_type(max_overlap), g.lo, g.hi]
 
 

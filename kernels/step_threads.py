@@ -13,6 +13,7 @@ from .integrate import make_motion_struct
 from .neighbours import finish_step
 from .primitives import index_hint, is_moving, make_deferred_struct, share_vector
 from .rows import make_row_functions
+from .walls import make_wall_shape_struct
 from .step_one_kernel import model_inputs, state_inputs
 from .sync import cycles, spin_barrier
 
@@ -28,6 +29,7 @@ def make_threaded_step(law):
     row_pass_threaded, take_step, still = rf.row_pass_threaded, rf.take_step, rf.still
     Share = share_vector(law)
     Motion = make_motion_struct(law)
+    WallShape = make_wall_shape_struct(law)
     Deferred = make_deferred_struct(law)
 
     @wp.kernel(enable_backward=False, module="unique")
@@ -39,6 +41,7 @@ def make_threaded_step(law):
         wall_point: wp.array(dtype=vec3),
         wall_normal: wp.array(dtype=vec3),
         wall_material: wp.array(dtype=wp.int32),
+        wall_shape: WallShape,  # the walls beyond planes and their motion (``walls.py``; unset without)
         material_count: int,
         pair_params: wp.array(dtype=PairParams),
         max_overlap: ft,
@@ -110,7 +113,7 @@ def make_threaded_step(law):
                              particle_e_out):
                     own_f, own_t, own_e, count = row_pass_threaded(
                         particle_radius, particle_rolling_inertia, particle_material, wall_point, wall_normal,
-                        wall_material, material_count, pair_params, particle_flags, contact_id, contact_touch,
+                        wall_material, wall_shape, material_count, pair_params, particle_flags, contact_id, contact_touch,
                         contact_shear, contact_roll, deferred, max_overlap, motion, out, i)
                     if deferred.defer[i] != wp.int8(0):  # its own sums wait in share until the barrier
                         share[i] = Share(own_f[0], own_f[1], own_f[2], own_t[0], own_t[1], own_t[2], own_e,

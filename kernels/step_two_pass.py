@@ -24,6 +24,7 @@ from .integrate import MAX_STEP_OVER_RADIUS, make_advance, make_motion_struct, m
 from .neighbours import make_domain_keeper
 from .primitives import FLAG_ACTIVE, MAX_OVERLAP, SLOT_FREE, is_asleep, is_moving
 from .rows import make_row_functions
+from .walls import make_wall_shape_struct
 from .sleep import make_sleep_functions
 
 
@@ -43,9 +44,10 @@ def make_two_pass_step(law) -> TwoPass:
     update_touch, owns, moving_partner, set_outputs = rf.update_touch, rf.owns, rf.moving_partner, rf.set_outputs
     advance = make_advance(law)
     Motion = make_motion_struct(law)
+    WallShape = make_wall_shape_struct(law)
     keep_in_domain = make_domain_keeper(law)
     sl = make_sleep_functions(law)
-    settle_state, pair_mode, wake_check = sl.settle_state, rf.pair_mode, rf.wake_check
+    settle_state, pair_mode, wake_check, wall_wake = sl.settle_state, rf.pair_mode, rf.wake_check, rf.wall_wake
 
     @wp.func
     def set_entry(entry_f: wp.array2d(dtype=vec3), entry_t: wp.array2d(dtype=vec3), entry_e: wp.array2d(dtype=ft),
@@ -74,6 +76,7 @@ def make_two_pass_step(law) -> TwoPass:
         wall_point: wp.array(dtype=vec3),
         wall_normal: wp.array(dtype=vec3),
         wall_material: wp.array(dtype=wp.int32),
+        wall_shape: WallShape,  # the walls beyond planes and their motion (``walls.py``; unset without)
         material_count: int,
         pair_params: wp.array(dtype=PairParams),
         dt: ft,
@@ -120,8 +123,11 @@ def make_two_pass_step(law) -> TwoPass:
             if key == SLOT_FREE:
                 break
             if key < 0:
+                if wp.static(law.sleep and law.moving_walls):
+                    if asleep:
+                        wall_wake(wall_point, wall_normal, wall_shape, -2 - key, i, xi, ri, motion)
                 if not asleep or outputs != 0:
-                    touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, material_count,
+                    touching, f, t, e = wall_entry(wall_point, wall_normal, wall_material, wall_shape, material_count,
                                                    pair_params, contact_shear, contact_roll, i, k, -2 - key, xi, vi,
                                                    wi, ri, mi, inertia_i, dt, max_overlap, overflow_out, step_in,
                                                    fault_out, outputs, not asleep)
@@ -240,7 +246,7 @@ def launch_two_pass_step(law, model, state, gravity, dt, first: int = 0, count: 
     return [
         wp.launch(kernels.pair_forces, dim=dim,
                   inputs=[model.particle_radius, model.particle_rolling_inertia, model.particle_material,
-                          model.wall_point, model.wall_normal, model.wall_material, model.material_count,
+                          model.wall_point, model.wall_normal, model.wall_material, model.wall_shape, model.material_count,
                           model.pair_params, law.float_type(dt), g.length, law.float_type(max_overlap),
                           state.particle_flags, state.particle_x, state.particle_v, state.particle_omega,
                           state.contact_id, state.contact_mirror, state.step, int(first), int(outputs),

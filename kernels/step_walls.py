@@ -14,6 +14,7 @@ from .contact_law import make_contact_law
 from .integrate import MAX_STEP_OVER_RADIUS, make_advance, make_motion_struct, motion
 from .primitives import MAX_OVERLAP, SLOT_FREE, is_moving, wall_key
 from .rows import make_row_functions
+from .walls import make_wall_functions, make_wall_shape_struct
 
 
 @functools.cache
@@ -29,6 +30,8 @@ def make_wall_step(law):
     particle_state, overlap_fault, wall_contact = rf.particle_state, rf.overlap_fault, rf.wall_contact
     advance = make_advance(law)
     Motion = make_motion_struct(law)
+    WallShape = make_wall_shape_struct(law)
+    wall_gap, _ = make_wall_functions(law)
 
     @wp.func
     def find_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int):
@@ -63,6 +66,7 @@ def make_wall_step(law):
         wall_point: wp.array(dtype=vec3),
         wall_normal: wp.array(dtype=vec3),
         wall_material: wp.array(dtype=wp.int32),
+        wall_shape: WallShape,  # the walls beyond planes and their motion (``walls.py``; unset without)
         material_count: int,
         pair_params: wp.array(dtype=PairParams),
         max_overlap: ft,
@@ -96,10 +100,12 @@ def make_wall_step(law):
                                                        motion.particle_radius, particle_material,
                                                        particle_rolling_inertia)
 
+        t_wall = ft(0.0)  # the time the walls' motion is taken at, the step's start (``walls.py``)
+        if wp.static(law.moving_walls):
+            t_wall = ft(motion.step[0]) * motion.dt
         # a slot per wall in contact, found by its key
         for w in range(wall_count):
-            nw = wall_normal[w]
-            d = ri - wp.dot(xi - wall_point[w], nw)
+            d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, t_wall)
             key = wall_key(w)
             if d > ft(0.0):
                 if d > max_overlap * ri:
@@ -108,7 +114,7 @@ def make_wall_step(law):
                 if slot >= 0:
                     p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
                     s, r = load_springs(contact_shear, contact_roll, i, slot, fresh)
-                    f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, inertia_i, s, r, motion.dt)
+                    f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, vw, ww, inertia_i, s, r, motion.dt)
                     e = contact_energy(p, d, ri, s1, r1)
                     f_sum = f_sum + f
                     t_sum = t_sum + t
@@ -135,7 +141,7 @@ def launch_wall_step(law, model, state, gravity, dt, first: int = 0, count: int 
     return [wp.launch(
         make_wall_step(law), dim=dim,
         inputs=[model.particle_rolling_inertia, model.particle_material, model.wall_count, model.wall_point,
-                model.wall_normal, model.wall_material, model.material_count, model.pair_params,
+                model.wall_normal, model.wall_material, model.wall_shape, model.material_count, model.pair_params,
                 law.float_type(max_overlap), state.particle_flags, int(first), state.contact_id,
                 state.contact_shear, state.contact_roll, state.particle_f, state.particle_t, state.contact_count,
                 state.particle_e, adv],

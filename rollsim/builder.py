@@ -3,12 +3,14 @@ arrays of a ``Model`` and its ``State`` (``model.py``), only those the scene's c
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 
 import numpy as np
 import warp as wp
 
+from . import walls as walls_mod
 from .errors import ConfigError
 from .kernels.contact_law import (
     NO_LIMIT,
@@ -20,6 +22,7 @@ from .kernels.contact_law import (
 )
 from .kernels.primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
 from .materials import ContactParams, HertzMindlin, Material, RollingModel
+from .walls import wall_shape_struct
 from .model import PRECISIONS, ROW_MARGIN, SKIN_FRACTION, GridSpec, Model, State, estimate_bytes
 
 
@@ -151,13 +154,36 @@ class ModelBuilder:
         self.domain = (lo, hi)
         self.cell_capacity = cell_capacity
 
-    def add_plane(self, point, normal, material) -> int:
-        """An infinite plane wall through ``point`` [m]; particles live on the side ``normal`` points to."""
+    def add_plane(self, point, normal, material, **motion) -> int:
+        """An infinite plane wall through ``point`` [m]; particles live on the side ``normal`` points to.
+        ``motion``: ``velocity``, ``spin`` (about the normal), ``window``, ``moving`` (``add_wall_motion``)."""
         n = np.asarray(normal, dtype=float)
-        ln = np.linalg.norm(n)
+        ln = np.linalg.norm(n) if n.shape == (3,) else float("nan")
         if not np.isfinite(ln) or ln == 0:
-            raise ConfigError("wall.normal", tuple(normal), "a non-zero finite vector")
-        self._walls.append((np.asarray(point, dtype=float), n / ln, self._mat_index(material)))
+            raise ConfigError("wall.normal", tuple(np.atleast_1d(normal)), "a non-zero finite vector")
+        w = walls_mod.Wall(walls_mod.KIND_PLANE, np.asarray(point, dtype=float), n / ln, self._mat_index(material))
+        return self._add_wall(w, **motion)
+
+    def add_cylinder(self, point, axis, radius: float, material, *, length: float | None = None, **motion) -> int:
+        """A cylinder of ``radius`` [m] about the axis through ``point`` along ``axis``, from ``point`` for
+        ``length`` [m] (None: infinite); a shell touched from inside (a tube, a drum) or outside."""
+        return self._add_wall(walls_mod.frustum(point, axis, radius, radius, length, self._mat_index(material)),
+                              **motion)
+
+    def add_cone(self, point, axis, radius_lo: float, radius_hi: float, length: float, material, **motion) -> int:
+        """A cone frustum from ``point`` (radius ``radius_lo``) along ``axis`` for ``length`` [m] (radius
+        ``radius_hi`` there): a funnel with its outlet at ``point`` for radius_lo < radius_hi, axis up."""
+        return self._add_wall(walls_mod.frustum(point, axis, radius_lo, radius_hi, length,
+                                                self._mat_index(material)), **motion)
+
+    def _add_wall(self, w, *, velocity=(0.0, 0.0, 0.0), spin: float = 0.0, window=(0.0, float("inf")),
+                  moving: bool = False) -> int:
+        """Add wall ``w`` with its motion: translation ``velocity`` [m/s] and ``spin`` [rad/s] about its
+        axis during ``window`` (t_on, t_off) [s]; ``moving``: compile the motion in even though the wall is
+        at rest now (a scene sets it later: ``Solver.set_wall_motion``)."""
+        w.velocity, w.spin, w.window = walls_mod.check_motion(velocity, spin, window)
+        w.moving = bool(moving) or w.translating or w.spin != 0.0
+        self._walls.append(w)
         return len(self._walls) - 1
 
     def add_sphere(self, x, radius: float, material, *, v=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0), fixed=False) -> int:
@@ -202,6 +228,8 @@ class ModelBuilder:
             periodic=self.periodic if self._pairs() else (False, False, False),
             orientation=self.orientation,
             sleep=self.sleep is not None and self._pairs(),
+            shaped_walls=any(w.kind != walls_mod.KIND_PLANE for w in self._walls),
+            moving_walls=any(w.moving for w in self._walls),
         )
 
     def _pairs(self) -> bool:
@@ -244,7 +272,7 @@ class ModelBuilder:
         flags[~active] = 0
 
         present = sorted(set(mat.tolist()))
-        wall_mats = sorted({wm for _, _, wm in self._walls})
+        wall_mats = sorted({w.material for w in self._walls})
         used = set()
         if self._pairs():
             used |= {(a, b) for a in present for b in present}
@@ -276,10 +304,11 @@ class ModelBuilder:
         if self._pairs():
             skin = SKIN_FRACTION * float(r.min()) if self.skin is None else float(self.skin)
         grid = self._grid(x, r, ft, vec3, domain, skin)
-        if self._walls:
-            wall_point = np.array([p for p, _, _ in self._walls]) - origin
-            wall_normal = np.array([nn for _, nn, _ in self._walls])
-            wall_mat = np.array([m for _, _, m in self._walls], dtype=np.int32)
+        walls = [dataclasses.replace(w, point=np.asarray(w.point, float) - origin) for w in self._walls]
+        if walls:
+            wall_point = np.array([w.point for w in walls])
+            wall_normal = np.array([w.axis for w in walls])
+            wall_mat = np.array([w.material for w in walls], dtype=np.int32)
         else:
             wall_point = np.zeros((0, 3))
             wall_normal = np.zeros((0, 3))
@@ -292,7 +321,7 @@ class ModelBuilder:
                 # widens the rows when a rebuild finds a longer one (Solver: slot overflow)
                 from .pairs import verlet_row_fill
 
-                k_slots = verlet_row_fill(x, r, flags, (wall_point, wall_normal), skin, grid, self.periodic)
+                k_slots = verlet_row_fill(x, r, flags, walls, skin, grid, self.periodic)
                 k_slots += ROW_MARGIN
             else:
                 k_slots = len(self._walls)
@@ -328,6 +357,8 @@ class ModelBuilder:
             wall_point=arr(wall_point, vec3),
             wall_normal=arr(wall_normal, vec3),
             wall_material=wp.array(wall_mat, dtype=wp.int32, device=dev),
+            walls=walls,
+            wall_shape=wall_shape_struct(law, walls, dev),
             pair_params=pair_params,
             contact_slots=k_slots,
             auto_slots=auto_slots,

@@ -59,6 +59,8 @@ class Model:
     wall_point: wp.array
     wall_normal: wp.array
     wall_material: wp.array
+    walls: list  # host ``walls.Wall`` of each wall (positions relative to ``origin``), the motion as set now
+    wall_shape: object  # ``kernels.walls.WallShape`` (arrays unset for fixed planes)
     pair_params: wp.array
     contact_slots: int  # K at finalize; the state's rows may grow from there (auto_slots)
     auto_slots: bool  # K from the initial rows (no contact_slots given): the solver widens the rows on demand

@@ -9,11 +9,11 @@ import numpy as np
 from .flags import is_active, is_fixed
 
 
-def initial_overlaps(model, state, limit: float = 0.1) -> dict:
+def initial_overlaps(model, state, limit: float = 0.1, t: float = 0.0) -> dict:
     """Overlaps of the active particles with each other and with the walls (host NumPy, exact).
 
     Overlap of a pair d = R_i + R_j - |x_i - x_j| (minimum image along periodic axes), of a
-    wall d = R_i - (x_i - p).n; reported relative to the smaller radius (the wall's: R_i).
+    wall its overlap at time t (``walls.gaps``: a plane's d = R_i - (x_i - p).n); reported relative to the smaller radius (the wall's: R_i).
     A cell hash of side 2 R_max finds the candidate pairs (the 27 neighbouring cells, each
     pair once), so the cost is O(N).  Returns count (d > 0), count_over (d > limit R_min),
     worst (largest d / R_min) and worst_pair (a description).
@@ -34,10 +34,11 @@ def initial_overlaps(model, state, limit: float = 0.1) -> dict:
                 out["worst"] = float(rel[k])
                 out["worst_pair"] = desc(k)
 
-    wp_np = model.wall_point.numpy().astype(float)
-    wn_np = model.wall_normal.numpy().astype(float)
+    from .walls import gaps
+
+    d_walls = gaps(model.walls, x, r, t)[0]
     for w in range(model.wall_count):
-        d = r - (x - wp_np[w]) @ wn_np[w]
+        d = d_walls[:, w]
         moving = ~fixed[act]
         rel = np.where(moving, d / r, 0.0)
         note(rel, lambda k, w=w: f"particle {act[k]} and wall {w}")
@@ -92,17 +93,22 @@ def near_pairs(x, lo, hi, h, dims, periodic):
 
 def verlet_row_fill(x, r, flags, walls, skin, grid, periodic, owner_rows: bool = False) -> int:
     """The longest Verlet row these positions give (``kernels/neighbours.py``): per moving particle, the
-    walls with R_i - (x_i - p).n > -skin plus the active partners within R_i + R_j + skin (a fixed
-    particle's row is empty).  ``owner_rows``: only the partners the row evaluates (of higher index, or
-    fixed), the rows of the one-kernel step.  ``walls``: (points, normals); host NumPy over ``near_pairs``."""
+    walls within the skin (a translating wall: always; ``kernels/walls.py``) plus the active partners within
+    R_i + R_j + skin (a fixed particle's row is empty).  ``owner_rows``: only the partners the row evaluates
+    (of higher index, or fixed), the rows of the one-kernel step.  ``walls``: the ``walls.Wall`` list; host
+    NumPy over ``near_pairs``."""
     act = np.nonzero(is_active(flags))[0]
     if len(act) == 0:
         return 0
     moving = ~is_fixed(flags[act])
     xa, ra = np.asarray(x, dtype=float)[act], np.asarray(r, dtype=float)[act]
     fill = np.zeros(len(act), dtype=np.int64)
-    for p, nrm in zip(*walls):
-        fill += (ra - (xa - p) @ nrm > -skin).astype(np.int64)
+    if walls:
+        from .walls import gaps
+
+        d = gaps(walls, xa, ra, 0.0)[0]
+        listed = (d > -skin) | np.array([w.translating for w in walls])[None, :]
+        fill += listed.sum(axis=1).astype(np.int64)
     for i_rep, j_rep, dist in near_pairs(xa, grid.lo_np, grid.hi_np, grid.h, grid.dims, periodic):
         near = dist < ra[i_rep] + ra[j_rep] + skin
         if owner_rows:

@@ -105,7 +105,9 @@ class Solver:
         self.check_initial_state(max_initial_overlap)
         self.keep_last_good = keep_last_good
         self._good = None
-        self.energy_guard = guards
+        # moving walls do work on the particles, so a rise of the mechanical energy is no sign of a blow-up
+        # there; the speed, overlap and finiteness guards stay
+        self.energy_guard = guards and not self.law.moving_walls
         self.max_overlap = MAX_OVERLAP if guards else math.inf  # the overlap guard, x the smaller radius
         self.max_step = MAX_STEP_OVER_RADIUS if guards else math.inf  # the speed guard, |v| dt / R
         g = np.asarray(gravity, dtype=float)
@@ -159,13 +161,13 @@ class Solver:
             from .model import ROW_MARGIN
 
             flags = st.particle_flags.numpy()
-            walls = (m.wall_point.numpy().astype(float), m.wall_normal.numpy().astype(float))
-            fill = verlet_row_fill(st.particle_x.numpy(), m.radius_np, flags, walls, m.skin, m.grid,
+            fill = verlet_row_fill(st.particle_x.numpy(), m.radius_np, flags, m.walls, m.skin, m.grid,
                                    self.law.periodic, owner_rows=self.way.owner_rows)
             k = max(fill + ROW_MARGIN, longest, 1)
             if k != st.contact_id.shape[1] and (self.way.owner_rows or k > st.contact_id.shape[1]):
                 st.resize_rows(k)
                 self._graphs.clear()
+                self._good = None  # the last-good copy is of the old rows' shape
         st.row_kind = kind
 
     def _preload(self):
@@ -234,6 +236,17 @@ class Solver:
         if self.law.pairs:
             launch_remove_outside(self.law, self.model, self.state)
             wp.launch(request_rebuild, dim=1, inputs=[self.state.rebuild], device=self.model.device)
+
+    def set_wall_motion(self, index: int, velocity=(0.0, 0.0, 0.0), spin: float = 0.0,
+                        window=(0.0, float("inf"))):
+        """Set wall ``index``'s motion from now on (``walls.py``: translation ``velocity`` [m/s] and ``spin``
+        [rad/s] during ``window`` (t_on, t_off) [s]; its point moves from where it was built, by
+        V clamp(t - t_on, 0, t_off - t_on)): the wall must have been built moving (``moving=True``).  The
+        rows are refitted at the next ``run`` (a translating wall is listed in every row)."""
+        from .walls import upload_motion
+
+        upload_motion(self.model, index, velocity, spin, window)
+        self.state.row_kind = None
 
     @property
     def rebuilds(self) -> int:
@@ -339,7 +352,7 @@ class Solver:
             raise ConfigError("particle.v", f"{speed[k]:.4g} m/s (particle {k})",
                               f"|v| dt <= {MAX_INITIAL_STEP:g} R = {MAX_INITIAL_STEP * r[k] / self.dt:.4g} m/s "
                               f"at dt = {self.dt:.4g} s (it moves {ratio[k]:.3g} R per step); lower dt or the speed")
-        rep = initial_overlaps(m, st, max_overlap)
+        rep = initial_overlaps(m, st, max_overlap, getattr(self, "steps_done", 0) * self.dt)
         if rep["count_over"] and rep["worst"] > max_overlap:
             raise ConfigError("initial overlap", f"{rep['count']} overlapping contacts, worst {rep['worst']:.0%} of "
                               f"the smaller radius ({rep['worst_pair']})",
@@ -404,15 +417,19 @@ class Solver:
         row = st.contact_id.numpy()[part]
         keys = row[row != -1]
         x = st.particle_x.numpy().astype(float)
+        wall_n = None
+        if m.wall_count:
+            from .walls import gaps
+
+            d_walls, wall_n = (a[0] for a in gaps(m.walls, x[part], m.radius_np[part], self.time)[:2])
         if len(keys) == 0 and m.wall_count:  # (off its partner just now, e.g. bouncing) the nearest wall
-            gaps = np.einsum("ij,ij->i", x[part] - m.wall_point.numpy().astype(float), m.wall_normal.numpy())
-            keys = np.array([-2 - int(np.argmin(np.abs(gaps)))])
+            keys = np.array([-2 - int(np.argmin(np.abs(d_walls)))])
         if len(keys) == 0:
             return None
         key = int(keys[0])
         mat = m.materials[int(m.material_np[part])].name
         if key <= -2:
-            n = m.wall_normal.numpy()[-2 - key].astype(float)
+            n = wall_n[-2 - key]
             other = m.materials[int(m.wall_material_np[-2 - key])].name
         else:
             n = x[key] - x[part]

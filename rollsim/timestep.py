@@ -137,7 +137,9 @@ def _hertz_rolling_stiffness(c: HertzMindlin, e_star, g_star, k_sec, rstar, d) -
 
 def default_impact_speed(model, state=None) -> float:
     """The fastest initial particle (of ``state``) or a fall through the domain's height, sqrt(2 g H) with
-    g = 9.81 m/s^2, whichever is larger (a fall of 1 m/s where the domain is unbounded)."""
+    g = 9.81 m/s^2, whichever is larger (a fall of 1 m/s where the domain is unbounded), plus the fastest
+    wall surface a particle can meet (``walls.py``: |V| + |Omega| times the wall's largest radius, a
+    plane's within the domain), which a grain at rest meets at that speed."""
     import numpy as np
 
     h = float(model.grid.hi_np[2] - model.grid.lo_np[2])
@@ -147,4 +149,24 @@ def default_impact_speed(model, state=None) -> float:
         v = state.particle_v.numpy().astype(float)
         if len(v):
             fastest = float(np.nanmax(np.linalg.norm(v, axis=1)))
-    return max(fall, fastest)
+    return max(fall, fastest) + wall_speed(model)
+
+
+def wall_speed(model) -> float:
+    """The fastest surface speed of the model's walls, |V| + |Omega| rho_max (0 for fixed walls; a plane's
+    rho_max: the domain's half diagonal)."""
+    import numpy as np
+
+    from .walls import KIND_PLANE, OPEN
+
+    fastest = 0.0
+    span = model.grid.hi_np - model.grid.lo_np
+    half_diag = 0.5 * float(np.linalg.norm(span)) if np.all(np.isfinite(span)) else 1.0
+    for w in getattr(model, "walls", []):
+        if w.kind == KIND_PLANE:
+            rho = half_diag
+        else:
+            ends = [lam for lam in w.extent if abs(lam) < OPEN]
+            rho = max([w.r0 + lam * w.sin_a for lam in ends] + [w.r0])
+        fastest = max(fastest, float(np.linalg.norm(w.velocity)) + abs(w.spin) * rho)
+    return fastest

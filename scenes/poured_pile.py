@@ -18,6 +18,12 @@ below ``settle.ke`` for ``settle.hold`` seconds (or ``settle.max_time`` passes).
 The host touches the device only between batches (insertion, frames, the settle check):
 no per-step round trips, no per-particle Python.
 
+Protocol (``protocol``): ``pour`` as above, or ``lifting-cylinder``, the laboratory's lifting (hollow)
+cylinder test: the grains are poured as above into a tube of inner diameter ``cylinder.diameter``
+standing on the base (a cylinder wall, ``kernels/walls.py``), settled, and the tube is lifted at
+``cylinder.speed`` until its lower rim is 2 r_max above the fill's top; the material slumps into a cone
+that settles and is measured as a poured pile is.
+
 Run it:  rollsim run poured-pile --case rough --out out/pile
 
 This module holds the scene's parameters, cases, checks, the resumable pour-and-settle loop and its
@@ -75,6 +81,14 @@ PARAMS = [
     Param("rolling.c_r", 0.0, "N m s/rad", "viscous, paper: rolling damping", lo=0, hi=1e9),
     Param("rolling.gamma", 0.0, "-", "paper: rolling stiffness coefficient", lo=0, hi=1e6),
     Param("rolling.zeta_r", 3.0, "-", "paper: rolling limit factor", lo=0, lo_open=True, allow_inf=True),
+    Param("protocol", "pour", "-", "how the pile is made: 'pour' (poured onto the base) or 'lifting-cylinder' "
+          "(poured into a tube of cylinder.diameter on the base, settled, the tube lifted at cylinder.speed: the "
+          "material slumps into a cone)", kind=str, choices=("pour", "lifting-cylinder")),
+    Param("cylinder.diameter", 0.08, "m", "lifting-cylinder: inner diameter of the tube", lo=0, lo_open=True,
+          hi=100),
+    Param("cylinder.height", 0.12, "m", "lifting-cylinder: length of the tube (it must hold the pour)", lo=0,
+          lo_open=True, hi=100),
+    Param("cylinder.speed", 0.05, "m/s", "lifting-cylinder: lifting speed of the tube", lo=0, lo_open=True, hi=100),
     Param("base.kind", "rough", "-", "'flat' (plane z = 0) or 'rough' (fixed spheres on a disc)", kind=str,
           choices=("flat", "rough")),
     Param("base.radius", 0.05, "m", "rough: disc radius; flat: half-width of the domain", lo=0, lo_open=True, hi=100),
@@ -125,6 +139,16 @@ CASES = {
                   {"base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000, "pour.radius": 0.02823,
                    "pour.rate": 7084.0, "pour.sites": "random", "time.dt": 4e-5, "precision": "float32",
                    "settle.ke": 1e-9, "sleep.speed": 3e-3, "sleep.time": 0.005}),
+    "lifting-cylinder": Case("the lifting cylinder test at the converged pile's size and fast settings: 4000 spheres "
+                             "poured gently (7084/s, from a cylinder of radius 30 mm kept 20 mm above the fill) "
+                             "into a tube of inner diameter 80 mm (20 grain diameters) on the rough base of radius "
+                             "94.1 mm, settled, the tube lifted at 50 mm/s; dt 4e-5 s, float32, 1e-9 J, sleep "
+                             "3 mm/s for 5 ms, as the rough case",
+                             {"protocol": "lifting-cylinder", "cylinder.diameter": 0.08, "cylinder.height": 0.12,
+                              "cylinder.speed": 0.05, "base.kind": "rough", "base.radius": 0.0941,
+                              "pour.count": 4000, "pour.radius": 0.03, "pour.rate": 7084.0, "pour.sites": "random",
+                              "time.dt": 4e-5, "precision": "float32", "settle.ke": 1e-9, "sleep.speed": 3e-3,
+                              "sleep.time": 0.005}),
     "small": Case("600 spheres poured gently onto a rough base of radius 50 mm, for quick looks: NOT converged "
                   "(docs/pile-size.md: -2.8 +- 3.4 deg at mu_r 0.1 and -5.7 +- 3.4 deg at mu_r 0.4 against the "
                   "20 000-sphere pile, 3 seeds each; about 12 s a run)",
@@ -178,6 +202,18 @@ def check(cfg: dict):
     if cfg["base.kind"] == "rough" and cfg["base.radius"] < 2 * cfg["particles.radius"]:
         raise ConfigError("base.radius", cfg["base.radius"], f">= 2 x particles.radius = "
                           f"{exact(2 * cfg['particles.radius'])} m (room for one base sphere)")
+    if cfg["protocol"] == "lifting-cylinder":
+        inner = cfg["cylinder.diameter"] / 2
+        if cfg["pour.radius"] + rmax > inner:
+            raise ConfigError("pour.radius", cfg["pour.radius"], f"<= cylinder.diameter / 2 - r_max = "
+                              f"{exact(inner - rmax)} m (the pour must fall inside the tube)")
+        need = domain_top(cfg)
+        if cfg["cylinder.height"] < need:
+            raise ConfigError("cylinder.height", cfg["cylinder.height"], f">= {exact(need)} m (the tube must reach "
+                              f"above the insertion cylinder at its highest)")
+        if cfg["base.kind"] == "rough" and cfg["base.radius"] < inner + 2 * rmax:
+            raise ConfigError("base.radius", cfg["base.radius"], f">= cylinder.diameter / 2 + 2 r_max = "
+                              f"{exact(inner + 2 * rmax)} m (the tube stands on the base)")
     fi = cfg["output.frame_interval"]
     if fi > 0:
         frames = (cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi
@@ -254,7 +290,14 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     n = len(radii)
     # every variable of the loop below (saved in a checkpoint)
     loop = {"phase": "start", "particle_steps": 0, "next_frame": 0, "pour_guard": 0, "pour_end": None,
-            "calm_for": 0, "settled": False, "ke_per": math.nan, "wall_time_s": 0.0, "entries": []}
+            "calm_for": 0, "settled": False, "ke_per": math.nan, "wall_time_s": 0.0, "entries": [],
+            "lift": None, "fill": None}  # lifting-cylinder: the lift's window and top; the fill's settling
+    lifting = cfg["protocol"] == "lifting-cylinder"
+    tube = model.wall_count - 1 if lifting else None
+
+    def lift_tube(lift):
+        solver.set_wall_motion(tube, velocity=(0.0, 0.0, cfg["cylinder.speed"]), window=(lift["start"], lift["end"]))
+
     if resume is not None:
         arrays, meta = resume
         restore_state(state, arrays, solver.model)
@@ -264,6 +307,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         pour.inserted, pour.due = int(meta["pour"]["inserted"]), float(meta["pour"]["due"])
         pour.clamped = int(meta["pour"].get("clamped", 0))
         rng.bit_generator.state = meta["pour"]["rng"]
+        if loop["lift"] is not None:  # the tube's motion, as it was set (a closed form of t: the same place)
+            lift_tube(loop["lift"])
     from rollsim.progress import Progress
 
     bar = Progress(enabled=bool(progress))
@@ -286,10 +331,12 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
             loop["entries"].append(frame_cb(solver, loop["entries"]))
             loop["next_frame"] = solver.steps_done + frame_every
         rate = f"{loop['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f} M particle-steps/s"
-        if loop["phase"] == "settle":
-            bar.update(solver.time - loop["pour_end"], rate)
-        else:
+        if loop["phase"] in ("start", "pour"):
             bar.update(pour.inserted, rate)
+        else:  # the time simulated since the phase began
+            since = {"settle": loop["pour_end"]} | ({"lift": loop["lift"]["start"], "slump": loop["lift"]["end"]}
+                                                   if loop["lift"] else {})
+            bar.update(solver.time - since[loop["phase"]], rate)
 
     def maybe_checkpoint():
         if checkpoint is None or not checkpoint.due(solver.steps_done, dt):
@@ -324,6 +371,27 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     if loop["phase"] == "settle":
         settle(solver, loop, advance, start=loop["pour_end"], ke=cfg["settle.ke"], hold_steps=hold_steps, check=check,
                max_time=cfg["settle.max_time"], between=maybe_checkpoint)
+        if lifting:  # the fill has settled in the tube: lift it until its rim clears the fill's top
+            x_now = state.particle_x.numpy().astype(float)
+            mov = is_moving(state.particle_flags.numpy())
+            top = float(np.max(x_now[mov, 2] + model.radius_np[mov])) if mov.any() else 0.0
+            rmax = float(model.radius_np.max())
+            loop["fill"] = {"time": solver.time - loop["pour_end"], "settled": loop["settled"], "top": top,
+                            "ke_per": loop["ke_per"]}
+            loop["lift"] = {"start": solver.time, "end": solver.time + (top + 2 * rmax) / cfg["cylinder.speed"]}
+            lift_tube(loop["lift"])
+            loop.update(phase="lift", calm_for=0, settled=False)
+    if loop["phase"] == "lift":
+        bar.phase("lift", loop["lift"]["end"] - loop["lift"]["start"], "s simulated", solver.time - loop["lift"]["start"],
+                  bound=True)
+        while solver.time < loop["lift"]["end"]:
+            advance(max(1, min(check, int(math.ceil((loop["lift"]["end"] - solver.time) / dt)))))
+            maybe_checkpoint()
+        loop["phase"] = "slump"
+    if loop["phase"] == "slump":  # the cone left behind settles as a poured pile does
+        bar.phase("settle", cfg["settle.max_time"], "s simulated", solver.time - loop["lift"]["end"], bound=True)
+        settle(solver, loop, advance, start=loop["lift"]["end"], ke=cfg["settle.ke"], hold_steps=hold_steps,
+               check=check, max_time=cfg["settle.max_time"], between=maybe_checkpoint)
     loop["phase"] = "done"
     wall_s = wall()
     bar.close()
@@ -352,7 +420,12 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         "mean_contacts_per_particle": float(counts[moving].mean()) if moving.any() else 0.0,
         "contact_law": {"precision": solver.law.precision, "tangential": solver.law.tangential,
                         "rolling": list(solver.law.rolling)},
+        "protocol": cfg["protocol"],
     }
+    if lifting:
+        summary |= {"fill_settle_time": loop["fill"]["time"], "fill_settled": loop["fill"]["settled"],
+                    "fill_top": loop["fill"]["top"], "lift_start": loop["lift"]["start"],
+                    "lift_time": loop["lift"]["end"] - loop["lift"]["start"]}
     return summary, rep, solver, loop["entries"]
 
 
@@ -364,11 +437,24 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
 
     out = Path(out)
 
+    def walls_frame(solver, name, entries):
+        """The walls beside the grains (the lifting cylinder's tube): ``walls_K.vtu`` with each
+        ``pile_K.vtu``, and walls.pvd over them (the entries, from the grains' frames, survive a resume)."""
+        from rollsim.walls import mesh
+
+        m = solver.model
+        if not m.law.shaped_walls:
+            return
+        pts, tri, _ = mesh(m.walls, solver.time, cfg["base.radius"], m.origin)
+        write_vtu(out / name, pts, {}, cells=[("triangle", tri)])
+        write_pvd(out / "walls.pvd", [(t, f.replace("pile_", "walls_")) for t, f in entries] + [(solver.time, name)])
+
     def frame(solver, entries):
         pts, pd = particle_point_data(solver.model, solver.state)
         name = f"frames/pile_{len(entries):05d}.vtu"
         write_vtu(out / name, pts, pd)
         write_pvd(out / "pile.pvd", [*entries, (solver.time, name)])  # an interrupted run's frames open too
+        walls_frame(solver, f"frames/walls_{len(entries):05d}.vtu", entries)
         return solver.time, name
 
     summary, rep, solver, entries = simulate_run(cfg, progress=progress, frame_cb=frame, checkpoint=checkpoint,
@@ -376,6 +462,7 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
     pts, pd = particle_point_data(solver.model, solver.state)
     write_vtu(out / "final.vtu", pts, pd)
     write_pvd(out / "pile.pvd", [*entries, (solver.time, "final.vtu")])
+    walls_frame(solver, "walls.vtu", entries)
     write_profile(out, rep, f"{NAME} {case or ''}")
     if cfg["output.render"]:
         from rollsim.io.render import render_pile

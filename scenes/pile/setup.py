@@ -53,6 +53,8 @@ def domain_top(cfg: dict, mean_r3: float | None = None) -> float:
         mean_r3 = r0**3 * (1.0 + cfg["particles.radius_spread"] ** 2)
     volume = n * 4.0 / 3.0 * math.pi * mean_r3 / 0.6
     cone = (3.0 * volume * 3.0 / math.pi) ** (1.0 / 3.0)
+    if cfg.get("protocol") == "lifting-cylinder":  # the fill stands in the tube: a column, not a cone
+        cone = max(cone, volume / (math.pi * (cfg["cylinder.diameter"] / 2) ** 2))
     if cfg["pour.follow"]:
         h_max = (min(cone, rb * math.sqrt(3.0)) if cfg["base.kind"] == "rough" else cone) + 2 * r0 + cfg["pour.gap"]
     else:
@@ -62,8 +64,10 @@ def domain_top(cfg: dict, mean_r3: float | None = None) -> float:
 
 def build(cfg: dict, threads: int = 1):
     """The model of a pour before anything is poured: the base (a plane, or the hexagonal layer of fixed
-    spheres), the ``pour.count`` particles reserved inactive (insertion activates them in order) and the
-    solver.  Returns (solver, index of the first poured particle, base spheres, radii, random generator)."""
+    spheres), the lifting cylinder's tube (``protocol = lifting-cylinder``: a cylinder wall standing on the
+    base, its motion set when it is lifted: the last wall), the ``pour.count`` particles reserved
+    inactive (insertion activates them in order) and the solver.  Returns (solver, index of the first
+    poured particle, base spheres, radii, random generator)."""
     rng = np.random.default_rng(cfg["seed"])
     r0 = cfg["particles.radius"]
     w = cfg["particles.radius_spread"]
@@ -96,6 +100,12 @@ def build(cfg: dict, threads: int = 1):
         b.add_spheres(base, r0, grain, fixed=True)
         n_base = len(base)
         b.set_domain((-rb - 4 * r0, -rb - 4 * r0, -0.02), (rb + 4 * r0, rb + 4 * r0, z_hi))
+    if cfg.get("protocol") == "lifting-cylinder":
+        tube = b.add_material(rs.Material("tube", rho, **elastic))
+        b.set_contact(grain, tube, contact_params(cfg, m0))
+        # from z = 0, the base spheres' bottom: its lower rim stands among them, so no grain leaks out under it
+        b.add_cylinder((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), cfg["cylinder.diameter"] / 2, tube,
+                       length=cfg["cylinder.height"], moving=True)
     # the poured particles, reserved inactive; insertion activates them in order
     park = np.zeros((n, 3))
     first = int(b.add_spheres(park, radii, grain, active=False)[0])
