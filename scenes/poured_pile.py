@@ -86,7 +86,7 @@ PARAMS = [
           "material slumps into a cone)", kind=str, choices=("pour", "lifting-cylinder")),
     Param("cylinder.diameter", 0.08, "m", "lifting-cylinder: inner diameter of the tube", lo=0, lo_open=True,
           hi=100),
-    Param("cylinder.height", 0.12, "m", "lifting-cylinder: length of the tube (it must hold the pour)", lo=0,
+    Param("cylinder.height", 0.15, "m", "lifting-cylinder: length of the tube (it must hold the pour)", lo=0,
           lo_open=True, hi=100),
     Param("cylinder.speed", 0.05, "m/s", "lifting-cylinder: lifting speed of the tube", lo=0, lo_open=True, hi=100),
     Param("base.kind", "rough", "-", "'flat' (plane z = 0) or 'rough' (fixed spheres on a disc)", kind=str,
@@ -144,7 +144,7 @@ CASES = {
                              "into a tube of inner diameter 80 mm (20 grain diameters) on the rough base of radius "
                              "94.1 mm, settled, the tube lifted at 50 mm/s; dt 4e-5 s, float32, 1e-9 J, sleep "
                              "3 mm/s for 5 ms, as the rough case",
-                             {"protocol": "lifting-cylinder", "cylinder.diameter": 0.08, "cylinder.height": 0.12,
+                             {"protocol": "lifting-cylinder", "cylinder.diameter": 0.08, "cylinder.height": 0.15,
                               "cylinder.speed": 0.05, "base.kind": "rough", "base.radius": 0.0941,
                               "pour.count": 4000, "pour.radius": 0.03, "pour.rate": 7084.0, "pour.sites": "random",
                               "time.dt": 4e-5, "precision": "float32", "settle.ke": 1e-9, "sleep.speed": 3e-3,

@@ -80,3 +80,62 @@ def test_bad_lifting_cylinders_are_refused_in_one_line(tmp_path, sets, key):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_the_drum_surface_estimator_recovers_a_known_slope():
+    """A bed of grains filling the drum below a plane of slope 30 degrees (random grain centres at least
+    r below it): the angle of the mean surface is 30 to 0.5 degrees."""
+    from rollsim.scenes import drum
+
+    rng = np.random.default_rng(5)
+    big_r, r = 0.04, 0.002
+    slope = math.tan(math.radians(30.0))
+    profiles = []
+    for _ in range(6):  # six snapshots, each a dense random bed
+        x = rng.uniform(-big_r, big_r, size=(40000, 3))
+        keep = (np.hypot(x[:, 0], x[:, 2]) < big_r - r) & (x[:, 2] + r <= 0.005 - slope * x[:, 0])
+        profiles.append(drum.surface_profile(x[keep], np.full(keep.sum(), r), big_r, 2 * r))
+    angle, b = drum.surface_angle(profiles)
+    assert angle == pytest.approx(30.0, abs=0.5) and b < 0
+
+
+def small_drum(*sets):
+    from rollsim.scenes import drum
+
+    return drum, resolve(drum.PARAMS, drum.CASES, "drum",
+                         sets=["drum.radius=0.02", "drum.length=0.0135", "drum.fill=0.3", "drum.rpm=60",
+                               "drum.start_up=0.5", "drum.revolutions=2", "drum.samples=3",
+                               "output.frame_interval=0", *sets])
+
+
+def test_a_small_drum_turns_its_fill_into_a_sloped_surface(tmp_path):
+    drum, cfg = small_drum("output.frame_interval=0.25")
+    summary = drum.run(cfg, tmp_path, "drum", progress=False)
+    assert summary["n_particles"] == drum.grains(cfg) and summary["n_removed"] == 0
+    assert summary["froude"] == pytest.approx((60 * 2 * math.pi / 60) ** 2 * 0.02 / 9.81)
+    assert summary["sim_time"] == pytest.approx(2.5, abs=2 * summary["dt"])
+    assert len(summary["revolution_angles_deg"]) == 2
+    assert 10.0 < summary["dynamic_angle_deg"] < 70.0
+    for f in ("summary.json", "final.vtu", "drum.pvd", "walls.pvd", "walls.vtu", "drum.png"):
+        assert (tmp_path / f).exists(), f
+    import meshio
+
+    wall = meshio.read(tmp_path / "walls.vtu")
+    rho = np.hypot(wall.points[:, 0], wall.points[:, 2])
+    np.testing.assert_allclose(rho, 0.02, rtol=1e-12)
+
+
+@pytest.mark.parametrize("sets, key", [
+    (["drum.radius=0.01"], "drum.radius"),
+    (["drum.fill=0.9"], "drum.fill"),
+    (["drum.rpm=0"], "drum.rpm"),
+    (["drum.revolutions=1"], "drum.revolutions"),
+])
+def test_bad_drums_are_refused_in_one_line(tmp_path, sets, key):
+    cmd = [sys.executable, "-m", "rollsim", "run", "drum", "--case", "drum", "--out", str(tmp_path / "o")]
+    for s in sets:
+        cmd += ["--set", s]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr

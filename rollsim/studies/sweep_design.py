@@ -18,6 +18,8 @@ SCENE_RESULTS = {
                     ("angle_of_repose_deg", "sector_std_deg", "angle")),
     "ball-on-plate": (["final_velocity", "time_to_pure_rolling", "max_displacement", "final_displacement",
                        "stop_time", "steps"], ("max_displacement", None, "max_displacement")),
+    "drum": (["dynamic_angle_deg", "dynamic_angle_sd", "froude", "n_removed", "sim_time", "steps"],
+             ("dynamic_angle_deg", "dynamic_angle_sd", "dynamic angle")),
 }
 # scene -> (summary key, column prefix in points.csv) of the quantities averaged over a point's seeds
 SCENE_AGGREGATES = {
@@ -25,6 +27,7 @@ SCENE_AGGREGATES = {
                     ("pile_base_radius", "pile_base_radius"), ("n_in_pile", "n_in_pile"),
                     ("height_diameter_angle_deg", "angle_2h_d"), ("silhouette_angle_deg", "angle_silhouette")],
     "ball-on-plate": [("max_displacement", "max_displacement"), ("final_velocity", "final_velocity")],
+    "drum": [("dynamic_angle_deg", "dynamic_angle")],
 }
 
 PILE_SIZES = (20000, 10000, 4000, 2000, 600)  # spheres poured, the pile-size preset
