@@ -132,7 +132,7 @@ def make_advance(law: ContactLaw):
                 m.rebuild[1] = 1  # moved more than skin/2 since the lists were built: rebuild next step
         reach = m.max_step * m.particle_radius[i]
         if not (wp.dot(v, v) * dt * dt <= reach * reach):
-            if m.overflow[0] < FAULT_NONFINITE:
+            if m.overflow[0] == 0:  # the first cause of the chunk wins (``primitives``)
                 code = FAULT_SPEED
                 if not (wp.isfinite(x[0]) and wp.isfinite(x[1]) and wp.isfinite(x[2]) and wp.isfinite(v[0])
                         and wp.isfinite(v[1]) and wp.isfinite(v[2])):

@@ -256,7 +256,8 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         if slot < cell_particles.shape[1]:
             cell_particles[c, slot] = i
         else:
-            overflow_out[0] = 2
+            if overflow_out[0] == 0:  # the first cause of a chunk is the one reported (``primitives``)
+                overflow_out[0] = 2
 
     @wp.func
     def insert_key(contact_id: wp.array2d(dtype=wp.int32), i: int, n: int, key: int,
@@ -272,7 +273,8 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         if b >= 0 and contact_id[i, b] == key:
             out = n
         elif n >= contact_id.shape[1]:
-            overflow[0] = 1
+            if overflow[0] == 0:
+                overflow[0] = 1
         else:
             e = n - 1
             while e > b:
@@ -455,7 +457,8 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                         if key == SLOT_FREE or key > i:
                             break
                     if q < 0:
-                        overflow_out[0] = 1  # j's row is full (its overflow is flagged too)
+                        if overflow_out[0] == 0:  # j's row is full (its overflow is flagged too)
+                            overflow_out[0] = 1
                         q = 0
                     contact_mirror[i, k] = q
 

@@ -17,7 +17,10 @@ FLAG_ASLEEP = 4  # a moving particle held at rest while its neighbourhood is at 
 # a row entry that holds no partner (rows are sorted and end at the first free entry)
 SLOT_FREE = -1
 # overflow codes: 1 contact-slot overflow, 2 cell overflow (``neighbours.py``), 3 and 4 the integrator's
-# guards (``integrate.py``), 5 an overlap deeper than MAX_OVERLAP x the smaller radius (the force kernels)
+# guards (``integrate.py``), 5 an overlap deeper than MAX_OVERLAP x the smaller radius (the force kernels).
+# The first code of a chunk stays (each writer writes only over 0): a capacity overflow drops contacts, and
+# the overlaps that follow from it in the same chunk must not read as a blow-up (the solver widens the rows
+# or cells and runs the chunk again), while a blow-up's crowding must not read as a capacity overflow
 FAULT_OVERLAP = 5
 MAX_OVERLAP = 0.5
 

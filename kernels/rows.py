@@ -110,7 +110,7 @@ def make_row_functions(law) -> RowFunctions:
     @wp.func
     def overlap_fault(overflow: wp.array(dtype=wp.int32), fault: wp.array(dtype=wp.int64), i: int,
                       step: wp.array(dtype=wp.int64)):
-        if overflow[0] < 3:
+        if overflow[0] == 0:  # the first cause wins: after a capacity overflow (1, 2) the rows miss contacts
             overflow[0] = FAULT_OVERLAP
             fault[0] = wp.int64(i)
             fault[1] = step[0]

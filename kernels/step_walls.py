@@ -52,7 +52,8 @@ def make_wall_step(law):
             fresh = True
             slot = find_slot(contact_id, i, SLOT_FREE, k_max)
             if slot < 0:
-                overflow[0] = 1
+                if overflow[0] == 0:
+                    overflow[0] = 1
             else:
                 contact_id[i, slot] = key
         return slot, fresh

@@ -22,7 +22,11 @@ Protocol (``protocol``): ``pour`` as above, or ``lifting-cylinder``, the laborat
 cylinder test: the grains are poured as above into a tube of inner diameter ``cylinder.diameter``
 standing on the base (a cylinder wall, ``kernels/walls.py``), settled, and the tube is lifted at
 ``cylinder.speed`` until its lower rim is 2 r_max above the fill's top; the material slumps into a cone
-that settles and is measured as a poured pile is.
+that settles and is measured as a poured pile is.  Or ``funnel``, the fixed-funnel poured cone (the
+principle of ISO 4324 and ASTM C1444): the grains are fed at ``pour.rate`` into a conical funnel (half-angle
+``funnel.angle``) whose outlet of diameter ``funnel.outlet`` is held ``funnel.height`` above the base; the
+cone grows under it until its apex reaches the outlet (the settled top near the axis within r_max of it),
+when the feed stops; what is in the funnel stays there, and the cone below the outlet is measured.
 
 Run it:  rollsim run poured-pile --case rough --out out/pile
 
@@ -83,7 +87,13 @@ PARAMS = [
     Param("rolling.zeta_r", 3.0, "-", "paper: rolling limit factor", lo=0, lo_open=True, allow_inf=True),
     Param("protocol", "pour", "-", "how the pile is made: 'pour' (poured onto the base) or 'lifting-cylinder' "
           "(poured into a tube of cylinder.diameter on the base, settled, the tube lifted at cylinder.speed: the "
-          "material slumps into a cone)", kind=str, choices=("pour", "lifting-cylinder")),
+          "material slumps into a cone) or 'funnel' (fed through a fixed funnel until the cone reaches its outlet)",
+          kind=str, choices=("pour", "lifting-cylinder", "funnel")),
+    Param("funnel.outlet", 0.04, "m", "funnel: outlet diameter", lo=0, lo_open=True, hi=100),
+    Param("funnel.height", 0.03, "m", "funnel: height of the outlet above the base's top", lo=0, lo_open=True,
+          hi=100),
+    Param("funnel.angle", 30.0, "deg", "funnel: half-angle of its wall from the vertical axis", lo=5, hi=80),
+    Param("funnel.length", 0.06, "m", "funnel: height of the funnel above its outlet", lo=0, lo_open=True, hi=100),
     Param("cylinder.diameter", 0.08, "m", "lifting-cylinder: inner diameter of the tube", lo=0, lo_open=True,
           hi=100),
     Param("cylinder.height", 0.15, "m", "lifting-cylinder: length of the tube (it must hold the pour)", lo=0,
@@ -149,6 +159,16 @@ CASES = {
                               "pour.count": 4000, "pour.radius": 0.03, "pour.rate": 7084.0, "pour.sites": "random",
                               "time.dt": 4e-5, "precision": "float32", "settle.ke": 1e-9, "sleep.speed": 3e-3,
                               "sleep.time": 0.005}),
+    "funnel": Case("the fixed-funnel poured cone at the converged pile's fast settings: a funnel of half-angle 30 deg "
+                   "with an outlet of 40 mm (10 grain diameters: Beverloo's discharge about 6900 grains/s, above the "
+                   "feed) held 30 mm above the rough base of radius 94.1 mm, fed at 3542 grains/s (half the rough "
+                   "case's rate) from a cylinder of radius 25 mm near its top, until the cone reaches the outlet (up to "
+                   "4000 spheres); dt 4e-5 s, float32, 1e-9 J, sleep 3 mm/s for 5 ms",
+                   {"protocol": "funnel", "funnel.outlet": 0.04, "funnel.height": 0.03, "funnel.angle": 30.0,
+                    "funnel.length": 0.06, "base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000,
+                    "pour.radius": 0.025, "pour.rate": 3542.0, "pour.follow": False, "pour.z": 0.07,
+                    "pour.sites": "random", "time.dt": 4e-5, "precision": "float32", "settle.ke": 1e-9,
+                    "sleep.speed": 3e-3, "sleep.time": 0.005}),
     "small": Case("600 spheres poured gently onto a rough base of radius 50 mm, for quick looks: NOT converged "
                   "(docs/pile-size.md: -2.8 +- 3.4 deg at mu_r 0.1 and -5.7 +- 3.4 deg at mu_r 0.4 against the "
                   "20 000-sphere pile, 3 seeds each; about 12 s a run)",
@@ -214,12 +234,35 @@ def check(cfg: dict):
         if cfg["base.kind"] == "rough" and cfg["base.radius"] < inner + 2 * rmax:
             raise ConfigError("base.radius", cfg["base.radius"], f">= cylinder.diameter / 2 + 2 r_max = "
                               f"{exact(inner + 2 * rmax)} m (the tube stands on the base)")
+    if cfg["protocol"] == "funnel":
+        z_out = funnel_outlet_z(cfg)
+        if cfg["funnel.outlet"] < 4 * rmax:
+            raise ConfigError("funnel.outlet", cfg["funnel.outlet"], f">= 4 r_max = {exact(4 * rmax)} m (two grains)")
+        if cfg["pour.follow"]:
+            raise ConfigError("pour.follow", True, "false with the funnel (the feed enters at pour.z)")
+        inner = funnel_radius(cfg, cfg["pour.z"])
+        if not (z_out < cfg["pour.z"] and cfg["pour.z"] + cfg["pour.height"] <= z_out + cfg["funnel.length"]):
+            raise ConfigError("pour.z", cfg["pour.z"], f"between the outlet ({exact(z_out)} m) and "
+                              f"{exact(z_out + cfg['funnel.length'] - cfg['pour.height'])} m (the feed inside the funnel)")
+        if cfg["pour.radius"] + rmax > inner:
+            raise ConfigError("pour.radius", cfg["pour.radius"], f"<= {exact(inner - rmax)} m (the funnel's radius "
+                              f"at pour.z less r_max: the feed falls inside it)")
     fi = cfg["output.frame_interval"]
     if fi > 0:
         frames = (cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi
         if frames > 100_000:
             raise ConfigError("output.frame_interval", fi, f">= {exact((frames * fi) / 100_000)} s (at most 100000 "
                               f"frames; this run would write {frames:.0f})")
+
+
+def funnel_outlet_z(cfg: dict) -> float:
+    """The funnel's outlet height: funnel.height above the base's top (the rough base's spheres reach 2 r)."""
+    return cfg["funnel.height"] + (2.0 * cfg["particles.radius"] if cfg["base.kind"] == "rough" else 0.0)
+
+
+def funnel_radius(cfg: dict, z: float) -> float:
+    """The funnel's inner radius at height z (its outlet's below the outlet)."""
+    return cfg["funnel.outlet"] / 2 + max(0.0, z - funnel_outlet_z(cfg)) * math.tan(math.radians(cfg["funnel.angle"]))
 
 
 def particle_count(cfg: dict) -> int:
@@ -293,6 +336,17 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
             "calm_for": 0, "settled": False, "ke_per": math.nan, "wall_time_s": 0.0, "entries": [],
             "lift": None, "fill": None}  # lifting-cylinder: the lift's window and top; the fill's settling
     lifting = cfg["protocol"] == "lifting-cylinder"
+    funnel = cfg["protocol"] == "funnel"
+    z_outlet = funnel_outlet_z(cfg) if funnel else math.inf
+
+    def cone_top():
+        """The top of the settled grains (|v| < 0.05 m/s) below the funnel's outlet and within its radius."""
+        x_now = state.particle_x.numpy().astype(float)
+        v_now = state.particle_v.numpy().astype(float)
+        sel = is_moving(state.particle_flags.numpy()) & (x_now[:, 2] < z_outlet) & \
+            (np.hypot(x_now[:, 0], x_now[:, 1]) < cfg["funnel.outlet"] / 2) & (np.linalg.norm(v_now, axis=1) < 0.05)
+        return float(np.max(x_now[sel, 2] + model.radius_np[sel])) if sel.any() else 0.0
+
     tube = model.wall_count - 1 if lifting else None
 
     def lift_tube(lift):
@@ -357,6 +411,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         bar.phase("pour", n, "particles", pour.inserted)
     while loop["phase"] == "pour" and pour.inserted < n:
         advance(batch)
+        if funnel and cone_top() >= z_outlet - float(model.radius_np.max()):
+            loop["feed_stopped"] = True  # the cone has reached the outlet: the feed stops
+            break
         before = pour.inserted
         pour.insert(batch * dt)
         loop["pour_guard"] = 0 if pour.inserted > before else loop["pour_guard"] + 1
@@ -398,6 +455,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     flags = state.particle_flags.numpy()
     x = state.particle_x.numpy().astype(float)
     moving = is_moving(flags)
+    in_funnel = moving & (x[:, 2] - model.radius_np > z_outlet - 1e-12)  # what the funnel holds is not the cone
+    moving = moving & ~in_funnel
     rep = angle_of_repose(x[moving], model.radius_np[moving], z0=z_base)
     counts = state.contact_count.numpy()
     summary = rep.as_dict() | {
@@ -422,6 +481,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
                         "rolling": list(solver.law.rolling)},
         "protocol": cfg["protocol"],
     }
+    if funnel:
+        summary |= {"feed_stopped": bool(loop.get("feed_stopped", False)), "n_in_funnel": int(in_funnel.sum()),
+                    "outlet_height": z_outlet - z_base}
     if lifting:
         summary |= {"fill_settle_time": loop["fill"]["time"], "fill_settled": loop["fill"]["settled"],
                     "fill_top": loop["fill"]["top"], "lift_start": loop["lift"]["start"],

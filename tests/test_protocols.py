@@ -139,3 +139,41 @@ def test_bad_drums_are_refused_in_one_line(tmp_path, sets, key):
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr
+
+
+def funnel_cfg(*sets):
+    """A small fixed funnel: outlet 24 mm (6 grain diameters) 16 mm above a rough base of 50 mm."""
+    return resolve(pp.PARAMS, pp.CASES, "funnel",
+                   sets=["pour.count=800", "base.radius=0.05", "funnel.outlet=0.024", "funnel.height=0.016",
+                         "funnel.length=0.04", "pour.radius=0.015", "pour.z=0.04", "pour.rate=1500",
+                         "output.frame_interval=0", *sets])
+
+
+def test_the_funnel_feeds_a_cone_until_it_reaches_the_outlet():
+    cfg = funnel_cfg()
+    summary, rep, solver = pp.simulate(cfg)
+    r = cfg["particles.radius"]
+    assert summary["feed_stopped"] and summary["n_inserted"] < cfg["pour.count"] and summary["settled"]
+    # the apex stands at the outlet: the pile's height above the base's top within a grain of funnel.height
+    assert abs(summary["pile_height"] - 2 * r - cfg["funnel.height"]) < 2 * r
+    assert summary["n_in_pile"] + summary["n_in_funnel"] + summary["n_removed"] == summary["n_inserted"]
+    assert summary["n_in_funnel"] < 0.1 * summary["n_inserted"]
+    assert 10.0 < summary["angle_of_repose_deg"] < 45.0
+    # the cone is a wall the grains met: it is in the law
+    assert solver.law.shaped_walls and not solver.law.moving_walls
+
+
+@pytest.mark.parametrize("sets, key", [
+    (["pour.follow=true"], "pour.follow"),
+    (["pour.radius=0.05"], "pour.radius"),
+    (["pour.z=0.01"], "pour.z"),
+    (["funnel.outlet=0.004"], "funnel.outlet"),
+])
+def test_bad_funnels_are_refused_in_one_line(tmp_path, sets, key):
+    cmd = [sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "funnel", "--out", str(tmp_path / "o")]
+    for s in sets:
+        cmd += ["--set", s]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr

@@ -229,3 +229,27 @@ def test_bad_walls_are_refused_naming_the_key(call, key):
     with pytest.raises(ConfigError) as e:
         call(b, m)
     assert key in str(e.value)
+
+
+def test_the_first_fault_of_a_chunk_is_the_one_reported():
+    """A capacity overflow (a row too short) drops contacts, so the overlaps that follow it in the same
+    chunk must not be reported as a blow-up (the solver widens the rows and runs the chunk again); and a
+    blow-up is not turned into an overflow by what follows it.  Each writer writes only over 0."""
+    r = 1e-3
+    b = rs.ModelBuilder(contact_slots=4)
+    m = glass(b, kn=10.0, kt=3.0)  # soft: nothing stops the two spheres going through each other
+    b.add_spheres([(0, 0, r), (1.6 * r, 0, r)], r, m)
+    model, state = b.finalize()
+    s = Solver(model, state, dt=1e-6, gravity=(0.0, 0.0, 0.0), max_initial_overlap=0.5)
+    x0 = state.particle_x.numpy().copy()
+
+    def close_in(code_before):
+        state.particle_x.assign(x0)
+        state.particle_v.assign(np.array([[5.0, 0, 0], [-5.0, 0, 0]], dtype=x0.dtype))  # 0.6 r in 60 steps
+        state.overflow.assign(np.array([code_before], dtype=np.int32))
+        for _ in range(60):
+            s.step()
+        return int(state.overflow.numpy()[0])
+
+    assert close_in(0) == 5  # the overlap guard trips
+    assert close_in(1) == 1  # after a row overflow in the same chunk it is the overflow that is reported

@@ -108,6 +108,14 @@ def build(cfg: dict, threads: int = 1):
         # from z = 0, the base spheres' bottom: its lower rim stands among them, so no grain leaks out under it
         b.add_cylinder((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), cfg["cylinder.diameter"] / 2, tube,
                        length=cfg["cylinder.height"], moving=True)
+    if cfg.get("protocol") == "funnel":  # a fixed cone frustum, its outlet funnel.height above the base's top
+        funnel = b.add_material(rs.Material("funnel", rho, **elastic))
+        b.set_contact(grain, funnel, contact_params(cfg, m0))
+        z_out = cfg["funnel.height"] + (2.0 * r0 if cfg["base.kind"] == "rough" else 0.0)
+        r_out = cfg["funnel.outlet"] / 2
+        length = cfg["funnel.length"]
+        b.add_cone((0.0, 0.0, z_out), (0.0, 0.0, 1.0), r_out, r_out + length * math.tan(math.radians(cfg["funnel.angle"])),
+                   length, funnel)
     # the poured particles, reserved inactive; insertion activates them in order
     park = np.zeros((n, 3))
     first = int(b.add_spheres(park, radii, grain, active=False)[0])
