@@ -1,0 +1,213 @@
+"""The laboratory protocols side by side (docs/protocols.md): the poured pile at its rate and at half of
+it, the lifting cylinder, and the rotating drum's dynamic angle, at mu_r = 0.1 and 0.4 (mu = 0.5),
+4 seeds each; the lifting cylinder against its lifting speed and its diameter, the drum against its
+rotation speed, the funnel at two feed rates.
+
+    python bench/protocols.py --out out/protocols --doc docs/protocols.md
+
+runs (or resumes: each is a ``rollsim sweep`` directory) the sweeps below and writes the page from them;
+``--report-only`` writes the page from what has finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+QUIET = ["--set", "output.frame_interval=0", "--set", "output.render=false"]
+MU_R = ["--grid", "rolling.mu_r=0.1,0.4"]
+SEEDS = 4
+SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by side first)
+    "pour": ["poured-pile", "--case", "rough", *MU_R, "--seeds", str(SEEDS)],
+    "lifting": ["poured-pile", "--case", "lifting-cylinder", *MU_R, "--seeds", str(SEEDS)],
+    "drum": ["drum", "--case", "drum", *MU_R, "--seeds", str(SEEDS)],
+    "funnel": ["poured-pile", "--case", "funnel", *MU_R, "--seeds", str(SEEDS)],
+    "pour-half": ["poured-pile", "--case", "rough", "--set", "pour.rate=3542", *MU_R, "--seeds", str(SEEDS)],
+    "lifting-speed": ["poured-pile", "--case", "lifting-cylinder", "--grid", "cylinder.speed=0.025,0.1",
+                      "--seeds", str(SEEDS)],
+    "drum-speed": ["drum", "--case", "drum", "--grid", "drum.rpm=5,15", "--seeds", "3"],
+    "funnel-slow": ["poured-pile", "--case", "funnel", "--set", "pour.rate=1771", "--seeds", str(SEEDS)],
+    "lifting-diameter": ["poured-pile", "--case", "lifting-cylinder", "--zip", "cylinder.diameter=0.06,0.1",
+                         "--zip", "pour.radius=0.025,0.03", "--seeds", str(SEEDS)],
+}
+
+
+def run_sweeps(out: Path, only=None):
+    for name, args in SWEEPS.items():
+        if only and name not in only:
+            continue
+        cmd = [sys.executable, "-m", "rollsim", "sweep", *args, *QUIET, "--out", str(out / name)]
+        print(" ".join(cmd[1:]), flush=True)
+        subprocess.run(cmd, check=True)
+
+
+def runs(d: Path) -> list[dict]:
+    """Every finished run of sweep ``d``: its sweep.csv row (numbers as floats) with the numbers and flags of
+    its summary.json (points/ID/summary.json)."""
+    p = d / "sweep.csv"
+    if not p.exists():
+        return []
+    out = []
+    with open(p) as f:
+        for row in csv.DictReader(f):
+            r = {}
+            for k, v in row.items():
+                try:
+                    r[k] = float(v)
+                except (TypeError, ValueError):
+                    r[k] = v
+            summary = d / "points" / str(row.get("id")) / "summary.json"
+            if summary.exists():
+                import json
+
+                for k, v in json.loads(summary.read_text()).items():
+                    if isinstance(v, (bool, int, float)) and k not in r:
+                        r[k] = float(v)
+            out.append(r)
+    return out
+
+
+def mean_ci(values) -> tuple[float, float, int]:
+    from rollsim.stats import mean_ci as mci
+
+    v = [x for x in values if isinstance(x, float) and math.isfinite(x)]
+    if len(v) < 2:
+        return (v[0] if v else math.nan), math.nan, len(v)
+    m, lo, hi, n = mci(v)
+    return m, (hi - lo) / 2, n
+
+
+def welch(a, b) -> tuple[float, float]:
+    """The difference of the means a - b and its Welch 95 % half-width."""
+    from rollsim.stats import t_quantile
+
+    a = np.array([x for x in a if math.isfinite(x)])
+    b = np.array([x for x in b if math.isfinite(x)])
+    if len(a) < 2 or len(b) < 2:
+        return math.nan, math.nan
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1)) if va + vb > 0 else len(a) + len(b) - 2
+    return float(a.mean() - b.mean()), float(t_quantile(0.975, dof) * math.sqrt(va + vb))
+
+
+def select(rows, key, value, tol=1e-12):
+    return [r for r in rows if isinstance(r.get(key), float) and abs(r[key] - value) <= tol * max(1.0, abs(value))]
+
+
+def fmt(m, h):
+    return "n/a" if not math.isfinite(m) else (f"{m:.2f} ± {h:.2f}" if math.isfinite(h) else f"{m:.2f}")
+
+
+def write_doc(out: Path, doc: Path):
+    from rollsim.io.plots import _plt
+
+    data = {name: runs(out / name) for name in SWEEPS}
+    qty = {"pour": "angle_of_repose_deg", "pour-half": "angle_of_repose_deg", "lifting": "angle_of_repose_deg",
+           "funnel": "angle_of_repose_deg", "drum": "dynamic_angle_deg"}
+    label = {"pour": "poured pile (7084 /s, the rough case)", "pour-half": "poured pile at half the rate (3542 /s)",
+             "lifting": "lifting cylinder (D 80 mm, 50 mm/s)", "funnel": "fixed funnel (outlet 40 mm at 30 mm, 3542 /s)",
+             "drum": "rotating drum, dynamic angle (10 rpm)"}
+    lines = ["# The angle as a laboratory measures it: the protocols side by side", "",
+             "Generated by `python bench/protocols.py --out out/protocols --doc docs/protocols.md` (the sweeps "
+             "are `rollsim sweep` directories under out/protocols; each run's settings are in its config.toml).",
+             "", "Every case at the converged pile's size and fast settings (4000 spheres of radius 2 mm, dt 4e-5 s, "
+             "float32; the drum about 1000 spheres), mu = 0.5, epsd rolling; means over seeds with their 95 % "
+             "intervals (Student t), differences with Welch's 95 % interval.  The piles' angle is the flank fit "
+             "(`rollsim/repose.py`); the drum's is the dynamic angle of its flowing surface "
+             "(`scenes/drum.py`).", "",
+             "| protocol | mu_r = 0.1 [deg] | n | mu_r = 0.4 [deg] | n | wall per run [s] |", "|---|---|---|---|---|---|"]
+    means = {}
+    for name in ("pour", "pour-half", "lifting", "funnel", "drum"):
+        rows = data[name]
+        cells = []
+        for mu_r in (0.1, 0.4):
+            sel = select(rows, "rolling.mu_r", mu_r)
+            vals = [r.get(qty[name], math.nan) for r in sel]
+            m, h, n = mean_ci(vals)
+            means[(name, mu_r)] = vals
+            cells += [fmt(m, h), str(n)]
+        wall = [r.get("wall_time_s", math.nan) for r in rows]
+        lines.append(f"| {label[name]} | {' | '.join(cells)} | {np.nanmean(wall) if wall else math.nan:.0f} |")
+    lines += ["", "## Differences from the poured pile at its rate", "",
+              "| protocol | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] | rise 0.1 -> 0.4 [deg] |", "|---|---|---|---|"]
+    for name in ("pour", "pour-half", "lifting", "funnel", "drum"):
+        cells = []
+        for mu_r in (0.1, 0.4):
+            d, h = welch(means[(name, mu_r)], means[("pour", mu_r)]) if name != "pour" else (math.nan, math.nan)
+            cells.append("" if name == "pour" else fmt(d, h))
+        rise, rh = welch(means[(name, 0.4)], means[(name, 0.1)])
+        lines.append(f"| {label[name]} | {cells[0]} | {cells[1]} | {fmt(rise, rh)} |")
+    # the lifting cylinder against speed and diameter, the drum against speed
+    lines += ["", "## The lifting cylinder against its lifting speed and its diameter (mu_r = 0.1)", "",
+              "| lifting speed [mm/s] | D [mm] | D / d | angle [deg] | n |", "|---|---|---|---|---|"]
+    lift_base = select(data["lifting"], "rolling.mu_r", 0.1)
+    speed_rows = [(0.025, select(data["lifting-speed"], "cylinder.speed", 0.025)), (0.05, lift_base),
+                  (0.1, select(data["lifting-speed"], "cylinder.speed", 0.1))]
+    for v, rows in speed_rows:
+        m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
+        lines.append(f"| {v * 1e3:.0f} | 80 | 20 | {fmt(m, h)} | {n} |")
+    diam_rows = [(0.06, select(data["lifting-diameter"], "cylinder.diameter", 0.06)), (0.08, lift_base),
+                 (0.1, select(data["lifting-diameter"], "cylinder.diameter", 0.1))]
+    for dd, rows in diam_rows:
+        m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
+        lines.append(f"| 50 | {dd * 1e3:.0f} | {dd / 0.004:.0f} | {fmt(m, h)} | {n} |")
+    lines += ["", "## The funnel against its feed rate (mu_r = 0.1)", "",
+              "| feed [grains/s] | angle [deg] | n | cone reached the outlet | grains fed |", "|---|---|---|---|---|"]
+    for rate, rows in ((3542.0, select(data["funnel"], "rolling.mu_r", 0.1)), (1771.0, data["funnel-slow"])):
+        m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
+        stopped = sum(r.get("feed_stopped", 0.0) == 1.0 for r in rows)
+        fed = np.mean([r.get("n_inserted", math.nan) for r in rows]) if rows else math.nan
+        lines.append(f"| {rate:.0f} | {fmt(m, h)} | {n} | {stopped} of {len(rows)} | {fed:.0f} |")
+    lines += ["", "## The drum against its rotation speed (mu_r = 0.1)", "",
+              "| rpm | Froude number | dynamic angle [deg] | n | wall per run [s] |", "|---|---|---|---|---|"]
+    drum_base = select(data["drum"], "rolling.mu_r", 0.1)
+    for rpm, rows in ((5.0, select(data["drum-speed"], "drum.rpm", 5.0)), (10.0, drum_base),
+                      (15.0, select(data["drum-speed"], "drum.rpm", 15.0))):
+        m, h, n = mean_ci([r.get("dynamic_angle_deg", math.nan) for r in rows])
+        fr = (rpm * 2 * math.pi / 60) ** 2 * 0.04 / 9.81
+        wall = np.nanmean([r.get("wall_time_s", math.nan) for r in rows]) if rows else math.nan
+        lines.append(f"| {rpm:.0f} | {fr:.4f} | {fmt(m, h)} | {n} | {wall:.0f} |")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for k, name in enumerate(("pour", "pour-half", "lifting", "funnel", "drum")):
+        for j, mu_r in enumerate((0.1, 0.4)):
+            m, h, n = mean_ci(means[(name, mu_r)])
+            if math.isfinite(m):
+                ax.errorbar([mu_r + (k - 2) * 0.012], [m], yerr=[h if math.isfinite(h) else 0], fmt="os^vD"[k],
+                            color=f"C{k}", label=label[name] if j == 0 else None, capsize=3)
+    ax.set_xlabel("rolling friction mu_r")
+    ax.set_ylabel("angle [deg]")
+    ax.set_xticks([0.1, 0.4])
+    ax.legend(fontsize=7)
+    ax.set_title("the protocols side by side (means, 95 % intervals)")
+    fig.tight_layout()
+    fig_path = doc.with_name("protocols.png")
+    fig.savefig(fig_path, dpi=110)
+    plt.close(fig)
+    lines += ["", f"![the protocols side by side]({fig_path.name})", ""]
+    doc.write_text("\n".join(lines) + "\n")
+    print(f"wrote {doc} and {fig_path}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--doc", type=Path)
+    ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--only", nargs="*", help="run only these sweeps: " + ", ".join(SWEEPS))
+    a = ap.parse_args(argv)
+    if not a.report_only:
+        run_sweeps(a.out, a.only)
+    if a.doc:
+        write_doc(a.out, a.doc)
+
+
+if __name__ == "__main__":
+    main()
