@@ -98,6 +98,17 @@ def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     assert main(["sweep", "poured-pile", "--grid", "time.dt=1e-5,1e-3", *TINY, "--workers", "1",
                  "--out", str(out)]) == 1
     assert (out / "points" / by["1e-5"]["id"] / "summary.json").stat().st_mtime_ns == mtime
+    # a failed point left by a version without one of today's settings starts again (it cannot resume)
+    # (its config.toml as an older version would have written it: the good point's, at its dt, less a key)
+    good = (out / "points" / by["1e-5"]["id"] / "config.toml").read_text().splitlines()
+    old = [line.replace("1e-05", "0.001") if line.startswith('"time.dt"') else line for line in good
+           if not line.startswith('"protocol"')]
+    (out / "points" / by["1e-3"]["id"]).mkdir(exist_ok=True)
+    (out / "points" / by["1e-3"]["id"] / "config.toml").write_text("\n".join(old) + "\n")
+    assert main(["sweep", "poured-pile", "--grid", "time.dt=1e-5,1e-3", *TINY, "--workers", "1",
+                 "--out", str(out)]) == 1
+    again = {r["time.dt"]: r for r in _rows(out)}["1e-3"]
+    assert "stability limit" in again["error"] and "holds every setting" not in again["error"]
 
 
 @pytest.mark.slow

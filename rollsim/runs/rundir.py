@@ -14,6 +14,12 @@ from ..io.output import listing
 SUMMARY_KEYS = ("scene", "steps", "sim_time")  # what every run's summary.json holds
 
 
+def missing_settings(stored: dict, scene_module) -> list[str]:
+    """The scene's settings (not 'auto') that a stored configuration lacks: a directory written before a
+    setting existed (or cut short)."""
+    return [p.key for p in scene_module.PARAMS if p.key not in stored and not p.nullable]
+
+
 def run_dir_config(d: Path) -> dict:
     """The stored configuration of a run directory (config.toml): valid TOML naming a known scene and
     holding every one of that scene's settings (``to_toml`` writes them all but the 'auto' ones), or a
@@ -35,7 +41,7 @@ def run_dir_config(d: Path) -> dict:
         what = "names no scene" if scene is None else f"names scene {scene!r}"
         raise ConfigError("DIR", str(d), f"a run directory whose config.toml names its scene, one of "
                           f"{', '.join(scenes)} (it {what})")
-    missing = [p.key for p in scenes[scene].PARAMS if p.key not in stored and not p.nullable]
+    missing = missing_settings(stored, scenes[scene])
     if missing:
         raise ConfigError("DIR", str(d), f"a run directory whose config.toml holds every setting of {scene} (it lacks "
                           f"{len(missing)}: {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}; cut short "

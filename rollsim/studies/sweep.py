@@ -11,8 +11,8 @@ system).
 
 Resumable: rerunning the same command finds ``DIR/sweep.json`` (the sweep's definition and the state
 of every point) and runs only what is not finished: a point with a summary.json is never rerun, an
-interrupted point (config.toml, no summary) resumes from its newest checkpoint, a failed point runs
-again.  A failed point (bad value, blow-up) is recorded with its error and the sweep goes on.  Ctrl-C
+interrupted point (config.toml, no summary) resumes from its newest checkpoint (one written before a
+setting of its scene existed starts again), a failed point runs again.  A failed point (bad value, blow-up) is recorded with its error and the sweep goes on.  Ctrl-C
 cancels the queued tasks, kills the local worker processes (their running points keep their last
 checkpoint), closes the cluster, writes the tables and exits 130; rerun to continue.  (With
 ``--scheduler`` the remote workers finish the points they are running; the queued ones are cancelled.)
@@ -45,6 +45,19 @@ from .sweep_results import calibrate_over, write_plots, write_points, write_pres
 
 # ---- one point, on a worker ---------------------------------------------------------------------
 
+def predates(d: Path, scene: str) -> bool:
+    """Whether an unfinished point's config.toml lacks settings its scene has now (it was written before
+    they existed, e.g. a failed point of a sweep resumed after an update): such a point cannot resume."""
+    from ..params import read_toml
+    from ..runs.registry import get_scene
+    from ..runs.rundir import missing_settings
+
+    try:
+        return bool(missing_settings(read_toml(str(d / "config.toml")), get_scene(scene)))
+    except Exception:  # noqa: BLE001 - unreadable: resume says why
+        return False
+
+
 def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, checkpoint_every: str | None) -> dict:
     """Run (or resume) one point into out_dir; never raises: returns status, error, wall time."""
     from ..runs.runner import resume, run_scene
@@ -64,8 +77,11 @@ def run_point(scene: str, case: str | None, sets: list[str], out_dir: str, check
             if (d / "summary.json").is_file():
                 return {"status": "done", "error": None, "wall_time_s": read_summary(d).get("wall_time_s"),
                         "reused": True}
-            if (d / "config.toml").is_file():
+            if (d / "config.toml").is_file() and not predates(d, scene):
                 resume(d, [], checkpoint_every, command_line=command_line, progress=False)
+            elif (d / "config.toml").is_file():  # unfinished, from before a setting existed: it starts again
+                run_scene(get_scene(scene), case, None, sets, d, True, False, checkpoint_every,
+                          command_line=command_line)
             else:  # new, or killed before its config.toml was written: the directory is this point's own
                 run_scene(get_scene(scene), case, None, sets, d, d.exists(), False, checkpoint_every,
                           command_line=command_line)
