@@ -99,6 +99,8 @@ PARAMS = [
     Param("cylinder.height", 0.15, "m", "lifting-cylinder: length of the tube (it must hold the pour)", lo=0,
           lo_open=True, hi=100),
     Param("cylinder.speed", 0.05, "m/s", "lifting-cylinder: lifting speed of the tube", lo=0, lo_open=True, hi=100),
+    Param("cylinder.lift", 0.0, "m", "lifting-cylinder: how far the tube is lifted (0: until its rim is 2 r_max above "
+          "the fill's top)", lo=0, hi=100),
     Param("base.kind", "rough", "-", "'flat' (plane z = 0) or 'rough' (fixed spheres on a disc)", kind=str,
           choices=("flat", "rough")),
     Param("base.radius", 0.05, "m", "rough: disc radius; flat: half-width of the domain", lo=0, lo_open=True, hi=100),
@@ -435,7 +437,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
             rmax = float(model.radius_np.max())
             loop["fill"] = {"time": solver.time - loop["pour_end"], "settled": loop["settled"], "top": top,
                             "ke_per": loop["ke_per"]}
-            loop["lift"] = {"start": solver.time, "end": solver.time + (top + 2 * rmax) / cfg["cylinder.speed"]}
+            lift = cfg["cylinder.lift"] or top + 2 * rmax
+            loop["lift"] = {"start": solver.time, "end": solver.time + lift / cfg["cylinder.speed"]}
             lift_tube(loop["lift"])
             loop.update(phase="lift", calm_for=0, settled=False)
     if loop["phase"] == "lift":
