@@ -177,3 +177,26 @@ def test_bad_funnels_are_refused_in_one_line(tmp_path, sets, key):
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("threads,two_pass", [(2, False), (1, True)])
+def test_every_way_of_stepping_gives_the_same_lifting_cylinder(monkeypatch, threads, two_pass):
+    """Sleepers, a static tube and then a translating one (listed in every row, waking the sleepers it
+    touches): two threads and the two-pass step (CUDA's) give one thread's bits."""
+    from rollsim.solver import Solver
+
+    from test_sleep import _build_with
+
+    monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)
+    cfg = tube_cfg("settle.max_time=0.2")
+    out = []
+    for t, tp in ((1, False), (threads, two_pass)):
+        monkeypatch.setattr(pp, "build", _build_with(t, tp))
+        summary, _, solver = pp.simulate(cfg)
+        assert solver.threads == t and solver.way.owner_rows == (not tp)
+        out.append((summary, solver.state.numpy()))
+    a, b = out[0][1], out[1][1]
+    for f in ("particle_flags", "particle_x", "particle_v", "particle_omega", "removed", "step"):
+        np.testing.assert_array_equal(a[f], b[f], err_msg=f)
+    assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
