@@ -253,3 +253,21 @@ def test_the_first_fault_of_a_chunk_is_the_one_reported():
 
     assert close_in(0) == 5  # the overlap guard trips
     assert close_in(1) == 1  # after a row overflow in the same chunk it is the overflow that is reported
+
+
+def test_the_hertz_time_step_limit_counts_the_walls_surface_speed():
+    """A grain at rest meets a turning drum's wall at its surface speed Omega R: the impact speed that
+    sizes a Hertz pair's stiffness (``timestep.default_impact_speed``) adds it, and the limit shrinks."""
+    from rollsim.timestep import default_impact_speed, stability_limit
+
+    def drum(spin):
+        b = rs.ModelBuilder()
+        m = b.add_material(rs.Material("glass", 2500.0, youngs_modulus=1e8, poisson_ratio=0.3))
+        b.set_contact(m, m, rs.HertzMindlin(restitution=0.5, mu=0.5))
+        b.add_cylinder((0, 0, 0), (0, 1, 0), 0.05, m, spin=spin)
+        b.add_sphere((0, 0, -0.049), 1e-3, m)
+        return b.finalize()
+
+    still, turning = drum(0.0), drum(100.0)
+    assert default_impact_speed(*turning) == pytest.approx(default_impact_speed(*still) + 100.0 * 0.05, rel=1e-12)
+    assert stability_limit(turning[0], state=turning[1]).dt < stability_limit(still[0], state=still[1]).dt
