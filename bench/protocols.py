@@ -80,21 +80,15 @@ def mean_ci(values) -> tuple[float, float, int]:
     v = [x for x in values if isinstance(x, float) and math.isfinite(x)]
     if len(v) < 2:
         return (v[0] if v else math.nan), math.nan, len(v)
-    m, lo, hi, n = mci(v)
-    return m, (hi - lo) / 2, n
+    m, _, half, n = mci(v)  # (mean, sd, 95 % half-width, n)
+    return m, half, n
 
 
 def welch(a, b) -> tuple[float, float]:
-    """The difference of the means a - b and its Welch 95 % half-width."""
-    from rollsim.stats import t_quantile
+    """The difference of the means a - b (finite values) and its Welch 95 % half-width."""
+    from rollsim.studies.pile_size import welch as welch_ci
 
-    a = np.array([x for x in a if math.isfinite(x)])
-    b = np.array([x for x in b if math.isfinite(x)])
-    if len(a) < 2 or len(b) < 2:
-        return math.nan, math.nan
-    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1)) if va + vb > 0 else len(a) + len(b) - 2
-    return float(a.mean() - b.mean()), float(t_quantile(0.975, dof) * math.sqrt(va + vb))
+    return welch_ci([x for x in a if math.isfinite(x)], [x for x in b if math.isfinite(x)])
 
 
 def select(rows, key, value, tol=1e-12):
@@ -144,6 +138,26 @@ def write_doc(out: Path, doc: Path):
             cells.append("" if name == "pour" else fmt(d, h))
         rise, rh = welch(means[(name, 0.4)], means[(name, 0.1)])
         lines.append(f"| {label[name]} | {cells[0]} | {cells[1]} | {fmt(rise, rh)} |")
+    lines += ["", "What agrees (each protocol against the poured pile at its rate, Welch's 95 % interval of the "
+              "difference):", ""]
+    for name in ("pour-half", "lifting", "funnel", "drum"):
+        said = []
+        for mu_r in (0.1, 0.4):
+            d, h = welch(means[(name, mu_r)], means[("pour", mu_r)])
+            if not math.isfinite(d):
+                said.append(f"at mu_r = {mu_r:g}: not measured")
+            elif abs(d) <= h:
+                said.append(f"at mu_r = {mu_r:g} it agrees ({d:+.2f} ± {h:.2f} deg)")
+            else:
+                said.append(f"at mu_r = {mu_r:g} it is {'higher' if d > 0 else 'lower'} by {abs(d):.2f} ± {h:.2f} deg")
+        lines.append(f"* {label[name]}: " + "; ".join(said) + ".")
+    lines += ["", "Which to simulate: the protocol of the laboratory's test, since the angles above are not "
+              "interchangeable where they differ. A heap poured onto a plate or a bench: `poured-pile --case rough` "
+              "at the laboratory's pour rate (`pour.rate`; the rate moves the angle, `docs/pile-size.md`). A "
+              "fixed-funnel cone (ISO 4324, ASTM C1444): `--case funnel`, with the funnel's outlet, height and feed. "
+              "A lifting (hollow) cylinder: `--case lifting-cylinder`, with the tube's diameter and lifting speed "
+              "(the tables below say how much each moves the angle). A rotating drum: `drum --case drum` at the "
+              "drum's Froude number: its dynamic angle is another quantity, and the one that calibrates a flow.", ""]
     # the lifting cylinder against speed and diameter, the drum against speed
     lines += ["", "## The lifting cylinder against its lifting speed and its diameter (mu_r = 0.1)", "",
               "| lifting speed [mm/s] | D [mm] | D / d | angle [deg] | n |", "|---|---|---|---|---|"]
