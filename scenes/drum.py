@@ -27,6 +27,7 @@ Run it:  rollsim run drum --case drum --out out/drum
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -45,6 +46,12 @@ NAME = "drum"
 DESCRIPTION = "a rotating drum: the dynamic angle of repose of the flowing surface against rotation speed"
 
 SHARED = ("particles.", "contact.", "material.", "rolling.")  # the grains and their law, as the poured pile's
+OWN = {  # the pile's settings with the drum's defaults and meaning (time.* as the pile's but dt)
+    "time.dt": {"default": 4e-5}, "precision": {"default": "float32"},
+    "seed": {"help": "random seed (radii and the fill's sites)"},
+    "output.frame_interval": {"default": 0.5},
+    "output.render": {"help": "draw drum.png (the cross-section with the fitted surface)"},
+}
 PARAMS = [p for p in pp.PARAMS if p.key.startswith(SHARED)] + [
     Param("drum.radius", 0.04, "m", "inner radius R of the drum", lo=0, lo_open=True, hi=100),
     Param("drum.length", 0.032, "m", "length of the periodic slice along the axis", lo=0, lo_open=True, hi=100),
@@ -55,17 +62,7 @@ PARAMS = [p for p in pp.PARAMS if p.key.startswith(SHARED)] + [
           lo=0.25, hi=1000),
     Param("drum.revolutions", 3, "-", "revolutions measured (one angle each)", kind=int, lo=2, hi=1000),
     Param("drum.samples", 12, "-", "snapshots per measured revolution", kind=int, lo=2, hi=10000),
-    Param("time.dt", 4e-5, "s", "time step (auto: time.dt_fraction x the stability limit)", lo=0, lo_open=True,
-          nullable=True),
-    Param("time.dt_fraction", rs.solver.DEFAULT_DT_FRACTION, "-", "fraction of the limit for an automatic dt",
-          lo=0, lo_open=True, hi=1),
-    Param("time.force_dt", False, "-", "accept a dt above the stability limit", kind=bool),
-    Param("precision", "float32", "-", "floating-point precision of the kernels", kind=str,
-          choices=("float32", "float64")),
-    Param("seed", 1, "-", "random seed (radii and the fill's sites)", kind=int, lo=0, hi=2**63 - 1),
-    Param("output.frame_interval", 0.5, "s", "simulated time between VTK frames (0: final state only)", lo=0),
-    Param("output.render", True, "-", "draw drum.png (the cross-section with the fitted surface)", kind=bool),
-]
+] + [dataclasses.replace(p, **OWN.get(p.key, {})) for p in pp.PARAMS if p.key in OWN or p.key.startswith("time.")]
 
 CASES = {
     "drum": Case("a drum of radius 40 mm (20 grain diameters across), a 32 mm periodic slice, 35 % filled (about "

@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 from rollsim.flags import is_moving
-from rollsim.io.checkpoint import state_arrays
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 
-from test_sleep import Capture, touching
+from test_sleep import Capture, assert_resumed_run_is_the_same
 
 
 def tube_cfg(*sets):
@@ -54,32 +53,7 @@ def test_a_run_resumed_during_the_lift_is_bitwise_the_uninterrupted_one():
     pp.simulate_run(cfg, checkpoint=cap)
     arrays, meta = cap.saved
     assert meta["loop"]["phase"] == "lift"
-    res = pp.simulate_run(cfg, resume=(arrays, meta))
-    a, b = state_arrays(ref[2].state), state_arrays(res[2].state)
-    rows = ("state/contact_id", "state/contact_shear", "state/contact_roll", "state/contact_touch",
-            "state/contact_mirror")
-    for k in a.keys() - set(rows):
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    assert touching(a) == touching(b)
-    assert res[0]["angle_of_repose_deg"] == ref[0]["angle_of_repose_deg"]
-
-
-@pytest.mark.parametrize("sets, key", [
-    (["cylinder.height=0.02"], "cylinder.height"),
-    (["pour.radius=0.039"], "pour.radius"),
-    (["base.radius=0.03"], "base.radius"),
-    (["cylinder.speed=0"], "cylinder.speed"),
-])
-def test_bad_lifting_cylinders_are_refused_in_one_line(tmp_path, sets, key):
-    cmd = [sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "lifting-cylinder",
-           "--out", str(tmp_path / "o")]
-    for s in sets:
-        cmd += ["--set", s]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    assert p.returncode == 2
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr
-    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+    assert_resumed_run_is_the_same(ref, pp.simulate_run(cfg, resume=(arrays, meta)))
 
 
 def test_the_drum_surface_estimator_recovers_a_known_slope():
@@ -125,22 +99,6 @@ def test_a_small_drum_turns_its_fill_into_a_sloped_surface(tmp_path):
     np.testing.assert_allclose(rho, 0.02, rtol=1e-12)
 
 
-@pytest.mark.parametrize("sets, key", [
-    (["drum.radius=0.01"], "drum.radius"),
-    (["drum.fill=0.9"], "drum.fill"),
-    (["drum.rpm=0"], "drum.rpm"),
-    (["drum.revolutions=1"], "drum.revolutions"),
-])
-def test_bad_drums_are_refused_in_one_line(tmp_path, sets, key):
-    cmd = [sys.executable, "-m", "rollsim", "run", "drum", "--case", "drum", "--out", str(tmp_path / "o")]
-    for s in sets:
-        cmd += ["--set", s]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    assert p.returncode == 2
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr
-
-
 def funnel_cfg(*sets):
     """A small fixed funnel: outlet 24 mm (6 grain diameters) 16 mm above a rough base of 50 mm."""
     return resolve(pp.PARAMS, pp.CASES, "funnel",
@@ -161,22 +119,6 @@ def test_the_funnel_feeds_a_cone_until_it_reaches_the_outlet():
     assert 10.0 < summary["angle_of_repose_deg"] < 45.0
     # the cone is a wall the grains met: it is in the law
     assert solver.law.shaped_walls and not solver.law.moving_walls
-
-
-@pytest.mark.parametrize("sets, key", [
-    (["pour.follow=true"], "pour.follow"),
-    (["pour.radius=0.05"], "pour.radius"),
-    (["pour.z=0.01"], "pour.z"),
-    (["funnel.outlet=0.004"], "funnel.outlet"),
-])
-def test_bad_funnels_are_refused_in_one_line(tmp_path, sets, key):
-    cmd = [sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "funnel", "--out", str(tmp_path / "o")]
-    for s in sets:
-        cmd += ["--set", s]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    assert p.returncode == 2
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr
 
 
 @pytest.mark.slow
@@ -200,3 +142,28 @@ def test_every_way_of_stepping_gives_the_same_lifting_cylinder(monkeypatch, thre
     for f in ("particle_flags", "particle_x", "particle_v", "particle_omega", "removed", "step"):
         np.testing.assert_array_equal(a[f], b[f], err_msg=f)
     assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
+
+
+@pytest.mark.parametrize("scene, case, sets, key", [
+    ("poured-pile", "lifting-cylinder", ["cylinder.height=0.02"], "cylinder.height"),
+    ("poured-pile", "lifting-cylinder", ["pour.radius=0.039"], "pour.radius"),
+    ("poured-pile", "lifting-cylinder", ["base.radius=0.03"], "base.radius"),
+    ("poured-pile", "lifting-cylinder", ["cylinder.speed=0"], "cylinder.speed"),
+    ("poured-pile", "funnel", ["pour.follow=true"], "pour.follow"),
+    ("poured-pile", "funnel", ["pour.radius=0.05"], "pour.radius"),
+    ("poured-pile", "funnel", ["pour.z=0.01"], "pour.z"),
+    ("poured-pile", "funnel", ["funnel.outlet=0.004"], "funnel.outlet"),
+    ("drum", "drum", ["drum.radius=0.01"], "drum.radius"),
+    ("drum", "drum", ["drum.fill=0.9"], "drum.fill"),
+    ("drum", "drum", ["drum.rpm=0"], "drum.rpm"),
+    ("drum", "drum", ["drum.revolutions=1"], "drum.revolutions"),
+])
+def test_bad_protocols_are_refused_in_one_line(tmp_path, scene, case, sets, key):
+    cmd = [sys.executable, "-m", "rollsim", "run", scene, "--case", case, "--out", str(tmp_path / "o")]
+    for s in sets:
+        cmd += ["--set", s]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rollsim: error:") and key in lines[0], p.stderr
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

@@ -160,15 +160,19 @@ def test_a_resumed_run_with_sleepers_is_bitwise_the_uninterrupted_one():
     arrays, meta = cap.saved
     assert ((arrays["state/particle_flags"] & FLAG_ASLEEP) != 0).sum() > 20  # sleepers in the checkpoint
     assert "state/particle_calm" in arrays and "state/wake" in arrays
-    res = pp.simulate_run(cfg, resume=(arrays, meta))
+    assert_resumed_run_is_the_same(ref, pp.simulate_run(cfg, resume=(arrays, meta)))
+
+
+def assert_resumed_run_is_the_same(ref, res):
+    """Two ``simulate_run`` results, uninterrupted and resumed: every state array bitwise equal but the rows
+    (a resumed run's list rebuild may keep entries out of contact that the other's dropped, with or without
+    sleep), whose contacts and springs are compared, and the same angle."""
     a, b = state_arrays(ref[2].state), state_arrays(res[2].state)
     assert a.keys() == b.keys()
     rows = ("state/contact_id", "state/contact_shear", "state/contact_roll", "state/contact_touch",
             "state/contact_mirror")
     for k in a.keys() - set(rows):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    # the rows: a resumed run's list rebuild may keep entries out of contact that the other's dropped
-    # (with or without sleep), so the contacts and their springs are compared
     assert touching(a) == touching(b)
     assert res[0]["angle_of_repose_deg"] == ref[0]["angle_of_repose_deg"]
 
