@@ -14,8 +14,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,12 +38,16 @@ SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by 
 
 
 def run_sweeps(out: Path, only=None):
+    """Run (or resume) each sweep as ``rollsim sweep`` does, in this process; stop at one that fails."""
+    from rollsim.app.cli import main as rollsim
+
     for name, args in SWEEPS.items():
         if only and name not in only:
             continue
-        cmd = [sys.executable, "-m", "rollsim", "sweep", *args, *QUIET, "--out", str(out / name)]
-        print(" ".join(cmd[1:]), flush=True)
-        subprocess.run(cmd, check=True)
+        argv = ["sweep", *args, *QUIET, "--out", str(out / name)]
+        print("rollsim " + " ".join(argv), flush=True)
+        if rollsim(argv) != 0:
+            raise SystemExit(f"the sweep {name} did not finish (rerun to retry its failed points): {out / name}")
 
 
 def runs(d: Path) -> list[dict]:
