@@ -93,6 +93,18 @@ def welch(a, b) -> tuple[float, float]:
     return welch_ci([x for x in a if math.isfinite(x)], [x for x in b if math.isfinite(x)])
 
 
+def trend(x, y, what: str, unit: str) -> str:
+    """A sentence: the least-squares slope of y against x over every run, with its 95 % interval."""
+    from rollsim.stats import slope_ci
+
+    b, h, _ = slope_ci(x, y)
+    n = sum(1 for v in y if math.isfinite(v))
+    if not math.isfinite(h):
+        return f"\n{what}: too few runs for a slope (n = {n}).\n"
+    verdict = "no trend at 95 %" if abs(b) <= h else ("it rises" if b > 0 else "it falls")
+    return f"\nSlope of {what}: {b:+.4g} ± {h:.2g} {unit} (95 %, n = {n} runs): {verdict}.\n"
+
+
 def select(rows, key, value, tol=1e-12):
     return [r for r in rows if isinstance(r.get(key), float) and abs(r[key] - value) <= tol * max(1.0, abs(value))]
 
@@ -169,11 +181,17 @@ def write_doc(out: Path, doc: Path):
     for v, rows in speed_rows:
         m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
         lines.append(f"| {v * 1e3:.0f} | 80 | 20 | {fmt(m, h)} | {n} |")
+    lines.append(trend([v * 1e3 for v, rows in speed_rows for _ in rows],
+                       [r.get("angle_of_repose_deg", math.nan) for _, rows in speed_rows for r in rows],
+                       "the angle against the lifting speed", "deg per mm/s"))
     diam_rows = [(0.06, select(data["lifting-diameter"], "cylinder.diameter", 0.06)), (0.08, lift_base),
                  (0.1, select(data["lifting-diameter"], "cylinder.diameter", 0.1))]
     for dd, rows in diam_rows:
         m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
         lines.append(f"| 50 | {dd * 1e3:.0f} | {dd / 0.004:.0f} | {fmt(m, h)} | {n} |")
+    lines.append(trend([dd * 1e3 for dd, rows in diam_rows for _ in rows],
+                       [r.get("angle_of_repose_deg", math.nan) for _, rows in diam_rows for r in rows],
+                       "the angle against the tube's diameter", "deg per mm"))
     lines += ["", "## The funnel against its feed rate (mu_r = 0.1)", "",
               "| feed [grains/s] | angle [deg] | n | cone reached the outlet | grains fed |", "|---|---|---|---|---|"]
     for rate, rows in ((3542.0, select(data["funnel"], "rolling.mu_r", 0.1)), (1771.0, data["funnel-slow"])):
@@ -184,12 +202,17 @@ def write_doc(out: Path, doc: Path):
     lines += ["", "## The drum against its rotation speed (mu_r = 0.1)", "",
               "| rpm | Froude number | dynamic angle [deg] | n | wall per run [s] |", "|---|---|---|---|---|"]
     drum_base = select(data["drum"], "rolling.mu_r", 0.1)
+    drum_points = []
     for rpm, rows in ((5.0, select(data["drum-speed"], "drum.rpm", 5.0)), (10.0, drum_base),
                       (15.0, select(data["drum-speed"], "drum.rpm", 15.0))):
         m, h, n = mean_ci([r.get("dynamic_angle_deg", math.nan) for r in rows])
         fr = (rpm * 2 * math.pi / 60) ** 2 * 0.04 / 9.81
         wall = np.nanmean([r.get("wall_time_s", math.nan) for r in rows]) if rows else math.nan
         lines.append(f"| {rpm:.0f} | {fr:.4f} | {fmt(m, h)} | {n} | {wall:.0f} |")
+        drum_points.append((rpm, rows))
+    lines.append(trend([rpm for rpm, rows in drum_points for _ in rows],
+                       [r.get("dynamic_angle_deg", math.nan) for _, rows in drum_points for r in rows],
+                       "the dynamic angle against the rotation speed", "deg per rpm"))
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for k, name in enumerate(("pour", "pour-half", "lifting", "funnel", "drum")):
