@@ -184,6 +184,7 @@ def write_doc(out: Path, doc: Path):
     lines.append(trend([v * 1e3 for v, rows in speed_rows for _ in rows],
                        [r.get("angle_of_repose_deg", math.nan) for _, rows in speed_rows for r in rows],
                        "the angle against the lifting speed", "deg per mm/s"))
+    lines += ["", "| lifting speed [mm/s] | D [mm] | D / d | angle [deg] | n |", "|---|---|---|---|---|"]
     diam_rows = [(0.06, select(data["lifting-diameter"], "cylinder.diameter", 0.06)), (0.08, lift_base),
                  (0.1, select(data["lifting-diameter"], "cylinder.diameter", 0.1))]
     for dd, rows in diam_rows:

@@ -19,7 +19,7 @@ SCENE_RESULTS = {
     "ball-on-plate": (["final_velocity", "time_to_pure_rolling", "max_displacement", "final_displacement",
                        "stop_time", "steps"], ("max_displacement", None, "max_displacement")),
     "drum": (["dynamic_angle_deg", "dynamic_angle_sd", "froude", "n_removed", "sim_time", "steps"],
-             ("dynamic_angle_deg", "dynamic_angle_sd", "dynamic angle")),
+             ("dynamic_angle_deg", "dynamic_angle_sd", "dynamic_angle")),
 }
 # scene -> (summary key, column prefix in points.csv) of the quantities averaged over a point's seeds
 SCENE_AGGREGATES = {
