@@ -51,6 +51,7 @@ from rollsim.settle import settle
 
 from .pile.insertion import Pour, insertion_sites
 from .pile.report import particle_point_data, report, write_profile  # noqa: F401 (report: the runner prints it)
+from .pile.protocols import check_protocol, cone_top, funnel_outlet_z, lift_plan
 from .pile.setup import build, domain_top
 
 NAME = "poured-pile"
@@ -224,47 +225,13 @@ def check(cfg: dict):
     if cfg["base.kind"] == "rough" and cfg["base.radius"] < 2 * cfg["particles.radius"]:
         raise ConfigError("base.radius", cfg["base.radius"], f">= 2 x particles.radius = "
                           f"{exact(2 * cfg['particles.radius'])} m (room for one base sphere)")
-    if cfg["protocol"] == "lifting-cylinder":
-        inner = cfg["cylinder.diameter"] / 2
-        if cfg["pour.radius"] + rmax > inner:
-            raise ConfigError("pour.radius", cfg["pour.radius"], f"<= cylinder.diameter / 2 - r_max = "
-                              f"{exact(inner - rmax)} m (the pour must fall inside the tube)")
-        need = domain_top(cfg)
-        if cfg["cylinder.height"] < need:
-            raise ConfigError("cylinder.height", cfg["cylinder.height"], f">= {exact(need)} m (the tube must reach "
-                              f"above the insertion cylinder at its highest)")
-        if cfg["base.kind"] == "rough" and cfg["base.radius"] < inner + 2 * rmax:
-            raise ConfigError("base.radius", cfg["base.radius"], f">= cylinder.diameter / 2 + 2 r_max = "
-                              f"{exact(inner + 2 * rmax)} m (the tube stands on the base)")
-    if cfg["protocol"] == "funnel":
-        z_out = funnel_outlet_z(cfg)
-        if cfg["funnel.outlet"] < 4 * rmax:
-            raise ConfigError("funnel.outlet", cfg["funnel.outlet"], f">= 4 r_max = {exact(4 * rmax)} m (two grains)")
-        if cfg["pour.follow"]:
-            raise ConfigError("pour.follow", True, "false with the funnel (the feed enters at pour.z)")
-        inner = funnel_radius(cfg, cfg["pour.z"])
-        if not (z_out < cfg["pour.z"] and cfg["pour.z"] + cfg["pour.height"] <= z_out + cfg["funnel.length"]):
-            raise ConfigError("pour.z", cfg["pour.z"], f"between the outlet ({exact(z_out)} m) and "
-                              f"{exact(z_out + cfg['funnel.length'] - cfg['pour.height'])} m (the feed inside the funnel)")
-        if cfg["pour.radius"] + rmax > inner:
-            raise ConfigError("pour.radius", cfg["pour.radius"], f"<= {exact(inner - rmax)} m (the funnel's radius "
-                              f"at pour.z less r_max: the feed falls inside it)")
+    check_protocol(cfg, rmax)
     fi = cfg["output.frame_interval"]
     if fi > 0:
         frames = (cfg["pour.count"] / cfg["pour.rate"] + cfg["settle.max_time"]) / fi
         if frames > 100_000:
             raise ConfigError("output.frame_interval", fi, f">= {exact((frames * fi) / 100_000)} s (at most 100000 "
                               f"frames; this run would write {frames:.0f})")
-
-
-def funnel_outlet_z(cfg: dict) -> float:
-    """The funnel's outlet height: funnel.height above the base's top (the rough base's spheres reach 2 r)."""
-    return cfg["funnel.height"] + (2.0 * cfg["particles.radius"] if cfg["base.kind"] == "rough" else 0.0)
-
-
-def funnel_radius(cfg: dict, z: float) -> float:
-    """The funnel's inner radius at height z (its outlet's below the outlet)."""
-    return cfg["funnel.outlet"] / 2 + max(0.0, z - funnel_outlet_z(cfg)) * math.tan(math.radians(cfg["funnel.angle"]))
 
 
 def particle_count(cfg: dict) -> int:
@@ -341,13 +308,6 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     funnel = cfg["protocol"] == "funnel"
     z_outlet = funnel_outlet_z(cfg) if funnel else math.inf
 
-    def cone_top():
-        """The top of the settled grains (|v| < 0.05 m/s) below the funnel's outlet and within its radius."""
-        x_now = state.particle_x.numpy().astype(float)
-        v_now = state.particle_v.numpy().astype(float)
-        sel = is_moving(state.particle_flags.numpy()) & (x_now[:, 2] < z_outlet) & \
-            (np.hypot(x_now[:, 0], x_now[:, 1]) < cfg["funnel.outlet"] / 2) & (np.linalg.norm(v_now, axis=1) < 0.05)
-        return float(np.max(x_now[sel, 2] + model.radius_np[sel])) if sel.any() else 0.0
 
     tube = model.wall_count - 1 if lifting else None
 
@@ -413,7 +373,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         bar.phase("pour", n, "particles", pour.inserted)
     while loop["phase"] == "pour" and pour.inserted < n:
         advance(batch)
-        if funnel and cone_top() >= z_outlet - float(model.radius_np.max()):
+        if funnel and cone_top(cfg, state, model, z_outlet) >= z_outlet - float(model.radius_np.max()):
             loop["feed_stopped"] = True  # the cone has reached the outlet: the feed stops
             break
         before = pour.inserted
@@ -431,14 +391,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         settle(solver, loop, advance, start=loop["pour_end"], ke=cfg["settle.ke"], hold_steps=hold_steps, check=check,
                max_time=cfg["settle.max_time"], between=maybe_checkpoint)
         if lifting:  # the fill has settled in the tube: lift it until its rim clears the fill's top
-            x_now = state.particle_x.numpy().astype(float)
-            mov = is_moving(state.particle_flags.numpy())
-            top = float(np.max(x_now[mov, 2] + model.radius_np[mov])) if mov.any() else 0.0
-            rmax = float(model.radius_np.max())
-            loop["fill"] = {"time": solver.time - loop["pour_end"], "settled": loop["settled"], "top": top,
-                            "ke_per": loop["ke_per"]}
-            lift = cfg["cylinder.lift"] or top + 2 * rmax
-            loop["lift"] = {"start": solver.time, "end": solver.time + lift / cfg["cylinder.speed"]}
+            loop["fill"], loop["lift"] = lift_plan(cfg, solver, loop)
             lift_tube(loop["lift"])
             loop.update(phase="lift", calm_for=0, settled=False)
     if loop["phase"] == "lift":

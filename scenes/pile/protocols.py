@@ -1,0 +1,78 @@
+"""The pile protocols beyond the pour (``poured-pile``'s ``protocol``): the rules between the lifting
+cylinder's and the funnel's settings, the funnel's geometry, and the cone's top under the funnel (the
+feed's stop)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rollsim.flags import is_moving
+from rollsim.params import exact
+
+from .setup import domain_top
+
+
+def check_protocol(cfg: dict, rmax: float):
+    """The protocol's rules between parameters (``poured_pile.check``): the pour inside the tube or the
+    funnel, a tube that holds it and stands on the base, a funnel outlet that passes two grains."""
+    from rollsim.errors import ConfigError
+
+    if cfg["protocol"] == "lifting-cylinder":
+        inner = cfg["cylinder.diameter"] / 2
+        if cfg["pour.radius"] + rmax > inner:
+            raise ConfigError("pour.radius", cfg["pour.radius"], f"<= cylinder.diameter / 2 - r_max = "
+                              f"{exact(inner - rmax)} m (the pour must fall inside the tube)")
+        need = domain_top(cfg)
+        if cfg["cylinder.height"] < need:
+            raise ConfigError("cylinder.height", cfg["cylinder.height"], f">= {exact(need)} m (the tube must reach "
+                              f"above the insertion cylinder at its highest)")
+        if cfg["base.kind"] == "rough" and cfg["base.radius"] < inner + 2 * rmax:
+            raise ConfigError("base.radius", cfg["base.radius"], f">= cylinder.diameter / 2 + 2 r_max = "
+                              f"{exact(inner + 2 * rmax)} m (the tube stands on the base)")
+    if cfg["protocol"] == "funnel":
+        z_out = funnel_outlet_z(cfg)
+        if cfg["funnel.outlet"] < 4 * rmax:
+            raise ConfigError("funnel.outlet", cfg["funnel.outlet"], f">= 4 r_max = {exact(4 * rmax)} m (two grains)")
+        if cfg["pour.follow"]:
+            raise ConfigError("pour.follow", True, "false with the funnel (the feed enters at pour.z)")
+        inner = funnel_radius(cfg, cfg["pour.z"])
+        if not (z_out < cfg["pour.z"] and cfg["pour.z"] + cfg["pour.height"] <= z_out + cfg["funnel.length"]):
+            raise ConfigError("pour.z", cfg["pour.z"], f"between the outlet ({exact(z_out)} m) and "
+                              f"{exact(z_out + cfg['funnel.length'] - cfg['pour.height'])} m (the feed inside the funnel)")
+        if cfg["pour.radius"] + rmax > inner:
+            raise ConfigError("pour.radius", cfg["pour.radius"], f"<= {exact(inner - rmax)} m (the funnel's radius "
+                              f"at pour.z less r_max: the feed falls inside it)")
+
+
+def funnel_outlet_z(cfg: dict) -> float:
+    """The funnel's outlet height: funnel.height above the base's top (the rough base's spheres reach 2 r)."""
+    return cfg["funnel.height"] + (2.0 * cfg["particles.radius"] if cfg["base.kind"] == "rough" else 0.0)
+
+
+def funnel_radius(cfg: dict, z: float) -> float:
+    """The funnel's inner radius at height z (its outlet's below the outlet)."""
+    return cfg["funnel.outlet"] / 2 + max(0.0, z - funnel_outlet_z(cfg)) * math.tan(math.radians(cfg["funnel.angle"]))
+
+
+def cone_top(cfg: dict, state, model, z_outlet: float) -> float:
+    """The top of the settled grains (|v| < 0.05 m/s) below the funnel's outlet and within its radius."""
+    x_now = state.particle_x.numpy().astype(float)
+    v_now = state.particle_v.numpy().astype(float)
+    sel = is_moving(state.particle_flags.numpy()) & (x_now[:, 2] < z_outlet) & \
+        (np.hypot(x_now[:, 0], x_now[:, 1]) < cfg["funnel.outlet"] / 2) & (np.linalg.norm(v_now, axis=1) < 0.05)
+    return float(np.max(x_now[sel, 2] + model.radius_np[sel])) if sel.any() else 0.0
+
+
+def lift_plan(cfg: dict, solver, loop: dict) -> tuple[dict, dict]:
+    """At the end of the fill's settling: (the fill: its settling time, whether it settled, its top, its
+    kinetic energy per grain; the lift: start and end times, for cylinder.lift or, when 0, until the
+    tube's rim is 2 r_max above the fill's top, at cylinder.speed)."""
+    state, model = solver.state, solver.model
+    x_now = state.particle_x.numpy().astype(float)
+    mov = is_moving(state.particle_flags.numpy())
+    top = float(np.max(x_now[mov, 2] + model.radius_np[mov])) if mov.any() else 0.0
+    fill = {"time": solver.time - loop["pour_end"], "settled": loop["settled"], "top": top, "ke_per": loop["ke_per"]}
+    lift = cfg["cylinder.lift"] or top + 2 * float(model.radius_np.max())
+    return fill, {"start": solver.time, "end": solver.time + lift / cfg["cylinder.speed"]}
