@@ -5,7 +5,7 @@ LIGGGHTS' piles, and what it costs.
                                 [--liggghts out/pile-liggghts-4000] [--doc docs/calibration.md]
 
 1. Targets made by rollsim at known mu_r: an ensemble of ``--seeds`` seeds of the default converged pile
-   (``rollsim sweep poured-pile --case rough --grid rolling.mu_r=... --seeds K``, seeds 101 on, which the
+   (``rollsim sweep poured-pile --case rough --grid rolling.mu_r=... --seeds K``, seeds ``--target-seed`` on, which the
    calibration's own runs, from seed 1 on, do not reuse); each target is the ensemble's mean angle, its U the
    ensemble's 95 % half-width (Student t): what a laboratory reporting the mean of K piles would give.
 2. For each target, ``rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=T+-U --over
@@ -48,10 +48,8 @@ def bracket(known: float) -> tuple[float, float]:
     return round(max(0.02, 0.4 * known), 4), round(min(0.6, 2.0 * known), 4)
 TOLERANCE = 0.02
 BUDGET = "10min"
-# the rough case's speed settings for the LIGGGHTS case, in float64: its pour falls from a fixed cylinder
-# higher than the rough case's, and in float32 at dt 4e-5 one of its runs at mu_r 0.2 stops on the overlap
-# guard ('rollsim run poured-pile --case compare-4000 --set time.dt=4e-5 --set precision=float32 --set
-# rolling.mu_r=0.2 --set seed=15' at t = 0.09 s; float64, or float32 at dt 2e-5, runs through)
+# the rough case's speed settings for the LIGGGHTS case (compare-4000: its pour falls from a fixed cylinder
+# higher than the rough case's), in float64 as its calibration on the page was run
 FAST = ["time.dt=4e-5", "precision=float64", "settle.ke=1e-9", "settle.hold=0.05", "settle.max_time=2",
         "sleep.speed=3e-3", "sleep.time=0.005"]
 
@@ -205,6 +203,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--mu-r", type=float, nargs="+", default=[0.15, 0.3])
     ap.add_argument("--seeds", type=int, default=6)
+    ap.add_argument("--target-seed", type=int, default=101, help="the first seed of the targets' ensembles")
     ap.add_argument("--liggghts", type=Path, help="a bench/liggghts_pile.py comparison directory")
     ap.add_argument("--joint", action="store_true", help="also mu and mu_r together from two quantities")
     ap.add_argument("--doc")
@@ -213,7 +212,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     tgt_dir = out / "targets"
     sweep = ["sweep", "poured-pile", "--case", "rough", "--grid", "rolling.mu_r=" + ",".join(f"{m:g}" for m in a.mu_r),
-             "--set", "seed=101", "--set", "output.frame_interval=0", "--set", "output.render=false",
+             "--set", f"seed={a.target_seed}", "--set", "output.frame_interval=0", "--set", "output.render=false",
              "--seeds", a.seeds, "--out", tgt_dir]
     rollsim(*sweep)
     targets = angles_of(tgt_dir)
@@ -222,7 +221,8 @@ def main(argv=None):
         t, u, n = mean_u([s["angle_of_repose_deg"] for s in targets[mu]])
         res, cmd = calibrate(out / f"recover-{mu:g}", "rough", [], t, u, mu)
         cmds.append(cmd)
-        rows.append(row(f"rollsim's own ensemble (n = {n}, seeds 101-{100 + n})", mu, res, cmd))
+        rows.append(row(f"rollsim's own ensemble (n = {n}, seeds {a.target_seed}-{a.target_seed + n - 1})", mu, res,
+                        cmd))
     if a.liggghts:
         results = [json.loads(p.read_text()) for p in sorted(a.liggghts.glob("*/result.json"))]
         mus = sorted({r["mu_r"] for r in results})
