@@ -105,6 +105,19 @@ def trend(x, y, what: str, unit: str) -> str:
     return f"\nSlope of {what}: {b:+.4g} ± {h:.2g} {unit} (95 %, n = {n} runs): {verdict}.\n"
 
 
+def lifting_table(points, studied: str, unit: str, x_of) -> list[str]:
+    """The lifting cylinder's angle at (speed, D, runs) points as a table, and its slope against the setting
+    ``x_of(speed, D)`` picks [m or m/s, written in mm or mm/s]."""
+    lines = ["", "| lifting speed [mm/s] | D [mm] | D / d | angle [deg] | n |", "|---|---|---|---|---|"]
+    for v, dd, rows in points:
+        m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
+        lines.append(f"| {v * 1e3:.0f} | {dd * 1e3:.0f} | {dd / 0.004:.0f} | {fmt(m, h)} | {n} |")
+    lines.append(trend([x_of(v, dd) * 1e3 for v, dd, rows in points for _ in rows],
+                       [r.get("angle_of_repose_deg", math.nan) for _, _, rows in points for r in rows],
+                       f"the angle against {studied}", unit))
+    return lines
+
+
 def select(rows, key, value, tol=1e-12):
     return [r for r in rows if isinstance(r.get(key), float) and abs(r[key] - value) <= tol * max(1.0, abs(value))]
 
@@ -173,26 +186,14 @@ def write_doc(out: Path, doc: Path):
               "(the tables below say how much each moves the angle). A rotating drum: `drum --case drum` at the "
               "drum's Froude number: its dynamic angle is another quantity, and the one that calibrates a flow.", ""]
     # the lifting cylinder against speed and diameter, the drum against speed
-    lines += ["", "## The lifting cylinder against its lifting speed and its diameter (mu_r = 0.1)", "",
-              "| lifting speed [mm/s] | D [mm] | D / d | angle [deg] | n |", "|---|---|---|---|---|"]
+    lines += ["", "## The lifting cylinder against its lifting speed and its diameter (mu_r = 0.1)"]
     lift_base = select(data["lifting"], "rolling.mu_r", 0.1)
-    speed_rows = [(0.025, select(data["lifting-speed"], "cylinder.speed", 0.025)), (0.05, lift_base),
-                  (0.1, select(data["lifting-speed"], "cylinder.speed", 0.1))]
-    for v, rows in speed_rows:
-        m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
-        lines.append(f"| {v * 1e3:.0f} | 80 | 20 | {fmt(m, h)} | {n} |")
-    lines.append(trend([v * 1e3 for v, rows in speed_rows for _ in rows],
-                       [r.get("angle_of_repose_deg", math.nan) for _, rows in speed_rows for r in rows],
-                       "the angle against the lifting speed", "deg per mm/s"))
-    lines += ["", "| lifting speed [mm/s] | D [mm] | D / d | angle [deg] | n |", "|---|---|---|---|---|"]
-    diam_rows = [(0.06, select(data["lifting-diameter"], "cylinder.diameter", 0.06)), (0.08, lift_base),
-                 (0.1, select(data["lifting-diameter"], "cylinder.diameter", 0.1))]
-    for dd, rows in diam_rows:
-        m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
-        lines.append(f"| 50 | {dd * 1e3:.0f} | {dd / 0.004:.0f} | {fmt(m, h)} | {n} |")
-    lines.append(trend([dd * 1e3 for dd, rows in diam_rows for _ in rows],
-                       [r.get("angle_of_repose_deg", math.nan) for _, rows in diam_rows for r in rows],
-                       "the angle against the tube's diameter", "deg per mm"))
+    lines += lifting_table([(0.025, 0.08, select(data["lifting-speed"], "cylinder.speed", 0.025)), (0.05, 0.08, lift_base),
+                            (0.1, 0.08, select(data["lifting-speed"], "cylinder.speed", 0.1))],
+                           "the lifting speed", "deg per mm/s", lambda v, dd: v)
+    lines += lifting_table([(0.05, 0.06, select(data["lifting-diameter"], "cylinder.diameter", 0.06)),
+                            (0.05, 0.08, lift_base), (0.05, 0.1, select(data["lifting-diameter"], "cylinder.diameter", 0.1))],
+                           "the tube's diameter", "deg per mm", lambda v, dd: dd)
     lines += ["", "## The funnel against its feed rate (mu_r = 0.1)", "",
               "| feed [grains/s] | angle [deg] | n | cone reached the outlet | grains fed |", "|---|---|---|---|---|"]
     for rate, rows in ((3542.0, select(data["funnel"], "rolling.mu_r", 0.1)), (1771.0, data["funnel-slow"])):

@@ -190,7 +190,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
 
     keep_in_domain = make_domain_keeper(law)
     WallShape = make_wall_shape_struct(law)
-    _, wall_listed = make_wall_functions(law)
+    wall_listed = make_wall_functions(law).wall_listed
 
     @wp.func
     def cell_of(x: vec3, domain_lo: vec3, inv_h: vec3, dims: wp.vec3i):

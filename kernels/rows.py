@@ -58,7 +58,8 @@ def make_row_functions(law) -> RowFunctions:
     sl = make_sleep_functions(law)
     resting, wake_on, settle_state = sl.resting, sl.wake_on, sl.settle_state
     WallShape = make_wall_shape_struct(law)
-    wall_gap, _ = make_wall_functions(law)
+    wf = make_wall_functions(law)
+    wall_gap, wall_time = wf.wall_gap, wf.wall_time
 
     @wp.func
     def load_springs(contact_shear: wp.array2d(dtype=vec3), contact_roll: wp.array2d(dtype=vec3), i: int, slot: int,
@@ -150,10 +151,7 @@ def make_row_functions(law) -> RowFunctions:
         t = zero
         e = ft(0.0)
         touching = bool(False)
-        t_wall = ft(0.0)  # the time the wall's motion is taken at, the step's start (``walls.py``)
-        if wp.static(law.moving_walls):
-            t_wall = ft(step_in[0]) * dt
-        d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, t_wall)
+        d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, wall_time(step_in, dt))
         if d > ft(0.0):
             touching = True
             if d > max_overlap * ri:
@@ -176,7 +174,7 @@ def make_row_functions(law) -> RowFunctions:
         """A sleeper touching wall w while the wall's surface moves at v_s or faster wakes
         (``sleep.py``; ``ContactLaw.sleep`` with ``moving_walls`` only): a lifted tube or a turning drum
         does not leave the grains it carries asleep."""
-        d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, ft(motion.step[0]) * motion.dt)
+        d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, wall_time(motion.step, motion.dt))
         if d > ft(0.0):
             wake_on(True, wp.int8(1), vw, ww, ri, i, motion)
 

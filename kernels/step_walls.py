@@ -31,7 +31,8 @@ def make_wall_step(law):
     advance = make_advance(law)
     Motion = make_motion_struct(law)
     WallShape = make_wall_shape_struct(law)
-    wall_gap, _ = make_wall_functions(law)
+    wf = make_wall_functions(law)
+    wall_gap, wall_time = wf.wall_gap, wf.wall_time
 
     @wp.func
     def find_slot(contact_id: wp.array2d(dtype=wp.int32), i: int, key: int, k_max: int):
@@ -101,9 +102,7 @@ def make_wall_step(law):
                                                        motion.particle_radius, particle_material,
                                                        particle_rolling_inertia)
 
-        t_wall = ft(0.0)  # the time the walls' motion is taken at, the step's start (``walls.py``)
-        if wp.static(law.moving_walls):
-            t_wall = ft(motion.step[0]) * motion.dt
+        t_wall = wall_time(motion.step, motion.dt)  # the step's start (``walls.py``)
         # a slot per wall in contact, found by its key
         for w in range(wall_count):
             d, nw, vw, ww = wall_gap(wall_point, wall_normal, wall_shape, w, xi, ri, t_wall)

@@ -49,6 +49,7 @@ not move: every scene before these walls) none of this is compiled and a wall en
 two lines.
 """
 
+import collections
 import functools
 
 import warp as wp
@@ -83,13 +84,17 @@ def make_wall_shape_struct(law):
     return WallShape
 
 
+WallFunctions = collections.namedtuple("WallFunctions", "wall_gap wall_listed wall_time")
+
+
 @functools.cache
-def make_wall_functions(law):
-    """(``wall_gap``, ``wall_listed``) specialised for ``law``.
+def make_wall_functions(law) -> WallFunctions:
+    """The wall functions specialised for ``law``.
 
     ``wall_gap(wall_point, wall_normal, shape, w, x, R, t)`` -> (d, n, v_w, w_w): the overlap (> 0 in
     contact), the unit normal from the wall to the sphere, and the wall's surface velocity and angular
-    velocity (zero without ``moving_walls``).  ``wall_listed(..., skin)``: whether a row lists wall w."""
+    velocity (zero without ``moving_walls``).  ``wall_listed(..., skin)``: whether a row lists wall w.
+    ``wall_time(step, dt)``: the time a step takes the walls' motion at, its start (0 without motion)."""
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     WallShape = make_wall_shape_struct(law)
@@ -122,6 +127,19 @@ def make_wall_functions(law):
         return rho, e
 
     @wp.func
+    def wall_time(step: wp.array(dtype=wp.int64), dt: ft):
+        t = ft(0.0)
+        if wp.static(moving):
+            t = ft(step[0]) * dt
+        return t
+
+    @wp.func
+    def plane_gap(x: vec3, rel: vec3, a: vec3, r: ft):
+        """(d, c) of a plane: the overlap R - (x - p).n and the contact point x - ((x - p).n) n."""
+        h = wp.dot(rel, a)
+        return r - h, x - h * a
+
+    @wp.func
     def wall_gap(wall_point: wp.array(dtype=vec3), wall_normal: wp.array(dtype=vec3), shape: WallShape, w: int,
                  x: vec3, r: ft, t: ft):
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
@@ -151,15 +169,9 @@ def make_wall_functions(law):
                 if dist > ft(0.0):
                     n = delta / dist
             else:
-                h = wp.dot(rel, a)
-                d = r - h
-                if wp.static(moving):
-                    c = x - h * a
+                d, c = plane_gap(x, rel, a, r)
         else:
-            h = wp.dot(rel, a)
-            d = r - h
-            if wp.static(moving):
-                c = x - h * a
+            d, c = plane_gap(x, rel, a, r)
         if wp.static(moving):
             if on:
                 om = shape.spin[w]
@@ -178,7 +190,7 @@ def make_wall_functions(law):
             listed = d > -skin
         return listed
 
-    return wall_gap, wall_listed
+    return WallFunctions(wall_gap, wall_listed, wall_time)
 
 
 @functools.cache
@@ -189,7 +201,7 @@ def make_gap_kernel(law):
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     WallShape = make_wall_shape_struct(law)
-    wall_gap, _ = make_wall_functions(law)
+    wall_gap = make_wall_functions(law).wall_gap
 
     @wp.kernel(enable_backward=False, module="unique")
     def wall_gaps(x: wp.array(dtype=vec3), r: wp.array(dtype=ft), wall_point: wp.array(dtype=vec3),

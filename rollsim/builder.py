@@ -156,7 +156,7 @@ class ModelBuilder:
 
     def add_plane(self, point, normal, material, **motion) -> int:
         """An infinite plane wall through ``point`` [m]; particles live on the side ``normal`` points to.
-        ``motion``: ``velocity``, ``spin`` (about the normal), ``window``, ``moving`` (``add_wall_motion``)."""
+        ``motion``: ``velocity``, ``spin`` (about the normal), ``window``, ``moving`` (``_add_wall``)."""
         n = np.asarray(normal, dtype=float)
         ln = np.linalg.norm(n) if n.shape == (3,) else float("nan")
         if not np.isfinite(ln) or ln == 0:

@@ -9,11 +9,12 @@ import numpy as np
 from .flags import is_active, is_fixed
 
 
-def initial_overlaps(model, state, limit: float = 0.1, t: float = 0.0) -> dict:
+def initial_overlaps(model, state, limit: float = 0.1) -> dict:
     """Overlaps of the active particles with each other and with the walls (host NumPy, exact).
 
-    Overlap of a pair d = R_i + R_j - |x_i - x_j| (minimum image along periodic axes), of a
-    wall its overlap at time t (``walls.gaps``: a plane's d = R_i - (x_i - p).n); reported relative to the smaller radius (the wall's: R_i).
+    Overlap of a pair d = R_i + R_j - |x_i - x_j| (minimum image along periodic axes), of a wall its
+    overlap at the walls' start (``walls.gaps`` at t = 0: a plane's d = R_i - (x_i - p).n); reported
+    relative to the smaller radius (the wall's: R_i).
     A cell hash of side 2 R_max finds the candidate pairs (the 27 neighbouring cells, each
     pair once), so the cost is O(N).  Returns count (d > 0), count_over (d > limit R_min),
     worst (largest d / R_min) and worst_pair (a description).
@@ -36,7 +37,7 @@ def initial_overlaps(model, state, limit: float = 0.1, t: float = 0.0) -> dict:
 
     from .walls import gaps
 
-    d_walls = gaps(model.walls, x, r, t)[0]
+    d_walls = gaps(model.walls, x, r, 0.0)[0]
     for w in range(model.wall_count):
         d = d_walls[:, w]
         moving = ~fixed[act]

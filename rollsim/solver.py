@@ -352,7 +352,7 @@ class Solver:
             raise ConfigError("particle.v", f"{speed[k]:.4g} m/s (particle {k})",
                               f"|v| dt <= {MAX_INITIAL_STEP:g} R = {MAX_INITIAL_STEP * r[k] / self.dt:.4g} m/s "
                               f"at dt = {self.dt:.4g} s (it moves {ratio[k]:.3g} R per step); lower dt or the speed")
-        rep = initial_overlaps(m, st, max_overlap, getattr(self, "steps_done", 0) * self.dt)
+        rep = initial_overlaps(m, st, max_overlap)
         if rep["count_over"] and rep["worst"] > max_overlap:
             raise ConfigError("initial overlap", f"{rep['count']} overlapping contacts, worst {rep['worst']:.0%} of "
                               f"the smaller radius ({rep['worst_pair']})",

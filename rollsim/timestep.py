@@ -162,7 +162,7 @@ def wall_speed(model) -> float:
     fastest = 0.0
     span = model.grid.hi_np - model.grid.lo_np
     half_diag = 0.5 * float(np.linalg.norm(span)) if np.all(np.isfinite(span)) else 1.0
-    for w in getattr(model, "walls", []):
+    for w in model.walls:
         if w.kind == KIND_PLANE:
             rho = half_diag
         else:

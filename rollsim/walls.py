@@ -15,10 +15,7 @@ import dataclasses
 import numpy as np
 
 from .errors import ConfigError
-
-KIND_PLANE = 0  # kernels/walls.py: KIND_PLANE, KIND_FRUSTUM
-KIND_FRUSTUM = 1
-OPEN = 1.0e30  # an infinite extent, a window that does not close
+from .kernels.walls import KIND_FRUSTUM, KIND_PLANE, OPEN  # OPEN: an infinite extent, a window never closed
 
 
 @dataclasses.dataclass
@@ -166,17 +163,28 @@ def surface(w: Wall, t: float, size: float, segments: int = 48):
     return pts, np.array(tri)
 
 
-def shape_arrays(walls: list[Wall]) -> dict:
-    """The ``WallShape`` fields of ``walls`` as NumPy arrays (float64; ``wall_shape_struct`` casts)."""
+def shape_arrays(walls: list[Wall], np_ft=np.float64) -> dict:
+    """The ``WallShape`` fields of ``walls`` as NumPy arrays, the real ones in ``np_ft`` with the open ends
+    clipped to +-OPEN (finite in float32)."""
+    def real(rows, width):
+        a = np.clip(np.array(rows, dtype=float).reshape(-1, width), -OPEN, OPEN).astype(np_ft)
+        return a[:, 0] if width == 1 else a
+
     return {
         "kind": np.array([w.kind for w in walls], dtype=np.int32),
-        "generator": np.array([[w.r0, w.cos_a, w.sin_a] for w in walls], dtype=float).reshape(-1, 3),
-        "extent": np.array([w.extent for w in walls], dtype=float).reshape(-1, 2),
-        "velocity": np.array([w.velocity for w in walls], dtype=float).reshape(-1, 3),
-        "spin": np.array([w.spin for w in walls], dtype=float),
-        "window": np.array([w.window for w in walls], dtype=float).reshape(-1, 2),
+        "generator": real([[w.r0, w.cos_a, w.sin_a] for w in walls], 3),
+        "extent": real([w.extent for w in walls], 2),
+        "velocity": real([w.velocity for w in walls], 3),
+        "spin": real([w.spin for w in walls], 1),
+        "window": real([w.window for w in walls], 2),
         "translating": np.array([int(w.translating) for w in walls], dtype=np.int32),
     }
+
+
+def _np_float(law):
+    import warp as wp
+
+    return np.float64 if law.float_type == wp.float64 else np.float32
 
 
 def wall_shape_struct(law, walls: list[Wall], device):
@@ -190,13 +198,11 @@ def wall_shape_struct(law, walls: list[Wall], device):
     if not (law.shaped_walls or law.moving_walls) or not walls:
         return st
     ft = law.float_type
-    np_ft = np.float64 if ft == wp.float64 else np.float32
     vec3 = wp.types.vector(3, ft)
     vec2 = wp.types.vector(2, ft)
     types = {"kind": wp.int32, "generator": vec3, "extent": vec2, "velocity": vec3, "spin": ft, "window": vec2,
              "translating": wp.int32}
-    for name, a in shape_arrays(walls).items():
-        a = a if a.dtype == np.int32 else np.clip(a, -OPEN, OPEN).astype(np_ft)
+    for name, a in shape_arrays(walls, _np_float(law)).items():
         setattr(st, name, wp.array(np.ascontiguousarray(a), dtype=types[name], device=device))
     return st
 
@@ -210,12 +216,9 @@ def upload_motion(model, index: int, velocity, spin: float, window) -> None:
         raise ConfigError("wall", index, f"0 .. {len(model.walls) - 1}")
     w = model.walls[index]
     w.velocity, w.spin, w.window = check_motion(velocity, spin, window)
-    fresh = shape_arrays(model.walls)
-    st = model.wall_shape
+    fresh = shape_arrays(model.walls, _np_float(model.law))
     for name in ("velocity", "spin", "window", "translating"):
-        arr = getattr(st, name)
-        a = fresh[name] if fresh[name].dtype == np.int32 else np.clip(fresh[name], -OPEN, OPEN)
-        arr.assign(a.astype(arr.numpy().dtype) if a.dtype != np.int32 else a)
+        getattr(model.wall_shape, name).assign(fresh[name])
 
 
 def device_gaps(model, x, r, t: float = 0.0):
@@ -228,7 +231,7 @@ def device_gaps(model, x, r, t: float = 0.0):
     law, dev = model.law, model.device
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
-    np_ft = np.float64 if ft == wp.float64 else np.float32
+    np_ft = _np_float(law)
     x = np.atleast_2d(np.asarray(x, dtype=np_ft))
     r = np.broadcast_to(np.asarray(r, dtype=np_ft), (len(x),)).copy()
     shape = (len(x), model.wall_count)
@@ -241,18 +244,17 @@ def device_gaps(model, x, r, t: float = 0.0):
 
 def mesh(walls: list[Wall], t: float, size: float, origin=None):
     """Every wall's ``surface`` at time t in one triangle mesh: (points (P, 3) in world coordinates, with
-    ``origin`` added, triangles (T, 3), the wall index of each triangle (T,))."""
-    pts, tris, idx = [], [], []
+    ``origin`` added, triangles (T, 3))."""
+    pts, tris = [], []
     base = 0
-    for k, w in enumerate(walls):
+    for w in walls:
         p, tri = surface(w, t, size)
         pts.append(p)
         tris.append(tri + base)
-        idx.append(np.full(len(tri), k, dtype=np.int32))
         base += len(p)
     if not pts:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int32)
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     p = np.concatenate(pts)
     if origin is not None:
         p = p + np.asarray(origin, float)
-    return p, np.concatenate(tris), np.concatenate(idx)
+    return p, np.concatenate(tris)

@@ -145,6 +145,12 @@ def build(cfg: dict, threads: int = 1):
     return solver, radii
 
 
+def section(model, state) -> tuple[np.ndarray, np.ndarray]:
+    """The moving grains' world positions (the drum's axis is the world's y axis) and radii."""
+    mov = is_moving(state.particle_flags.numpy())
+    return state.particle_x.numpy().astype(float)[mov] + model.origin, model.radius_np[mov]
+
+
 def surface_profile(x: np.ndarray, r: np.ndarray, big_r: float, bin_width: float):
     """(bin centres, surface heights): over |x| < R / 2, each bin's highest grain top (NaN: an empty bin)."""
     edges = np.arange(-0.5 * big_r, 0.5 * big_r + 1e-12, bin_width)
@@ -215,9 +221,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     while loop["sample"] < n_samples:
         t_sample = start + (loop["sample"] + 1) * period / cfg["drum.samples"]
         run_to(int(round(t_sample / dt)))
-        mov = is_moving(state.particle_flags.numpy())
-        xs = state.particle_x.numpy().astype(float)[mov]
-        centres, top = surface_profile(xs, model.radius_np[mov], cfg["drum.radius"], bin_width)
+        centres, top = surface_profile(*section(model, state), cfg["drum.radius"], bin_width)
         loop["profiles"].append([centres.tolist(), [None if not np.isfinite(v) else float(v) for v in top]])
         loop["sample"] += 1
         if checkpoint is not None and checkpoint.due(solver.steps_done, dt):
@@ -283,15 +287,14 @@ def render_section(path: Path, model, state, summary: dict, cfg: dict, title: st
     from rollsim.io.plots import _plt
 
     plt = _plt()
-    mov = is_moving(state.particle_flags.numpy())
-    x = state.particle_x.numpy().astype(float)[mov] + model.origin
-    v = np.linalg.norm(state.particle_v.numpy().astype(float)[mov], axis=1)
+    x, r = section(model, state)
+    v = np.linalg.norm(state.particle_v.numpy().astype(float)[is_moving(state.particle_flags.numpy())], axis=1)
     big_r = cfg["drum.radius"]
     fig, ax = plt.subplots(figsize=(6, 6))
     sc = ax.scatter(x[:, 0], x[:, 2], c=v, s=8, cmap="viridis")
     phi = np.linspace(0, 2 * math.pi, 200)
     ax.plot(big_r * np.cos(phi), big_r * np.sin(phi), "k-", lw=1)
-    centres, top = surface_profile(x, model.radius_np[mov], big_r, 2 * cfg["particles.radius"])
+    centres, top = surface_profile(x, r, big_r, 2 * cfg["particles.radius"])
     ok = np.isfinite(top)
     if ok.sum() >= 3:
         b, a = np.polyfit(centres[ok], top[ok], 1)
@@ -312,18 +315,17 @@ def render_section(path: Path, model, state, summary: dict, cfg: dict, title: st
 def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True, checkpoint=None, resume=None,
         extra=None, threads: int = 1) -> dict:
     """Simulate and write every output (VTK frames of the grains and the drum, drum.png); summary.json last."""
-    from rollsim.io.output import write_json, write_pvd, write_vtu
+    from rollsim.io.output import write_json, write_pvd, write_vtu, write_wall_frame
     from rollsim.walls import mesh
 
     out = Path(out)
 
     def write_drum(solver, name, entries):
         m = solver.model
-        pts, tri, _ = mesh(m.walls, solver.time, cfg["drum.length"], m.origin)
+        pts, tri = mesh(m.walls, solver.time, cfg["drum.length"], m.origin)
         # the infinite drum drawn over its periodic slice: the mesh's rings at y = 0 and y = L
         pts[:, 1] = np.where(pts[:, 1] > m.origin[1], m.origin[1] + cfg["drum.length"], m.origin[1])
-        write_vtu(out / name, pts, {}, cells=[("triangle", tri)])
-        write_pvd(out / "walls.pvd", [(t, f.replace("drum_", "walls_")) for t, f in entries] + [(solver.time, name)])
+        write_wall_frame(out, name, pts, tri, solver.time, entries, "drum_")
 
     def frame(solver, entries):
         pts, pd = pp.particle_point_data(solver.model, solver.state)

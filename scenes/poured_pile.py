@@ -451,7 +451,7 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
         extra=None, threads: int = 1) -> dict:
     """Simulate and write every output; summary.json last (extra: provenance etc., merged into it);
     ``threads``: CPU threads of the step (the result is bitwise the same)."""
-    from rollsim.io.output import write_json, write_pvd, write_vtu
+    from rollsim.io.output import write_json, write_pvd, write_vtu, write_wall_frame
 
     out = Path(out)
 
@@ -463,9 +463,8 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
         m = solver.model
         if not m.law.shaped_walls:
             return
-        pts, tri, _ = mesh(m.walls, solver.time, cfg["base.radius"], m.origin)
-        write_vtu(out / name, pts, {}, cells=[("triangle", tri)])
-        write_pvd(out / "walls.pvd", [(t, f.replace("pile_", "walls_")) for t, f in entries] + [(solver.time, name)])
+        write_wall_frame(out, name, *mesh(m.walls, solver.time, cfg["base.radius"], m.origin), solver.time, entries,
+                         "pile_")
 
     def frame(solver, entries):
         pts, pd = particle_point_data(solver.model, solver.state)

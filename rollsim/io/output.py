@@ -112,6 +112,15 @@ def write_pvd(path: Path, entries: list[tuple[float, str]]):
                      "  </Collection>\n</VTKFile>\n")
 
 
+def write_wall_frame(out: Path, name: str, points, triangles, t: float, entries: list[tuple[float, str]],
+                     grains: str):
+    """The walls' surface (``triangles`` on ``points``) at time t as ``out/name``, beside the grains' frame
+    of the same number, and ``out/walls.pvd`` over every such frame: its entries are the grains' (``entries``,
+    files named ``grains``K.vtu) renamed to ``walls_``K.vtu, so that they survive a resume."""
+    write_vtu(out / name, points, {}, cells=[("triangle", triangles)])
+    write_pvd(out / "walls.pvd", [(tt, f.replace(grains, "walls_")) for tt, f in entries] + [(t, name)])
+
+
 def prepare_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
     """Create ``out``; refuse a non-empty one unless ``overwrite`` (then clear it)."""
     return _prepare(out, overwrite, None)
