@@ -216,6 +216,11 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--doc", type=Path)
     a = ap.parse_args(argv)
+    for name, v in (("--fill", a.fill), ("--lift", a.lift)):
+        if not (math.isfinite(v) and v > 0):
+            ap.error(f"{name} = {v} is not allowed: a finite number > 0")
+    if not (math.isfinite(a.mu_r) and 0 <= a.mu_r <= 1):
+        ap.error(f"--mu-r = {a.mu_r} is not allowed: a number >= 0 and <= 1")
     rows = []
     for seed in a.seeds:
         cfg = config(seed, a.mu_r, a.fill, a.lift, a.fill)

@@ -242,7 +242,7 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--doc", type=Path)
     ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("--only", nargs="*", help="run only these sweeps: " + ", ".join(SWEEPS))
+    ap.add_argument("--only", nargs="*", choices=list(SWEEPS), help="run only these sweeps")
     a = ap.parse_args(argv)
     if not a.report_only:
         run_sweeps(a.out, a.only)
