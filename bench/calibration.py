@@ -2,7 +2,8 @@
 LIGGGHTS' piles, and what it costs.
 
     python bench/calibration.py --out out/calibration [--mu-r 0.15 0.3] [--seeds 6]
-                                [--liggghts out/pile-liggghts-4000] [--doc docs/calibration.md]
+                                [--liggghts out/pile-liggghts-4000] [--joint [--second drum lifting]]
+                                [--doc docs/calibration.md]
 
 1. Targets made by rollsim at known mu_r: an ensemble of ``--seeds`` seeds of the default converged pile
    (``rollsim sweep poured-pile --case rough --grid rolling.mu_r=... --seeds K``, seeds ``--target-seed`` on, which the
@@ -20,6 +21,10 @@ LIGGGHTS' piles, and what it costs.
    (``rollsim sweep``), the quadratic surfaces of both quantities, and the joint 95 % region
    (``rollsim/calibration_joint.py``) for the targets of rollsim's own ensemble at mu = 0.5 and the first
    ``--mu-r``; drawn in docs/images/calibration-joint.png, with whether the pair is identifiable.
+   ``--second drum lifting``: the same with a second laboratory test in place of 2H/D, the drum's dynamic
+   angle or the lifting cylinder's angle: the target ensembles of both tests (``--second-seeds`` of the
+   second) at the known pair, then ``rollsim calibrate`` with both targets (the second as
+   SCENE/CASE:QTY=VALUE+-U), each design point run in both tests; docs/images/calibration-joint-TEST.png.
 5. The cost beside a uniform grid: for each calibration, the runs a 5-level grid adding one seed per level a
    round would need to reach the same half-width, on a synthetic response with the calibration's own fitted
    curve and scatter (20 trials: ``rollsim.calibration`` on NumPy draws, no DEM), beside the runs the
@@ -198,6 +203,79 @@ def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
              "dynamic angle: the drum, or the lifting cylinder)."), ""]
 
 
+# the second laboratory test of a joint calibration: the scene and case measuring it, its quantity, and
+# the target ensemble's sweep (a drum runs 3-5 min, so its ensemble is smaller than the pile's)
+SECOND = {"drum": ("drum", "drum", "dynamic_angle_deg", "the drum's dynamic angle (10 rpm)"),
+          "lifting": ("poured-pile", "lifting-cylinder", "angle_of_repose_deg", "the lifting cylinder's angle")}
+TWO_TEST_TOLERANCE = 0.03
+TWO_TEST_BUDGET = 24  # runs, each in both tests: the 18 of the start design and 3 batches of two
+
+
+def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, str]:
+    """Section 4 with a second laboratory test: the target ensembles of both tests at mu = 0.5 and the first
+    --mu-r, then ``rollsim calibrate`` with both targets over (contact.mu, rolling.mu_r); the page's row and
+    the figure's markdown."""
+    from rollsim import calibration_joint as cj
+    from rollsim.io.output import atomic_path
+    from rollsim.io.plots import _plt
+    from rollsim.runs.rundir import read_summary
+    from rollsim.studies.calibrate_joint import draw_region
+
+    scene, case, qty, what = SECOND[test]
+    mu_r = a.mu_r[0]
+    d = out / f"{test}-targets"
+    sweep = ["sweep", scene, "--case", case, "--grid", f"rolling.mu_r={mu_r:g}", "--set", f"seed={a.target_seed}",
+             "--set", "output.frame_interval=0", "--set", "output.render=false", "--seeds", a.second_seeds, "--out", d]
+    rollsim(*sweep)
+    cmds.append(command(*sweep))
+    second = [read_summary(d / "points" / p["id"]) for p in json.loads((d / "sweep.json").read_text())["points"]]
+    t1, u1, n1 = mean_u([s["angle_of_repose_deg"] for s in targets[mu_r]])
+    t2, u2, n2 = mean_u([s[qty] for s in second if s])
+    cal_dir = out / f"joint-{test}"
+    args = ["calibrate", "poured-pile", "--case", "rough", "--target", f"angle_of_repose_deg={t1:.4f}+-{u1:.4f}",
+            "--target", f"{scene}/{case}:{qty}={t2:.4f}+-{u2:.4f}", "--over", "contact.mu=%g,%g" % JOINT_MU[::2],
+            "--over", "rolling.mu_r=%g,%g" % JOINT_MUR[::2], "--tolerance", TWO_TEST_TOLERANCE, "--budget",
+            TWO_TEST_BUDGET, "--out", cal_dir]
+    if not (cal_dir / "calibration.json").is_file():
+        rollsim(*args)
+    cmds.append(command(*args))
+    res = json.loads((cal_dir / "calibration.json").read_text())
+    runs = res["each_run"]
+    x1, x2 = [r["x"][0] for r in runs], [r["x"][1] for r in runs]
+    fit = cj.fit_surfaces(x1, x2, [r["y"] for r in runs])
+    reg = cj.region(fit, res["targets"], res["u95"])
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.6, 4.4))
+    draw_region(ax, fit, reg, res["targets"], x1, x2, runs_label="runs")
+    ax.plot([0.5], [mu_r], "r*", ms=10, label="known (0.5, %g)" % mu_r)
+    ax.set_xlabel("contact.mu")
+    ax.set_ylabel("rolling.mu_r")
+    ax.set_title(f"the pile's angle (blue) and {what} (orange)", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    name = f"calibration-joint-{test}.png"
+    with atomic_path(ROOT / "docs" / "images" / name) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    held = bool(reg.inside[np.argmin(np.abs(reg.g2 - mu_r)), np.argmin(np.abs(reg.g1 - 0.5))])
+    sd = np.sqrt(np.diag(fit.sigma))
+    rho = fit.sigma[0, 1] / (sd[0] * sd[1])
+
+    def iv(v):
+        return "reaches the grid's edge" if v is None else f"[{v[0]:.3f}, {v[1]:.3f}] (±{0.5 * (v[1] - v[0]):.3f})"
+
+    row = (f"| {what} = {t2:.2f} ± {u2:.2f} (n = {n2}) | ({reg.estimate[0]:.3f}, {reg.estimate[1]:.3f}) | "
+           f"{iv(reg.interval1)} | {iv(reg.interval2)} | {'yes' if held else '**no**'} | "
+           f"{'yes' if reg.identifiable else '**no**'} | {sd[0]:.2f}, {sd[1]:.2f} ({rho:+.2f}) | {res['runs']} | "
+           f"{res['wall_time_s'] / 60:.0f} | {res['stopping']} |")
+    says = (f"With {what}, the pair is identifiable: the level lines cross, and the region is one patch inside "
+            f"the box, mu within ±{0.5 * (reg.interval1[1] - reg.interval1[0]):.3f} and mu_r within "
+            f"±{0.5 * (reg.interval2[1] - reg.interval2[0]):.3f}." if reg.identifiable else
+            f"With {what}, the pair is not identifiable over this box: the region reaches its edge, so the two "
+            "measurements fix one combination of mu and mu_r, not each.")
+    return row, f"{says}\n\n![{what}](images/{name})"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", required=True, type=Path)
@@ -206,6 +284,9 @@ def main(argv=None):
     ap.add_argument("--target-seed", type=int, default=101, help="the first seed of the targets' ensembles")
     ap.add_argument("--liggghts", type=Path, help="a bench/liggghts_pile.py comparison directory")
     ap.add_argument("--joint", action="store_true", help="also mu and mu_r together from two quantities")
+    ap.add_argument("--second", nargs="*", default=[], choices=sorted(SECOND),
+                    help="with --joint: also mu and mu_r from the pile's angle and a second laboratory test's")
+    ap.add_argument("--second-seeds", type=int, default=6, help="the second test's target ensemble")
     ap.add_argument("--doc")
     a = ap.parse_args(argv)
     out = a.out
@@ -236,6 +317,21 @@ def main(argv=None):
             cmds.append(cmd)
             rows.append(row(f"LIGGGHTS' ensemble (`{a.liggghts}`, n = {n}; case {case})", mu, res, cmd))
     joint_md = joint(out, a, targets, cmds) if a.joint else []
+    if a.joint and a.second:
+        rows2 = [two_tests(out, a, targets, test, cmds) for test in a.second]
+        t1, u1, n1 = mean_u([s["angle_of_repose_deg"] for s in targets[a.mu_r[0]]])
+        joint_md += [
+            "### With a second laboratory test", "",
+            f"The same box, the pile's angle ({t1:.2f} ± {u1:.2f}, n = {n1}) and a second test's quantity, from "
+            f"rollsim's ensembles of both at mu = 0.5, mu_r = {a.mu_r[0]:g}: `rollsim calibrate` with both targets "
+            "(the second named by its scene and case, `SCENE/CASE:QTY=VALUE+-U`), each design point run in both "
+            "tests with one seed; its 3 x 3 start design, then the runs that shrink the joint region most, until "
+            f"both half-widths are {TWO_TEST_TOLERANCE} or {TWO_TEST_BUDGET} runs are spent. \"scatter\": each "
+            "quantity's run-to-run standard deviation about its surface [deg] (their correlation within a design "
+            "point).", "",
+            "| second test's target | estimate (mu, mu_r) | mu: simultaneous 95 % | mu_r: simultaneous 95 % | "
+            "holds the known | identifiable | scatter | runs | wall [min] | stopped on |",
+            "|---|---|---|---|---|---|---|---|---|---|", *[r for r, _ in rows2], "", *[f for _, f in rows2], ""]
     this = "python bench/calibration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     md = [f"# Calibration: known mu_r recovered (`{this}`)", "",
           "A target angle made at a known mu_r, with its own 95 % half-width as the laboratory's U, handed to "

@@ -138,3 +138,64 @@ def test_bad_input_is_refused_in_one_line_and_nothing_is_written(tmp_path, capsy
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("rollsim: error:") and says in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+TINY_DRUM = ["drum.radius=0.016", "drum.length=0.014", "drum.rpm=60", "drum.start_up=0.25", "drum.revolutions=2",
+             "drum.samples=3"]
+
+
+def test_two_laboratory_tests_run_each_design_point_in_both(tmp_path):
+    """A joint calibration over two measurements (the ball's stop distance and a drum's dynamic angle) runs
+    each design point in both scenes with the same key values and seed, each with its share of the
+    settings, and reads each quantity from its own scene's summary; the ball's D = 7 v0^2 / (10 mu_r g)
+    halves as mu_r doubles, so the keys reached the runs."""
+    from rollsim.runs.rundir import read_summary
+    from rollsim.studies import calibrate_joint as cjs
+
+    sets = ["output.render=false", "precision=float64", *TINY_DRUM]
+    measures = [("ball-on-plate", "cdt"), ("drum", "drum")]
+    defn = cjs.define("ball-on-plate", "cdt", sets, [("max_displacement", 0.007, 0.0005), ("dynamic_angle_deg", 40, 1)],
+                      [("contact.mu", 0.3, 0.7), ("rolling.mu_r", 0.05, 0.3)], 0.1, "30", measures=measures)
+    assert defn["measures"] == [list(m) for m in measures]
+    evaluate = cal.dask_evaluator(defn, tmp_path, 2, None, None)
+    runs = [{"id": "r000", "x": [0.4, 0.1], "seed": 5}, {"id": "r001", "x": [0.6, 0.2], "seed": 6}]
+    try:
+        values = evaluate(runs)
+    finally:
+        evaluate.close()
+    for r, y in zip(runs, values):
+        ball = read_summary(tmp_path / "runs" / r["id"] / "ball-on-plate-cdt")
+        drum = read_summary(tmp_path / "runs" / r["id"] / "drum-drum")
+        assert y == [ball["max_displacement"], drum["dynamic_angle_deg"]]
+        for s in (ball, drum):
+            c = s["config"]
+            assert (c["contact.mu"], c["rolling.mu_r"], c["precision"]) == (*r["x"], "float64")
+        assert drum["config"]["seed"] == r["seed"] and "seed" not in ball["config"]
+        assert drum["config"]["drum.radius"] == 0.016 and "drum.radius" not in ball["config"]
+    assert values[0][0] / values[1][0] == pytest.approx(2.0, rel=0.01)
+    assert cjs.names(defn) == ["ball-on-plate-cdt:max_displacement", "drum-drum:dynamic_angle_deg"]
+
+
+TWO = ["--over", "contact.mu=0.3,0.7", "--over", "rolling.mu_r=0.05,0.3", "--tolerance", "0.1"]
+
+
+@pytest.mark.parametrize("args,says", [
+    (["--target", "drum/drum:dynamic_angle_deg=40+-1", "--over", "rolling.mu_r=0.05,0.3", "--tolerance", "0.1"],
+     "one target"),
+    (["--target", "max_displacement=0.007", "--target", "nowhere:dynamic_angle_deg=40", *TWO], "--target SCENE"),
+    (["--target", "max_displacement=0.007", "--target", "drum/nocase:dynamic_angle_deg=40", *TWO], "--target CASE"),
+    (["--target", "max_displacement=0.007", "--target", "drum/:dynamic_angle_deg=40", *TWO], "SCENE[/CASE]"),
+    (["--target", "max_displacement=0.007", "--target", "drum:max_displacement=40", *TWO], "dynamic_angle_deg"),
+    (["--target", "max_displacement=0.007", "--target", "drum:dynamic_angle_deg=40", "--over", "ball.v0=0.1,0.2",
+      "--over", "rolling.mu_r=0.05,0.3", "--tolerance", "0.1"], "drum has none"),
+    (["--target", "max_displacement=0.007", "--target", "drum:dynamic_angle_deg=40", "--set", "drum.nope=1", *TWO],
+     "drum.nope"),
+    (["--target", "max_displacement=0.007", "--target", "ball-on-plate/cdt:max_displacement=0.008", *TWO],
+     "two different quantities"),
+])
+def test_a_second_test_s_bad_input_is_refused_in_one_line(tmp_path, capsys, args, says):
+    out = tmp_path / "cal"
+    rc = main(["calibrate", *BALL, *args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("rollsim: error:") and says in err and err.count("\n") == 1, err
+    assert not out.exists()

@@ -284,14 +284,40 @@ def cmd_calibrate(args) -> int:
                           f"{len(args.target)} --target and {len(args.over)} --over",
                           "one --target QTY=VALUE+-U and one --over KEY=LO,HI, or two of each (both parameters "
                           "from two measurements)")
-    quantities = [q for q in SCENE_RESULTS.get(mod.NAME, ([],))[0] if q not in ("settled", "steps")]
-    targets = [cal.parse_target(t, quantities) for t in args.target]
-    overs = [cal.parse_over(o, mod, args.case, args.set) for o in args.over]
+    def quantities(m):
+        return [q for q in SCENE_RESULTS.get(m.NAME, ([],))[0] if q not in ("settled", "steps")]
+
+    targets, measures = [], []
+    for text in args.target:  # each target's measurement: the command's scene and case, or SCENE[/CASE]: its own
+        scene, case, rest = cal.split_measure(text)
+        try:
+            m = mod if scene is None else get_scene(scene)
+        except ConfigError as exc:
+            raise ConfigError("--target SCENE", scene, exc.allowed) from None
+        if case is not None and case not in m.CASES:
+            raise ConfigError("--target CASE", case, f"a case of {m.NAME}: one of " + ", ".join(m.CASES))
+        targets.append(cal.parse_target(rest, quantities(m)))
+        measures.append((m, args.case if scene is None else case))
+    mods = list(dict.fromkeys(m for m, _ in measures))
+    if len(targets) == 1 and mods != [mod]:
+        raise ConfigError("--target", args.target[0], f"a quantity of {mod.NAME} itself (one target: make its scene "
+                          "the command's SCENE)")
+    own = cal.route_sets(args.set, mods) if mods != [mod] else [args.set]
+    sets_of = dict(zip(mods, own))
+    from ..params import specs_of
+
+    for o in args.over:  # the keys are the material's: every measured scene must have them
+        key = o.split("=", 1)[0].strip()
+        lack = [m.NAME for m in mods if key in specs_of(mod) and key not in specs_of(m)]
+        if lack:
+            raise ConfigError("--over", key, f"a parameter of every measured scene ({lack[0]} has none)")
+    overs = [[cal.parse_over(o, m, c, sets_of[m]) for m, c in dict.fromkeys(measures)][0] for o in args.over]
     design = None
     if len(targets) == 2:
         from ..studies import calibrate_joint as cjs
 
-        defn = cjs.define(mod.NAME, args.case, args.set, targets, overs, args.tolerance, args.budget)
+        defn = cjs.define(mod.NAME, args.case, args.set, targets, overs, args.tolerance, args.budget,
+                          measures=[(m.NAME, c) for m, c in measures])
         design = (cjs.calibrate_runs, cjs.write_outputs)
     else:
         defn = cal.define(mod.NAME, args.case, args.set, targets[0], overs[0], args.tolerance, args.budget)
@@ -383,9 +409,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "95 %% interval, by a sequential design of runs on Dask")
     p.add_argument("scene")
     p.add_argument("--case", help="the case every run starts from")
-    p.add_argument("--target", action="append", default=[], metavar="QTY=VALUE+-U",
+    p.add_argument("--target", action="append", default=[], metavar="[SCENE[/CASE]:]QTY=VALUE+-U",
                    help="the measured quantity and its 95 %% half-width U (0 allowed), e.g. "
-                        "angle_of_repose_deg=26.5+-0.5")
+                        "angle_of_repose_deg=26.5+-0.5; with two, the second may be another test's, e.g. "
+                        "drum/drum:dynamic_angle_deg=39+-0.5")
     p.add_argument("--over", action="append", default=[], metavar="KEY=LO,HI", help="the parameter and its bracket")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting common to every run")
     p.add_argument("--tolerance", type=float, metavar="W", help="stop once the interval's half-width is <= W")

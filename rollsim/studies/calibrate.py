@@ -70,6 +70,41 @@ def parse_target(text: str, quantities: list[str]) -> tuple[str, float, float]:
     return qty, value, u
 
 
+def split_measure(text: str) -> tuple[str | None, str | None, str]:
+    """'SCENE[/CASE]:QTY=VALUE+-U' (a quantity another scene or case measures, for a joint calibration over
+    two laboratory tests) -> (SCENE, CASE, 'QTY=VALUE+-U'); without the prefix (None, None, text)."""
+    head = text.split("=", 1)[0]
+    if ":" not in head:
+        return None, None, text
+    where, rest = text.split(":", 1)
+    scene, _, case = (s.strip() for s in where.partition("/"))
+    if not scene or ("/" in where and not case):
+        raise ConfigError("--target", text, "[SCENE[/CASE]:]QTY=VALUE+-U, e.g. drum/drum:dynamic_angle_deg=38+-0.5")
+    return scene, case or None, rest
+
+
+def route_sets(sets, mods) -> list[list[str]]:
+    """Each measurement's share of the --set list: a setting goes to every scene that has its key (the
+    material's parameters to all of them, a scene's own to it alone); a key none of them has is refused."""
+    from ..params import specs_of, unknown_key
+
+    specs = [specs_of(m) for m in mods]
+    out = [[] for _ in mods]
+    for kv in sets:
+        key = kv.split("=", 1)[0].strip()
+        hits = [i for i, sp in enumerate(specs) if key in sp]
+        if not hits:
+            raise unknown_key(key, {k: None for sp in specs for k in sp})
+        for i in hits:
+            out[i].append(kv)
+    return out
+
+
+def measure_label(scene: str, case: str | None) -> str:
+    """A measurement's name in a joint calibration's run directories and tables: SCENE or SCENE-CASE."""
+    return scene if case is None else f"{scene}-{case}"
+
+
 def parse_over(text: str, mod, case, sets) -> tuple[str, float, float]:
     """KEY=LO,HI -> (KEY, LO, HI): KEY a numeric parameter of the scene, LO < HI, both allowed values of it."""
     from ..params import configure, specs_of, unknown_key
@@ -330,16 +365,28 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
 def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | None, checkpoint_every: str | None):
     """``evaluate(runs)`` for ``calibrate_runs`` (and ``calibrate_joint``): the runs as run directories
     DIR/runs/rNNN on Dask workers (started on first use; ``close()`` stops them), each with the key(s) at
-    its level and its seed; the quantity (or the list of quantities) from each summary.  A failed run stops
-    the calibration (SimulationError naming it)."""
+    its level and its seed; the quantity (or the list of quantities) from each summary.  A joint
+    calibration over two measurements (``defn['measures']``: the scene and case of each quantity) runs each
+    design point in both, as DIR/runs/rNNN/SCENE-CASE, with the same key values and seed and each its share
+    of the settings (``route_sets``).  A failed run stops the calibration (SimulationError naming it)."""
     from ..params import specs_of
     from ..runs.registry import get_scene
     from .sweep import _cluster, run_point
 
     box = {}
-    # a calibration's runs need their summaries, not pictures or frames (a --set of the user's still wins)
-    specs = specs_of(get_scene(defn["scene"]))
-    quiet = [kv for kv in ("output.render=false", "output.frame_interval=0") if kv.split("=")[0] in specs]
+    measures = [tuple(m) for m in defn["measures"]] if "measures" in defn else None
+    jobs = [(defn["scene"], defn["case"])] if measures is None else list(dict.fromkeys(measures))
+    routed = ([defn["sets"]] if measures is None else route_sets(defn["sets"], [get_scene(s) for s, _ in jobs]))
+
+    def quiet(scene):  # a calibration's runs need their summaries, not pictures or frames (the user's --set wins)
+        specs = specs_of(get_scene(scene))
+        return [kv for kv in ("output.render=false", "output.frame_interval=0") if kv.split("=")[0] in specs]
+
+    def seeded(scene):  # a deterministic scene (the ball on its plate) has no seed to set
+        return "seed" in specs_of(get_scene(scene))
+
+    def where(r, job):
+        return out / "runs" / r["id"] if measures is None else out / "runs" / r["id"] / measure_label(*job)
 
     def evaluate(batch):
         if "client" not in box:
@@ -350,18 +397,24 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
         quantities = defn["quantities"] if "quantities" in defn else [defn["quantity"]]
         for r in batch:
             xs = r["x"] if "keys" in defn else [r["x"]]
-            sets = [*quiet, *defn["sets"], *[f"{k}={v!r}" for k, v in zip(keys, xs)]] + (
-                [f"seed={r['seed']}"] if r["seed"] is not None else [])
-            futures.append(client.submit(run_point, defn["scene"], defn["case"], sets, str(out / "runs" / r["id"]),
-                                         checkpoint_every, key=f"rollsim-cal-{r['id']}-{time.time_ns()}", pure=False))
+            own = [f"{k}={v!r}" for k, v in zip(keys, xs)]
+            seed = [f"seed={r['seed']}"] if r["seed"] is not None else []
+            futures.append([client.submit(run_point, job[0], job[1],
+                                          [*quiet(job[0]), *sets, *own, *(seed if seeded(job[0]) else [])],
+                                          str(where(r, job)), checkpoint_every,
+                                          key=f"rollsim-cal-{r['id']}-{k}-{time.time_ns()}", pure=False)
+                            for k, (job, sets) in enumerate(zip(jobs, routed))])
         values = []
-        for r, fut in zip(batch, futures, strict=True):
-            res = fut.result()
-            if res["status"] != "done":
-                raise SimulationError(f"calibration run {r['id']} ({', '.join(keys)} = {r['x']}) {res['status']}: "
-                                      f"{res['error']} (its directory: {out / 'runs' / r['id']})")
-            s = read_summary(out / "runs" / r["id"])
-            ys = [float(s[q]) for q in quantities]
+        for r, futs in zip(batch, futures, strict=True):
+            summaries = {}
+            for job, fut in zip(jobs, futs, strict=True):
+                res = fut.result()
+                if res["status"] != "done":
+                    raise SimulationError(f"calibration run {r['id']} ({', '.join(keys)} = {r['x']}) {res['status']}: "
+                                          f"{res['error']} (its directory: {where(r, job)})")
+                summaries[job] = read_summary(where(r, job))
+            ys = [float(summaries[jobs[0] if measures is None else m][q])
+                  for m, q in zip(measures or [None] * len(quantities), quantities)]
             values.append(ys if "quantities" in defn else ys[0])
         return values
 
@@ -405,8 +458,13 @@ def run(defn: dict, out: Path, *, workers: int | None = None, scheduler: str | N
     from ..params import configure
     from ..runs.registry import get_scene
 
-    mod = get_scene(defn["scene"])
-    base = configure(mod, defn["case"], None, defn["sets"])
+    if "measures" in defn:  # each measurement's scene and case with its share of the settings
+        mods = [get_scene(s) for s, _ in defn["measures"]]
+        own = route_sets(defn["sets"], mods)
+        cfgs = [configure(m, c, None, o) for m, (_, c), o in zip(mods, defn["measures"], own)]
+        base = next((c for c in cfgs if "seed" in c), cfgs[0])  # the seeds start from a seeded scene's
+    else:
+        base = configure(get_scene(defn["scene"]), defn["case"], None, defn["sets"])
     if "seed" in base:
         defn = defn | {"seed0": int(base["seed"])}
     elapsed0 = prepare(out, defn, overwrite)

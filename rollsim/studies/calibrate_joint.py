@@ -5,6 +5,13 @@ joint 95 % region (``rollsim/calibration_joint.py``) and whether the pair is ide
         --target height_diameter_angle_deg=24.9+-0.4 --over contact.mu=0.3,0.7 --over rolling.mu_r=0.05,0.3 \\
         --tolerance 0.05 --budget 60 --out DIR
 
+Two laboratory tests: a target may name the scene (and case) that measures it, SCENE[/CASE]:QTY=VALUE+-U;
+each design point then runs in both, with the same key values and seed (DIR/runs/rNNN/SCENE-CASE), a
+--set going to each scene that has its key:
+
+    rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=25.1+-0.4 \
+        --target drum/drum:dynamic_angle_deg=39.6+-0.3 --over contact.mu=0.3,0.7 --over rolling.mu_r=0.05,0.3 ...
+
 The design: a 3 x 3 grid over the two brackets, ``calibrate.START_SEEDS`` seeds each; then, one batch of a
 run per worker at a time, each next run at the candidate (a grid point, or the current estimate on a
 lattice of a twentieth of each bracket) whose run would shrink the region most (its area on the grid, the
@@ -22,22 +29,35 @@ from pathlib import Path
 import numpy as np
 
 from .. import calibration_joint as cj
-from .calibrate import START_SEEDS, RunBook, spent, stopping
+from .calibrate import START_SEEDS, RunBook, measure_label, spent, stopping
 
 
 def define(scene: str, case, sets, targets: list, overs: list, tolerance: float | None, budget: str | None,
-           max_runs: int = 300) -> dict:
+           max_runs: int = 300, measures: list | None = None) -> dict:
+    """The joint calibration's definition; ``measures``: the (scene, case) measuring each target, where one
+    of them is not (scene, case) itself (two laboratory tests: a poured pile and a drum)."""
     from ..errors import ConfigError
 
     runs, seconds = stopping(tolerance, budget)
     if overs[0][0] == overs[1][0]:
         raise ConfigError("--over", overs[1][0], "two different keys")
-    if targets[0][0] == targets[1][0]:
-        raise ConfigError("--target", targets[1][0], "two different quantities")
-    return {"scene": scene, "case": case, "sets": list(sets), "quantities": [t[0] for t in targets],
+    measures = [list(m) for m in measures] if measures else [[scene, case]] * 2
+    if targets[0][0] == targets[1][0] and measures[0] == measures[1]:
+        raise ConfigError("--target", targets[1][0], "two different quantities (or one measured by two scenes or "
+                          "cases: SCENE/CASE:QTY=...)")
+    defn = {"scene": scene, "case": case, "sets": list(sets), "quantities": [t[0] for t in targets],
             "targets": [t[1] for t in targets], "u95": [t[2] for t in targets], "keys": [o[0] for o in overs],
             "lo": [o[1] for o in overs], "hi": [o[2] for o in overs], "tolerance": tolerance,
             "budget_runs": runs or max_runs, "budget_s": seconds}
+    # only a calibration over two measurements records them: one scene's keeps the definition it had
+    return defn | ({"measures": measures} if any(m != [scene, case] for m in measures) else {})
+
+
+def names(defn: dict) -> list[str]:
+    """Each target's name in the tables: QTY, or SCENE-CASE:QTY where two measurements give them."""
+    if "measures" not in defn:
+        return list(defn["quantities"])
+    return [f"{measure_label(*m)}:{q}" for m, q in zip(defn["measures"], defn["quantities"])]
 
 
 def grid_points(defn: dict) -> list[list[float]]:
@@ -119,7 +139,8 @@ def calibrate_runs(defn: dict, out: Path, evaluate, workers: int = 1, log=print,
             "identifiable": reg.identifiable, "runs": len(runs), "stopping": reason, "wall_time_s": elapsed(),
             "fit": {"B": fit.B.tolist(), "centre": list(fit.c), "sigma": fit.sigma.tolist(), "dof": fit.nu,
                     "threshold": reg.threshold},
-            "each_run": [{k: r[k] for k in ("id", "x", "seed", "y")} for r in runs]}
+            "each_run": [{k: r[k] for k in ("id", "x", "seed", "y")} for r in runs]} | (
+        {"measures": defn["measures"]} if "measures" in defn else {})
 
 
 def draw_region(ax, fit: cj.SurfaceFit, reg: cj.Region, targets, x1, x2, runs_label=None):
@@ -133,12 +154,24 @@ def draw_region(ax, fit: cj.SurfaceFit, reg: cj.Region, targets, x1, x2, runs_la
     ax.plot(x1, x2, "k.", ms=4, label=runs_label)
 
 
+def measured_by(defn: dict) -> str:
+    def one(scene, case):
+        return f"scene `{scene}`" + (f", case `{case}`" if case else "")
+
+    if "measures" not in defn:
+        return one(defn["scene"], defn["case"])
+    sets = "".join(f" `--set {s}`" for s in defn["sets"])
+    return (f"{defn['quantities'][0]} measured by {one(*defn['measures'][0])}, {defn['quantities'][1]} by "
+            f"{one(*defn['measures'][1])}, every design point run in both with the same seed"
+            + (f"; settings{sets} (each to the scenes that have it)" if sets else ""))
+
+
 def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
     from ..io.output import atomic_path, write_json, write_text
     from ..io.plots import _plt
 
     runs = res["each_run"]
-    q1, q2 = defn["quantities"]
+    q1, q2 = names(defn)
     k1, k2 = defn["keys"]
     write_text(out / "runs.csv", "\n".join([f"id,{k1},{k2},seed,{q1},{q2}"] + [
         f"{r['id']},{r['x'][0]!r},{r['x'][1]!r},{'' if r['seed'] is None else r['seed']},{r['y'][0]!r},{r['y'][1]!r}"
@@ -162,7 +195,7 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
 
     md = [f"# Joint calibration of {k1} and {k2}", "",
           f"Targets {q1} = {defn['targets'][0]:g} ± {defn['u95'][0]:g}, {q2} = {defn['targets'][1]:g} ± "
-          f"{defn['u95'][1]:g}; scene `{defn['scene']}`" + (f", case `{defn['case']}`" if defn["case"] else "") + ".", "",
+          f"{defn['u95'][1]:g}; " + measured_by(defn) + ".", "",
           f"**({k1}, {k2}) = ({res['estimate'][0]:.4g}, {res['estimate'][1]:.4g}); simultaneous 95 %: {k1} "
           f"{iv(res['intervals'][0])}, {k2} {iv(res['intervals'][1])}; "
           + ("identifiable" if res["identifiable"] else "not identifiable from these two measurements over these "
