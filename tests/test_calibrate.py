@@ -182,6 +182,8 @@ TWO = ["--over", "contact.mu=0.3,0.7", "--over", "rolling.mu_r=0.05,0.3", "--tol
 @pytest.mark.parametrize("args,says", [
     (["--target", "drum/drum:dynamic_angle_deg=40+-1", "--over", "rolling.mu_r=0.05,0.3", "--tolerance", "0.1"],
      "one target"),
+    (["--target", "ball-on-plate/epsd:max_displacement=0.007", "--over", "rolling.mu_r=0.05,0.3", "--tolerance",
+      "0.1"], "one target"),
     (["--target", "max_displacement=0.007", "--target", "nowhere:dynamic_angle_deg=40", *TWO], "--target SCENE"),
     (["--target", "max_displacement=0.007", "--target", "drum/nocase:dynamic_angle_deg=40", *TWO], "--target CASE"),
     (["--target", "max_displacement=0.007", "--target", "drum/:dynamic_angle_deg=40", *TWO], "SCENE[/CASE]"),

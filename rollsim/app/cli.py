@@ -276,7 +276,6 @@ def cmd_calibrate(args) -> int:
     2 on bad input (an unreachable target included), 130 if interrupted (rerun to continue)."""
     from ..runs.registry import get_scene
     from ..studies import calibrate as cal
-    from ..studies.sweep_design import SCENE_RESULTS
 
     mod = get_scene(args.scene)
     if not ((len(args.target), len(args.over)) in ((1, 1), (2, 2))):
@@ -284,34 +283,8 @@ def cmd_calibrate(args) -> int:
                           f"{len(args.target)} --target and {len(args.over)} --over",
                           "one --target QTY=VALUE+-U and one --over KEY=LO,HI, or two of each (both parameters "
                           "from two measurements)")
-    def quantities(m):
-        return [q for q in SCENE_RESULTS.get(m.NAME, ([],))[0] if q not in ("settled", "steps")]
-
-    targets, measures = [], []
-    for text in args.target:  # each target's measurement: the command's scene and case, or SCENE[/CASE]: its own
-        scene, case, rest = cal.split_measure(text)
-        try:
-            m = mod if scene is None else get_scene(scene)
-        except ConfigError as exc:
-            raise ConfigError("--target SCENE", scene, exc.allowed) from None
-        if case is not None and case not in m.CASES:
-            raise ConfigError("--target CASE", case, f"a case of {m.NAME}: one of " + ", ".join(m.CASES))
-        targets.append(cal.parse_target(rest, quantities(m)))
-        measures.append((m, args.case if scene is None else case))
-    mods = list(dict.fromkeys(m for m, _ in measures))
-    if len(targets) == 1 and mods != [mod]:
-        raise ConfigError("--target", args.target[0], f"a quantity of {mod.NAME} itself (one target: make its scene "
-                          "the command's SCENE)")
-    own = cal.route_sets(args.set, mods) if mods != [mod] else [args.set]
-    sets_of = dict(zip(mods, own))
-    from ..params import specs_of
-
-    for o in args.over:  # the keys are the material's: every measured scene must have them
-        key = o.split("=", 1)[0].strip()
-        lack = [m.NAME for m in mods if key in specs_of(mod) and key not in specs_of(m)]
-        if lack:
-            raise ConfigError("--over", key, f"a parameter of every measured scene ({lack[0]} has none)")
-    overs = [[cal.parse_over(o, m, c, sets_of[m]) for m, c in dict.fromkeys(measures)][0] for o in args.over]
+    targets, measures = cal.parse_targets(args.target, mod, args.case)
+    overs = cal.parse_overs(args.over, measures, args.set)
     design = None
     if len(targets) == 2:
         from ..studies import calibrate_joint as cjs

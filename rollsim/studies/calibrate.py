@@ -83,6 +83,49 @@ def split_measure(text: str) -> tuple[str | None, str | None, str]:
     return scene, case or None, rest
 
 
+def parse_targets(texts: list[str], mod, case) -> tuple[list, list]:
+    """The --target list -> (targets (QTY, VALUE, U), measures (scene module, case) of each): the command's
+    scene and case, or the SCENE[/CASE] a target names (``split_measure``); one target must be the
+    command's own scene and case's."""
+    from ..runs.registry import get_scene
+    from .sweep_design import SCENE_RESULTS
+
+    targets, measures = [], []
+    for text in texts:
+        scene, own_case, rest = split_measure(text)
+        try:
+            m = mod if scene is None else get_scene(scene)
+        except ConfigError as exc:
+            raise ConfigError("--target SCENE", scene, exc.allowed) from None
+        if own_case is not None and own_case not in m.CASES:
+            raise ConfigError("--target CASE", own_case, f"a case of {m.NAME}: one of " + ", ".join(m.CASES))
+        quantities = [q for q in SCENE_RESULTS.get(m.NAME, ([],))[0] if q not in ("settled", "steps")]
+        targets.append(parse_target(rest, quantities))
+        measures.append((m, case if scene is None else own_case))
+    if len(targets) == 1 and measures[0] != (mod, case):
+        raise ConfigError("--target", texts[0], f"a quantity of {mod.NAME}" + (f" --case {case}" if case else "")
+                          + " itself (one target: make its scene and case the command's)")
+    return targets, measures
+
+
+def parse_overs(texts: list[str], measures: list, sets) -> list[tuple[str, float, float]]:
+    """The --over list, each key a parameter of every measured scene (the material's: contact.mu,
+    rolling.mu_r) and each end an allowed value in each of them."""
+    from ..params import specs_of
+
+    jobs = list(dict.fromkeys(measures))
+    mods = list(dict.fromkeys(m for m, _ in jobs))
+    sets_of = dict(zip(mods, route_sets(sets, mods) if len(mods) > 1 else [list(sets)]))
+    out = []
+    for text in texts:
+        key = text.split("=", 1)[0].strip()
+        lack = [m.NAME for m in mods if key in specs_of(mods[0]) and key not in specs_of(m)]
+        if lack:
+            raise ConfigError("--over", key, f"a parameter of every measured scene ({lack[0]} has none)")
+        out.append([parse_over(text, m, c, sets_of[m]) for m, c in jobs][0])
+    return out
+
+
 def route_sets(sets, mods) -> list[list[str]]:
     """Each measurement's share of the --set list: a setting goes to every scene that has its key (the
     material's parameters to all of them, a scene's own to it alone); a key none of them has is refused."""
