@@ -91,6 +91,26 @@ def test_a_calibration_killed_and_started_again_gives_the_same_answer(tmp_path):
         assert again[k] == whole[k], k
 
 
+def test_a_calibration_stopped_on_its_budget_goes_on_with_a_larger_one(tmp_path):
+    """Reopened with a larger --budget (only the stopping rules changed) it keeps its runs and goes on to
+    the runs and answer of one given that budget from the start; another target is still refused."""
+    from rollsim.errors import ConfigError
+
+    def run(out, budget, target=None):
+        return cal.run(defn_for(line, 0.27, 0.5, tolerance=0.001, budget=budget, target=target), out, workers=2,
+                       log=lambda m: None, evaluate=synthetic(line, 4))
+
+    first = run(tmp_path / "cut", "14")
+    assert first["runs"] == 14 and first["stopping"] == "budget: 14 runs"
+    more = run(tmp_path / "cut", "20")
+    whole = run(tmp_path / "whole", "20")
+    assert more["runs"] == 20 and more["each_run"][:14] == first["each_run"]
+    for k in ("each_run", "value", "interval", "stopping"):
+        assert more[k] == whole[k], k
+    with pytest.raises(ConfigError, match="--out"):
+        run(tmp_path / "cut", "30", target=26.0)
+
+
 def test_an_unreachable_target_is_refused_once_the_bracket_has_run(tmp_path):
     from rollsim.errors import ConfigError
 

@@ -270,7 +270,8 @@ class RunBook:
 
     def __init__(self, defn: dict, out: Path, evaluate, elapsed0: float = 0.0):
         self.path = out / STATE
-        self.state = json.loads(self.path.read_text()) if self.path.is_file() else {"definition": defn, "runs": []}
+        self.state = json.loads(self.path.read_text()) if self.path.is_file() else {"runs": []}
+        self.state["definition"] = defn  # a reopened calibration's stopping rules may be new (``prepare``)
         self.runs = self.state["runs"]
         self.seed0 = defn.get("seed0")
         self.evaluate = evaluate
@@ -475,15 +476,23 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
     return evaluate
 
 
+STOPPING = ("tolerance", "budget_runs", "budget_s")  # what a calibration reopened may change: it goes on
+
+
+def _but_stopping(defn: dict) -> dict:
+    return {k: v for k, v in defn.items() if k not in STOPPING}
+
+
 def prepare(out: Path, defn: dict, overwrite: bool) -> float:
-    """Create DIR for this calibration, or reopen it (the same definition: a calibration cut short);
-    returns the wall time its earlier invocations spent."""
+    """Create DIR for this calibration, or reopen it (the same definition: a calibration cut short; or one
+    that differs only in its stopping rules, ``STOPPING``: one stopped on its budget or tolerance goes on
+    from its runs to the new rules); returns the wall time its earlier invocations spent."""
     from ..io.output import prepare_out_dir
 
     state_path = out / STATE
     if state_path.is_file() and not overwrite:
         state = json.loads(state_path.read_text())
-        if state.get("definition") != defn:
+        if _but_stopping(state.get("definition") or {}) != _but_stopping(defn):
             raise ConfigError("--out", str(out), "a new directory, or one holding this same calibration (it holds "
                               "another: another --out, or --overwrite)")
         return float(state.get("elapsed_s", 0.0))
