@@ -2,7 +2,7 @@
 LIGGGHTS' piles, and what it costs.
 
     python bench/calibration.py --out out/calibration [--mu-r 0.15 0.3] [--seeds 6]
-                                [--liggghts out/pile-liggghts-4000] [--joint [--second drum lifting]]
+                                [--liggghts out/pile-liggghts-4000] [--joint [--second drum lifting roll-off]]
                                 [--doc docs/calibration.md]
 
 1. Targets made by rollsim at known mu_r: an ensemble of ``--seeds`` seeds of the default converged pile
@@ -21,10 +21,11 @@ LIGGGHTS' piles, and what it costs.
    (``rollsim sweep``), the quadratic surfaces of both quantities, and the joint 95 % region
    (``rollsim/calibration_joint.py``) for the targets of rollsim's own ensemble at mu = 0.5 and the first
    ``--mu-r``; drawn in docs/images/calibration-joint.png, with whether the pair is identifiable.
-   ``--second drum lifting``: the same with a second laboratory test in place of 2H/D, the drum's dynamic
-   angle or the lifting cylinder's angle: the target ensembles of both tests (``--second-seeds`` of the
-   second) at the known pair, then ``rollsim calibrate`` with both targets (the second as
-   SCENE/CASE:QTY=VALUE+-U), each design point run in both tests; docs/images/calibration-joint-TEST.png.
+   ``--second drum lifting roll-off``: the same with another second measurement in place of 2H/D: a second
+   laboratory test's (the drum's dynamic angle, the lifting cylinder's angle: the target ensembles of both
+   tests, ``--second-seeds`` of the second, at the known pair; the second target as
+   SCENE/CASE:QTY=VALUE+-U, each design point run in both tests), or the same piles' count of spheres that
+   roll off the base; each by ``rollsim calibrate`` with both targets; docs/images/calibration-joint-TEST.png.
 5. The cost beside a uniform grid: for each calibration, the runs a 5-level grid adding one seed per level a
    round would need to reach the same half-width, on a synthetic response with the calibration's own fitted
    curve and scatter (20 trials: ``rollsim.calibration`` on NumPy draws, no DEM), beside the runs the
@@ -199,16 +200,19 @@ def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
              "patch inside the design's box." if reg.identifiable else
              "The pair is not identifiable from these two measurements over this box: the region reaches its edge "
              "(the level lines of the two quantities run nearly together, so the measurements fix one combination "
-             "of mu and mu_r, not each); a measurement that depends on them in other proportions is needed (a "
-             "dynamic angle: the drum, or the lifting cylinder)."), ""]
+             "of mu and mu_r, not each); a measurement that depends on them in other proportions is needed" +
+             (": the next section tries others." if a.second else ".")), ""]
 
 
 # the second laboratory test of a joint calibration: the scene and case measuring it, its quantity, and
 # the target ensemble's sweep (a drum runs 3-5 min, so its ensemble is smaller than the pile's)
-SECOND = {"drum": ("drum", "drum", "dynamic_angle_deg", "the drum's dynamic angle (10 rpm)"),
-          "lifting": ("poured-pile", "lifting-cylinder", "angle_of_repose_deg", "the lifting cylinder's angle")}
+# the second measurement of a joint calibration: the scene and case measuring it, its quantity, what it is,
+# and the runs' budget (each run is one in both tests: the 18 of the start design, then batches of two; a
+# drum run takes 3-5 min, a pile 20 s).  "roll-off" is the same pile's count of spheres that leave the base
+SECOND = {"drum": ("drum", "drum", "dynamic_angle_deg", "the drum's dynamic angle (10 rpm)", 24),
+          "lifting": ("poured-pile", "lifting-cylinder", "angle_of_repose_deg", "the lifting cylinder's angle", 24),
+          "roll-off": ("poured-pile", "rough", "n_removed", "the count of spheres that roll off the base", 60)}
 TWO_TEST_TOLERANCE = 0.03
-TWO_TEST_BUDGET = 24  # runs, each in both tests: the 18 of the start design and 3 batches of two
 
 
 def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, str]:
@@ -219,23 +223,29 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
     from rollsim.io.output import atomic_path
     from rollsim.io.plots import _plt
     from rollsim.runs.rundir import read_summary
+    from rollsim.studies.calibrate import measure_label
     from rollsim.studies.calibrate_joint import draw_region
 
-    scene, case, qty, what = SECOND[test]
+    scene, case, qty, what, budget = SECOND[test]
     mu_r = a.mu_r[0]
-    d = out / f"{test}-targets"
-    sweep = ["sweep", scene, "--case", case, "--grid", f"rolling.mu_r={mu_r:g}", "--set", f"seed={a.target_seed}",
-             "--set", "output.frame_interval=0", "--set", "output.render=false", "--seeds", a.second_seeds, "--out", d]
-    rollsim(*sweep)
-    cmds.append(command(*sweep))
-    second = [read_summary(d / "points" / p["id"]) for p in json.loads((d / "sweep.json").read_text())["points"]]
+    if (scene, case) == ("poured-pile", "rough"):  # a second measurement of the target piles themselves
+        second, prefix = targets[mu_r], ""
+    else:
+        d = out / f"{test}-targets"
+        sweep = ["sweep", scene, "--case", case, "--grid", f"rolling.mu_r={mu_r:g}", "--set", f"seed={a.target_seed}",
+                 "--set", "output.frame_interval=0", "--set", "output.render=false", "--seeds", a.second_seeds,
+                 "--out", d]
+        rollsim(*sweep)
+        cmds.append(command(*sweep))
+        second = [read_summary(d / "points" / p["id"]) for p in json.loads((d / "sweep.json").read_text())["points"]]
+        prefix = f"{scene}/{case}:"
     t1, u1, n1 = mean_u([s["angle_of_repose_deg"] for s in targets[mu_r]])
     t2, u2, n2 = mean_u([s[qty] for s in second if s])
     cal_dir = out / f"joint-{test}"
     args = ["calibrate", "poured-pile", "--case", "rough", "--target", f"angle_of_repose_deg={t1:.4f}+-{u1:.4f}",
-            "--target", f"{scene}/{case}:{qty}={t2:.4f}+-{u2:.4f}", "--over", "contact.mu=%g,%g" % JOINT_MU[::2],
+            "--target", f"{prefix}{qty}={t2:.4f}+-{u2:.4f}", "--over", "contact.mu=%g,%g" % JOINT_MU[::2],
             "--over", "rolling.mu_r=%g,%g" % JOINT_MUR[::2], "--tolerance", TWO_TEST_TOLERANCE, "--budget",
-            TWO_TEST_BUDGET, "--out", cal_dir]
+            budget, "--out", cal_dir]
     if not (cal_dir / "calibration.json").is_file():
         rollsim(*args)
     cmds.append(command(*args))
@@ -268,11 +278,32 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
            f"{iv(reg.interval1)} | {iv(reg.interval2)} | {'yes' if held else '**no**'} | "
            f"{'yes' if reg.identifiable else '**no**'} | {sd[0]:.2f}, {sd[1]:.2f} ({rho:+.2f}) | {res['runs']} | "
            f"{res['wall_time_s'] / 60:.0f} | {res['stopping']} |")
-    says = (f"With {what}, the pair is identifiable: the level lines cross, and the region is one patch inside "
-            f"the box, mu within ±{0.5 * (reg.interval1[1] - reg.interval1[0]):.3f} and mu_r within "
-            f"±{0.5 * (reg.interval2[1] - reg.interval2[0]):.3f}." if reg.identifiable else
-            f"With {what}, the pair is not identifiable over this box: the region reaches its edge, so the two "
-            "measurements fix one combination of mu and mu_r, not each.")
+    if reg.identifiable and held:
+        says = (f"With {what}, the pair is identifiable: the level lines cross, and the region is one patch inside "
+                f"the box, mu within ±{0.5 * (reg.interval1[1] - reg.interval1[0]):.3f} and mu_r within "
+                f"±{0.5 * (reg.interval2[1] - reg.interval2[0]):.3f}, holding the known pair.")
+    elif reg.identifiable:
+        says = (f"With {what}, the region is one patch inside the box but does not hold the known pair (Q there "
+                f"{reg.q[np.argmin(np.abs(reg.g2 - mu_r)), np.argmin(np.abs(reg.g1 - 0.5))]:.1f} against the "
+                f"threshold {reg.threshold:.1f}): the fitted surfaces at the known pair give "
+                + " and ".join(f"{v:.2f}" for v in fit.value(0.5, mu_r)) + " against the targets "
+                + " and ".join(f"{v:.2f}" for v in res["targets"]) + "; no identification to trust.")
+    else:
+        says = (f"With {what}, the pair is not identifiable over this box: the region reaches its edge, so the two "
+                "measurements fix one combination of mu and mu_r, not each.")
+    if qty == "n_removed":
+        says += (" The count depends on the base (its radius and roughness) and the pour (height, rate) as much as "
+                 "on the material: a laboratory using it pours onto the same base the same way and counts (or "
+                 "weighs) the grains that leave it.")
+    if all("fill_top" in s for s in second if s):  # the lifting cylinder: did the fill's core stand?
+        def plateau(ss):
+            return sum(s["pile_height"] >= 0.8 * s["fill_top"] for s in ss), len(ss)
+
+        design = [read_summary(cal_dir / "runs" / r["id"] / measure_label(scene, case)) for r in runs]
+        (a1, b1), (a2, b2) = plateau([s for s in design if s]), plateau([s for s in second if s])
+        says += (f" The lifted fill's core stood as a plateau (the pile's height at least 0.8 of the fill's top, "
+                 f"the rest a cone) in {a1} of {b1} design runs and {a2} of {b2} target runs: two outcomes, which "
+                 "a smooth surface with normal scatter (the region's model) does not describe.")
     return row, f"{says}\n\n![{what}](images/{name})"
 
 
@@ -321,17 +352,18 @@ def main(argv=None):
         rows2 = [two_tests(out, a, targets, test, cmds) for test in a.second]
         t1, u1, n1 = mean_u([s["angle_of_repose_deg"] for s in targets[a.mu_r[0]]])
         joint_md += [
-            "### With a second laboratory test", "",
-            f"The same box, the pile's angle ({t1:.2f} ± {u1:.2f}, n = {n1}) and a second test's quantity, from "
-            f"rollsim's ensembles of both at mu = 0.5, mu_r = {a.mu_r[0]:g}: `rollsim calibrate` with both targets "
-            "(the second named by its scene and case, `SCENE/CASE:QTY=VALUE+-U`), each design point run in both "
-            "tests with one seed; its 3 x 3 start design, then the runs that shrink the joint region most, until "
-            f"both half-widths are {TWO_TEST_TOLERANCE} or {TWO_TEST_BUDGET} runs are spent. \"scatter\": each "
-            "quantity's run-to-run standard deviation about its surface [deg] (their correlation within a design "
-            "point).", "",
-            "| second test's target | estimate (mu, mu_r) | mu: simultaneous 95 % | mu_r: simultaneous 95 % | "
+            "### With a second measurement", "",
+            f"The same box, the pile's angle ({t1:.2f} ± {u1:.2f}, n = {n1}) and a second measurement from "
+            f"rollsim's ensembles at mu = 0.5, mu_r = {a.mu_r[0]:g}: another laboratory test's quantity (named by its "
+            "scene and case, `SCENE/CASE:QTY=VALUE+-U`; each design point run in both tests with one seed), or the "
+            "same piles' count of spheres that roll off the base. Each row is one `rollsim calibrate` with both "
+            "targets: its 3 x 3 start design, then the runs that shrink the joint region most, until both "
+            f"half-widths are {TWO_TEST_TOLERANCE} or its budget of runs is spent. \"scatter\": each quantity's "
+            "run-to-run standard deviation about its surface (deg; spheres for the count), and their correlation "
+            "within a design point.", "",
+            "| second measurement's target | estimate (mu, mu_r) | mu: simultaneous 95 % | mu_r: simultaneous 95 % | "
             "holds the known | identifiable | scatter | runs | wall [min] | stopped on |",
-            "|---|---|---|---|---|---|---|---|---|---|", *[r for r, _ in rows2], "", *[f for _, f in rows2], ""]
+            "|---|---|---|---|---|---|---|---|---|---|", *[r for r, _ in rows2], "", *[x for _, f in rows2 for x in (f, "")]]
     this = "python bench/calibration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     md = [f"# Calibration: known mu_r recovered (`{this}`)", "",
           "A target angle made at a known mu_r, with its own 95 % half-width as the laboratory's U, handed to "
