@@ -223,7 +223,7 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
     from rollsim.io.output import atomic_path
     from rollsim.io.plots import _plt
     from rollsim.runs.rundir import read_summary
-    from rollsim.studies.calibrate import measure_label
+    from rollsim.studies.calibrate_input import measure_label
     from rollsim.studies.calibrate_joint import draw_region
 
     scene, case, qty, what, budget = SECOND[test]

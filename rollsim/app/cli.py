@@ -276,6 +276,7 @@ def cmd_calibrate(args) -> int:
     2 on bad input (an unreachable target included), 130 if interrupted (rerun to continue)."""
     from ..runs.registry import get_scene
     from ..studies import calibrate as cal
+    from ..studies import calibrate_input as ci
 
     mod = get_scene(args.scene)
     if not ((len(args.target), len(args.over)) in ((1, 1), (2, 2))):
@@ -283,8 +284,8 @@ def cmd_calibrate(args) -> int:
                           f"{len(args.target)} --target and {len(args.over)} --over",
                           "one --target QTY=VALUE+-U and one --over KEY=LO,HI, or two of each (both parameters "
                           "from two measurements)")
-    targets, measures = cal.parse_targets(args.target, mod, args.case)
-    overs = cal.parse_overs(args.over, measures, args.set)
+    targets, measures = ci.parse_targets(args.target, mod, args.case)
+    overs = ci.parse_overs(args.over, measures, args.set)
     design = None
     if len(targets) == 2:
         from ..studies import calibrate_joint as cjs

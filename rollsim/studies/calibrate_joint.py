@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import calibration_joint as cj
-from .calibrate import START_SEEDS, RunBook, measure_label, spent, stopping
+from .calibrate import START_SEEDS, RunBook, spent
+from .calibrate_input import measure_label, stopping
 
 
 def define(scene: str, case, sets, targets: list, overs: list, tolerance: float | None, budget: str | None,
