@@ -5,7 +5,7 @@ For n values with mean m and sample standard deviation s (n - 1 in the denominat
 interval of the mean is m +- t_{0.975, n-1} s / sqrt(n) (Student 1908; any statistics text, e.g.
 Montgomery & Runger, Applied Statistics and Probability for Engineers, sec. 8.2).  The t quantile is
 computed here from the regularised incomplete beta function (the CDF of Student's t, Abramowitz &
-Stegun 26.7.1 and 26.5.27) by bisection, so no statistics library is needed.
+Stegun 26.7.1 and 26.5.27) by Newton's method, so no statistics library is needed.
 """
 
 from __future__ import annotations
@@ -62,30 +62,53 @@ def betainc(a: float, b: float, x: float) -> float:
 
 
 def t_cdf(t: float, df: float) -> float:
-    """P(T <= t) for Student's t with ``df`` degrees of freedom."""
-    x = df / (df + t * t)
-    tail = 0.5 * betainc(0.5 * df, 0.5, x)
+    """P(T <= t) for Student's t with ``df`` degrees of freedom: the tail 0.5 I_x(df/2, 1/2), x = df / (df +
+    t^2); near the centre (t^2 < df) as 0.5 - 0.5 I_y(1/2, df/2) with y = t^2 / (df + t^2) = 1 - x, which
+    keeps the digits that 1 - x would lose when x is within rounding of 1."""
+    t2 = t * t
+    if t2 < df:
+        tail = 0.5 - 0.5 * betainc(0.5, 0.5 * df, t2 / (df + t2))
+    else:
+        tail = 0.5 * betainc(0.5 * df, 0.5, df / (df + t2))
     return 1.0 - tail if t > 0 else tail
 
 
+def t_pdf(t: float, df: float) -> float:
+    """Student's t density: Gamma((df+1)/2) / (sqrt(df pi) Gamma(df/2)) (1 + t^2/df)^(-(df+1)/2)."""
+    return math.exp(math.lgamma(0.5 * (df + 1.0)) - math.lgamma(0.5 * df) - 0.5 * math.log(df * math.pi)
+                    - 0.5 * (df + 1.0) * math.log1p(t * t / df))
+
+
 def t_quantile(p: float, df: float) -> float:
-    """The p-quantile of Student's t with ``df`` > 0 degrees of freedom (bisection on ``t_cdf``)."""
+    """The p-quantile of Student's t with ``df`` > 0 degrees of freedom: Newton's method on ``t_cdf`` from
+    the Cornish-Fisher expansion about the normal quantile (Abramowitz & Stegun 26.7.5), kept inside the
+    bracket of the values tried (a step that leaves it bisects), to a relative 1e-13.  A sequential
+    calibration asks for thousands of quantiles at fractional degrees of freedom: this takes a handful
+    of CDF evaluations where bisection took some forty."""
     if not 0.0 < p < 1.0 or not df > 0:
         raise ValueError(f"t_quantile(p={p}, df={df}): 0 < p < 1 and df > 0")
     if p < 0.5:
         return -t_quantile(1.0 - p, df)
-    lo, hi = 0.0, 1.0
-    while t_cdf(hi, df) < p:
-        hi *= 2.0
+    if p == 0.5:
+        return 0.0
+    from statistics import NormalDist
+
+    z = NormalDist().inv_cdf(p)
+    t = z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+    lo, hi = 0.0, math.inf
     for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if t_cdf(mid, df) < p:
-            lo = mid
+        f = t_cdf(t, df) - p
+        if f < 0:
+            lo = t
         else:
-            hi = mid
-        if hi - lo < 1e-12 * max(1.0, hi):
-            break
-    return 0.5 * (lo + hi)
+            hi = t
+        nxt = t - f / max(t_pdf(t, df), 1e-300)
+        if not lo < nxt < hi:  # out of the bracket: bisect it (or double while it has no upper end)
+            nxt = 2.0 * t if math.isinf(hi) else 0.5 * (lo + hi)
+        if abs(nxt - t) <= 1e-13 * max(1.0, abs(t)):
+            return nxt
+        t = nxt
+    return t
 
 
 def mean_ci(values, level: float = 0.95) -> tuple[float, float, float, int]:

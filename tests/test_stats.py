@@ -119,3 +119,18 @@ def test_the_pour_rate_check_compares_the_shift_with_the_chosen_rates_half_width
     assert "does not set the angle" in calm and "7084 (the preset's)" in calm and "| 3542 |" in calm
     moved = rate_check([24.0, 24.5, 23.5], [27.0, 27.5, 26.5], 4000, "0.1", 7084.0)
     assert "the pour rate matters" in moved and "+3.00" in moved
+
+
+@pytest.mark.parametrize("df", [0.3, 1.0, 2.7, 7.3, 15.5, 1e3])
+@pytest.mark.parametrize("p", [0.5000001, 0.9, 0.975, 0.9995, 0.999999])
+def test_the_t_quantile_inverts_the_cdf_at_fractional_degrees_of_freedom(df, p):
+    """Newton's method from the Cornish-Fisher start, held in its bracket: t_cdf(t_quantile(p)) = p, for
+    heavy tails (df 0.3) and near-normal ones alike, and the normal quantile z as df grows (1e6: t - z =
+    (z^3 + z) / (4 df) to 1e-8, A&S 26.7.5)."""
+    from statistics import NormalDist
+
+    t = t_quantile(p, df)
+    assert abs(t_cdf(t, df) - p) <= 1e-12
+    assert t_quantile(1.0 - p, df) == -t
+    z = NormalDist().inv_cdf(p)
+    assert abs(t_quantile(p, 1e6) - z - (z**3 + z) / 4e6) < 1e-8
