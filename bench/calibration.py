@@ -142,12 +142,37 @@ def angles_of(d: Path) -> dict:
     return by
 
 
-def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
-    """Section 4 of the module docstring: the page's lines (and the figure)."""
-    from rollsim import calibration_joint as cj
+KNOWN_MU = 0.5  # the targets' contact.mu (the rough case's)
+
+
+def known_cell(reg, mu_r: float) -> tuple[int, int]:
+    """The region grid's (row, column) nearest the known pair (KNOWN_MU, mu_r)."""
+    return int(np.argmin(np.abs(reg.g2 - mu_r))), int(np.argmin(np.abs(reg.g1 - KNOWN_MU)))
+
+
+def region_figure(name: str, fit, reg, targets, x1, x2, mu_r: float, title: str) -> None:
+    """docs/images/NAME: the joint region, the targets' level lines, the runs and the known pair."""
     from rollsim.io.output import atomic_path
     from rollsim.io.plots import _plt
     from rollsim.studies.calibrate_joint import draw_region
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.6, 4.4))
+    draw_region(ax, fit, reg, targets, x1, x2, runs_label="runs")
+    ax.plot([KNOWN_MU], [mu_r], "r*", ms=10, label="known (%g, %g)" % (KNOWN_MU, mu_r))
+    ax.set_xlabel("contact.mu")
+    ax.set_ylabel("rolling.mu_r")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(ROOT / "docs" / "images" / name) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
+    """Section 4 of the module docstring: the page's lines (and the figure)."""
+    from rollsim import calibration_joint as cj
 
     d = out / "joint"
     sweep = ["sweep", "poured-pile", "--case", "rough", "--grid", "contact.mu=" + ",".join(map(str, JOINT_MU)),
@@ -166,20 +191,9 @@ def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
     mu_r = a.mu_r[0]
     tv = [mean_u([s[q] for s in targets[mu_r]]) for q in QUANTITIES]
     reg = cj.region(fit, [t for t, _, _ in tv], [u for _, u, _ in tv])
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(5.6, 4.4))
-    draw_region(ax, fit, reg, [t for t, _, _ in tv], x1, x2, runs_label="runs")
-    ax.plot([0.5], [mu_r], "r*", ms=10, label="known (0.5, %g)" % mu_r)
-    ax.set_xlabel("contact.mu")
-    ax.set_ylabel("rolling.mu_r")
-    ax.set_title("joint 95 % region (green); dashed: each target's level line", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    img = ROOT / "docs" / "images" / "calibration-joint.png"
-    with atomic_path(img) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    held = bool(reg.inside[np.argmin(np.abs(reg.g2 - mu_r)), np.argmin(np.abs(reg.g1 - 0.5))])
+    region_figure("calibration-joint.png", fit, reg, [t for t, _, _ in tv], x1, x2, mu_r,
+                  "joint 95 % region (green); dashed: each target's level line")
+    held = bool(reg.inside[known_cell(reg, mu_r)])
 
     def iv(v):
         return "reaches the grid's edge" if v is None else f"[{v[0]:.3f}, {v[1]:.3f}]"
@@ -204,8 +218,6 @@ def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
              (": the next section tries others." if a.second else ".")), ""]
 
 
-# the second laboratory test of a joint calibration: the scene and case measuring it, its quantity, and
-# the target ensemble's sweep (a drum runs 3-5 min, so its ensemble is smaller than the pile's)
 # the second measurement of a joint calibration: the scene and case measuring it, its quantity, what it is,
 # and the runs' budget (each run is one in both tests: the 18 of the start design, then batches of two; a
 # drum run takes 3-5 min, a pile 20 s).  "roll-off" is the same pile's count of spheres that leave the base
@@ -220,11 +232,8 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
     --mu-r, then ``rollsim calibrate`` with both targets over (contact.mu, rolling.mu_r); the page's row and
     the figure's markdown."""
     from rollsim import calibration_joint as cj
-    from rollsim.io.output import atomic_path
-    from rollsim.io.plots import _plt
     from rollsim.runs.rundir import read_summary
     from rollsim.studies.calibrate_input import measure_label
-    from rollsim.studies.calibrate_joint import draw_region
 
     scene, case, qty, what, budget = SECOND[test]
     mu_r = a.mu_r[0]
@@ -254,20 +263,10 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
     x1, x2 = [r["x"][0] for r in runs], [r["x"][1] for r in runs]
     fit = cj.fit_surfaces(x1, x2, [r["y"] for r in runs])
     reg = cj.region(fit, res["targets"], res["u95"])
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(5.6, 4.4))
-    draw_region(ax, fit, reg, res["targets"], x1, x2, runs_label="runs")
-    ax.plot([0.5], [mu_r], "r*", ms=10, label="known (0.5, %g)" % mu_r)
-    ax.set_xlabel("contact.mu")
-    ax.set_ylabel("rolling.mu_r")
-    ax.set_title(f"the pile's angle (blue) and {what} (orange)", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
     name = f"calibration-joint-{test}.png"
-    with atomic_path(ROOT / "docs" / "images" / name) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    held = bool(reg.inside[np.argmin(np.abs(reg.g2 - mu_r)), np.argmin(np.abs(reg.g1 - 0.5))])
+    region_figure(name, fit, reg, res["targets"], x1, x2, mu_r, f"the pile's angle (blue) and {what} (orange)")
+    cell = known_cell(reg, mu_r)
+    held = bool(reg.inside[cell])
     sd = np.sqrt(np.diag(fit.sigma))
     rho = fit.sigma[0, 1] / (sd[0] * sd[1])
 
@@ -284,9 +283,9 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
                 f"±{0.5 * (reg.interval2[1] - reg.interval2[0]):.3f}, holding the known pair.")
     elif reg.identifiable:
         says = (f"With {what}, the region is one patch inside the box but does not hold the known pair (Q there "
-                f"{reg.q[np.argmin(np.abs(reg.g2 - mu_r)), np.argmin(np.abs(reg.g1 - 0.5))]:.1f} against the "
+                f"{reg.q[cell]:.1f} against the "
                 f"threshold {reg.threshold:.1f}): the fitted surfaces at the known pair give "
-                + " and ".join(f"{v:.2f}" for v in fit.value(0.5, mu_r)) + " against the targets "
+                + " and ".join(f"{v:.2f}" for v in fit.value(KNOWN_MU, mu_r)) + " against the targets "
                 + " and ".join(f"{v:.2f}" for v in res["targets"]) + "; no identification to trust.")
     else:
         says = (f"With {what}, the pair is not identifiable over this box: the region reaches its edge, so the two "

@@ -11,6 +11,7 @@ Stegun 26.7.1 and 26.5.27) by Newton's method, so no statistics library is neede
 from __future__ import annotations
 
 import math
+from statistics import NormalDist
 
 import numpy as np
 
@@ -91,8 +92,6 @@ def t_quantile(p: float, df: float) -> float:
         return -t_quantile(1.0 - p, df)
     if p == 0.5:
         return 0.0
-    from statistics import NormalDist
-
     z = NormalDist().inv_cdf(p)
     t = z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
     lo, hi = 0.0, math.inf

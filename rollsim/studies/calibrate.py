@@ -273,14 +273,16 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
     box = {}
     measures = [tuple(m) for m in defn["measures"]] if "measures" in defn else None
     jobs = [(defn["scene"], defn["case"])] if measures is None else list(dict.fromkeys(measures))
-    routed = ([defn["sets"]] if measures is None else route_sets(defn["sets"], [get_scene(s) for s, _ in jobs]))
-
-    def quiet(scene):  # a calibration's runs need their summaries, not pictures or frames (the user's --set wins)
-        specs = specs_of(get_scene(scene))
-        return [kv for kv in ("output.render=false", "output.frame_interval=0") if kv.split("=")[0] in specs]
-
-    def seeded(scene):  # a deterministic scene (the ball on its plate) has no seed to set
-        return "seed" in specs_of(get_scene(scene))
+    mods = [get_scene(s) for s, _ in jobs]
+    routed = [defn["sets"]] if measures is None else route_sets(defn["sets"], mods)
+    specs = [specs_of(m) for m in mods]
+    # a calibration's runs need their summaries, not pictures or frames (the user's --set, after these, wins)
+    fixed = [[kv for kv in ("output.render=false", "output.frame_interval=0") if kv.split("=")[0] in sp] + sets
+             for sp, sets in zip(specs, routed)]
+    seeded = ["seed" in sp for sp in specs]  # a deterministic scene (the ball on its plate) has no seed to set
+    keys = defn["keys"] if "keys" in defn else [defn["key"]]
+    quantities = defn["quantities"] if "quantities" in defn else [defn["quantity"]]
+    sources = measures or [jobs[0]] * len(quantities)  # the test each quantity is read from
 
     def where(r, job):
         return out / "runs" / r["id"] if measures is None else out / "runs" / r["id"] / measure_label(*job)
@@ -290,17 +292,14 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
             box["client"], box["cluster"] = _cluster(workers, scheduler)
         client = box["client"]
         futures = []
-        keys = defn["keys"] if "keys" in defn else [defn["key"]]
-        quantities = defn["quantities"] if "quantities" in defn else [defn["quantity"]]
         for r in batch:
             xs = r["x"] if "keys" in defn else [r["x"]]
             own = [f"{k}={v!r}" for k, v in zip(keys, xs)]
             seed = [f"seed={r['seed']}"] if r["seed"] is not None else []
-            futures.append([client.submit(run_point, job[0], job[1],
-                                          [*quiet(job[0]), *sets, *own, *(seed if seeded(job[0]) else [])],
+            futures.append([client.submit(run_point, job[0], job[1], [*fixed[k], *own, *(seed if seeded[k] else [])],
                                           str(where(r, job)), checkpoint_every,
                                           key=f"rollsim-cal-{r['id']}-{k}-{time.time_ns()}", pure=False)
-                            for k, (job, sets) in enumerate(zip(jobs, routed))])
+                            for k, job in enumerate(jobs)])
         values = []
         for r, futs in zip(batch, futures, strict=True):
             summaries = {}
@@ -310,8 +309,7 @@ def dask_evaluator(defn: dict, out: Path, workers: int | None, scheduler: str | 
                     raise SimulationError(f"calibration run {r['id']} ({', '.join(keys)} = {r['x']}) {res['status']}: "
                                           f"{res['error']} (its directory: {where(r, job)})")
                 summaries[job] = read_summary(where(r, job))
-            ys = [float(summaries[jobs[0] if measures is None else m][q])
-                  for m, q in zip(measures or [None] * len(quantities), quantities)]
+            ys = [float(summaries[m][q]) for m, q in zip(sources, quantities)]
             values.append(ys if "quantities" in defn else ys[0])
         return values
 

@@ -9,7 +9,7 @@ Two laboratory tests: a target may name the scene (and case) that measures it, S
 each design point then runs in both, with the same key values and seed (DIR/runs/rNNN/SCENE-CASE), a
 --set going to each scene that has its key:
 
-    rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=25.1+-0.4 \
+    rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=25.1+-0.4 \\
         --target drum/drum:dynamic_angle_deg=39.6+-0.3 --over contact.mu=0.3,0.7 --over rolling.mu_r=0.05,0.3 ...
 
 The design: a 3 x 3 grid over the two brackets, ``calibrate.START_SEEDS`` seeds each; then, one batch of a
