@@ -2,10 +2,19 @@
 at a constant speed (the rotary-drum calibration of friction and rolling friction).
 
 The drum is an infinite cylinder wall (``kernels/walls.py``) of radius ``drum.radius`` about the y axis,
-turning at ``drum.rpm`` (its surface velocity and spin enter every contact with it), periodic along
-its axis over ``drum.length``: a slice of a long drum, without end walls, whose friction raises the
-angle near them (Yang, Yu, McElroy & Bao 2008, Powder Technology 188: the end walls' effect reaches
-about a drum radius in), so that the angle is the bulk's.  The Froude number Fr = omega^2 R / g names
+turning at ``drum.rpm`` (its surface velocity and spin enter every contact with it), over ``drum.length``
+along its axis, either
+
+* ``drum.ends = periodic``: periodic along the axis, a slice of a long drum without end walls, whose
+  friction raises the angle near them (Yang, Yu, McElroy & Bao 2008, Powder Technology 188: the end
+  walls' effect reaches about a drum radius in), so that the angle is the bulk's; or
+* ``drum.ends = closed``: closed by two end discs of radius R at y = 0 and y = L turning with the mantle
+  (spin Omega about +y, as the mantle), as laboratory drums are built (GranuDrum, the revolution powder
+  analyser): the camera looks through the end wall at y = 0.
+
+Each wall has its own material pair with the grains: the mantle's friction and rolling friction
+``drum.mantle_mu``, ``drum.mantle_mu_r`` and the ends' ``drum.end_mu``, ``drum.end_mu_r`` (glass ends
+on a steel or acrylic mantle); ``grain`` (the default) takes the grains' contact.mu, rolling.mu_r.  The Froude number Fr = omega^2 R / g names
 the regime (rolling: about 1e-4 < Fr < 1e-2; Mellmann 2001, Powder Technology 118).
 
 The fill: ``drum.fill`` of the drum's volume at a packing fraction of 0.6, N = fill pi R^2 L 0.6 / V_p
@@ -14,13 +23,28 @@ drum, at rest; the drum turns from t = 0.  After ``drum.start_up`` revolutions (
 and the flow establishes itself), ``drum.samples`` snapshots per revolution over ``drum.revolutions``
 revolutions are taken.
 
-The dynamic angle (``surface_angle``).  In the x-z cross-section, the grains of each snapshot are
-binned in x over the middle half of the drum, |x| < R / 2 (bins of one grain diameter); the surface of
-a bin is its highest grain centre plus r.  The surface profile averaged over one revolution's snapshots
-(time-averaged positions) is fitted by a line z = a + b x by least squares, and that revolution's angle
-is atan |b|.  The summary gives their mean, their standard deviation and the 95 % interval of the mean
-(Student t over the revolutions), and drum.png draws the last snapshot's cross-section with the fitted
-surface.
+The views.  The grains each measurement looks at: the **bulk view**, the grains at least
+``drum.bulk_margin`` from either end wall (all grains in a periodic drum), and in a closed drum the
+**wall view**, the grains whose centres lie within ``drum.view_depth`` of the front end wall (y = 0):
+the layer a camera sees through the glass, which the laboratory's image analysis fits; and the **all
+view**, every grain (a bin's surface is then the highest grain along the whole axis, which the ends'
+friction raises: what a periodic drum's estimator would read in a closed drum).
+
+The dynamic angle, by two estimators on the same snapshots (bins of ``drum.bin`` grain diameters in x;
+the surface of a bin is its highest grain centre plus r):
+
+* ``profile`` (``surface_angle``): the surface profile over |x| < R / 2, averaged over one revolution's
+  snapshots (time-averaged positions), fitted by a line z = a + b x by least squares; that revolution's
+  angle is atan |b|.
+* ``frames`` (``chord_angle``): in each snapshot a line fitted to the bins over the middle
+  ``drum.chord_fraction`` of the free surface's chord (the chord: where the fitted line meets the
+  mantle, z = a + b x on x^2 + z^2 = R^2; the line refitted on its own chord three times from a first
+  fit over |x| < R / 2), atan |b| averaged over the revolution's snapshots.
+
+``drum.estimator`` picks the headline (``dynamic_angle_deg``: the wall view in a closed drum, else the
+bulk view); the summary gives both views by both estimators, each as the mean over the revolutions,
+their standard deviation and the 95 % interval of the mean (Student t over the revolutions), and
+drum.png draws the last snapshot's cross-section with each view's fitted surface.
 
 Run it:  rollsim run drum --case drum --out out/drum
 """
@@ -37,7 +61,7 @@ import numpy as np
 import rollsim as rs
 from rollsim.flags import is_moving
 from rollsim.params import Case, Param, exact
-from rollsim.stats import t_quantile
+from rollsim.drum_surface import chord_angle, revolution_stats, surface_angle, surface_profile
 
 from . import poured_pile as pp
 from .pile.setup import grain_material, grains_unused, wall_material
@@ -54,7 +78,28 @@ OWN = {  # the pile's settings with the drum's defaults and meaning (time.* as t
 }
 PARAMS = [p for p in pp.PARAMS if p.key.startswith(SHARED)] + [
     Param("drum.radius", 0.04, "m", "inner radius R of the drum", lo=0, lo_open=True, hi=100),
-    Param("drum.length", 0.032, "m", "length of the periodic slice along the axis", lo=0, lo_open=True, hi=100),
+    Param("drum.length", 0.032, "m", "length along the axis (periodic: of the slice; closed: between the end walls)",
+          lo=0, lo_open=True, hi=100),
+    Param("drum.ends", "periodic", "-", "'periodic' (a slice of a long drum) or 'closed' (end discs turning with "
+          "the mantle)", kind=str, choices=("periodic", "closed")),
+    Param("drum.mantle_mu", "grain", "-", "friction coefficient of the grain-mantle pair ('grain': contact.mu)",
+          lo=0, hi=10, also=("grain",)),
+    Param("drum.mantle_mu_r", "grain", "-", "rolling coefficient of the grain-mantle pair ('grain': rolling.mu_r)",
+          lo=0, hi=1, also=("grain",)),
+    Param("drum.end_mu", "grain", "-", "closed: friction coefficient of the grain-end wall pair ('grain': "
+          "contact.mu)", lo=0, hi=10, also=("grain",)),
+    Param("drum.end_mu_r", "grain", "-", "closed: rolling coefficient of the grain-end wall pair ('grain': "
+          "rolling.mu_r)", lo=0, hi=1, also=("grain",)),
+    Param("drum.view_depth", 0.004, "m", "closed: the wall view takes the grains whose centres lie within this of "
+          "the front end wall (y = 0)", lo=0, lo_open=True, hi=100),
+    Param("drum.bulk_margin", 0.008, "m", "closed: the bulk view leaves out the grains within this of either end wall",
+          lo=0, hi=100),
+    Param("drum.estimator", "profile", "-", "the headline angle: 'profile' (a revolution's mean profile over "
+          "|x| < R/2, then a line) or 'frames' (a line per snapshot over the middle of the chord, then the mean)",
+          kind=str, choices=("profile", "frames")),
+    Param("drum.bin", 1.0, "-", "width of the surface's bins in x, in grain diameters", lo=0.25, hi=10),
+    Param("drum.chord_fraction", 0.6, "-", "frames: the middle fraction of the free surface's chord fitted", lo=0.1,
+          lo_open=False, hi=1),
     Param("drum.fill", 0.35, "-", "fraction of the drum's volume the bulk fills (packing 0.6)", lo=0.05, hi=0.6),
     Param("drum.rpm", 10.0, "1/min", "rotation speed (Froude number omega^2 R / g in the summary)", lo=0,
           lo_open=True, hi=1000),
@@ -68,6 +113,12 @@ CASES = {
     "drum": Case("a drum of radius 40 mm (20 grain diameters across), a 32 mm periodic slice, 35 % filled (about "
                  "1000 spheres of radius 2 mm), turning at 10 rpm (Fr = 0.0045: the rolling regime); 1 revolution "
                  "of start-up, 3 measured at 12 snapshots each; dt 4e-5 s, float32 (the fast pile's settings)", {}),
+    "closed": Case("the drum closed by end discs turning with it, as a laboratory builds it: radius 40 mm, 40 mm "
+                   "between the ends (about 1260 spheres), 35 % filled, 10 rpm; the wall view (grains within 4 mm of "
+                   "the front disc) and the bulk view (8 mm or more from either end); bins of 1.5 grain diameters; "
+                   "the ends' and the mantle's friction the grains' (drum.end_mu, drum.end_mu_r, drum.mantle_mu, "
+                   "drum.mantle_mu_r set them per pair)",
+                   {"drum.ends": "closed", "drum.length": 0.04, "drum.bin": 1.5}),
 }
 
 
@@ -77,8 +128,19 @@ RESULTS = (["dynamic_angle_deg", "dynamic_angle_sd", "froude", "n_removed", "sim
 AGGREGATES = [("dynamic_angle_deg", "dynamic_angle")]
 
 def unused(cfg: dict) -> dict:
-    """The settings this configuration does not read (the grains' law's: ``setup.grains_unused``)."""
-    return grains_unused(cfg)
+    """The settings this configuration does not read (the grains' law's: ``setup.grains_unused``; the end
+    walls' in a periodic drum)."""
+    out = grains_unused(cfg)
+    if cfg["drum.ends"] == "periodic":
+        for k in ("drum.end_mu", "drum.end_mu_r", "drum.view_depth", "drum.bulk_margin"):
+            out[k] = "drum.ends = periodic has no end walls (set drum.ends=closed)"
+    return out
+
+
+def pair_value(cfg: dict, key: str, grain_key: str) -> float:
+    """A wall pair's coefficient: its own setting, or the grains' (``grain``)."""
+    v = cfg[key]
+    return cfg[grain_key] if v == "grain" else float(v)
 
 
 def grains(cfg: dict) -> int:
@@ -100,7 +162,12 @@ def check(cfg: dict):
         raise ConfigError("drum.radius", cfg["drum.radius"], f">= 8 r_max = {exact(8 * rmax)} m (a surface to measure)")
     # three cells of 2 r_max + skin (0.2 r) across the periodic axis (the cell list's minimum)
     need = 3 * (2 * rmax + rs.model.SKIN_FRACTION * cfg["particles.radius"] * (1 - cfg["particles.radius_spread"]))
-    if cfg["drum.length"] < need * (1 + 1e-6):
+    if cfg["drum.ends"] == "closed":
+        need = max(2.1 * rmax, 2 * cfg["drum.bulk_margin"] + 2 * rmax)
+        if cfg["drum.length"] < need:
+            raise ConfigError("drum.length", cfg["drum.length"], f">= {exact(need)} m (a grain between the end walls "
+                              f"and a bulk view 2 r_max wide between drum.bulk_margin of each)")
+    elif cfg["drum.length"] < need * (1 + 1e-6):
         raise ConfigError("drum.length", cfg["drum.length"], f">= {exact(need * (1 + 1e-6))} m (three neighbour cells "
                           f"along the periodic axis)")
     if len(fill_sites(cfg, np.random.default_rng(0))) < grains(cfg):
@@ -139,11 +206,24 @@ def build(cfg: dict, threads: int = 1):
     m0 = rho * 4.0 / 3.0 * math.pi * r0**3
     b = rs.ModelBuilder(precision=cfg["precision"], orientation=False)
     grain = grain_material(b, cfg, m0)
-    wall = wall_material(b, cfg, grain, m0, "drum")
+
+    def own(prefix):  # the grains' settings with this wall pair's friction and rolling friction
+        return cfg | {"contact.mu": pair_value(cfg, f"drum.{prefix}_mu", "contact.mu"),
+                      "rolling.mu_r": pair_value(cfg, f"drum.{prefix}_mu_r", "rolling.mu_r")}
+
+    wall = wall_material(b, own("mantle"), grain, m0, "drum")
     big_r, length = cfg["drum.radius"], cfg["drum.length"]
     b.add_cylinder((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), big_r, wall, spin=omega(cfg))
     pad = 2.0 * r0
-    b.set_domain((-big_r - pad, 0.0, -big_r - pad), (big_r + pad, length, big_r + pad), periodic=(False, True, False))
+    if cfg["drum.ends"] == "closed":
+        # both discs about +y, turning as the mantle does (a disc is touched from either side)
+        ends = wall_material(b, own("end"), grain, m0, "ends")
+        for y in (0.0, length):
+            b.add_disc((0.0, y, 0.0), (0.0, 1.0, 0.0), big_r, ends, spin=omega(cfg))
+        b.set_domain((-big_r - pad, -pad, -big_r - pad), (big_r + pad, length + pad, big_r + pad))
+    else:
+        b.set_domain((-big_r - pad, 0.0, -big_r - pad), (big_r + pad, length, big_r + pad),
+                     periodic=(False, True, False))
     b.add_spheres(x, radii, grain)
     model, state = b.finalize()
     solver = rs.Solver(model, state, dt=cfg["time.dt"], dt_fraction=cfg["time.dt_fraction"],
@@ -157,28 +237,16 @@ def section(model, state) -> tuple[np.ndarray, np.ndarray]:
     return state.particle_x.numpy().astype(float)[mov] + model.origin, model.radius_np[mov]
 
 
-def surface_profile(x: np.ndarray, r: np.ndarray, big_r: float, bin_width: float):
-    """(bin centres, surface heights): over |x| < R / 2, each bin's highest grain top (NaN: an empty bin)."""
-    edges = np.arange(-0.5 * big_r, 0.5 * big_r + 1e-12, bin_width)
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    top = np.full(len(centres), np.nan)
-    k = np.digitize(x[:, 0], edges) - 1
-    inside = (k >= 0) & (k < len(centres))
-    for b in np.unique(k[inside]):
-        sel = inside & (k == b)
-        top[b] = float(np.max(x[sel, 2] + r[sel]))
-    return centres, top
-
-
-def surface_angle(profiles: list) -> tuple[float, float]:
-    """(angle [deg], slope b) of the line fitted to the mean of the profiles (bins empty in any dropped)."""
-    xs = profiles[0][0]
-    z = np.nanmean(np.array([p[1] for p in profiles]), axis=0)
-    ok = np.isfinite(z)
-    if ok.sum() < 3:
-        return math.nan, math.nan
-    b, _ = np.polyfit(xs[ok], z[ok], 1)
-    return math.degrees(math.atan(abs(b))), float(b)
+def views(cfg: dict, x: np.ndarray) -> dict:
+    """Each view's grains (boolean masks on ``x``): ``bulk`` (at least drum.bulk_margin from either end; all
+    in a periodic drum) and, closed, ``wall`` (centres within drum.view_depth of the front end, y = 0) and
+    ``all`` (every grain, the ends' layers included: a bin's surface is then the highest grain along the
+    whole axis, where the ends' friction raises it)."""
+    if cfg["drum.ends"] == "periodic":
+        return {"bulk": np.ones(len(x), bool)}
+    y, m = x[:, 1], cfg["drum.bulk_margin"]
+    return {"bulk": (y >= m) & (y <= cfg["drum.length"] - m), "wall": y < cfg["drum.view_depth"],
+            "all": np.ones(len(x), bool)}
 
 
 def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint=None, resume=None, threads: int = 1):
@@ -194,7 +262,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     total = (cfg["drum.start_up"] + cfg["drum.revolutions"]) * period
     start = cfg["drum.start_up"] * period
     frame_every = int(round(cfg["output.frame_interval"] / dt)) if cfg["output.frame_interval"] > 0 else 0
-    loop = {"next_frame": 0, "entries": [], "profiles": [], "sample": 0, "wall_time_s": 0.0, "particle_steps": 0}
+    names = list(views(cfg, np.zeros((0, 3))))
+    loop = {"next_frame": 0, "entries": [], "profiles": {v: [] for v in names}, "chords": {v: [] for v in names},
+            "sample": 0, "wall_time_s": 0.0, "particle_steps": 0}
     if resume is not None:
         arrays, meta = resume
         restore_state(state, arrays, model)
@@ -205,7 +275,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     bar.phase("turn", total, "s simulated", solver.time, bound=True)
     t0 = time.perf_counter()
     n_samples = cfg["drum.samples"] * cfg["drum.revolutions"]
-    bin_width = 2.0 * cfg["particles.radius"]
+    bin_width = cfg["drum.bin"] * 2.0 * cfg["particles.radius"]
 
     def wall():
         return loop["wall_time_s"] + time.perf_counter() - t0
@@ -227,8 +297,12 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     while loop["sample"] < n_samples:
         t_sample = start + (loop["sample"] + 1) * period / cfg["drum.samples"]
         run_to(int(round(t_sample / dt)))
-        centres, top = surface_profile(*section(model, state), cfg["drum.radius"], bin_width)
-        loop["profiles"].append([centres.tolist(), [None if not np.isfinite(v) else float(v) for v in top]])
+        x, r = section(model, state)
+        for view, sel in views(cfg, x).items():
+            centres, top = surface_profile(x[sel], r[sel], cfg["drum.radius"], bin_width)
+            loop["profiles"][view].append([centres.tolist(), [None if not np.isfinite(v) else float(v) for v in top]])
+            a = chord_angle(x[sel], r[sel], cfg["drum.radius"], bin_width, cfg["drum.chord_fraction"])[0]
+            loop["chords"][view].append(a if np.isfinite(a) else None)
         loop["sample"] += 1
         if checkpoint is not None and checkpoint.due(solver.steps_done, dt):
             checkpoint.write(solver.steps_done, state_arrays(state),
@@ -236,19 +310,29 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
                               "progress": f"snapshot {loop['sample']} of {n_samples}, t = {solver.time:.4g} s"})
     wall_s = wall()
     bar.close()
-    profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in loop["profiles"]]
-    k = cfg["drum.samples"]
-    per_rev = [surface_angle(profs[i * k:(i + 1) * k])[0] for i in range(cfg["drum.revolutions"])]
-    angles = np.array(per_rev)
-    n = int(np.isfinite(angles).sum())
-    mean = float(np.nanmean(angles)) if n else math.nan
-    sd = float(np.nanstd(angles, ddof=1)) if n > 1 else math.nan
+    k, revs = cfg["drum.samples"], cfg["drum.revolutions"]
+    measured = {}  # view -> estimator -> (per-revolution angles, mean, sd, 95 % half-width)
+    for view in names:
+        profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in loop["profiles"][view]]
+        chords = np.array([np.nan if v is None else v for v in loop["chords"][view]])
+        per = {"profile": [surface_angle(profs[i * k:(i + 1) * k])[0] for i in range(revs)],
+               "frames": [float(np.nanmean(chords[i * k:(i + 1) * k])) if np.isfinite(chords[i * k:(i + 1) * k]).any()
+                          else math.nan for i in range(revs)]}
+        measured[view] = {est: (angles, *revolution_stats(angles)) for est, angles in per.items()}
+    head = measured["wall" if "wall" in measured else "bulk"][cfg["drum.estimator"]]
+    per_rev, (mean, sd, ci) = head[0], head[1:]
+    n = int(np.isfinite(np.array(per_rev, float)).sum())
+    profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in loop["profiles"]["bulk"]]
     om = omega(cfg)
     summary = {
         "dynamic_angle_deg": mean,
         "dynamic_angle_sd": sd,
-        "dynamic_angle_ci95": float(t_quantile(0.975, n - 1) * sd / math.sqrt(n)) if n > 1 else math.nan,
+        "dynamic_angle_ci95": ci,
         "revolution_angles_deg": per_rev,
+        "view": "wall" if "wall" in measured else "bulk",
+        "estimator": cfg["drum.estimator"],
+        **{f"{view}_{est}_{q}": v for view, by in measured.items() for est, got in by.items()
+           for q, v in zip(("revolutions_deg", "deg", "sd", "ci95"), got)},
         "surface_slope": surface_angle(profs)[1],
         "rpm": cfg["drum.rpm"],
         "omega": om,
@@ -289,7 +373,8 @@ def resources(cfg: dict) -> dict:
 
 
 def render_section(path: Path, model, state, summary: dict, cfg: dict, title: str):
-    """drum.png: the grains' x-z cross-section (coloured by speed), the drum and the fitted surface."""
+    """drum.png: the grains' x-z cross-section (coloured by speed), the drum and each view's surface in this
+    snapshot (the ``frames`` line over its window)."""
     from rollsim.io.plots import _plt
 
     plt = _plt()
@@ -300,12 +385,14 @@ def render_section(path: Path, model, state, summary: dict, cfg: dict, title: st
     sc = ax.scatter(x[:, 0], x[:, 2], c=v, s=8, cmap="viridis")
     phi = np.linspace(0, 2 * math.pi, 200)
     ax.plot(big_r * np.cos(phi), big_r * np.sin(phi), "k-", lw=1)
-    centres, top = surface_profile(x, r, big_r, 2 * cfg["particles.radius"])
-    ok = np.isfinite(top)
-    if ok.sum() >= 3:
-        b, a = np.polyfit(centres[ok], top[ok], 1)
-        xx = np.array([-0.5 * big_r, 0.5 * big_r])
-        ax.plot(xx, a + b * xx, "r-", lw=2, label=f"surface of this snapshot: {math.degrees(math.atan(abs(b))):.1f} deg")
+    bin_width = cfg["drum.bin"] * 2 * cfg["particles.radius"]
+    for (view, sel), style in zip(((v, s) for v, s in views(cfg, x).items() if v != "all"), ("r-", "m--")):
+        angle, b, a, window = chord_angle(x[sel], r[sel], big_r, bin_width, cfg["drum.chord_fraction"])
+        if np.isfinite(angle):
+            xx = np.array(window)
+            got = summary.get(f"{view}_{cfg['drum.estimator']}_deg")
+            ax.plot(xx, a + b * xx, style, lw=2, label=f"{view} view: {angle:.1f} deg in this snapshot"
+                    + (f", {got:.1f} deg over the run ({cfg['drum.estimator']})" if got is not None else ""))
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
