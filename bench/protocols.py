@@ -1,7 +1,8 @@
 """The laboratory protocols side by side (docs/protocols.md): the poured pile at its rate and at half of
-it, the lifting cylinder, and the rotating drum's dynamic angle, at mu_r = 0.1 and 0.4 (mu = 0.5),
-4 seeds each; the lifting cylinder against its lifting speed and its diameter, the drum against its
-rotation speed, the funnel at two feed rates.
+it, the lifting cylinder, the funnel, and the rotating drum's dynamic angle (the periodic slice, and the
+closed drum's wall and bulk views), at mu_r = 0.1 and 0.4 (mu = 0.5), 4 seeds each; the lifting cylinder
+against its lifting speed and its diameter (at a fixed fill and at a fixed fill aspect ratio), the drum
+against its rotation speed, the funnel at two feed rates and at three outlet heights (its size study).
 
     python bench/protocols.py --out out/protocols --doc docs/protocols.md
 
@@ -32,6 +33,15 @@ SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by 
                       "--seeds", str(SEEDS)],
     "drum-speed": ["drum", "--case", "drum", "--grid", "drum.rpm=5,15", "--seeds", "3"],
     "funnel-slow": ["poured-pile", "--case", "funnel", "--set", "pour.rate=1771", "--seeds", str(SEEDS)],
+    "drum-closed": ["drum", "--case", "closed", *MU_R, "--seeds", str(SEEDS)],
+    # N and the pour scaled with D^3 and D: the fill's aspect ratio H / D that of the 80 mm case
+    "lifting-aspect": ["poured-pile", "--case", "lifting-cylinder", "--zip", "cylinder.diameter=0.06,0.1",
+                       "--zip", "pour.count=1688,7813", "--zip", "pour.radius=0.0225,0.0375",
+                       "--zip", "base.radius=0.0706,0.1176", "--seeds", str(SEEDS)],
+    # the funnel raised: a larger cone under it (pour.count a cap: the feed stops when it reaches the outlet)
+    "funnel-size": ["poured-pile", "--case", "funnel", "--zip", "funnel.height=0.03,0.045,0.06",
+                    "--zip", "pour.z=0.07,0.085,0.1", *MU_R,
+                    "--set", "pour.count=16000", "--set", "base.radius=0.15", "--seeds", str(SEEDS)],
     "lifting-diameter": ["poured-pile", "--case", "lifting-cylinder", "--zip", "cylinder.diameter=0.06,0.1",
                          "--zip", "pour.radius=0.025,0.03", "--seeds", str(SEEDS)],
 }
@@ -105,13 +115,60 @@ def trend(x, y, what: str, unit: str) -> str:
     return f"\nSlope of {what}: {b:+.4g} ± {h:.2g} {unit} (95 %, n = {n} runs): {verdict}.\n"
 
 
+def top_fraction(d: Path, r: dict) -> float:
+    """A pile run's top radius over its base radius (``rollsim.repose``: a truncated cone above TRUNCATED):
+    its summary's, or measured from its final.vtu where the summary predates the measure."""
+    if isinstance(r.get("top_radius"), float) and isinstance(r.get("pile_base_radius"), float):
+        return r["top_radius"] / r["pile_base_radius"]
+    vtu = d / "points" / str(r.get("id")) / "final.vtu"
+    if not vtu.exists():
+        return math.nan
+    import json
+
+    import meshio
+
+    from rollsim.repose import angle_of_repose
+
+    cfg = json.loads((vtu.parent / "summary.json").read_text())["config"]
+    m = meshio.read(vtu)
+    keep = m.point_data["fixed"] == 0
+    rep = angle_of_repose(m.points[keep], m.point_data["radius"][keep], z0=2 * cfg["particles.radius"])
+    return rep.top_radius / rep.base_radius
+
+
+def tops_table(out: Path, data: dict, groups) -> list[str]:
+    """Each protocol's top radius over base radius (mean and largest over its runs) and how many runs are
+    truncated cones."""
+    from rollsim.repose import TRUNCATED
+
+    lines = ["", "## Full cones: the piles' tops", "",
+             f"The top radius (where the flank lines reach the pile's height, `rollsim/repose.py`) over the base "
+             f"radius; a pile above {TRUNCATED:g} is flagged a truncated cone (summary.json `truncated_cone`, and the "
+             f"line `rollsim run` prints).", "",
+             "| protocol | mu_r | runs | top / base radius, mean | largest | truncated cones |", "|---|---|---|---|---|---|"]
+    for what, sweep, key, value in groups:
+        rows = select(data[sweep], key, value) if key else data[sweep]
+        for mu_r in (0.1, 0.4):
+            sel = select(rows, "rolling.mu_r", mu_r)
+            if not sel:
+                continue
+            f = [top_fraction(out / sweep, r) for r in sel]
+            ok = [v for v in f if math.isfinite(v)]
+            lines.append(f"| {what} | {mu_r:g} | {len(sel)} | {np.mean(ok) if ok else math.nan:.2f} | "
+                         f"{max(ok) if ok else math.nan:.2f} | {sum(v > TRUNCATED for v in ok)} of {len(ok)} |")
+    return lines
+
+
 def lifting_table(points, studied: str, unit: str, x_of) -> list[str]:
     """The lifting cylinder's angle at (speed, D, runs) points as a table, and its slope against the setting
     ``x_of(speed, D)`` picks [m or m/s, written in mm or mm/s]."""
-    lines = ["", "| lifting speed [mm/s] | D [mm] | D / d | angle [deg] | n |", "|---|---|---|---|---|"]
+    lines = ["", "| lifting speed [mm/s] | D [mm] | D / d | grains | fill aspect ratio h / r | angle [deg] | n |",
+             "|---|---|---|---|---|---|---|"]
     for v, dd, rows in points:
         m, h, n = mean_ci([r.get("angle_of_repose_deg", math.nan) for r in rows])
-        lines.append(f"| {v * 1e3:.0f} | {dd * 1e3:.0f} | {dd / 0.004:.0f} | {fmt(m, h)} | {n} |")
+        grains = np.nanmean([r.get("n_inserted", math.nan) for r in rows]) if rows else math.nan
+        ar = np.nanmean([r.get("aspect_ratio", math.nan) for r in rows]) if rows else math.nan
+        lines.append(f"| {v * 1e3:.0f} | {dd * 1e3:.0f} | {dd / 0.004:.0f} | {grains:.0f} | {ar:.2f} | {fmt(m, h)} | {n} |")
     lines.append(trend([x_of(v, dd) * 1e3 for v, dd, rows in points for _ in rows],
                        [r.get("angle_of_repose_deg", math.nan) for _, _, rows in points for r in rows],
                        f"the angle against {studied}", unit))
@@ -130,11 +187,17 @@ def write_doc(out: Path, doc: Path):
     from rollsim.io.plots import _plt
 
     data = {name: runs(out / name) for name in SWEEPS}
-    qty = {"pour": "angle_of_repose_deg", "pour-half": "angle_of_repose_deg", "lifting": "angle_of_repose_deg",
-           "funnel": "angle_of_repose_deg", "drum": "dynamic_angle_deg"}
+    # a row of the side-by-side tables: (its sweep, the summary's quantity)
+    qty = {"pour": ("pour", "angle_of_repose_deg"), "pour-half": ("pour-half", "angle_of_repose_deg"),
+           "lifting": ("lifting", "angle_of_repose_deg"), "funnel": ("funnel", "angle_of_repose_deg"),
+           "drum": ("drum", "dynamic_angle_deg"), "drum-wall": ("drum-closed", "wall_profile_deg"),
+           "drum-bulk": ("drum-closed", "bulk_profile_deg")}
     label = {"pour": "poured pile (7084 /s, the rough case)", "pour-half": "poured pile at half the rate (3542 /s)",
              "lifting": "lifting cylinder (D 80 mm, 50 mm/s)", "funnel": "fixed funnel (outlet 40 mm at 30 mm, 3542 /s)",
-             "drum": "rotating drum, dynamic angle (10 rpm)"}
+             "drum": "rotating drum, periodic slice, dynamic angle (10 rpm)",
+             "drum-wall": "closed drum (end discs), wall view (10 rpm)",
+             "drum-bulk": "closed drum (end discs), bulk view (10 rpm)"}
+    order = list(qty)
     lines = ["# The angle as a laboratory measures it: the protocols side by side", "",
              "Generated by `python bench/protocols.py --out out/protocols --doc docs/protocols.md` (the sweeps "
              "are `rollsim sweep` directories under out/protocols; each run's settings are in its config.toml).",
@@ -145,12 +208,12 @@ def write_doc(out: Path, doc: Path):
              "(`scenes/drum.py`).", "",
              "| protocol | mu_r = 0.1 [deg] | n | mu_r = 0.4 [deg] | n | wall per run [s] |", "|---|---|---|---|---|---|"]
     means = {}
-    for name in ("pour", "pour-half", "lifting", "funnel", "drum"):
-        rows = data[name]
+    for name in order:
+        rows = data[qty[name][0]]
         cells = []
         for mu_r in (0.1, 0.4):
             sel = select(rows, "rolling.mu_r", mu_r)
-            vals = [r.get(qty[name], math.nan) for r in sel]
+            vals = [r.get(qty[name][1], math.nan) for r in sel]
             m, h, n = mean_ci(vals)
             means[(name, mu_r)] = vals
             cells += [fmt(m, h), str(n)]
@@ -158,7 +221,7 @@ def write_doc(out: Path, doc: Path):
         lines.append(f"| {label[name]} | {' | '.join(cells)} | {np.nanmean(wall) if wall else math.nan:.0f} |")
     lines += ["", "## Differences from the poured pile at its rate", "",
               "| protocol | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] | rise 0.1 -> 0.4 [deg] |", "|---|---|---|---|"]
-    for name in ("pour", "pour-half", "lifting", "funnel", "drum"):
+    for name in order:
         cells = []
         for mu_r in (0.1, 0.4):
             d, h = welch(means[(name, mu_r)], means[("pour", mu_r)]) if name != "pour" else (math.nan, math.nan)
@@ -167,7 +230,7 @@ def write_doc(out: Path, doc: Path):
         lines.append(f"| {label[name]} | {cells[0]} | {cells[1]} | {fmt(rise, rh)} |")
     lines += ["", "What agrees (each protocol against the poured pile at its rate, Welch's 95 % interval of the "
               "difference):", ""]
-    for name in ("pour-half", "lifting", "funnel", "drum"):
+    for name in order[1:]:
         said = []
         for mu_r in (0.1, 0.4):
             d, h = welch(means[(name, mu_r)], means[("pour", mu_r)])
@@ -194,6 +257,11 @@ def write_doc(out: Path, doc: Path):
     lines += lifting_table([(0.05, 0.06, select(data["lifting-diameter"], "cylinder.diameter", 0.06)),
                             (0.05, 0.08, lift_base), (0.05, 0.1, select(data["lifting-diameter"], "cylinder.diameter", 0.1))],
                            "the tube's diameter", "deg per mm", lambda v, dd: dd)
+    lines += ["", "At a fixed fill aspect ratio (the grains N, the pour's radius and the base scaled with D^3, D and D "
+              "from the 80 mm case, so that the fill stands as high against its width):"]
+    lines += lifting_table([(0.05, 0.06, select(data["lifting-aspect"], "cylinder.diameter", 0.06)),
+                            (0.05, 0.08, lift_base), (0.05, 0.1, select(data["lifting-aspect"], "cylinder.diameter", 0.1))],
+                           "the tube's diameter at a fixed aspect ratio", "deg per mm", lambda v, dd: dd)
     lines += ["", "## The funnel against its feed rate (mu_r = 0.1)", "",
               "| feed [grains/s] | angle [deg] | n | cone reached the outlet | grains fed |", "|---|---|---|---|---|"]
     for rate, rows in ((3542.0, select(data["funnel"], "rolling.mu_r", 0.1)), (1771.0, data["funnel-slow"])):
@@ -201,6 +269,33 @@ def write_doc(out: Path, doc: Path):
         stopped = sum(r.get("feed_stopped", 0.0) == 1.0 for r in rows)
         fed = np.mean([r.get("n_inserted", math.nan) for r in rows]) if rows else math.nan
         lines.append(f"| {rate:.0f} | {fmt(m, h)} | {n} | {stopped} of {len(rows)} | {fed:.0f} |")
+    lines += ["", "## The funnel against its outlet's height (3542 /s): its size study", "",
+              "The outlet raised, the cone under it grows (the feed stops when it reaches the outlet; at most 16 000 "
+              "grains, on a base of radius 150 mm).  Differences from the highest outlet with Welch's 95 % interval.",
+              "", "| outlet height [mm] | mu_r | angle [deg] | n | vs 60 mm [deg] | cone reached the outlet | grains fed |",
+              "|---|---|---|---|---|---|---|"]
+    for mu_r in (0.1, 0.4):
+        by = {hgt: select(select(data["funnel-size"], "funnel.height", hgt), "rolling.mu_r", mu_r)
+              for hgt in (0.03, 0.045, 0.06)}
+        top = [r.get("angle_of_repose_deg", math.nan) for r in by[0.06]]
+        for hgt, rows in by.items():
+            vals = [r.get("angle_of_repose_deg", math.nan) for r in rows]
+            m, h, n = mean_ci(vals)
+            d = fmt(*welch(vals, top)) if hgt != 0.06 else ""
+            stopped = sum(r.get("feed_stopped", 0.0) == 1.0 for r in rows)
+            fed = np.mean([r.get("n_inserted", math.nan) for r in rows]) if rows else math.nan
+            lines.append(f"| {hgt * 1e3:.0f} | {mu_r:g} | {fmt(m, h)} | {n} | {d} | {stopped} of {len(rows)} | {fed:.0f} |")
+    lines += tops_table(out, data, [
+        ("poured pile", "pour", None, None), ("poured pile at half the rate", "pour-half", None, None),
+        ("lifting cylinder, D 80 mm", "lifting", None, None),
+        ("lifting cylinder, D 60 mm, 4000 grains", "lifting-diameter", "cylinder.diameter", 0.06),
+        ("lifting cylinder, D 100 mm, 4000 grains", "lifting-diameter", "cylinder.diameter", 0.1),
+        ("lifting cylinder, D 60 mm, fixed aspect ratio", "lifting-aspect", "cylinder.diameter", 0.06),
+        ("lifting cylinder, D 100 mm, fixed aspect ratio", "lifting-aspect", "cylinder.diameter", 0.1),
+        ("funnel (the funnel case)", "funnel", None, None),
+        ("funnel, outlet at 30 mm", "funnel-size", "funnel.height", 0.03),
+        ("funnel, outlet at 45 mm", "funnel-size", "funnel.height", 0.045),
+        ("funnel, outlet at 60 mm", "funnel-size", "funnel.height", 0.06)])
     lines += ["", "## The drum against its rotation speed (mu_r = 0.1)", "",
               "| rpm | Froude number | dynamic angle [deg] | n | wall per run [s] |", "|---|---|---|---|---|"]
     drum_base = select(data["drum"], "rolling.mu_r", 0.1)
@@ -217,11 +312,11 @@ def write_doc(out: Path, doc: Path):
                        "the dynamic angle against the rotation speed", "deg per rpm"))
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    for k, name in enumerate(("pour", "pour-half", "lifting", "funnel", "drum")):
+    for k, name in enumerate(order):
         for j, mu_r in enumerate((0.1, 0.4)):
             m, h, n = mean_ci(means[(name, mu_r)])
             if math.isfinite(m):
-                ax.errorbar([mu_r + (k - 2) * 0.012], [m], yerr=[h if math.isfinite(h) else 0], fmt="os^vD"[k],
+                ax.errorbar([mu_r + (k - 3) * 0.012], [m], yerr=[h if math.isfinite(h) else 0], fmt="os^vDPX"[k],
                             color=f"C{k}", label=label[name] if j == 0 else None, capsize=3)
     ax.set_xlabel("rolling friction mu_r")
     ax.set_ylabel("angle [deg]")

@@ -31,6 +31,14 @@ mean diameter above the base (the heap's toe, not the single particles that roll
 The rounded apex and the spread toe of a real pile read below the slope angle; on a sharp synthetic cone
 the toe criterion reads above it (``docs/angle-estimator.md``).
 
+**The top** (``top_radius``): where each sector's line reaches the pile's height H, rho_top = (a - H) / (-b),
+the mean over the sectors: the radius of a truncated cone's flat top (a plateau at H from rho = 0 to
+rho_top, then the flank), and a rounded apex's few diameters on a full cone.  A pile whose top radius
+exceeds ``TRUNCATED`` (a quarter) of its base radius is flagged ``truncated_cone``: its height and 2H/D
+then read a plateau, not an apex (a lifted column whose core did not collapse).  On synthetic cones cut
+flat at a fraction c of their height the top radius reads (1 - c) R_b, and on the whole cone a rounded
+apex's fraction of R_b (``tests/test_pile.py``); docs/protocols.md gives what the protocols' piles read.
+
 **Side-view silhouette**: the outline a camera sees looking horizontally along ``views`` directions
 (default 4, 45 degrees apart): for image coordinate s across the view, the outline height is the highest
 sphere surface in that vertical plane's line of sight, S(s) = max_i (z_i + sqrt(r_i^2 - (s - s_i)^2)).
@@ -56,6 +64,7 @@ WINDOW = (0.2, 0.8)
 QUANTILE = 0.8  # of the heights in a profile bin
 BIN = 0.5  # profile bins, in mean diameters
 MIN_LAYERS = 2.0  # a heap lower than this many diameters is a layer: no slope window
+TRUNCATED = 0.25  # a top radius above this fraction of the base radius: a truncated cone
 
 
 @dataclasses.dataclass
@@ -71,6 +80,7 @@ class Repose:
     silhouette_angle_deg: float
     silhouette_std_deg: float
     silhouette_angles_deg: list  # view 0 right, view 0 left, view 1 right, ...
+    top_radius: float = math.nan  # [m] where the sector lines reach the height (mean): a flat top's radius
     # for the plots
     grid_r: np.ndarray = dataclasses.field(repr=False, default=None)  # radius of each height-map point
     grid_h: np.ndarray = dataclasses.field(repr=False, default=None)  # its height above the base
@@ -91,7 +101,15 @@ class Repose:
             "silhouette_angle_deg": self.silhouette_angle_deg,
             "silhouette_std_deg": self.silhouette_std_deg,
             "silhouette_angles_deg": self.silhouette_angles_deg,
+            "top_radius": self.top_radius,
+            "truncated_cone": self.truncated_cone,
         }
+
+    @property
+    def truncated_cone(self) -> bool:
+        """The top radius exceeds TRUNCATED of the base radius (False where either is unknown)."""
+        return bool(math.isfinite(self.top_radius) and math.isfinite(self.base_radius)
+                    and self.top_radius > TRUNCATED * self.base_radius)
 
 
 def height_map(x: np.ndarray, radius: np.ndarray, cell: float):
@@ -207,7 +225,7 @@ def angle_of_repose(x: np.ndarray, radius: np.ndarray, *, z0: float = 0.0, cente
     # sectors
     gphi = np.mod(np.arctan2(gy, gx), 2 * math.pi)
     sec = np.minimum((gphi / (2 * math.pi / sectors)).astype(int), sectors - 1)
-    angles, lines, res2, npts, bases, foots, profiles = [], [], 0.0, 0, [], [], []
+    angles, lines, res2, npts, bases, foots, profiles, tops = [], [], 0.0, 0, [], [], [], []
     for s in range(sectors):
         m = sec == s
         pu, ph = profile(grho[m], gh[m], BIN * d)
@@ -224,6 +242,7 @@ def angle_of_repose(x: np.ndarray, radius: np.ndarray, *, z0: float = 0.0, cente
             npts += n
             if sloped and b < 0:  # a layer's flat fit meets the base nowhere near the pile
                 bases.append(-a / b)
+                tops.append((a - height) / -b)
         foot = _footprint(pu, ph, d)
         if foot is not None:
             foots.append(foot)
@@ -251,8 +270,8 @@ def angle_of_repose(x: np.ndarray, radius: np.ndarray, *, z0: float = 0.0, cente
         fit_residual=math.sqrt(res2 / npts) if npts else nan, height=height,
         base_radius=float(np.mean(bases)) if bases else nan, height_diameter_angle_deg=hd,
         footprint_radius=footprint, silhouette_angle_deg=sil, silhouette_std_deg=sil_std,
-        silhouette_angles_deg=sil_angles, grid_r=grho, grid_h=gh, sector_lines=lines, sector_profiles=profiles,
-        silhouettes=sils)
+        silhouette_angles_deg=sil_angles, top_radius=float(np.mean(tops)) if tops else nan, grid_r=grho, grid_h=gh,
+        sector_lines=lines, sector_profiles=profiles, silhouettes=sils)
 
 
 def _footprint(pu, ph, width):

@@ -60,8 +60,8 @@ import numpy as np
 
 import rollsim as rs
 from rollsim.flags import is_moving
-from rollsim.params import Case, Param, exact
 from rollsim.drum_surface import chord_angle, revolution_stats, surface_angle, surface_profile
+from rollsim.params import Case, Param, exact
 
 from . import poured_pile as pp
 from .pile.setup import grain_material, grains_unused, wall_material
@@ -249,6 +249,43 @@ def views(cfg: dict, x: np.ndarray) -> dict:
             "all": np.ones(len(x), bool)}
 
 
+def snapshot(cfg: dict, x: np.ndarray, r: np.ndarray) -> dict:
+    """One snapshot measured, each view's (surface profile as JSON lists, ``frames`` angle or None): grain
+    centres ``x`` in the drum's frame (its axis along y through the origin) and radii ``r``."""
+    bin_width = cfg["drum.bin"] * 2.0 * cfg["particles.radius"]
+    out = {}
+    for view, sel in views(cfg, x).items():
+        centres, top = surface_profile(x[sel], r[sel], cfg["drum.radius"], bin_width)
+        a = chord_angle(x[sel], r[sel], cfg["drum.radius"], bin_width, cfg["drum.chord_fraction"])[0]
+        out[view] = ([centres.tolist(), [None if not np.isfinite(v) else float(v) for v in top]],
+                     a if np.isfinite(a) else None)
+    return out
+
+
+def measure(cfg: dict, profiles: dict, chords: dict) -> dict:
+    """The summary's angles from the snapshots' (``snapshot``) profiles and ``frames`` angles per view,
+    drum.samples to a revolution: per view and estimator the revolutions' angles, their mean, standard
+    deviation and 95 % half-width (``{view}_{estimator}_deg`` ...), and the headline (``dynamic_angle_deg``:
+    the wall view where there is one, else the bulk's, by drum.estimator)."""
+    k, revs = cfg["drum.samples"], cfg["drum.revolutions"]
+    measured = {}  # view -> estimator -> (per-revolution angles, mean, sd, 95 % half-width)
+    for view in profiles:
+        profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in profiles[view]]
+        ch = np.array([np.nan if v is None else v for v in chords[view]], float)
+        per = {"profile": [surface_angle(profs[i * k:(i + 1) * k])[0] for i in range(revs)],
+               "frames": [float(np.nanmean(ch[i * k:(i + 1) * k])) if np.isfinite(ch[i * k:(i + 1) * k]).any()
+                          else math.nan for i in range(revs)]}
+        measured[view] = {est: (angles, *revolution_stats(angles)) for est, angles in per.items()}
+    view = "wall" if "wall" in measured else "bulk"
+    head = measured[view][cfg["drum.estimator"]]
+    profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in profiles["bulk"]]
+    return {"dynamic_angle_deg": head[1], "dynamic_angle_sd": head[2], "dynamic_angle_ci95": head[3],
+            "revolution_angles_deg": head[0], "view": view, "estimator": cfg["drum.estimator"],
+            **{f"{v}_{est}_{q}": val for v, by in measured.items() for est, got in by.items()
+               for q, val in zip(("revolutions_deg", "deg", "sd", "ci95"), got)},
+            "surface_slope": surface_angle(profs)[1]}
+
+
 def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint=None, resume=None, threads: int = 1):
     """Turn the drum, sample, measure: (summary, solver, frame entries, last snapshot).  Resumable between
     snapshots (the loop's variables and the profiles so far are in each checkpoint)."""
@@ -275,7 +312,6 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     bar.phase("turn", total, "s simulated", solver.time, bound=True)
     t0 = time.perf_counter()
     n_samples = cfg["drum.samples"] * cfg["drum.revolutions"]
-    bin_width = cfg["drum.bin"] * 2.0 * cfg["particles.radius"]
 
     def wall():
         return loop["wall_time_s"] + time.perf_counter() - t0
@@ -298,11 +334,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         t_sample = start + (loop["sample"] + 1) * period / cfg["drum.samples"]
         run_to(int(round(t_sample / dt)))
         x, r = section(model, state)
-        for view, sel in views(cfg, x).items():
-            centres, top = surface_profile(x[sel], r[sel], cfg["drum.radius"], bin_width)
-            loop["profiles"][view].append([centres.tolist(), [None if not np.isfinite(v) else float(v) for v in top]])
-            a = chord_angle(x[sel], r[sel], cfg["drum.radius"], bin_width, cfg["drum.chord_fraction"])[0]
-            loop["chords"][view].append(a if np.isfinite(a) else None)
+        for view, (profile, chord) in snapshot(cfg, x, r).items():
+            loop["profiles"][view].append(profile)
+            loop["chords"][view].append(chord)
         loop["sample"] += 1
         if checkpoint is not None and checkpoint.due(solver.steps_done, dt):
             checkpoint.write(solver.steps_done, state_arrays(state),
@@ -310,30 +344,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
                               "progress": f"snapshot {loop['sample']} of {n_samples}, t = {solver.time:.4g} s"})
     wall_s = wall()
     bar.close()
-    k, revs = cfg["drum.samples"], cfg["drum.revolutions"]
-    measured = {}  # view -> estimator -> (per-revolution angles, mean, sd, 95 % half-width)
-    for view in names:
-        profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in loop["profiles"][view]]
-        chords = np.array([np.nan if v is None else v for v in loop["chords"][view]])
-        per = {"profile": [surface_angle(profs[i * k:(i + 1) * k])[0] for i in range(revs)],
-               "frames": [float(np.nanmean(chords[i * k:(i + 1) * k])) if np.isfinite(chords[i * k:(i + 1) * k]).any()
-                          else math.nan for i in range(revs)]}
-        measured[view] = {est: (angles, *revolution_stats(angles)) for est, angles in per.items()}
-    head = measured["wall" if "wall" in measured else "bulk"][cfg["drum.estimator"]]
-    per_rev, (mean, sd, ci) = head[0], head[1:]
-    n = int(np.isfinite(np.array(per_rev, float)).sum())
-    profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in loop["profiles"]["bulk"]]
     om = omega(cfg)
     summary = {
-        "dynamic_angle_deg": mean,
-        "dynamic_angle_sd": sd,
-        "dynamic_angle_ci95": ci,
-        "revolution_angles_deg": per_rev,
-        "view": "wall" if "wall" in measured else "bulk",
-        "estimator": cfg["drum.estimator"],
-        **{f"{view}_{est}_{q}": v for view, by in measured.items() for est, got in by.items()
-           for q, v in zip(("revolutions_deg", "deg", "sd", "ci95"), got)},
-        "surface_slope": surface_angle(profs)[1],
+        **measure(cfg, loop["profiles"], loop["chords"]),
         "rpm": cfg["drum.rpm"],
         "omega": om,
         "froude": om * om * cfg["drum.radius"] / 9.81,

@@ -32,6 +32,23 @@ def test_the_angle_of_a_synthetic_sphere_pile_is_recovered_within_half_a_degree(
     assert abs(rep.silhouette_angle_deg - angle) < 1.0 and abs(rep.height_diameter_angle_deg - angle) < 4.0
 
 
+@pytest.mark.parametrize("cut", [1.0, 0.6])
+def test_a_truncated_cone_is_flagged_and_its_flat_top_measured(cut):
+    """A synthetic cone of 30 deg (3000 spheres) cut flat at ``cut`` of its height: the cut one has a plateau
+    of radius (1 - cut) R_b, which ``top_radius`` reads within 0.08 R_b, and is flagged; the whole cone's top
+    (its rounded apex) reads under a quarter of R_b, and is not.  The flank's angle is the same in both."""
+    p = cone_pile(30.0, 3000, seed=5)
+    keep = ~p.fixed & (p.x[:, 2] + p.radius <= p.z0 + cut * p.height + 1e-12)
+    rep = angle_of_repose(p.x[keep], p.radius[keep], z0=p.z0)
+    assert abs(rep.angle_deg - 30.0) < 1.0
+    assert rep.truncated_cone == (cut < 1.0)
+    if cut < 1.0:
+        assert rep.top_radius == pytest.approx((1 - cut) * p.base_radius, abs=0.08 * p.base_radius)
+        assert rep.as_dict()["truncated_cone"] is True
+    else:
+        assert rep.top_radius < 0.25 * p.base_radius
+
+
 def test_the_overall_angle_is_the_mean_of_the_sector_angles_by_construction():
     p = cone_pile(25.0, 500, seed=3)
     rep = angle_of_repose(p.x[~p.fixed], p.radius[~p.fixed], z0=p.z0, sectors=6)

@@ -87,5 +87,7 @@ def report(summary: dict) -> str:
             f"{summary['n_removed']} removed; {summary['steps']} steps in {duration(summary['wall_time_s'])} "
             f"({summary['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s)"
             + ("" if summary["settled"] else "; NOT settled within settle.max_time")
+            + (f"; a TRUNCATED cone: a flat top {summary['top_radius'] * 1e3:.1f} mm in radius (more than a quarter "
+               f"of the base radius), so its height and 2H/D read a plateau" if summary.get("truncated_cone") else "")
             + f"\none pile is one realisation: for the angle's 95 % interval run an ensemble, e.g. "
               f"'rollsim sweep poured-pile{case} --seeds 6 --out DIR'")
