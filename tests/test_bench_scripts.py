@@ -157,3 +157,47 @@ def test_the_single_contact_cases_start_touching_or_about_to():
     (xa, va, _, _), (xb, vb, _, _) = cases["pair"][0]
     gap = np.linalg.norm(np.subtract(xb, xa)) - 2 * r
     assert 0 < gap < 1e-5 and np.dot(np.subtract(vb, va), np.subtract(xb, xa)) < 0
+
+
+def test_the_closed_drum_deck_turns_both_meshes_and_dumps_at_rollsims_snapshots(tmp_path):
+    """bench/liggghts_drum.py: the fill is rollsim's (the same grains at the same sites), the mantle's vertices
+    lie on the drum's circle and the discs' at its ends, both meshes turn about +y at the drum's period, each
+    wall pair has its own friction, and a dump is written at each of rollsim's snapshot steps."""
+    import math
+
+    import numpy as np
+
+    from rollsim.params import resolve
+    from rollsim.scenes import drum
+
+    mod = load(BENCH / "liggghts_drum.py")
+    cfg = resolve(drum.PARAMS, drum.CASES, "closed", sets=["drum.end_mu=0.3", "drum.mantle_mu_r=0.2"])
+    path = mod.deck(cfg, tmp_path)
+    text = path.read_text()
+    period = 60.0 / cfg["drum.rpm"]
+    assert text.count(f"axis 0. 1. 0. period {period:.12g}") == 2
+    atoms = [ln.split() for ln in (tmp_path / "fill.data").read_text().splitlines()[11:] if ln.strip()]
+    assert len(atoms) == drum.grains(cfg)
+    solver, _ = drum.build(cfg)
+    x = solver.state.particle_x.numpy().astype(float) + solver.model.origin
+    np.testing.assert_allclose(np.array([[float(v) for v in a[4:7]] for a in atoms]), x, atol=1e-9)
+
+    def vertices(name):
+        return np.array([[float(v) for v in ln.split()[1:]] for ln in (tmp_path / name).read_text().splitlines()
+                         if ln.strip().startswith("vertex")])
+
+    m = vertices("mantle.stl")
+    np.testing.assert_allclose(np.hypot(m[:, 0], m[:, 2]), cfg["drum.radius"], rtol=1e-9)
+    e = vertices("ends.stl")
+    assert set(np.round(e[:, 1], 12)) == {0.0, cfg["drum.length"]} and np.hypot(e[:, 0], e[:, 2]).max() <= \
+        cfg["drum.radius"] * (1 + 1e-9)
+    friction = next(ln for ln in text.splitlines() if "coefficientFriction" in ln).split()[-9:]
+    assert [float(v) for v in friction[:3]] == [0.5, 0.5, 0.3]  # grain-grain, grain-mantle, grain-ends
+    rolling = next(ln for ln in text.splitlines() if "coefficientRollingFriction" in ln).split()[-9:]
+    assert [float(v) for v in rolling[:3]] == [0.1, 0.2, 0.1]
+    steps = mod.snapshot_steps(cfg)
+    runs = [int(ln.split()[1]) for ln in text.splitlines() if ln.startswith("run ")]
+    assert np.cumsum(runs).tolist() == steps and len(steps) == cfg["drum.revolutions"] * cfg["drum.samples"]
+    assert text.count("write_dump") == len(steps)
+    assert steps[0] == round((cfg["drum.start_up"] + 1 / cfg["drum.samples"]) * period / cfg["time.dt"])
+    assert math.isclose(period, 2 * math.pi / drum.omega(cfg))
