@@ -227,3 +227,17 @@ def test_the_skin_changes_no_bit_of_a_pour():
         np.testing.assert_array_equal(out[0][1][f], out[1][1][f], err_msg=f)
     assert out[0][0]["angle_of_repose_deg"] == out[1][0]["angle_of_repose_deg"]
     assert out[1][2] < 0.6 * out[0][2]  # fewer rebuilds
+
+
+def test_the_printed_line_says_a_truncated_cone():
+    """``rollsim run``'s line for a pile whose top is flat says so, naming the top's radius; a cone's does not."""
+    from rollsim.scenes.pile.report import report
+
+    p = cone_pile(30.0, 1500, seed=2)
+    summary = {"angle_of_repose_deg": 30.0, "sector_std_deg": 1.0, "height_diameter_angle_deg": 25.0,
+               "silhouette_angle_deg": 30.0, "silhouette_std_deg": 1.0, "pile_height": 0.03,
+               "pile_base_radius": p.base_radius, "n_in_pile": 1500, "n_removed": 0, "steps": 10,
+               "wall_time_s": 1.0, "particle_steps_per_s": 1e6, "settled": True, "case": "lifting-cylinder"}
+    assert "TRUNCATED" not in report(summary | {"top_radius": 0.004, "truncated_cone": False})
+    line = report(summary | {"top_radius": 0.03, "truncated_cone": True})
+    assert "a TRUNCATED cone: a flat top 30.0 mm in radius" in line
