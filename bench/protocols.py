@@ -37,7 +37,7 @@ SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by 
     # N and the pour scaled with D^3 and D: the fill's aspect ratio H / D that of the 80 mm case
     "lifting-aspect": ["poured-pile", "--case", "lifting-cylinder", "--zip", "cylinder.diameter=0.06,0.1",
                        "--zip", "pour.count=1688,7813", "--zip", "pour.radius=0.0225,0.0375",
-                       "--zip", "base.radius=0.0706,0.1176", "--seeds", str(SEEDS)],
+                       "--zip", "base.radius=0.0706,0.1176", "--set", "cylinder.height=0.25", "--seeds", str(SEEDS)],
     # the funnel raised: a larger cone under it (pour.count a cap: the feed stops when it reaches the outlet)
     "funnel-size": ["poured-pile", "--case", "funnel", "--zip", "funnel.height=0.03,0.045,0.06",
                     "--zip", "pour.z=0.07,0.085,0.1", *MU_R,

@@ -42,11 +42,16 @@ the surface of a bin is its highest grain centre plus r):
   fit over |x| < R / 2), atan |b| averaged over the revolution's snapshots.
 
 ``drum.estimator`` picks the headline (``dynamic_angle_deg``: the wall view in a closed drum, else the
-bulk view); the summary gives both views by both estimators, each as the mean over the revolutions,
-their standard deviation and the 95 % interval of the mean (Student t over the revolutions), and
-drum.png draws the last snapshot's cross-section with each view's fitted surface.
+bulk view).  ``profile`` is the default: a laboratory's image analysis averages the detected interface
+over many images and takes its slope about the drum's centre (the GranuDrum's flowing angle: Lumay et
+al. 2012, Powder Technology 224), as ``profile`` does; ``frames`` fits each image, then averages.  On the
+same snapshots the two agree to within a degree, with the same rise with mu_r, and both recover synthetic
+beds of known slope (``tests/test_drum_closed.py``; docs/bench/drum-estimators.md).  The summary gives
+every view by both estimators, each as the mean over the revolutions, their standard deviation and the
+95 % interval of the mean (Student t over the revolutions), and drum.png draws the last snapshot's
+cross-section with each view's fitted surface.
 
-Run it:  rollsim run drum --case drum --out out/drum
+Run it:  rollsim run drum --case closed --out out/drum
 """
 
 from __future__ import annotations
