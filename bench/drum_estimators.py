@@ -12,7 +12,8 @@ revolution's mean profile over |x| < R / 2 then a line; ``frames``, a line per s
 its rise with mu_r.  Means over seeds with their 95 % intervals (Student t); the rise and each estimator's
 difference with Welch's 95 % interval; the paired difference frames - profile over the same runs with
 its Student-t interval.  A third sweep, its own: a larger drum turning faster (radius 50 mm, 60 mm long,
-20 rpm) with bins of 1 and 1.5 grain diameters, 2 seeds each.  ``--report-only`` writes the page from the
+20 rpm) with bins of 1 and 1.5 grain diameters, 2 seeds each; and a fourth, the closed case in float64
+on the same seeds as its float32 sweep.  ``--report-only`` writes the page from the
 sweeps that have finished.
 """
 
@@ -34,6 +35,10 @@ SWEEPS = {name: PROTOCOLS[name] for name in ("drum-closed", "drum")}
 SWEEPS["drum-closed-20rpm"] = ["drum", "--case", "closed", "--set", "drum.radius=0.05", "--set", "drum.length=0.06",
                                "--set", "drum.rpm=20", "--grid", "rolling.mu_r=0.1,0.4", "--grid", "drum.bin=1,1.5",
                                "--seeds", "2"]
+# the closed case's approximations (float32 at dt 4e-5 s, inherited from the periodic drum) against float64
+# on the same seeds
+SWEEPS["drum-closed-float64"] = ["drum", "--case", "closed", "--set", "precision=float64",
+                                 "--grid", "rolling.mu_r=0.1,0.4", "--seeds", "4"]
 ROWS = [  # (sweep, view, bins [d] or None: the sweep's one, what it is)
     ("drum-closed", "wall", None, "closed drum, wall view (grains within 4 mm of the front disc: the camera's)"),
     ("drum-closed", "bulk", None, "closed drum, bulk view (grains 8 mm or more from either end)"),
@@ -87,6 +92,7 @@ def write_doc(out: Path, doc: Path):
         (m1, h1, n1), (m4, h4, n4) = mean_ci(by[0.1]), mean_ci(by[0.4])
         lines.append(f"| for scale: the poured pile's angle (`poured-pile --case rough`) | flank fit | {fmt(m1, h1)} | "
                      f"{fmt(m4, h4)} | {min(n1, n4)} | {fmt(*welch(by[0.4], by[0.1]))} |")
+    rises = {}
     for sweep, view, b, what in ROWS:
         for est in ("profile", "frames"):
             key = f"{view}_{est}_deg"
@@ -95,8 +101,18 @@ def write_doc(out: Path, doc: Path):
                 lines.append(f"| {what} | {est} | (not run) | | | |")
                 continue
             (m1, h1, n1), (m4, h4, n4) = mean_ci(by[0.1]), mean_ci(by[0.4])
+            rises[(sweep, view, b, est)] = welch(by[0.4], by[0.1])
             lines.append(f"| {what} | {est} | {fmt(m1, h1)} | {fmt(m4, h4)} | {min(n1, n4)} | "
-                         f"{fmt(*welch(by[0.4], by[0.1]))} |")
+                         f"{fmt(*rises[(sweep, view, b, est)])} |")
+    gaps = [abs(rises[(sw, v, b, "frames")][0] - rises[(sw, v, b, "profile")][0]) for sw, v, b, _ in ROWS
+            if (sw, v, b, "frames") in rises and (sw, v, b, "profile") in rises]
+    if gaps:
+        lines += ["", f"The two estimators' rises with mu_r differ by {max(gaps):.2f} deg at most over these "
+                  f"{len(gaps)} set-ups and views: neither doubles the other's sensitivity."]
+    wall, bulk = rises.get(("drum-closed", "wall", None, "profile")), rises.get(("drum-closed", "bulk", None, "profile"))
+    if wall and bulk:
+        lines.append(f"In the closed drum the wall view rises {wall[0]:.2f} ± {wall[1]:.2f} deg, "
+                     f"{wall[0] / bulk[0]:.2f} of the bulk view's {bulk[0]:.2f} ± {bulk[1]:.2f} deg.")
     lines += ["", "## The two estimators on the same snapshots", "",
               "The paired difference frames - profile over the same runs (95 %, Student t):", "",
               "| set-up and view | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
@@ -110,6 +126,17 @@ def write_doc(out: Path, doc: Path):
                 continue
             cells.append(fmt(*paired([r[f"{view}_frames_deg"] for r in rs_], [r[f"{view}_profile_deg"] for r in rs_])))
         lines.append(f"| {what} | {cells[0]} | {cells[1]} |")
+    lines += ["", "## The closed case's float32 against float64", "",
+              "The same seeds in float64 (`--set precision=float64`), the difference float32 - float64 with Welch's "
+              "95 % interval:", "", "| view, estimator | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
+    for view in ("wall", "bulk"):
+        for est in ("profile", "frames"):
+            key, cells = f"{view}_{est}_deg", []
+            for mu in MU_R:
+                a = [r[key] for r in of("drum-closed", None, mu) if isinstance(r.get(key), float)]
+                b = [r[key] for r in of("drum-closed-float64", None, mu) if isinstance(r.get(key), float)]
+                cells.append(fmt(*welch(a, b)) if len(a) > 1 and len(b) > 1 else "(not run)")
+            lines.append(f"| {view}, {est} | {cells[0]} | {cells[1]} |")
     walls = [r["wall_time_s"] for name in SWEEPS for r in data[name] if isinstance(r.get("wall_time_s"), float)]
     if walls:
         lines += ["", f"Wall per run: {min(walls):.0f} to {max(walls):.0f} s (each run on one core, two at a time)."]

@@ -148,6 +148,8 @@ def tops_table(out: Path, data: dict, groups) -> list[str]:
              "| protocol | mu_r | runs | top / base radius, mean | largest | truncated cones |", "|---|---|---|---|---|---|"]
     for what, sweep, key, value in groups:
         rows = select(data[sweep], key, value) if key else data[sweep]
+        # a sweep that does not grid mu_r runs the cases' 0.1
+        rows = [r if "rolling.mu_r" in r else r | {"rolling.mu_r": 0.1} for r in rows]
         for mu_r in (0.1, 0.4):
             sel = select(rows, "rolling.mu_r", mu_r)
             if not sel:
@@ -277,6 +279,10 @@ def write_doc(out: Path, doc: Path):
     lines += lifting_table([(0.05, 0.06, select(data["lifting-aspect"], "cylinder.diameter", 0.06)),
                             (0.05, 0.08, lift_base), (0.05, 0.1, select(data["lifting-aspect"], "cylinder.diameter", 0.1))],
                            "the tube's diameter at a fixed aspect ratio", "deg per mm", lambda v, dd: dd)
+    lines += ["At a fixed N the fill's aspect ratio falls as the tube widens: a low fill barely slumps, and the pile "
+              "keeps much of the fill's own poured surface, so that the angle reads the fill more than the collapse. "
+              "Compare the two tables at the same D: the difference is the aspect ratio's.  The tops table below "
+              "says whether any of these piles kept a flat top.", ""]
     lines += ["", "## The funnel against its feed rate (mu_r = 0.1)", "",
               "| feed [grains/s] | angle [deg] | n | cone reached the outlet | grains fed |", "|---|---|---|---|---|"]
     for rate, rows in ((3542.0, select(data["funnel"], "rolling.mu_r", 0.1)), (1771.0, data["funnel-slow"])):
