@@ -12,8 +12,8 @@ revolution's mean profile over |x| < R / 2 then a line; ``frames``, a line per s
 its rise with mu_r.  Means over seeds with their 95 % intervals (Student t); the rise and each estimator's
 difference with Welch's 95 % interval; the paired difference frames - profile over the same runs with
 its Student-t interval.  A third sweep, its own: a larger drum turning faster (radius 50 mm, 60 mm long,
-20 rpm) with bins of 1 and 1.5 grain diameters, 2 seeds each; and a fourth, the closed case in float64
-on the same seeds as its float32 sweep.  ``--report-only`` writes the page from the
+20 rpm, float32) with bins of 1 and 1.5 grain diameters, 2 seeds each; and a fourth, the closed case in
+float32 on the same seeds as its own float64.  ``--report-only`` writes the page from the
 sweeps that have finished.
 """
 
@@ -32,12 +32,13 @@ SWEEPS = {name: PROTOCOLS[name] for name in ("drum-closed", "drum")}
 # regime) with bins of 1 and 1.5 grain diameters: the set-up and the two estimators that once read a
 # doubled sensitivity to mu_r between them (profile over all grains with 1 d bins; frames over the bulk
 # with 1.5 d bins)
-SWEEPS["drum-closed-20rpm"] = ["drum", "--case", "closed", "--set", "drum.radius=0.05", "--set", "drum.length=0.06",
+# (in float32: an estimator against another on the same snapshots does not need float64's bits)
+SWEEPS["drum-closed-20rpm"] = ["drum", "--case", "closed", "--set", "precision=float32", "--set", "drum.radius=0.05",
+                               "--set", "drum.length=0.06",
                                "--set", "drum.rpm=20", "--grid", "rolling.mu_r=0.1,0.4", "--grid", "drum.bin=1,1.5",
                                "--seeds", "2"]
-# the closed case's approximations (float32 at dt 4e-5 s, inherited from the periodic drum) against float64
-# on the same seeds
-SWEEPS["drum-closed-float64"] = ["drum", "--case", "closed", "--set", "precision=float64",
+# float32 (the periodic drum's precision) against the closed case's float64, on the same seeds
+SWEEPS["drum-closed-float32"] = ["drum", "--case", "closed", "--set", "precision=float32",
                                  "--grid", "rolling.mu_r=0.1,0.4", "--seeds", "4"]
 ROWS = [  # (sweep, view, bins [d] or None: the sweep's one, what it is)
     ("drum-closed", "wall", None, "closed drum, wall view (grains within 4 mm of the front disc: the camera's)"),
@@ -126,15 +127,17 @@ def write_doc(out: Path, doc: Path):
                 continue
             cells.append(fmt(*paired([r[f"{view}_frames_deg"] for r in rs_], [r[f"{view}_profile_deg"] for r in rs_])))
         lines.append(f"| {what} | {cells[0]} | {cells[1]} |")
-    lines += ["", "## The closed case's float32 against float64", "",
-              "The same seeds in float64 (`--set precision=float64`), the difference float32 - float64 with Welch's "
-              "95 % interval:", "", "| view, estimator | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
+    lines += ["", "## The closed case's float64 against float32", "",
+              "The same seeds in float32 (`--set precision=float32`, the periodic drum's precision), the difference "
+              "float32 - float64 with Welch's 95 % interval: the closed case runs float64, since float32 is not shown "
+              "equal here (an interval inside ±0.5 deg holding 0).", "",
+              "| view, estimator | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
     for view in ("wall", "bulk"):
         for est in ("profile", "frames"):
             key, cells = f"{view}_{est}_deg", []
             for mu in MU_R:
-                a = [r[key] for r in of("drum-closed", None, mu) if isinstance(r.get(key), float)]
-                b = [r[key] for r in of("drum-closed-float64", None, mu) if isinstance(r.get(key), float)]
+                a = [r[key] for r in of("drum-closed-float32", None, mu) if isinstance(r.get(key), float)]
+                b = [r[key] for r in of("drum-closed", None, mu) if isinstance(r.get(key), float)]
                 cells.append(fmt(*welch(a, b)) if len(a) > 1 and len(b) > 1 else "(not run)")
             lines.append(f"| {view}, {est} | {cells[0]} | {cells[1]} |")
     walls = [r["wall_time_s"] for name in SWEEPS for r in data[name] if isinstance(r.get("wall_time_s"), float)]

@@ -14,8 +14,9 @@ the restitution at m* = m/2 for grain pairs and m* = m for grain-wall pairs, tan
 contact.ct_over_cn c_n as gammat_abs, limitForce on, tangential history, epsd rolling); atom type 1 the
 grains, 2 the mantle, 3 the ends, each wall pair with its friction and rolling friction.  The meshes: 128
 facets round (flat facets within R (1 - cos(pi/128)) = 0.012 mm of rollsim's cylinder), rings 5 mm long;
-each disc a fan of 128 triangles.  LIGGGHTS (float64, skin 0.2 r) and rollsim (float32, the case's
-defaults) run at the same time, one core each; a finished seed keeps its result.json.
+each disc a fan of 128 triangles.  LIGGGHTS (float64, skin 0.2 r) and rollsim (float32, set here: the
+case runs float64, which docs/bench/drum-estimators.md compares with float32) run at the same time, one
+core each; a finished seed keeps its result.json.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ RING = 0.005  # m, the mantle's ring length along the axis
 
 def config(seed: int, mu_r: float) -> dict:
     return resolve(drum.PARAMS, drum.CASES, "closed", sets=[
-        f"seed={seed}", f"rolling.mu_r={mu_r}", "output.frame_interval=0", "output.render=false"])
+        f"seed={seed}", f"rolling.mu_r={mu_r}", "precision=float32", "output.frame_interval=0", "output.render=false"])
 
 
 def table3(v11, v12, v13, v22, v23, v33) -> str:

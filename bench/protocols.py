@@ -33,7 +33,8 @@ SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by 
                       "--seeds", str(SEEDS)],
     "drum-speed": ["drum", "--case", "drum", "--grid", "drum.rpm=5,15", "--seeds", "3"],
     "funnel-slow": ["poured-pile", "--case", "funnel", "--set", "pour.rate=1771", "--seeds", str(SEEDS)],
-    "drum-closed": ["drum", "--case", "closed", *MU_R, "--seeds", str(SEEDS)],
+    # the case's precision said, as the float32 sweep it is compared with (bench/drum_estimators.py) says its own
+    "drum-closed": ["drum", "--case", "closed", "--set", "precision=float64", *MU_R, "--seeds", str(SEEDS)],
     # N and the pour scaled with D^3 and D: the fill's aspect ratio H / D that of the 80 mm case
     "lifting-aspect": ["poured-pile", "--case", "lifting-cylinder", "--zip", "cylinder.diameter=0.06,0.1",
                        "--zip", "pour.count=1688,7813", "--zip", "pour.radius=0.0225,0.0375",
@@ -306,6 +307,20 @@ def write_doc(out: Path, doc: Path):
             stopped = sum(r.get("feed_stopped", 0.0) == 1.0 for r in rows)
             fed = np.mean([r.get("n_inserted", math.nan) for r in rows]) if rows else math.nan
             lines.append(f"| {hgt * 1e3:.0f} | {mu_r:g} | {fmt(m, h)} | {n} | {d} | {stopped} of {len(rows)} | {fed:.0f} |")
+    verdicts = []
+    for mu_r in (0.1, 0.4):
+        by = {hgt: [r.get("angle_of_repose_deg", math.nan) for r in
+                    select(select(data["funnel-size"], "funnel.height", hgt), "rolling.mu_r", mu_r)] for hgt in (0.045, 0.06)}
+        d, h = welch(by[0.045], by[0.06])
+        if math.isfinite(d):
+            verdicts.append(f"at mu_r = {mu_r:g} the 45 mm outlet's cone reads {d:+.2f} ± {h:.2f} deg against the 60 mm one's"
+                            + (" (equal at 95 %)" if abs(d) <= h else " (it differs: not converged)"))
+    if verdicts:
+        lines += ["", "Fed at a fixed rate, the cone steepens as it grows (a larger cone fed as fast is fed more slowly "
+                  "for its size, and the poured pile at half its rate is steeper too: the likely cause, not measured "
+                  "here): " + "; ".join(verdicts) + ".  The "
+                  "funnel case (its outlet at 30 mm) is therefore not size-converged; a converged funnel needs its feed "
+                  "scaled with its cone, as the pile-size preset scales the pour (docs/pile-size.md)."]
     lines += tops_table(out, data, [
         ("poured pile", "pour", None, None), ("poured pile at half the rate", "pour-half", None, None),
         ("lifting cylinder, D 80 mm", "lifting", None, None),

@@ -122,8 +122,9 @@ CASES = {
                    "between the ends (about 1260 spheres), 35 % filled, 10 rpm; the wall view (grains within 4 mm of "
                    "the front disc) and the bulk view (8 mm or more from either end); bins of 1.5 grain diameters; "
                    "the ends' and the mantle's friction the grains' (drum.end_mu, drum.end_mu_r, drum.mantle_mu, "
-                   "drum.mantle_mu_r set them per pair)",
-                   {"drum.ends": "closed", "drum.length": 0.04, "drum.bin": 1.5}),
+                   "drum.mantle_mu_r set them per pair); dt 4e-5 s in float64 (float32 reads the wall view lower at "
+                   "mu_r 0.4: docs/bench/drum-estimators.md)",
+                   {"drum.ends": "closed", "drum.length": 0.04, "drum.bin": 1.5, "precision": "float64"}),
 }
 
 
