@@ -417,7 +417,8 @@ def render_section(path: Path, model, state, summary: dict, cfg: dict, title: st
     ax.set_ylabel("z [m]")
     ax.set_title(f"{title}\ndynamic angle {summary['dynamic_angle_deg']:.1f} +- {summary['dynamic_angle_ci95']:.1f} deg "
                  f"(95 %, {len(summary['revolution_angles_deg'])} revolutions), Fr {summary['froude']:.2g}")
-    ax.legend(loc="upper right", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # a view too thin for a surface in this snapshot draws no line
+        ax.legend(loc="upper right", fontsize=8)
     fig.colorbar(sc, ax=ax, label="speed [m/s]", shrink=0.7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
