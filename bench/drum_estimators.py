@@ -13,7 +13,7 @@ its rise with mu_r.  Means over seeds with their 95 % intervals (Student t); the
 difference with Welch's 95 % interval; the paired difference frames - profile over the same runs with
 its Student-t interval.  A third sweep, its own: a larger drum turning faster (radius 50 mm, 60 mm long,
 20 rpm, float32) with bins of 1 and 1.5 grain diameters, 2 seeds each; and a fourth, the closed case in
-float32 on the same seeds as its own float64.  ``--report-only`` writes the page from the
+float32 on the same seeds as its own float64, and the periodic drum in float64 beside its case's float32.  ``--report-only`` writes the page from the
 sweeps that have finished.
 """
 
@@ -40,6 +40,9 @@ SWEEPS["drum-closed-20rpm"] = ["drum", "--case", "closed", "--set", "precision=f
 # float32 (the periodic drum's precision) against the closed case's float64, on the same seeds
 SWEEPS["drum-closed-float32"] = ["drum", "--case", "closed", "--set", "precision=float32",
                                  "--grid", "rolling.mu_r=0.1,0.4", "--seeds", "4"]
+# and the periodic drum's float32 (its case's) against float64 on the same seeds
+SWEEPS["drum-float64"] = ["drum", "--case", "drum", "--set", "precision=float64", "--grid", "rolling.mu_r=0.1,0.4",
+                          "--seeds", "4"]
 ROWS = [  # (sweep, view, bins [d] or None: the sweep's one, what it is)
     ("drum-closed", "wall", None, "closed drum, wall view (grains within 4 mm of the front disc: the camera's)"),
     ("drum-closed", "bulk", None, "closed drum, bulk view (grains 8 mm or more from either end)"),
@@ -127,19 +130,21 @@ def write_doc(out: Path, doc: Path):
                 continue
             cells.append(fmt(*paired([r[f"{view}_frames_deg"] for r in rs_], [r[f"{view}_profile_deg"] for r in rs_])))
         lines.append(f"| {what} | {cells[0]} | {cells[1]} |")
-    lines += ["", "## The closed case's float64 against float32", "",
-              "The same seeds in float32 (`--set precision=float32`, the periodic drum's precision), the difference "
-              "float32 - float64 with Welch's 95 % interval: the closed case runs float64, since float32 is not shown "
-              "equal here (an interval inside ±0.5 deg holding 0).", "",
-              "| view, estimator | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
-    for view in ("wall", "bulk"):
+    lines += ["", "## float32 against float64", "",
+              "The same seeds in both precisions, the difference float32 - float64 with Welch's 95 % interval; "
+              "equality would be an interval inside ±0.5 deg holding 0.  The closed case runs float64, since its "
+              "float32 is not shown equal; the periodic drum's case runs float32.", "",
+              "| drum, view, estimator | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
+    for lo, hi, view in (("drum-closed-float32", "drum-closed", "wall"), ("drum-closed-float32", "drum-closed", "bulk"),
+                         ("drum", "drum-float64", "bulk")):
         for est in ("profile", "frames"):
             key, cells = f"{view}_{est}_deg", []
             for mu in MU_R:
-                a = [r[key] for r in of("drum-closed-float32", None, mu) if isinstance(r.get(key), float)]
-                b = [r[key] for r in of("drum-closed", None, mu) if isinstance(r.get(key), float)]
+                a = [r[key] for r in of(lo, None, mu) if isinstance(r.get(key), float)]
+                b = [r[key] for r in of(hi, None, mu) if isinstance(r.get(key), float)]
                 cells.append(fmt(*welch(a, b)) if len(a) > 1 and len(b) > 1 else "(not run)")
-            lines.append(f"| {view}, {est} | {cells[0]} | {cells[1]} |")
+            what = "periodic drum (its case: float32), " if lo == "drum" else "closed drum, "
+            lines.append(f"| {what}{view}, {est} | {cells[0]} | {cells[1]} |")
     walls = [r["wall_time_s"] for name in SWEEPS for r in data[name] if isinstance(r.get("wall_time_s"), float)]
     if walls:
         lines += ["", f"Wall per run: {min(walls):.0f} to {max(walls):.0f} s (each run on one core, two at a time)."]
