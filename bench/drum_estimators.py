@@ -24,7 +24,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from protocols import QUIET, SWEEPS as PROTOCOLS, fmt, mean_ci, runs, select, sweeps_main  # noqa: E402
+from protocols import SWEEPS as PROTOCOLS, fmt, mean_ci, runs, select, sweeps_main, welch  # noqa: E402
+from protocols import run_sweeps as run_named  # noqa: E402
 
 MU_R = (0.1, 0.4)
 SWEEPS = {name: PROTOCOLS[name] for name in ("drum-closed", "drum")}
@@ -53,21 +54,7 @@ ROWS = [  # (sweep, view, bins [d] or None: the sweep's one, what it is)
 
 
 def run_sweeps(out: Path, only=None):
-    from rollsim.app.cli import main as rollsim
-
-    for name, args in SWEEPS.items():
-        if only and name not in only:
-            continue
-        argv = ["sweep", *args, *QUIET, "--out", str(out / name)]
-        print("rollsim " + " ".join(argv), flush=True)
-        if rollsim(argv) != 0:
-            raise SystemExit(f"the sweep {name} did not finish (rerun to retry its failed points): {out / name}")
-
-
-def welch(a, b) -> tuple[float, float]:
-    from rollsim.studies.pile_size import welch as w
-
-    return w(a, b)
+    run_named(out, only, SWEEPS)
 
 
 def paired(a, b) -> tuple[float, float]:

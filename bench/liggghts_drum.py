@@ -31,11 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from rollsim.io.pilefile import read_pile
-from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.scenes import drum
 from rollsim.stats import mean_ci
-from rollsim.studies.liggghts import start_deck
+from rollsim.studies.liggghts import linear_constants, start_deck, stl_facet, table3
 from rollsim.studies.pile_size import welch
 
 SEGMENTS = 128
@@ -45,17 +44,6 @@ RING = 0.005  # m, the mantle's ring length along the axis
 def config(seed: int, mu_r: float) -> dict:
     return resolve(drum.PARAMS, drum.CASES, "closed", sets=[
         f"seed={seed}", f"rolling.mu_r={mu_r}", "precision=float32", "output.frame_interval=0", "output.render=false"])
-
-
-def table3(v11, v12, v13, v22, v23, v33) -> str:
-    """A symmetric 3 x 3 per-type-pair table."""
-    return f"3 {v11:.10g} {v12:.10g} {v13:.10g} {v12:.10g} {v22:.10g} {v23:.10g} {v13:.10g} {v23:.10g} {v33:.10g}"
-
-
-def facet(lines, a, b, c, n):
-    lines.append(f" facet normal {n[0]:.8g} {n[1]:.8g} {n[2]:.8g}\n  outer loop")
-    lines += [f"   vertex {v[0]:.10g} {v[1]:.10g} {v[2]:.10g}" for v in (a, b, c)]
-    lines.append("  endloop\n endfacet")
 
 
 def write_meshes(wd: Path, radius: float, length: float):
@@ -72,14 +60,14 @@ def write_meshes(wd: Path, radius: float, length: float):
         for k in range(SEGMENTS):
             mid = 0.5 * (phi[k] + (phi[k] + 2 * math.pi / SEGMENTS))
             n = (-math.cos(mid), 0.0, -math.sin(mid))
-            facet(lines, at(k, y0), at(k + 1, y0), at(k + 1, y1), n)
-            facet(lines, at(k, y0), at(k + 1, y1), at(k, y1), n)
+            stl_facet(lines, (at(k, y0), at(k + 1, y0), at(k + 1, y1)), n)
+            stl_facet(lines, (at(k, y0), at(k + 1, y1), at(k, y1)), n)
     lines.append("endsolid mantle")
     (wd / "mantle.stl").write_text("\n".join(lines) + "\n")
     lines = ["solid ends"]
     for y, ny in ((0.0, 1.0), (length, -1.0)):
         for k in range(SEGMENTS):
-            facet(lines, (0.0, y, 0.0), at(k, y), at(k + 1, y), (0.0, ny, 0.0))
+            stl_facet(lines, ((0.0, y, 0.0), at(k, y), at(k + 1, y)), (0.0, ny, 0.0))
     lines.append("endsolid ends")
     (wd / "ends.stl").write_text("\n".join(lines) + "\n")
 
@@ -100,11 +88,7 @@ def deck(cfg: dict, wd: Path) -> Path:
     x = solver.state.particle_x.numpy().astype(float) + solver.model.origin
     radii = solver.model.radius_np.astype(float)
     r0, rho = cfg["particles.radius"], cfg["particles.density"]
-    m0 = rho * 4 / 3 * math.pi * r0**3
-    kn = cfg["contact.kn"]
-    kt = cfg["contact.kt_over_kn"] * kn
-    cn_pp = damping_from_restitution(cfg["contact.restitution"], kn, m0 / 2)
-    cn_w = damping_from_restitution(cfg["contact.restitution"], kn, m0)
+    kn, kt, cn_pp, cn_w = linear_constants(cfg)
     f = cfg["contact.ct_over_cn"]
     mu = cfg["contact.mu"]
     mu_m, mu_e = drum.pair_value(cfg, "drum.mantle_mu", "contact.mu"), drum.pair_value(cfg, "drum.end_mu", "contact.mu")

@@ -30,13 +30,12 @@ import numpy as np
 from liggghts_pile import PRIMES, estimators  # bench/ is the script's folder, so it is on sys.path
 from rollsim.flags import is_moving
 from rollsim.io.pilefile import read_pile
-from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.repose import angle_of_repose
 from rollsim.scenes import poured_pile as pp
 from rollsim.scenes.pile.setup import hex_layer
 from rollsim.stats import mean_ci
-from rollsim.studies.liggghts import start_deck
+from rollsim.studies.liggghts import linear_constants, start_deck, stl_facet, table3
 from rollsim.studies.pile_size import welch
 
 SEGMENTS = 128
@@ -53,11 +52,6 @@ def config(seed: int, mu_r: float, fill: float, lift: float, slump: float) -> di
         "output.render=false"])
 
 
-def table3(v11, v12, v13, v22, v23, v33) -> str:
-    """A symmetric 3 x 3 per-type-pair table."""
-    return f"3 {v11:.10g} {v12:.10g} {v13:.10g} {v12:.10g} {v22:.10g} {v23:.10g} {v13:.10g} {v23:.10g} {v33:.10g}"
-
-
 def write_stl(path: Path, radius: float, height: float):
     """The tube as an ASCII STL: SEGMENTS facets round, rings of RING height, from z = 0 to ``height``."""
     phi = np.linspace(0.0, 2.0 * math.pi, SEGMENTS, endpoint=False)
@@ -71,9 +65,7 @@ def write_stl(path: Path, radius: float, height: float):
             mid = 0.5 * (a + b)
             n = (-math.cos(mid), -math.sin(mid), 0.0)  # towards the axis
             for tri in ((p[0], p[1], p[2]), (p[0], p[2], p[3])):
-                lines.append(f" facet normal {n[0]:.8g} {n[1]:.8g} {n[2]:.8g}\n  outer loop")
-                lines += [f"   vertex {v[0]:.10g} {v[1]:.10g} {v[2]:.10g}" for v in tri]
-                lines.append("  endloop\n endfacet")
+                stl_facet(lines, tri, n)
     lines.append("endsolid tube")
     path.write_text("\n".join(lines) + "\n")
 
@@ -82,11 +74,7 @@ def deck(cfg: dict, wd: Path, fill: float, lift: float, slump: float) -> Path:
     """in.lift, base.data and tube.stl for LIGGGHTS from a resolved configuration."""
     wd.mkdir(parents=True, exist_ok=True)
     r0, rho = cfg["particles.radius"], cfg["particles.density"]
-    m0 = rho * 4 / 3 * math.pi * r0**3
-    kn = cfg["contact.kn"]
-    kt = cfg["contact.kt_over_kn"] * kn
-    cn_pp = damping_from_restitution(cfg["contact.restitution"], kn, m0 / 2)
-    cn_w = damping_from_restitution(cfg["contact.restitution"], kn, m0)
+    kn, kt, cn_pp, cn_w = linear_constants(cfg)
     mu, mu_r, eta_r = cfg["contact.mu"], cfg["rolling.mu_r"], cfg["rolling.eta_r"]
     rb, dt = cfg["base.radius"], cfg["time.dt"]
     n = cfg["pour.count"]

@@ -52,13 +52,12 @@ from pile_mu_r import add_sweep_args, write_markdown  # bench/ is the script's f
 from rollsim.flags import is_moving
 from rollsim.io.output import write_csv
 from rollsim.io.pilefile import read_pile
-from rollsim.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.repose import angle_of_repose
 from rollsim.scenes import poured_pile as pp
 from rollsim.scenes.pile.setup import hex_layer
 from rollsim.stats import mean_ci
-from rollsim.studies.liggghts import BASE_DENSITY_FACTOR, hertz_fixes, material_fixes, start_deck
+from rollsim.studies.liggghts import BASE_DENSITY_FACTOR, hertz_fixes, linear_constants, material_fixes, start_deck
 from rollsim.studies.pile_size import welch
 
 
@@ -105,11 +104,7 @@ def deck(cfg: dict, workdir: Path, opts: DeckOptions = DeckOptions()) -> Path:
     workdir.mkdir(parents=True, exist_ok=True)
     r0 = cfg["particles.radius"]
     rho = cfg["particles.density"]
-    m0 = rho * 4 / 3 * math.pi * r0**3
-    kn = cfg["contact.kn"]
-    kt = cfg["contact.kt_over_kn"] * kn
-    cn_pp = damping_from_restitution(cfg["contact.restitution"], kn, m0 / 2)
-    cn_w = damping_from_restitution(cfg["contact.restitution"], kn, m0)
+    kn, kt, cn_pp, cn_w = linear_constants(cfg)
     rough = cfg["base.kind"] == "rough"
     cn_2 = cn_pp if rough else cn_w  # type 2 = base particles (pair) or the floor wall
     ct = cfg["contact.ct_over_cn"]

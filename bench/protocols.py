@@ -48,11 +48,12 @@ SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by 
 }
 
 
-def run_sweeps(out: Path, only=None):
-    """Run (or resume) each sweep as ``rollsim sweep`` does, in this process; stop at one that fails."""
+def run_sweeps(out: Path, only=None, sweeps=None):
+    """Run (or resume) each sweep (``sweeps``: name -> arguments, default this page's SWEEPS) as ``rollsim
+    sweep`` does, in this process; stop at one that fails."""
     from rollsim.app.cli import main as rollsim
 
-    for name, args in SWEEPS.items():
+    for name, args in (SWEEPS if sweeps is None else sweeps).items():
         if only and name not in only:
             continue
         argv = ["sweep", *args, *QUIET, "--out", str(out / name)]

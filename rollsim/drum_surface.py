@@ -12,17 +12,16 @@ import numpy as np
 from .stats import t_quantile
 
 
-def surface_profile(x: np.ndarray, r: np.ndarray, big_r: float, bin_width: float):
-    """(bin centres, surface heights): over |x| < R / 2, each bin's highest grain top (NaN: an empty bin)."""
-    edges = np.arange(-0.5 * big_r, 0.5 * big_r + 1e-12, bin_width)
+def surface_profile(x: np.ndarray, r: np.ndarray, big_r: float, bin_width: float, half: float = 0.5):
+    """(bin centres, surface heights): over |x| < ``half`` R (bins of ``bin_width`` from -half R), each bin's
+    highest grain top, centre z + r (NaN: an empty bin)."""
+    edges = np.arange(-half * big_r, half * big_r + 1e-12, bin_width)
     centres = 0.5 * (edges[:-1] + edges[1:])
-    top = np.full(len(centres), np.nan)
     k = np.digitize(x[:, 0], edges) - 1
     inside = (k >= 0) & (k < len(centres))
-    for b in np.unique(k[inside]):
-        sel = inside & (k == b)
-        top[b] = float(np.max(x[sel, 2] + r[sel]))
-    return centres, top
+    top = np.full(len(centres), -np.inf)
+    np.maximum.at(top, k[inside], x[inside, 2] + r[inside])
+    return centres, np.where(np.isfinite(top), top, np.nan)
 
 
 def chord_ends(a: float, b: float, big_r: float):
@@ -46,15 +45,7 @@ def chord_angle(x: np.ndarray, r: np.ndarray, big_r: float, bin_width: float, fr
     |x - (x_1 + x_2) / 2| <= fraction (x_2 - x_1) / 2, and the line is refitted to the bins in it.  The
     window follows the surface as it tilts, so that the same part of the surface is fitted at every angle
     (a window fixed in x, as |x| < R / 2, takes the surface's upper or lower part as the angle changes)."""
-    edges = np.arange(-big_r, big_r + 1e-12, bin_width)
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    top = np.full(len(centres), np.nan)
-    k = np.digitize(x[:, 0], edges) - 1
-    inside = (k >= 0) & (k < len(centres))
-    if inside.any():
-        t = np.full(len(centres), -np.inf)
-        np.maximum.at(t, k[inside], x[inside, 2] + r[inside])
-        top = np.where(np.isfinite(t), t, np.nan)
+    centres, top = surface_profile(x, r, big_r, bin_width, half=1.0)
     ok = np.isfinite(top)
     sel = ok & (np.abs(centres) < 0.5 * big_r)
     miss = (math.nan, math.nan, math.nan, (math.nan, math.nan))

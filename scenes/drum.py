@@ -275,21 +275,21 @@ def measure(cfg: dict, profiles: dict, chords: dict) -> dict:
     the wall view where there is one, else the bulk's, by drum.estimator)."""
     k, revs = cfg["drum.samples"], cfg["drum.revolutions"]
     measured = {}  # view -> estimator -> (per-revolution angles, mean, sd, 95 % half-width)
+    profs = {}  # view -> the snapshots' profiles as arrays
     for view in profiles:
-        profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in profiles[view]]
+        profs[view] = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in profiles[view]]
         ch = np.array([np.nan if v is None else v for v in chords[view]], float)
-        per = {"profile": [surface_angle(profs[i * k:(i + 1) * k])[0] for i in range(revs)],
+        per = {"profile": [surface_angle(profs[view][i * k:(i + 1) * k])[0] for i in range(revs)],
                "frames": [float(np.nanmean(ch[i * k:(i + 1) * k])) if np.isfinite(ch[i * k:(i + 1) * k]).any()
                           else math.nan for i in range(revs)]}
         measured[view] = {est: (angles, *revolution_stats(angles)) for est, angles in per.items()}
     view = "wall" if "wall" in measured else "bulk"
     head = measured[view][cfg["drum.estimator"]]
-    profs = [(np.array(c), np.array([np.nan if v is None else v for v in z])) for c, z in profiles["bulk"]]
     return {"dynamic_angle_deg": head[1], "dynamic_angle_sd": head[2], "dynamic_angle_ci95": head[3],
             "revolution_angles_deg": head[0], "view": view, "estimator": cfg["drum.estimator"],
             **{f"{v}_{est}_{q}": val for v, by in measured.items() for est, got in by.items()
                for q, val in zip(("revolutions_deg", "deg", "sd", "ci95"), got)},
-            "surface_slope": surface_angle(profs)[1]}
+            "surface_slope": surface_angle(profs["bulk"])[1]}
 
 
 def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint=None, resume=None, threads: int = 1):

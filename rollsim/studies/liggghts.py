@@ -6,6 +6,7 @@ per-type-pair property is written as the symmetric 2 x 2 table ``2 v11 v12 v12 v
 
 from __future__ import annotations
 
+import math
 import subprocess
 import time
 from pathlib import Path
@@ -20,6 +21,31 @@ BASE_DENSITY_FACTOR = 1e9
 
 def pair_table(v11, v12, v22) -> str:
     return f"2 {v11:.10g} {v12:.10g} {v12:.10g} {v22:.10g}"
+
+
+def table3(v11, v12, v13, v22, v23, v33) -> str:
+    """A symmetric 3 x 3 per-type-pair table (three atom types: the grains and two walls or bodies)."""
+    return f"3 {v11:.10g} {v12:.10g} {v13:.10g} {v12:.10g} {v22:.10g} {v23:.10g} {v13:.10g} {v23:.10g} {v33:.10g}"
+
+
+def linear_constants(cfg: dict) -> tuple[float, float, float, float]:
+    """The linear law's constants a deck writes, from a resolved configuration: (k_n, k_t, c_n of a grain
+    pair at m* = m / 2, c_n of a grain-wall pair at m* = m), c_n from contact.restitution
+    (``materials.damping_from_restitution``) with m the mass of a sphere of particles.radius."""
+    from ..materials import damping_from_restitution
+
+    r0, rho = cfg["particles.radius"], cfg["particles.density"]
+    m0 = rho * 4 / 3 * math.pi * r0**3
+    kn = cfg["contact.kn"]
+    e = cfg["contact.restitution"]
+    return kn, cfg["contact.kt_over_kn"] * kn, damping_from_restitution(e, kn, m0 / 2), damping_from_restitution(e, kn, m0)
+
+
+def stl_facet(lines: list, tri, normal):
+    """One ASCII-STL facet (a triangle of three (x, y, z) vertices and its normal) appended to ``lines``."""
+    lines.append(f" facet normal {normal[0]:.8g} {normal[1]:.8g} {normal[2]:.8g}\n  outer loop")
+    lines += [f"   vertex {v[0]:.10g} {v[1]:.10g} {v[2]:.10g}" for v in tri]
+    lines.append("  endloop\n endfacet")
 
 
 def material_fixes(kn, kt, cn, ct, mu, mu_r, eta_r) -> list[str]:
