@@ -14,8 +14,9 @@ along its axis, either
 
 Each wall has its own material pair with the grains: the mantle's friction and rolling friction
 ``drum.mantle_mu``, ``drum.mantle_mu_r`` and the ends' ``drum.end_mu``, ``drum.end_mu_r`` (glass ends
-on a steel or acrylic mantle); ``grain`` (the default) takes the grains' contact.mu, rolling.mu_r.  The Froude number Fr = omega^2 R / g names
-the regime (rolling: about 1e-4 < Fr < 1e-2; Mellmann 2001, Powder Technology 118).
+on a steel or acrylic mantle); ``grain`` (the default) takes the grains' contact.mu, rolling.mu_r.  The
+Froude number Fr = omega^2 R / g names the regime (rolling: about 1e-4 < Fr < 1e-2; Mellmann 2001, Powder
+Technology 118).
 
 The fill: ``drum.fill`` of the drum's volume at a packing fraction of 0.6, N = fill pi R^2 L 0.6 / V_p
 grains, placed at random on the lowest sites of a jittered cubic lattice (pitch 2.1 r_max) inside the
@@ -104,7 +105,7 @@ PARAMS = [p for p in pp.PARAMS if p.key.startswith(SHARED)] + [
           kind=str, choices=("profile", "frames")),
     Param("drum.bin", 1.0, "-", "width of the surface's bins in x, in grain diameters", lo=0.25, hi=10),
     Param("drum.chord_fraction", 0.6, "-", "frames: the middle fraction of the free surface's chord fitted", lo=0.1,
-          lo_open=False, hi=1),
+          hi=1),
     Param("drum.fill", 0.35, "-", "fraction of the drum's volume the bulk fills (packing 0.6)", lo=0.05, hi=0.6),
     Param("drum.rpm", 10.0, "1/min", "rotation speed (Froude number omega^2 R / g in the summary)", lo=0,
           lo_open=True, hi=1000),
@@ -169,6 +170,9 @@ def check(cfg: dict):
     # three cells of 2 r_max + skin (0.2 r) across the periodic axis (the cell list's minimum)
     need = 3 * (2 * rmax + rs.model.SKIN_FRACTION * cfg["particles.radius"] * (1 - cfg["particles.radius_spread"]))
     if cfg["drum.ends"] == "closed":
+        if cfg["drum.view_depth"] <= rmax:  # a grain resting on the glass has its centre r from it
+            raise ConfigError("drum.view_depth", cfg["drum.view_depth"], f"> r_max = {exact(rmax)} m (the wall view "
+                              f"takes the grains touching the front disc)")
         need = max(2.1 * rmax, 2 * cfg["drum.bulk_margin"] + 2 * rmax)
         if cfg["drum.length"] < need:
             raise ConfigError("drum.length", cfg["drum.length"], f">= {exact(need)} m (a grain between the end walls "

@@ -177,3 +177,5 @@ def test_a_closed_drum_too_short_for_its_bulk_view_is_refused():
 
     with pytest.raises(ConfigError, match="drum.length"):
         drum.check(closed_cfg("drum.length=0.01"))
+    with pytest.raises(ConfigError, match="drum.view_depth"):  # no grain's centre that near the glass: no view
+        drum.check(closed_cfg("drum.view_depth=0.001"))
