@@ -167,7 +167,7 @@ def resolve(params: list[Param], cases: dict[str, Case], case: str | None = None
         cfg_case = config.get("case")
         if cfg_case is not None and case is None:
             return resolve(params, cases, cfg_case, {k: v for k, v in config.items() if k != "case"}, sets)
-        layers.append({k: v for k, v in config.items() if k not in ("case", "scene")})
+        layers.append({k: v for k, v in config.items() if k not in ("case", "scene", "scene_sha256")})
     for layer in layers:
         for k, v in layer.items():
             if k not in specs:
@@ -186,9 +186,10 @@ def resolve(params: list[Param], cases: dict[str, Case], case: str | None = None
     return {k: specs[k].check(v) for k, v in cfg.items()}
 
 
-def to_toml(cfg: dict, scene: str, case: str | None) -> str:
-    """Write a resolved configuration as TOML (``rollsim run --config`` reads it back)."""
-    lines = [f'scene = "{scene}"']
+def to_toml(cfg: dict, scene: str, case: str | None, scene_sha256: str | None = None) -> str:
+    """Write a resolved configuration as TOML (``rollsim run --config`` reads it back); a scene file's
+    SHA-256 beside its path."""
+    lines = [f'scene = "{scene}"'] + ([f'scene_sha256 = "{scene_sha256}"'] if scene_sha256 else [])
     if case:
         lines.append(f'case = "{case}"')
     for k, v in cfg.items():

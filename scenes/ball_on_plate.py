@@ -137,7 +137,7 @@ def unused(cfg: dict) -> dict:
     """The settings this configuration does not read, key -> why (``params.refuse_unused``): the other normal
     law's (the linear law's damping is contact.cn itself: the restitution and its mode are Hertz's), the
     rolling model's, the spin convention without a spin, an automatic step's fraction with a step given."""
-    from .pile.setup import rolling_unused
+    from rollsim.scenes.pile.setup import rolling_unused
 
     out = {}
     if cfg["contact.model"] == "linear":
@@ -383,3 +383,9 @@ def report(summary: dict) -> str:
             f"stop {f('stop_time')} s, reversals {summary['direction_reversals']}; "
             f"{summary['steps']} steps of {summary['dt']:.3g} s in {summary['wall_time_s']:.2f} s" + impact)
 
+
+
+if __name__ == "__main__":  # python scenes/ball_on_plate.py [--case C] [--set K=V] --out DIR: as rollsim run on this file
+    from rollsim.scenes.blocks import script_main
+
+    script_main(__file__)

@@ -69,8 +69,8 @@ from rollsim.flags import is_moving
 from rollsim.drum_surface import chord_angle, revolution_stats, surface_angle, surface_profile
 from rollsim.params import Case, Param, exact
 
-from . import poured_pile as pp
-from .pile.setup import grain_material, grains_unused, wall_material
+from rollsim.scenes import poured_pile as pp
+from rollsim.scenes.pile.setup import grain_material, grains_unused, wall_material
 
 NAME = "drum"
 DESCRIPTION = "a rotating drum: the dynamic angle of repose of the flowing surface against rotation speed"
@@ -434,7 +434,7 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
     """Simulate and write every output (VTK frames of the grains and the drum, drum.png); summary.json last."""
     from rollsim.walls import mesh
 
-    from .pile.report import run_with_wall_frames
+    from rollsim.scenes.pile.report import run_with_wall_frames
 
     def drum_mesh(solver):
         m = solver.model
@@ -455,3 +455,9 @@ def report(summary: dict) -> str:
             f"{len(summary['revolution_angles_deg'])} revolutions; sd {summary['dynamic_angle_sd']:.2f}) at "
             f"{summary['rpm']:g} rpm, Fr {summary['froude']:.3g}; {summary['n_particles']} spheres; "
             f"{summary['steps']} steps in {summary['wall_time_s']:.1f} s")
+
+
+if __name__ == "__main__":  # python scenes/drum.py [--case C] [--set K=V] --out DIR: as rollsim run on this file
+    from rollsim.scenes.blocks import script_main
+
+    script_main(__file__)

@@ -49,10 +49,10 @@ from rollsim.params import Case, Param, exact
 from rollsim.repose import angle_of_repose
 from rollsim.settle import settle
 
-from .pile.insertion import Pour, insertion_sites
-from .pile.report import particle_point_data, report, write_profile  # noqa: F401 (report: the runner prints it)
-from .pile.protocols import check_protocol, cone_top, funnel_outlet_z, lift_plan, lifting_summary
-from .pile.setup import build, domain_top, grains_unused
+from rollsim.scenes.pile.insertion import Pour, insertion_sites
+from rollsim.scenes.pile.report import particle_point_data, report, write_profile  # noqa: F401 (report: the runner prints it)
+from rollsim.scenes.pile.protocols import check_protocol, cone_top, funnel_outlet_z, lift_plan, lifting_summary
+from rollsim.scenes.pile.setup import build, domain_top, grains_unused
 
 NAME = "poured-pile"
 DESCRIPTION = "spheres poured onto a flat or rough base: angle of repose vs rolling resistance"
@@ -144,7 +144,7 @@ PARAMS = [
     Param("output.render", True, "-", "render pile.png off-screen with PyVista", kind=bool),
 ]
 
-from .pile.cases import CASES  # noqa: E402 (the named cases, after the parameters they set)
+from rollsim.scenes.pile.cases import CASES  # noqa: E402 (the named cases, after the parameters they set)
 
 
 # what a sweep tabulates (sweep.csv; the plots' quantity, its scatter and short name) and averages over seeds
@@ -455,3 +455,9 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
     return summary | {"case": case}
 
 
+
+
+if __name__ == "__main__":  # python scenes/poured_pile.py [--case C] [--set K=V] --out DIR: as rollsim run on this file
+    from rollsim.scenes.blocks import script_main
+
+    script_main(__file__)

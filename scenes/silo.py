@@ -43,9 +43,9 @@ from rollsim.params import Case, Param, exact
 from rollsim.repose import height_map
 from rollsim.settle import settle
 
-from . import poured_pile as pp
-from .pile.insertion import Pour, insertion_sites
-from .pile.setup import grain_material, grains_unused, wall_material
+from rollsim.scenes import poured_pile as pp
+from rollsim.scenes.pile.insertion import Pour, insertion_sites
+from rollsim.scenes.pile.setup import grain_material, grains_unused, wall_material
 
 NAME = "silo"
 DESCRIPTION = "a flat-bottomed silo discharging through an orifice (Beverloo), and a heap drained through a trapdoor"
@@ -383,7 +383,7 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
     """Simulate and write every output (VTK frames of the grains and the walls, silo.png); summary.json last."""
     from rollsim.walls import mesh
 
-    from .pile.report import run_with_wall_frames
+    from rollsim.scenes.pile.report import run_with_wall_frames
 
     return run_with_wall_frames(
         Path(out), "silo", cfg, NAME, case, simulate_run,
@@ -401,3 +401,9 @@ def report(summary: dict) -> str:
             + (f", {summary['n_remaining']} left (height {summary['remaining_height'] * 1e3:.1f} mm)"
                if summary["flow_stopped"] else "")
             + f"; {summary['steps']} steps in {duration(summary['wall_time_s'])}")
+
+
+if __name__ == "__main__":  # python scenes/silo.py [--case C] [--set K=V] --out DIR: as rollsim run on this file
+    from rollsim.scenes.blocks import script_main
+
+    script_main(__file__)

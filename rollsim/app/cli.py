@@ -26,8 +26,22 @@ def _fmt(v) -> str:
 
 
 def cmd_list(args) -> int:
-    from ..runs.registry import all_scenes
+    from ..runs.registry import all_scenes, scene_files
 
+    if args.folder is not None:
+        if not Path(args.folder).is_dir():
+            raise ConfigError("FOLDER", args.folder, "a folder of scene files (*.py)")
+        found = scene_files(Path(args.folder))
+        if not found:
+            raise ConfigError("FOLDER", args.folder, "a folder holding at least one scene file (*.py)")
+        for path, mod in found:
+            if isinstance(mod, ConfigError):
+                print(f"{str(path):32s} not a scene: {mod.allowed}")
+                continue
+            print(f"{str(path):32s} {mod.NAME}: {mod.DESCRIPTION}")
+            for case, c in mod.CASES.items():
+                print(f"  --case {case:12s} {c.description}")
+        return 0
     for name, mod in all_scenes().items():
         print(f"{name:16s} {mod.DESCRIPTION}")
         for case, c in mod.CASES.items():
@@ -41,7 +55,8 @@ def cmd_show(args) -> int:
 
     mod = get_scene(args.scene)
     cfg = resolve(mod.PARAMS, mod.CASES, args.case)
-    print(f"{mod.NAME}" + (f" --case {args.case}: {mod.CASES[args.case].description}" if args.case else ""))
+    print(f"{mod.NAME}" + (f" ({mod.SCENE_FILE})" if getattr(mod, "SCENE_FILE", None) else "")
+          + (f" --case {args.case}: {mod.CASES[args.case].description}" if args.case else ""))
     print(f"{'key (--set KEY=VALUE)':24s} {'value':>14s}  {'unit':10s} {'allowed':34s} meaning")
     for p in mod.PARAMS:
         print(f"{p.key:24s} {_fmt(cfg[p.key]):>14s}  {p.unit:10s} {p.allowed():34s} {p.help}")
@@ -207,7 +222,7 @@ def cmd_bench(args) -> int:
 def cmd_sweep(args) -> int:
     """A parameter sweep on Dask (rollsim/sweep.py); exit 1 if a point failed, 130 if interrupted."""
     from ..params import specs_of
-    from ..runs.registry import get_scene
+    from ..runs.registry import get_scene, scene_ref, scene_versions
     from ..studies.sweep import run
     from ..studies.sweep_design import PRESETS, SCENE_AGGREGATES, define, parse_lists
 
@@ -236,7 +251,9 @@ def cmd_sweep(args) -> int:
         if not grid and not zipped and not (args.seeds or 1) > 1:
             raise ConfigError("--grid", "(none given)", "at least one --grid KEY=V1,V2,... (or --zip; or "
                               "--seeds K > 1 alone: K replicates of one configuration)")
-        defn = define(mod.NAME, args.case, grid, zipped, args.set, seeds=args.seeds or 1)
+        defn = define(scene_ref(mod), args.case, grid, zipped, args.set, seeds=args.seeds or 1)
+        if scene_versions([scene_ref(mod)]):
+            defn["scene_files"] = scene_versions([scene_ref(mod)])
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", args.workers, "an integer >= 1")
     if args.seeds is not None and not 1 <= args.seeds <= 1000:
@@ -286,7 +303,7 @@ def cmd_sweep(args) -> int:
 def cmd_calibrate(args) -> int:
     """The value of one parameter that reproduces a measured quantity (rollsim/studies/calibrate.py); exit
     2 on bad input (an unreachable target included), 130 if interrupted (rerun to continue)."""
-    from ..runs.registry import get_scene
+    from ..runs.registry import get_scene, scene_ref, scene_versions
     from ..studies import calibrate as cal
     from ..studies import calibrate_input as ci
 
@@ -302,11 +319,14 @@ def cmd_calibrate(args) -> int:
     if len(targets) == 2:
         from ..studies import calibrate_joint as cjs
 
-        defn = cjs.define(mod.NAME, args.case, args.set, targets, overs, args.tolerance, args.budget,
-                          measures=[(m.NAME, c) for m, c in measures])
+        defn = cjs.define(scene_ref(mod), args.case, args.set, targets, overs, args.tolerance, args.budget,
+                          measures=[(scene_ref(m), c) for m, c in measures])
         design = (cjs.calibrate_runs, cjs.write_outputs)
     else:
-        defn = cal.define(mod.NAME, args.case, args.set, targets[0], overs[0], args.tolerance, args.budget)
+        defn = cal.define(scene_ref(mod), args.case, args.set, targets[0], overs[0], args.tolerance, args.budget)
+    files = scene_versions([scene_ref(mod), *[scene_ref(m) for m, _ in measures]])
+    if files:
+        defn["scene_files"] = files
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", args.workers, "an integer >= 1")
     if args.checkpoint_every:
@@ -357,7 +377,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap = Parser(prog="rollsim", description="DEM with rolling resistance on NVIDIA Warp")
     ap.add_argument("--version", action="version", version=f"rollsim {__version__}")
     sub = ap.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=Parser)
-    sub.add_parser("list", help="scenes and their cases").set_defaults(func=cmd_list)
+    p = sub.add_parser("list", help="scenes and their cases (or the scene files in FOLDER)")
+    p.add_argument("folder", nargs="?", help="a folder of scene files")
+    p.set_defaults(func=cmd_list)
     p = sub.add_parser("show", help="every parameter of a scene: key, value, unit, allowed range, meaning")
     p.add_argument("scene")
     p.add_argument("--case")

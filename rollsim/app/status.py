@@ -46,7 +46,7 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
     from ..io.checkpoint import scan
     from ..io.lock import holder
     from ..params import configure, read_toml
-    from ..runs.registry import get_scene
+    from ..runs.registry import check_scene_version, get_scene
 
     # a finished run is read from its summary (config.toml may be of an older version, with fewer
     # settings; or cleared away); only an unfinished one must have a complete config.toml to go on from
@@ -67,6 +67,10 @@ def _run_state(d: Path, resume_hint: bool = True) -> tuple[int, str, str]:
                                  f"in {duration(s.get('wall_time_s'))} wall; rollsim {prov.get('rollsim_version')} "
                                  f"({prov.get('git_commit') or 'no git commit'})" +
                                  (f"; resumed {len(s['resumed'])}x" if s.get("resumed") else ""))
+    try:  # a scene file changed (or gone) since the run started: it cannot resume
+        check_scene_version(stored.get("scene"), stored.get("scene_sha256"), f"the run in {d}")
+    except ConfigError as exc:
+        return STATUS_EDITED, head, f"EDITED: {exc}"
     found, bad = scan(d)
     notes = "".join(f"; checkpoint {b}" for b in bad)
     if found is None and bad:

@@ -108,13 +108,14 @@ def _text(p: Path, data: bytes | None = None) -> str:
     return text
 
 
-def _validated(p: Path, cols: dict, where, *, source: str | None = None, skipped: str | None = None) -> PileFile:
+def _validated(p: Path, cols: dict, where, *, source: str | None = None, skipped: str | None = None,
+               min_particles: int = MIN_PARTICLES) -> PileFile:
     """The validation step every reader ends in.  ``cols``: column name -> float array (x, y, z, radius;
     type, id, fixed where the file has them), all of one length; ``where(i)``: how a person finds entry i
-    in the file ("line 17", "point 16")."""
+    in the file ("line 17", "point 16"); ``min_particles``: the fewest it may hold (a render draws one)."""
     n = len(cols["x"])
-    if n < MIN_PARTICLES:
-        _refuse(p, f"a pile of at least {MIN_PARTICLES} particles (it holds {n})")
+    if n < min_particles:
+        _refuse(p, f"a pile of at least {min_particles} particles (it holds {n})")
     x = np.column_stack([cols["x"], cols["y"], cols["z"]]).astype(float)
     for k, name in enumerate("xyz"):
         bad = np.flatnonzero(~np.isfinite(x[:, k]))
@@ -141,7 +142,7 @@ def _validated(p: Path, cols: dict, where, *, source: str | None = None, skipped
                     id=ints.get("id"), source=source or str(p), skipped=skipped)
 
 
-def read_vtu_frame(p: Path, source: str | None = None):
+def read_vtu_frame(p: Path, source: str | None = None, min_particles: int = MIN_PARTICLES):
     """A VTK frame (``.vtu``) read once: (the validated pile, ``_validated``; the meshio mesh, for what else
     its point data hold, e.g. the render's velocities)."""
     import warnings
@@ -172,7 +173,7 @@ def read_vtu_frame(p: Path, source: str | None = None):
         if a.shape != (len(pts),) or not np.issubdtype(a.dtype, np.number):
             _refuse(p, f"a point array '{key}' of one number per point (it has shape {a.shape}, {len(pts)} points)")
         cols[name] = a.astype(float)
-    return _validated(p, cols, lambda i: f"point {i}", source=source), mesh
+    return _validated(p, cols, lambda i: f"point {i}", source=source, min_particles=min_particles), mesh
 
 
 def pvd_frames(p: Path) -> list[tuple[float, Path]]:

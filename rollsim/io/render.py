@@ -98,12 +98,14 @@ def color_range(vtus, color_by: str) -> tuple[float, float]:
     return (lo, hi) if hi > lo else (lo, lo + 1e-12)
 
 
-def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "speed", size=(1200, 800), clim=None):
+def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "speed", size=(1200, 800), clim=None,
+                walls: Path | None = None):
     """Spheres at their true radii (glyphs), coloured by speed or height (over ``clim`` = (lo, hi) when
-    given, else the file's own range), the base in grey, with axes."""
+    given, else the file's own range), the base in grey, with axes; ``walls``: a triangle mesh (.vtu) of the
+    walls at the same moment, drawn as a translucent grey surface where the file exists."""
     from .pilefile import read_vtu_frame
 
-    _, mesh = read_vtu_frame(Path(vtu))  # a frame that is not a readable pile is refused in one line, naming it
+    _, mesh = read_vtu_frame(Path(vtu), min_particles=1)  # a frame that is not a readable pile is refused in one line, naming it
     pts = np.asarray(mesh.points)
     pdata = mesh.point_data
     v = np.asarray(pdata.get("velocity", np.zeros(0)))
@@ -127,18 +129,44 @@ def render_pile(vtu: Path, path: Path, *, title: str = "", color_by: str = "spee
     if fixed.any():
         base = cloud.extract_points(fixed, adjacent_cells=False).glyph(geom=sphere, scale="radius", orient=False)
         pl.add_mesh(base, color="#9a9a9a")
+    if walls is not None and Path(walls).is_file():
+        surface = pv.read(str(walls))
+        if surface.n_cells:
+            pl.add_mesh(surface, color="#b0b8c0", opacity=0.25, show_edges=False)
     pl.add_text(title, font_size=11)
     pl.show_axes()
     _shoot(pl, path, elevation=25, azimuth=30, zoom=1.7)
 
 
+def series_file(d: Path) -> Path | None:
+    """The grains' frame series of a run directory: pile.pvd, else its one NAME.pvd other than walls.pvd."""
+    if (d / "pile.pvd").is_file():
+        return d / "pile.pvd"
+    found = sorted(p for p in d.glob("*.pvd") if p.name != "walls.pvd")
+    return found[0] if len(found) == 1 else None
+
+
+def default_png(d: Path) -> Path:
+    """``rollsim render DIR``'s picture: pile.png for a pile, NAME-render.png beside another scene's own NAME.png."""
+    pvd = series_file(d)
+    return d / ("pile.png" if pvd is None or pvd.stem == "pile" else f"{pvd.stem}-render.png")
+
+
+def walls_of(frame: Path) -> Path:
+    """The walls' mesh written beside a grains' frame: walls.vtu beside final.vtu, frames/walls_K.vtu beside
+    frames/NAME_K.vtu."""
+    if frame.name == "final.vtu":
+        return frame.with_name("walls.vtu")
+    return frame.with_name("walls_" + frame.stem.rsplit("_", 1)[-1] + ".vtu")
+
+
 def _frames(d: Path) -> list[tuple[float, Path]]:
     from .pilefile import pvd_frames
 
-    pvd = d / "pile.pvd"
-    if not pvd.is_file():
-        raise ConfigError("DIR", str(d), "an output directory of 'rollsim run poured-pile' (one with pile.pvd; "
-                          f"{listing(d)})")
+    pvd = series_file(d)
+    if pvd is None:
+        raise ConfigError("DIR", str(d), "an output directory of 'rollsim run' (one with a frame series NAME.pvd, "
+                          f"e.g. pile.pvd; {listing(d)})")
     frames = pvd_frames(pvd)
     missing = [f for _, f in frames if not f.is_file()]
     if missing:
@@ -156,10 +184,10 @@ def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_
     if frame is None and not all_frames:  # the final state alone needs no series
         f = d / "final.vtu"
         if not f.is_file():
-            raise ConfigError("DIR", str(d), f"an output directory of 'rollsim run poured-pile' (one with final.vtu; "
+            raise ConfigError("DIR", str(d), f"an output directory of 'rollsim run' (one with final.vtu; "
                               f"{listing(d)})")
-        p = Path(out) if out else d / "pile.png"
-        render_pile(f, p, title="final state", color_by=color_by)
+        p = Path(out) if out else default_png(d)
+        render_pile(f, p, title="final state", color_by=color_by, walls=walls_of(f))
         return [p]
     frames = _frames(d)
     if all_frames:
@@ -172,7 +200,7 @@ def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_
         for k, (t, f) in enumerate(frames):
             p = target / f"frame_{k:05d}.png"
             render_pile(f, p, title=f"t = {t:.3f} s ({color_by} {clim[0]:.3g} .. {clim[1]:.3g} {unit}, all frames)",
-                        color_by=color_by, clim=clim)
+                        color_by=color_by, clim=clim, walls=walls_of(f))
             paths.append(p)
         try:
             from PIL import Image
@@ -188,8 +216,8 @@ def render_output_dir(d: Path, *, out=None, frame=None, all_frames=False, color_
             images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
         return paths + [gif]
     if not 0 <= frame < len(frames):
-        raise ConfigError("--frame", frame, f"0 <= N < {len(frames)} (frames in pile.pvd)")
+        raise ConfigError("--frame", frame, f"0 <= N < {len(frames)} (frames in {series_file(d).name})")
     t, f = frames[frame]
-    p = Path(out) if out else d / "pile.png"
-    render_pile(f, p, title=f"t = {t:.3f} s", color_by=color_by)
+    p = Path(out) if out else default_png(d)
+    render_pile(f, p, title=f"t = {t:.3f} s", color_by=color_by, walls=walls_of(f))
     return [p]

@@ -26,7 +26,7 @@ def run_dir_config(d: Path) -> dict:
     ConfigError naming what the directory lacks.  (Whether the values are valid is the caller's to check:
     ``status`` calls an invalid one edited.)"""
     from ..params import read_toml
-    from .registry import all_scenes
+    from .registry import all_scenes, get_scene, is_scene_file
 
     d = Path(d)
     if not (d.is_dir() and (d / "config.toml").is_file()):
@@ -35,13 +35,20 @@ def run_dir_config(d: Path) -> dict:
         stored = read_toml(str(d / "config.toml"))
     except ConfigError as exc:
         raise ConfigError("DIR", str(d), f"a run directory whose config.toml is readable TOML ({exc.allowed})") from None
-    scenes = all_scenes()
     scene = stored.get("scene")
-    if scene not in scenes:
-        what = "names no scene" if scene is None else f"names scene {scene!r}"
-        raise ConfigError("DIR", str(d), f"a run directory whose config.toml names its scene, one of "
-                          f"{', '.join(scenes)} (it {what})")
-    missing = missing_settings(stored, scenes[scene])
+    if is_scene_file(scene):  # a scene file: it must still import (what it lacks is said in one line)
+        try:
+            mod = get_scene(scene)
+        except ConfigError as exc:
+            raise ConfigError("DIR", str(d), f"a run directory whose scene file still imports ({exc})") from None
+    else:
+        scenes = all_scenes()
+        if scene not in scenes:
+            what = "names no scene" if scene is None else f"names scene {scene!r}"
+            raise ConfigError("DIR", str(d), f"a run directory whose config.toml names its scene, one of "
+                              f"{', '.join(scenes)}, or a scene file (it {what})")
+        mod = scenes[scene]
+    missing = missing_settings(stored, mod)
     if missing:
         raise ConfigError("DIR", str(d), f"a run directory whose config.toml holds every setting of {scene} (it lacks "
                           f"{len(missing)}: {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}; cut short "
@@ -61,7 +68,7 @@ def read_summary(d: Path) -> dict:
 def run_summary(d: Path) -> dict:
     """The summary.json of a finished run, checked: a JSON object with the keys every run's summary has
     (``SUMMARY_KEYS``) and a known scene, or a ConfigError naming what it lacks."""
-    from .registry import all_scenes
+    from .registry import all_scenes, is_scene_file
 
     s = read_summary(d)
     if not s:
@@ -72,7 +79,7 @@ def run_summary(d: Path) -> dict:
         raise ConfigError("DIR", str(d), f"a run directory whose summary.json a rollsim run wrote (it lacks "
                           f"{', '.join(missing)}: another program's file, or another version's)")
     scenes = all_scenes()
-    if s["scene"] not in scenes:
+    if s["scene"] not in scenes and not is_scene_file(s["scene"]):
         raise ConfigError("DIR", str(d), f"a run directory of a known scene, one of {', '.join(scenes)} "
                           f"(its summary.json names {s['scene']!r})")
     return s

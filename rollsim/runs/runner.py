@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
+from .registry import check_scene_version, get_scene, scene_ref
 from .rundir import run_dir_config
 
 OUTPUT_KEYS = "output."  # the only settings a resumed run may change
@@ -31,7 +32,9 @@ def start(mod, cfg, case, out_dir: Path, interval, resume=None, resumed=None, pr
     from ..io.provenance import provenance
 
     prov = provenance(cfg, os.environ.get("ROLLSIM_DEVICE", "cpu"), command_line, threads)
-    meta = {"scene": mod.NAME, "case": case, "config": cfg, "provenance": prov, "resumed": resumed or []}
+    if getattr(mod, "SCENE_FILE", None):  # the user's scene: which file, and which version of it
+        prov |= {"scene_file": mod.SCENE_FILE, "scene_sha256": mod.SCENE_SHA256}
+    meta = {"scene": scene_ref(mod), "case": case, "config": cfg, "provenance": prov, "resumed": resumed or []}
     ckpt = Checkpointer(out_dir, interval, meta)
     extra = {"provenance": (resume[1]["provenance"] if resume else prov), "resumed": resumed or []}
     try:
@@ -119,8 +122,8 @@ def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, check
 
     interval = parse_interval(checkpoint_every or DEFAULT_INTERVAL)
     config = read_toml(config_path) if config_path else None
-    if config and config.get("scene") not in (None, mod.NAME):
-        raise ConfigError("scene", config.get("scene"), f"'{mod.NAME}' (the scene being run)")
+    if config and config.get("scene") not in (None, mod.NAME, scene_ref(mod)):
+        raise ConfigError("scene", config.get("scene"), f"'{scene_ref(mod)}' (the scene being run)")
     cfg = configure(mod, case, config, sets, used=used)
     if config and case is None:
         case = config.get("case")
@@ -130,7 +133,7 @@ def run_scene(mod, case, config_path, sets, out, overwrite, progress=True, check
     created = not Path(out).exists()
     out_dir, lock = claim_out_dir(out, overwrite)
     try:
-        write_text(out_dir / "config.toml", to_toml(cfg, mod.NAME, case))
+        write_text(out_dir / "config.toml", to_toml(cfg, scene_ref(mod), case, getattr(mod, "SCENE_SHA256", None)))
         return start(mod, cfg, case, out_dir, interval, progress=progress, threads=threads, command_line=command_line)
     except ConfigError as exc:  # refused while setting up (e.g. dt above the limit): leave nothing behind
         import shutil
@@ -166,8 +169,6 @@ def _resume(d: Path, stored: dict, sets, checkpoint_every, threads, command_line
     from ..io.checkpoint import DEFAULT_INTERVAL, parse_interval, scan
     from ..io.output import remove_partial_writes, write_text
     from ..params import configure, to_toml
-    from .registry import get_scene
-
     if (d / "summary.json").is_file():
         print(f"the run in {d} is complete (summary.json): nothing to resume")
         return 0
@@ -175,6 +176,7 @@ def _resume(d: Path, stored: dict, sets, checkpoint_every, threads, command_line
     if partial:
         print(f"rollsim: removed {partial} partly written file(s) the interrupted run left", file=sys.stderr)
     mod = get_scene(stored.get("scene"))
+    check_scene_version(stored.get("scene"), stored.get("scene_sha256"), f"the run in {d}")
     case = stored.get("case")
     base = configure(mod, None, stored, used=False)  # a run once accepted (its settings were checked then)
     cfg = configure(mod, None, stored, sets, used=False)
@@ -207,6 +209,6 @@ def _resume(d: Path, stored: dict, sets, checkpoint_every, threads, command_line
                                                     "command_line": list(command_line or sys.argv)}]
         print(f"rollsim: resuming {mod.NAME} from {path.name} ({meta.get('progress', '')})", file=sys.stderr)
     interval = parse_interval(checkpoint_every or stored_interval or DEFAULT_INTERVAL)
-    write_text(d / "config.toml", to_toml(cfg, mod.NAME, case))
+    write_text(d / "config.toml", to_toml(cfg, scene_ref(mod), case, getattr(mod, "SCENE_SHA256", None)))
     return start(mod, cfg, case, d, interval, resume=resume, resumed=resumed, progress=progress, threads=threads,
                  command_line=command_line)

@@ -339,6 +339,9 @@ def prepare(out: Path, defn: dict, overwrite: bool) -> float:
     state_path = out / STATE
     if state_path.is_file() and not overwrite:
         state = json.loads(state_path.read_text())
+        from ..runs.registry import refuse_edited
+
+        refuse_edited(state.get("definition") or {}, defn, out, "calibration")
         if _but_stopping(state.get("definition") or {}) != _but_stopping(defn):
             raise ConfigError("--out", str(out), "a new directory, or one holding this same calibration (it holds "
                               "another: another --out, or --overwrite)")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 from ..errors import ConfigError
 
@@ -34,13 +35,18 @@ def parse_target(text: str, quantities: list[str]) -> tuple[str, float, float]:
 
 def split_measure(text: str) -> tuple[str | None, str | None, str]:
     """'SCENE[/CASE]:QTY=VALUE+-U' (a quantity another scene or case measures, for a joint calibration over
-    two laboratory tests) -> (SCENE, CASE, 'QTY=VALUE+-U'); without the prefix (None, None, text)."""
+    two laboratory tests; SCENE a built-in's name or a scene file's path, FILE.py[/CASE]) -> (SCENE, CASE,
+    'QTY=VALUE+-U'); without the prefix (None, None, text)."""
     head = text.split("=", 1)[0]
     if ":" not in head:
         return None, None, text
     where, rest = text.split(":", 1)
-    scene, _, case = (s.strip() for s in where.partition("/"))
-    if not scene or ("/" in where and not case):
+    if ".py" in where:  # a scene file's path (it may hold slashes): FILE.py[/CASE]
+        k = where.index(".py") + 3
+        scene, case = where[:k].strip(), where[k:].lstrip("/").strip()
+    else:
+        scene, _, case = (s.strip() for s in where.partition("/"))
+    if not scene or ("/" in where and ".py" not in where and not case):
         raise ConfigError("--target", text, "[SCENE[/CASE]:]QTY=VALUE+-U, e.g. drum/drum:dynamic_angle_deg=38+-0.5")
     return scene, case or None, rest
 
@@ -61,7 +67,7 @@ def parse_targets(texts: list[str], mod, case) -> tuple[list, list]:
             raise ConfigError("--target SCENE", scene, exc.allowed) from None
         if own_case is not None and own_case not in m.CASES:
             raise ConfigError("--target CASE", own_case, f"a case of {m.NAME}: one of " + ", ".join(m.CASES))
-        quantities = [q for q in SCENE_RESULTS.get(m.NAME, ([],))[0] if q not in ("settled", "steps")]
+        quantities = [q for q in getattr(m, "RESULTS", ([],))[0] if q not in ("settled", "steps")]
         targets.append(parse_target(rest, quantities))
         measures.append((m, case if scene is None else own_case))
     if len(targets) == 1 and measures[0] != (mod, case):
@@ -106,7 +112,10 @@ def route_sets(sets, mods) -> list[list[str]]:
 
 
 def measure_label(scene: str, case: str | None) -> str:
-    """A measurement's name in a joint calibration's run directories and tables: SCENE or SCENE-CASE."""
+    """A measurement's name in a joint calibration's run directories and tables: SCENE or SCENE-CASE (a
+    scene file by its stem)."""
+    if str(scene).endswith(".py"):
+        scene = Path(scene).stem
     return scene if case is None else f"{scene}-{case}"
 
 

@@ -159,6 +159,9 @@ def prepare(out: Path, defn: dict, overwrite: bool) -> dict:
     state_path = out / "sweep.json"
     if state_path.is_file() and not overwrite:
         state = json.loads(state_path.read_text())
+        from ..runs.registry import refuse_edited
+
+        refuse_edited(state, defn, out, "sweep")
         if {k: state.get(k) for k in defn} != defn:
             raise ConfigError("--out", str(out), "a new directory, or one holding this same sweep (it holds a "
                               "different one: another --out, or --overwrite)")

@@ -27,6 +27,13 @@ class _SceneDeclared(Mapping):
         return {name: getattr(mod, self.attr) for name, mod in all_scenes().items() if hasattr(mod, self.attr)}
 
     def __getitem__(self, name):
+        from ..runs.registry import get_scene, is_scene_file
+
+        if is_scene_file(name):  # a scene file: its own declaration
+            mod = get_scene(name)
+            if not hasattr(mod, self.attr):
+                raise KeyError(name)
+            return getattr(mod, self.attr)
         return self._scenes()[name]
 
     def __iter__(self):
