@@ -1,0 +1,54 @@
+"""The gallery (examples/): every example runs as a script from a fresh checkout, checks its number
+against its reference with the tolerance stated here, and renders its PNG off-screen."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted(p.name for p in (ROOT / "examples").glob("*.py") if not p.name.startswith("_"))
+
+
+def run(tmp_path, file, *sets) -> dict:
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    out = tmp_path / Path(file).stem
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / file), *sets, "--quiet", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    png = list(out.glob("*.png"))
+    assert png and png[0].stat().st_size > 10_000, "the example's picture"
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_every_example_is_checked_here_and_short():
+    checked = {"incline.py", "ball_rolling_law.py", "column_collapse.py"}
+    assert set(EXAMPLES) == checked
+    for name in EXAMPLES:
+        text = (ROOT / "examples" / name).read_text()
+        assert len(text.splitlines()) <= 125, name
+        assert text.lstrip().startswith('"""') and "What it shows" in text, name  # the comment block
+
+
+def test_incline_rolls_with_the_analytic_acceleration_and_holds_below_the_critical_tilt(tmp_path):
+    s = run(tmp_path, "incline.py")
+    assert s["acceleration"] == pytest.approx(s["acceleration_analytic"], rel=0.01)  # 1 %: the fit over 0.15 s
+    held = run(tmp_path / "held", "incline.py", "--set", "incline.tilt_ratio=0.9")
+    assert held["distance"] < 1e-4  # 0.1 mm in 0.3 s: the cdt torque's chatter only (it rolls 7.9 mm at 1.25)
+
+
+def test_ball_rolling_law_reproduces_the_papers_fig14(tmp_path):
+    s = run(tmp_path, "ball_rolling_law.py", "--set", "time.t_end=3")
+    assert s["max_displacement"] == pytest.approx(0.016, rel=0.05)  # the paper's 0.016 m, read off its figure
+
+
+def test_column_collapse_runs_out_as_its_ensemble_does(tmp_path):
+    s = run(tmp_path, "column_collapse.py")
+    assert s["collapsed"] and 1.4 < s["aspect_ratio"] < 1.9
+    # the gallery's 6-seed ensemble: runout 0.67 of Lube et al.'s fit (std 0.02-0.03); 0.55-0.80 is that
+    # band widened to five standard deviations; the height within 35 % of theirs
+    assert 0.55 < s["runout_vs_lube"] < 0.80, s["runout_vs_lube"]
+    assert 0.65 < s["height_vs_lube"] < 1.0 and math.isfinite(s["runout_ratio"])
