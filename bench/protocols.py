@@ -43,6 +43,13 @@ SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by 
     "funnel-size": ["poured-pile", "--case", "funnel", "--zip", "funnel.height=0.03,0.045,0.06",
                     "--zip", "pour.z=0.07,0.085,0.1", *MU_R,
                     "--set", "pour.count=16000", "--set", "base.radius=0.15", "--seeds", str(SEEDS)],
+    # the whole funnel scaled by s = 1, 1.5, 2 (outlet, heights, feed cylinder) and its feed by s^2, as the
+    # pile-size preset scales the pour: the same feed per area of the cone at every size
+    "funnel-scaled": ["poured-pile", "--case", "funnel", "--zip", "funnel.outlet=0.04,0.06,0.08",
+                      "--zip", "funnel.height=0.03,0.045,0.06", "--zip", "funnel.length=0.06,0.09,0.12",
+                      "--zip", "pour.radius=0.025,0.0375,0.05", "--zip", "pour.z=0.07,0.105,0.14",
+                      "--zip", "pour.rate=3542,7970,14168", *MU_R, "--set", "pour.count=20000",
+                      "--set", "base.radius=0.15", "--seeds", str(SEEDS)],
     "lifting-diameter": ["poured-pile", "--case", "lifting-cylinder", "--zip", "cylinder.diameter=0.06,0.1",
                          "--zip", "pour.radius=0.025,0.03", "--seeds", str(SEEDS)],
 }

@@ -28,8 +28,11 @@ ROWS = [  # (file, settings, what it checks, [(summary key, reference key or val
     ("column_collapse.py", [], "the collapse of a column of aspect ratio near 1.6 against Lube et al. 2004's fits",
      [("runout_ratio", "lube_runout_ratio", "runout (r_inf - r_i) / r_i"),
       ("final_height_ratio", "lube_height_ratio", "height h_inf / r_i")]),
+    ("closed_drum.py", [], "a closed drum at 20 rpm: the surface at the glass against the bulk's",
+     [("wall_angle_deg", "bulk_angle_deg", "wall-view angle [deg] (reference: the bulk view's)")]),
 ]
-ENSEMBLE = ("column_collapse.py", 6)
+ENSEMBLES = [("column_collapse.py", 6, ("runout", "final_height", "aspect", "height_vs")),
+             ("closed_drum.py", 6, ("wall_angle", "bulk_angle", "wall_minus"))]
 
 
 def rollsim(*args):
@@ -64,20 +67,26 @@ def main(argv=None):
         if png is not None and not sets:
             shutil.copy(png, HERE / "images" / f"{Path(file).stem}.png")
             pictures.append((file, f"images/{Path(file).stem}.png"))
-    file, seeds = ENSEMBLE
-    ens = a.out / "collapse-ensemble"
-    text = rollsim("sweep", HERE / file, "--seeds", seeds, "--set", "output.render=false", "--overwrite", "--out", ens)
     from rollsim.stats import mean_ci
 
-    ratios = [json.loads(p.read_text())["runout_vs_lube"] for p in sorted((ens / "points").glob("*/summary.json"))]
-    m, _, h, n = mean_ci(ratios)
-    lines += ["", f"The collapse as an ensemble (`rollsim sweep examples/{file} --seeds {seeds} --set "
-              "output.render=false --out DIR`): mean ± 95 % half-width (Student t) over the seeds:", "", "```",
-              *[ln.strip() for ln in text.splitlines() if ln.strip().startswith(("runout", "final_height", "aspect",
-                                                                                  "height_vs"))], "```", "",
-              f"rollsim's deposit runs out {m:.2f} ± {h:.2f} (n = {n}) of the distance Lube et al.'s fit gives (their "
-              "sands, rice and sugar scatter by 10-20 % about it), with mu 0.5 and rolling friction mu_r 0.1 on "
-              "spheres; the example's test holds one run to that band, not to the fit.", ""]
+    for file, seeds, keys in ENSEMBLES:
+        ens = a.out / f"{Path(file).stem}-ensemble"
+        text = rollsim("sweep", HERE / file, "--seeds", seeds, "--set", "output.render=false", "--overwrite", "--out", ens)
+        lines += ["", f"`rollsim sweep examples/{file} --seeds {seeds} --set output.render=false --out DIR`: mean ± 95 % "
+                  "half-width (Student t) over the seeds:", "", "```",
+                  *[ln.strip() for ln in text.splitlines() if ln.strip().startswith(keys)], "```", ""]
+        runs = [json.loads(p.read_text()) for p in sorted((ens / "points").glob("*/summary.json"))]
+        if file == "column_collapse.py":
+            m, _, h, n = mean_ci([r["runout_vs_lube"] for r in runs])
+            lines.append(f"rollsim's deposit runs out {m:.2f} ± {h:.2f} (n = {n}) of the distance Lube et al.'s fit "
+                         "gives (their sands, rice and sugar scatter by 10-20 % about it), with mu 0.5 and rolling "
+                         "friction mu_r 0.1 on spheres; the example's test holds one run to that band, not to the fit.")
+        else:
+            m, _, h, n = mean_ci([r["wall_minus_bulk_deg"] for r in runs])
+            lines.append(f"The glass holds the surface {m:+.2f} ± {h:.2f} deg (n = {n}) steeper than the bulk; the "
+                         "built-in closed drum (R 40 mm, L 40 mm, 10 rpm) reads 4.1-4.4 deg "
+                         "(docs/bench/drum-estimators.md).")
+        lines.append("")
     for file, rel in pictures:
         lines += [f"**{file}**", "", f"![{file}]({rel})", ""]
     (HERE / "README.md").write_text("\n".join(lines))

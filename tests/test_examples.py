@@ -25,7 +25,7 @@ def run(tmp_path, file, *sets) -> dict:
 
 
 def test_every_example_is_checked_here_and_short():
-    checked = {"incline.py", "ball_rolling_law.py", "column_collapse.py"}
+    checked = {"incline.py", "ball_rolling_law.py", "column_collapse.py", "closed_drum.py"}
     assert set(EXAMPLES) == checked
     for name in EXAMPLES:
         text = (ROOT / "examples" / name).read_text()
@@ -52,3 +52,11 @@ def test_column_collapse_runs_out_as_its_ensemble_does(tmp_path):
     # band widened to five standard deviations; the height within 35 % of theirs
     assert 0.55 < s["runout_vs_lube"] < 0.80, s["runout_vs_lube"]
     assert 0.65 < s["height_vs_lube"] < 1.0 and math.isfinite(s["runout_ratio"])
+
+
+def test_closed_drum_stands_steeper_at_its_glass_than_in_its_bulk(tmp_path):
+    s = run(tmp_path, "closed_drum.py", "--set", "drum.warmup=0.5", "--set", "time.t_end=3")
+    assert s["samples"] >= 25 and 38 < s["bulk_angle_deg"] < 50
+    # the gallery's 6-seed ensemble: wall - bulk +2.5 +- 1.0 deg (std 0.95): 0 to 5.5 is about three
+    # standard deviations either side; end walls that did not hold the grains back would read 0
+    assert 0.0 < s["wall_minus_bulk_deg"] < 5.5, s["wall_minus_bulk_deg"]
