@@ -67,6 +67,21 @@ def rollsim(*args) -> None:
         sys.exit(f"rollsim {args[0]} failed (exit {res.returncode})")
 
 
+def joint_result(cal_dir: Path, args: list, cmds: list):
+    """A two-target calibration run (or kept, when its calibration.json is there), its command recorded:
+    (calibration.json, the quadratic surfaces, the joint region, the runs' mu and mu_r)."""
+    from rollsim import calibration_joint as cj
+
+    if not (cal_dir / "calibration.json").is_file():
+        rollsim(*args)
+    cmds.append(command(*args))
+    res = json.loads((cal_dir / "calibration.json").read_text())
+    runs = res["each_run"]
+    x1, x2 = [r["x"][0] for r in runs], [r["x"][1] for r in runs]
+    fit = cj.fit_surfaces(x1, x2, [r["y"] for r in runs])
+    return res, fit, cj.region(fit, res["targets"], res["u95"]), x1, x2
+
+
 def command(*args) -> str:
     return "rollsim " + " ".join(str(a) for a in args)
 
@@ -228,14 +243,7 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
             "--target", f"{prefix}{qty}={t2:.4f}+-{u2:.4f}", "--over", "contact.mu=%g,%g" % JOINT_MU[::2],
             "--over", "rolling.mu_r=%g,%g" % JOINT_MUR[::2], "--tolerance", TWO_TEST_TOLERANCE, "--budget",
             budget, "--out", cal_dir]
-    if not (cal_dir / "calibration.json").is_file():
-        rollsim(*args)
-    cmds.append(command(*args))
-    res = json.loads((cal_dir / "calibration.json").read_text())
-    runs = res["each_run"]
-    x1, x2 = [r["x"][0] for r in runs], [r["x"][1] for r in runs]
-    fit = cj.fit_surfaces(x1, x2, [r["y"] for r in runs])
-    reg = cj.region(fit, res["targets"], res["u95"])
+    res, fit, reg, x1, x2 = joint_result(cal_dir, args, cmds)
     name = f"calibration-joint-{test}.png"
     region_figure(name, fit, reg, res["targets"], x1, x2, mu_r, f"the pile's angle (blue) and {what} (orange)")
     cell = known_cell(reg, mu_r)

@@ -30,9 +30,12 @@ ROWS = [  # (file, settings, what it checks, [(summary key, reference key or val
       ("final_height_ratio", "lube_height_ratio", "height h_inf / r_i")]),
     ("closed_drum.py", [], "a closed drum at 20 rpm: the surface at the glass against the bulk's",
      [("wall_angle_deg", "bulk_angle_deg", "wall-view angle [deg] (reference: the bulk view's)")]),
+    ("silo_beverloo.py", [], "a flat-bottomed silo's discharge through an orifice of 6 d against Beverloo's law",
+     [("mass_flow_rate", "beverloo_mass_flow_rate", "mass flow rate [kg/s]")]),
 ]
 ENSEMBLES = [("column_collapse.py", 6, ("runout", "final_height", "aspect", "height_vs")),
-             ("closed_drum.py", 6, ("wall_angle", "bulk_angle", "wall_minus"))]
+             ("closed_drum.py", 6, ("wall_angle", "bulk_angle", "wall_minus")),
+             ("silo_beverloo.py", 4, ("beverloo_ratio", "mass_flow", "bulk_density"))]
 
 
 def rollsim(*args):
@@ -81,6 +84,10 @@ def main(argv=None):
             lines.append(f"rollsim's deposit runs out {m:.2f} ± {h:.2f} (n = {n}) of the distance Lube et al.'s fit "
                          "gives (their sands, rice and sugar scatter by 10-20 % about it), with mu 0.5 and rolling "
                          "friction mu_r 0.1 on spheres; the example's test holds one run to that band, not to the fit.")
+        elif file == "silo_beverloo.py":
+            m, _, h, n = mean_ci([r["beverloo_ratio"] for r in runs])
+            lines.append(f"The silo passes {m:.2f} ± {h:.2f} (n = {n}) of Beverloo's rate with C = 0.58 and k = 1.5, at a "
+                         "fill packed to the bulk density above (C spans 0.55-0.65 over the materials Nedderman cites).")
         else:
             m, _, h, n = mean_ci([r["wall_minus_bulk_deg"] for r in runs])
             lines.append(f"The glass holds the surface {m:+.2f} ± {h:.2f} deg (n = {n}) steeper than the bulk; the "

@@ -25,7 +25,7 @@ def run(tmp_path, file, *sets) -> dict:
 
 
 def test_every_example_is_checked_here_and_short():
-    checked = {"incline.py", "ball_rolling_law.py", "column_collapse.py", "closed_drum.py"}
+    checked = {"incline.py", "ball_rolling_law.py", "column_collapse.py", "closed_drum.py", "silo_beverloo.py"}
     assert set(EXAMPLES) == checked
     for name in EXAMPLES:
         text = (ROOT / "examples" / name).read_text()
@@ -60,3 +60,11 @@ def test_closed_drum_stands_steeper_at_its_glass_than_in_its_bulk(tmp_path):
     # the gallery's 6-seed ensemble: wall - bulk +2.5 +- 1.0 deg (std 0.95): 0 to 5.5 is about three
     # standard deviations either side; end walls that did not hold the grains back would read 0
     assert 0.0 < s["wall_minus_bulk_deg"] < 5.5, s["wall_minus_bulk_deg"]
+
+
+def test_silo_discharges_near_beverloos_rate(tmp_path):
+    s = run(tmp_path, "silo_beverloo.py", "--set", "silo.fill_height=0.04")
+    assert s["n_passed"] > 0.5 * s["n_grains"]
+    # 4 seeds at this fill: W / W_B = 0.80 +- 0.07 (std 0.046); 0.6-1.0 is that band widened to four standard
+    # deviations (Beverloo's C = 0.58 is itself a fit, 0.55-0.65 over the materials Nedderman cites)
+    assert 0.6 < s["beverloo_ratio"] < 1.0, s["beverloo_ratio"]
