@@ -196,6 +196,44 @@ def fmt(m, h):
     return "n/a" if not math.isfinite(m) else (f"{m:.2f} ± {h:.2f}" if math.isfinite(h) else f"{m:.2f}")
 
 
+SCALES = ((1.0, 0.04, 0.03, 3542.0), (1.5, 0.06, 0.045, 7970.0), (2.0, 0.08, 0.06, 14168.0))  # s, outlet, height, feed
+
+
+def funnel_scaled(data) -> list[str]:
+    """The funnel scaled whole (outlet, heights and feed cylinder by s, the feed by s^2): its angle at each
+    s, each against the largest's with Welch's 95 % interval, and whether the case's size (s = 1) holds it."""
+    rows = data.get("funnel-scaled") or []
+    if not rows:
+        return []
+    lines = ["", "## The funnel scaled whole: its size study at the same feed per area", "",
+             "Outlet, outlet height, funnel length, feed cylinder and its height scaled by s, the feed by s^2 (the "
+             "pile-size preset's scaling of the pour: the same feed per area of the cone); at most 20 000 grains "
+             "on a base of radius 150 mm.  Differences from s = 2 with Welch's 95 % interval.", "",
+             "| s | outlet [mm] | outlet height [mm] | feed [grains/s] | mu_r | angle [deg] | n | vs s = 2 [deg] | "
+             "cone reached the outlet | grains fed |", "|---|---|---|---|---|---|---|---|---|---|"]
+    verdicts = []
+    for mu_r in (0.1, 0.4):
+        by = {sc: select(select(rows, "funnel.outlet", outlet), "rolling.mu_r", mu_r) for sc, outlet, _, _ in SCALES}
+        top = [r.get("angle_of_repose_deg", math.nan) for r in by[2.0]]
+        for sc, outlet, hgt, feed in SCALES:
+            vals = [r.get("angle_of_repose_deg", math.nan) for r in by[sc]]
+            m, h, n = mean_ci(vals)
+            d = welch(vals, top) if sc != 2.0 else (math.nan, math.nan)
+            stopped = sum(r.get("feed_stopped", 0.0) == 1.0 for r in by[sc])
+            fed = np.mean([r.get("n_inserted", math.nan) for r in by[sc]]) if by[sc] else math.nan
+            lines.append(f"| {sc:g} | {outlet * 1e3:.0f} | {hgt * 1e3:.0f} | {feed:.0f} | {mu_r:g} | {fmt(m, h)} | {n} | "
+                         f"{fmt(*d) if sc != 2.0 else ''} | {stopped} of {len(by[sc])} | {fed:.0f} |")
+            if sc == 1.0 and math.isfinite(d[0]):
+                inside = abs(d[0]) + d[1] <= 1.0
+                verdicts.append(f"at mu_r = {mu_r:g} the case's size (s = 1) reads {d[0]:+.2f} ± {d[1]:.2f} deg against "
+                                f"s = 2" + (" (within 1 deg: converged)" if inside else
+                                            (" (equal at 95 %, not yet within 1 deg)" if abs(d[0]) <= d[1] else
+                                             " (it differs: not converged)")))
+    lines += ["", "Scaled whole: " + "; ".join(verdicts) + ".  (Converged, as docs/pile-size.md calls the pile, means "
+              "the whole 95 % interval of the difference inside 1 deg.)"]
+    return lines
+
+
 def write_doc(out: Path, doc: Path):
     from rollsim.io.plots import _plt
 
@@ -332,6 +370,7 @@ def write_doc(out: Path, doc: Path):
                   "here): " + "; ".join(verdicts) + ".  The "
                   "funnel case (its outlet at 30 mm) is therefore not size-converged; a converged funnel needs its feed "
                   "scaled with its cone, as the pile-size preset scales the pour (docs/pile-size.md)."]
+    lines += funnel_scaled(data)
     lines += tops_table(out, data, [
         ("poured pile", "pour", None, None), ("poured pile at half the rate", "pour-half", None, None),
         ("lifting cylinder, D 80 mm", "lifting", None, None),

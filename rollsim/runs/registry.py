@@ -130,8 +130,9 @@ def _complete(mod, path: Path, sha: str) -> None:
     if twice:
         raise ConfigError("SCENE", str(path), f"a scene file declaring each parameter once ({twice[0]} twice)")
     mod.NAME = getattr(mod, "NAME", path.stem.replace("_", "-"))
-    doc = (mod.__doc__ or "").strip()
-    mod.DESCRIPTION = getattr(mod, "DESCRIPTION", doc.splitlines()[0] if doc else f"scene file {path.name}")
+    para = " ".join((mod.__doc__ or "").strip().split("\n\n")[0].split())  # the docstring's first sentence
+    first = para.split(". ")[0].split(": ")[0].rstrip(".")
+    mod.DESCRIPTION = getattr(mod, "DESCRIPTION", first or f"scene file {path.name}")
     mod.CASES = getattr(mod, "CASES", {})
     mod.SCENE_FILE, mod.SCENE_SHA256 = str(path), sha
     results = getattr(mod, "RESULTS", None)
