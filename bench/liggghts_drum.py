@@ -2,7 +2,8 @@
 LIGGGHTS two triangle meshes written from rollsim's walls, the mantle and the end discs, turned with
 ``fix move/mesh rotate``), the same fill, grains, law and schedule, measured by the same estimator.
 
-    python bench/liggghts_drum.py --seeds 1 2 --mu-r 0.1 0.4 --out out/drum-liggghts --doc docs/drum-liggghts.md
+    python bench/liggghts_drum.py --seeds 1 2 --mu-r 0.1 0.4 --out out/drum-liggghts --doc docs/drum-liggghts.md \
+        [--float64-sweep out/protocols/drum-closed]
 
 The case ``drum --case closed`` (radius 40 mm, 40 mm between the end discs, 35 % filled, 10 rpm, dt 4e-5 s);
 LIGGGHTS starts from rollsim's fill (the same grains at the same sites, read_data) and writes a dump at
@@ -16,7 +17,9 @@ grains, 2 the mantle, 3 the ends, each wall pair with its friction and rolling f
 facets round (flat facets within R (1 - cos(pi/128)) = 0.012 mm of rollsim's cylinder), rings 5 mm long;
 each disc a fan of 128 triangles.  LIGGGHTS (float64, skin 0.2 r) and rollsim (float32, set here: the
 case runs float64, which docs/bench/drum-estimators.md compares with float32) run at the same time, one
-core each; a finished seed keeps its result.json.
+core each; a finished seed keeps its result.json.  ``--float64-sweep DIR``: a sweep of the case itself, at its
+own float64 and otherwise the same configuration (docs/protocols.md's drum-closed sweep, seeds from 1), set
+beside the LIGGGHTS runs as a second rollsim ensemble: whether the float32 pinned here explains a difference.
 """
 
 from __future__ import annotations
@@ -189,7 +192,57 @@ def run_seed(cfg: dict, d: Path) -> dict:
     return row
 
 
-def write_doc(rows: list[dict], doc: Path, argv: list[str]):
+def float64_rows(d: Path) -> list[dict]:
+    """The finished runs of a sweep of ``drum --case closed`` at float64 whose configuration is this
+    comparison's but the precision (each checked against ``config``), as rows of this page's quantities."""
+    from rollsim.runs.rundir import read_summary
+
+    out = []
+    for p in sorted((d / "points").iterdir()):
+        s = read_summary(p)
+        if not s:
+            continue
+        cfg = s["config"]
+        want = config(cfg["seed"], cfg["rolling.mu_r"]) | {"precision": "float64"}
+        same = {k: v for k, v in cfg.items() if not k.startswith("output.")} == \
+            {k: v for k, v in want.items() if not k.startswith("output.")}
+        if not same:
+            raise SystemExit(f"{p}: not this comparison's configuration at float64")
+        out.append({"seed": cfg["seed"], "mu_r": cfg["rolling.mu_r"], **{q: s[q] for q in QUANTITIES}})
+    return out
+
+
+def float64_lines(rows: list[dict], f64: list[dict], sweep: Path) -> list[str]:
+    names = {"wall_profile_deg": "wall view, profile", "wall_frames_deg": "wall view, frames",
+             "bulk_profile_deg": "bulk view, profile", "bulk_frames_deg": "bulk view, frames"}
+    lines = ["", f"## rollsim at the case's own float64 ({sweep}: the same configuration, "
+             f"{len(f64)} runs), against the same LIGGGHTS runs", "",
+             "| mu_r | quantity | rollsim float64 [deg] (n) | LIGGGHTS [deg] (n) | float64 - LIGGGHTS [deg] | "
+             "float32 - LIGGGHTS [deg] |", "|---|---|---|---|---|---|"]
+    verdicts = []
+    for mu_r in sorted({r["mu_r"] for r in rows}):
+        sub_l = [r for r in rows if r["mu_r"] == mu_r]
+        sub_f = [r for r in f64 if r["mu_r"] == mu_r]
+        for q, name in names.items():
+            a, b, c = [r[q] for r in sub_f], [r[f"liggghts_{q}"] for r in sub_l], [r[f"rollsim_{q}"] for r in sub_l]
+            ma, _, ha, na = mean_ci(a)
+            mb, _, hb, nb = mean_ci(b)
+            d64, h64 = welch(a, b)
+            d32, h32 = welch(c, b)
+            lines.append(f"| {mu_r:g} | {name} | {ma:.2f} ± {ha:.2f} ({na}) | {mb:.2f} ± {hb:.2f} ({nb}) | "
+                         f"{d64:+.2f} ± {h64:.2f} | {d32:+.2f} ± {h32:.2f} |")
+            verdicts.append((mu_r, name, abs(d64) <= h64, abs(d32) <= h32, d32, h32, d64, h64))
+    holds = all(v[2] for v in verdicts)
+    lines += ["", ("At its own float64 every difference from LIGGGHTS holds 0." if holds else
+                   "At its own float64 some differences from LIGGGHTS do not hold 0: "
+                   + "; ".join(f"{n} at mu_r = {m:g}" for m, n, ok, *_ in verdicts if not ok) + ".")]
+    lines += [f"At float32 the {n} at mu_r = {m:g} differed by {d:+.2f} ± {h:.2f} deg; at float64 {e:+.2f} ± {g:.2f}: "
+              "the difference was rollsim's float32 (which the closed case no longer uses)."
+              for m, n, ok64, ok32, d, h, e, g in verdicts if ok64 and not ok32]
+    return lines
+
+
+def write_doc(rows: list[dict], doc: Path, argv: list[str], f64=None):
     names = {"wall_profile_deg": "wall view, profile", "wall_frames_deg": "wall view, frames",
              "bulk_profile_deg": "bulk view, profile", "bulk_frames_deg": "bulk view, frames"}
     lines = ["# The closed drum in rollsim and LIGGGHTS 3.8", "",
@@ -225,6 +278,8 @@ def write_doc(rows: list[dict], doc: Path, argv: list[str]):
                 d, dh = welch(hi, lo)
                 cells.append(f"{d:+.2f} ± {dh:.2f}")
             lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
+    if f64:
+        lines += float64_lines(rows, *f64)
     doc.write_text("\n".join(lines) + "\n")
     print(f"wrote {doc}")
 
@@ -236,6 +291,7 @@ def main(argv=None):
     ap.add_argument("--mu-r", type=float, nargs="+", default=[0.1, 0.4])
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--doc", type=Path)
+    ap.add_argument("--float64-sweep", type=Path, help="a sweep of the case at float64 to set beside LIGGGHTS")
     a = ap.parse_args(argv)
     for mu_r in a.mu_r:
         if not (math.isfinite(mu_r) and 0 <= mu_r <= 1):
@@ -248,7 +304,8 @@ def main(argv=None):
                                                   "rollsim_wall_s", "liggghts_wall_s")}), flush=True)
             rows.append(row)
     if a.doc:
-        write_doc(rows, a.doc, argv)
+        f64 = (float64_rows(a.float64_sweep), a.float64_sweep) if a.float64_sweep else None
+        write_doc(rows, a.doc, argv, f64)
 
 
 if __name__ == "__main__":
