@@ -44,6 +44,10 @@ SWEEPS["drum-closed-float32"] = ["drum", "--case", "closed", "--set", "precision
 # and the periodic drum's float32 (its case's) against float64 on the same seeds
 SWEEPS["drum-float64"] = ["drum", "--case", "drum", "--set", "precision=float64", "--grid", "rolling.mu_r=0.1,0.4",
                           "--seeds", "4"]
+# four more seeds of each (5 to 8): the two 4-seed ensembles' intervals were wider than +-0.5 deg
+SWEEPS["drum-more"] = ["drum", "--case", "drum", "--grid", "rolling.mu_r=0.1,0.4", "--set", "seed=5", "--seeds", "4"]
+SWEEPS["drum-float64-more"] = ["drum", "--case", "drum", "--set", "precision=float64", "--grid", "rolling.mu_r=0.1,0.4",
+                               "--set", "seed=5", "--seeds", "4"]
 ROWS = [  # (sweep, view, bins [d] or None: the sweep's one, what it is)
     ("drum-closed", "wall", None, "closed drum, wall view (grains within 4 mm of the front disc: the camera's)"),
     ("drum-closed", "bulk", None, "closed drum, bulk view (grains 8 mm or more from either end)"),
@@ -122,15 +126,16 @@ def write_doc(out: Path, doc: Path):
               "equality would be an interval inside ±0.5 deg holding 0.  The closed case runs float64, since its "
               "float32 is not shown equal; the periodic drum's case runs float32.", "",
               "| drum, view, estimator | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
-    for lo, hi, view in (("drum-closed-float32", "drum-closed", "wall"), ("drum-closed-float32", "drum-closed", "bulk"),
-                         ("drum", "drum-float64", "bulk")):
+    for lo, hi, view in ((("drum-closed-float32",), ("drum-closed",), "wall"),
+                         (("drum-closed-float32",), ("drum-closed",), "bulk"),
+                         (("drum", "drum-more"), ("drum-float64", "drum-float64-more"), "bulk")):
         for est in ("profile", "frames"):
             key, cells = f"{view}_{est}_deg", []
             for mu in MU_R:
-                a = [r[key] for r in of(lo, None, mu) if isinstance(r.get(key), float)]
-                b = [r[key] for r in of(hi, None, mu) if isinstance(r.get(key), float)]
+                a = [r[key] for name in lo for r in of(name, None, mu) if isinstance(r.get(key), float)]
+                b = [r[key] for name in hi for r in of(name, None, mu) if isinstance(r.get(key), float)]
                 cells.append(fmt(*welch(a, b)) if len(a) > 1 and len(b) > 1 else "(not run)")
-            what = "periodic drum (its case: float32), " if lo == "drum" else "closed drum, "
+            what = "periodic drum (its case: float32; seeds 1-8), " if lo[0] == "drum" else "closed drum, "
             lines.append(f"| {what}{view}, {est} | {cells[0]} | {cells[1]} |")
     walls = [r["wall_time_s"] for name in SWEEPS for r in data[name] if isinstance(r.get("wall_time_s"), float)]
     if walls:

@@ -2,7 +2,8 @@
 it, the lifting cylinder, the funnel, and the rotating drum's dynamic angle (the periodic slice, and the
 closed drum's wall and bulk views), at mu_r = 0.1 and 0.4 (mu = 0.5), 4 seeds each; the lifting cylinder
 against its lifting speed and its diameter (at a fixed fill and at a fixed fill aspect ratio), the drum
-against its rotation speed, the funnel at two feed rates and at three outlet heights (its size study).
+against its rotation speed, the funnel at two feed rates, at three outlet heights at a fixed feed, and
+scaled whole at three sizes with its feed (its size study; ``--case funnel-large`` the converged one).
 
     python bench/protocols.py --out out/protocols --doc docs/protocols.md
 
@@ -223,14 +224,16 @@ def funnel_scaled(data) -> list[str]:
             fed = np.mean([r.get("n_inserted", math.nan) for r in by[sc]]) if by[sc] else math.nan
             lines.append(f"| {sc:g} | {outlet * 1e3:.0f} | {hgt * 1e3:.0f} | {feed:.0f} | {mu_r:g} | {fmt(m, h)} | {n} | "
                          f"{fmt(*d) if sc != 2.0 else ''} | {stopped} of {len(by[sc])} | {fed:.0f} |")
-            if sc == 1.0 and math.isfinite(d[0]):
+            if sc != 2.0 and math.isfinite(d[0]):
                 inside = abs(d[0]) + d[1] <= 1.0
-                verdicts.append(f"at mu_r = {mu_r:g} the case's size (s = 1) reads {d[0]:+.2f} ± {d[1]:.2f} deg against "
-                                f"s = 2" + (" (within 1 deg: converged)" if inside else
-                                            (" (equal at 95 %, not yet within 1 deg)" if abs(d[0]) <= d[1] else
-                                             " (it differs: not converged)")))
+                verdicts.append(f"at mu_r = {mu_r:g} s = {sc:g} reads {d[0]:+.2f} ± {d[1]:.2f} deg against s = 2"
+                                + (" (within 1 deg: converged)" if inside else
+                                   (" (equal at 95 %, not yet within 1 deg)" if abs(d[0]) <= d[1] else
+                                    " (it differs: not converged)")))
     lines += ["", "Scaled whole: " + "; ".join(verdicts) + ".  (Converged, as docs/pile-size.md calls the pile, means "
-              "the whole 95 % interval of the difference inside 1 deg.)"]
+              "the whole 95 % interval of the difference inside 1 deg.)  Against the fixed feed's study above, the "
+              "angle no longer climbs with the cone's size: that climb was the feed's, slower for a larger cone.  "
+              "`--case funnel-large` is the s = 1.5 set-up (its runs here are that case's, seeds 1-4)."]
     return lines
 
 
@@ -241,10 +244,12 @@ def write_doc(out: Path, doc: Path):
     # a row of the side-by-side tables: (its sweep, the summary's quantity)
     qty = {"pour": ("pour", "angle_of_repose_deg"), "pour-half": ("pour-half", "angle_of_repose_deg"),
            "lifting": ("lifting", "angle_of_repose_deg"), "funnel": ("funnel", "angle_of_repose_deg"),
+           "funnel-large": ("funnel-scaled", "angle_of_repose_deg", ("funnel.outlet", 0.06)),
            "drum": ("drum", "dynamic_angle_deg"), "drum-wall": ("drum-closed", "wall_profile_deg"),
            "drum-bulk": ("drum-closed", "bulk_profile_deg")}
     label = {"pour": "poured pile (7084 /s, the rough case)", "pour-half": "poured pile at half the rate (3542 /s)",
              "lifting": "lifting cylinder (D 80 mm, 50 mm/s)", "funnel": "fixed funnel (outlet 40 mm at 30 mm, 3542 /s)",
+             "funnel-large": "fixed funnel scaled 1.5 (outlet 60 mm at 45 mm, 7970 /s: `--case funnel-large`)",
              "drum": "rotating drum, periodic slice, dynamic angle (10 rpm)",
              "drum-wall": "closed drum (end discs), wall view (10 rpm)",
              "drum-bulk": "closed drum (end discs), bulk view (10 rpm)"}
@@ -265,6 +270,8 @@ def write_doc(out: Path, doc: Path):
     means = {}
     for name in order:
         rows = data[qty[name][0]]
+        if len(qty[name]) > 2:  # one set-up of a study's sweep
+            rows = select(rows, *qty[name][2])
         cells = []
         for mu_r in (0.1, 0.4):
             sel = select(rows, "rolling.mu_r", mu_r)
@@ -308,7 +315,9 @@ def write_doc(out: Path, doc: Path):
     lines += ["", "Which to simulate: the protocol of the laboratory's test, since the angles above are not "
               "interchangeable where they differ. A heap poured onto a plate or a bench: `poured-pile --case rough` "
               "at the laboratory's pour rate (`pour.rate`; the rate moves the angle, `docs/pile-size.md`). A "
-              "fixed-funnel cone (ISO 4324, ASTM C1444): `--case funnel`, with the funnel's outlet, height and feed. "
+              "fixed-funnel cone (ISO 4324, ASTM C1444): `--case funnel-large`, the funnel's size study's converged set-up, or "
+              "the laboratory's funnel with its feed scaled as that study scales it (`--case funnel` is the size at which "
+              "the cone is not yet converged). "
               "A lifting (hollow) cylinder: `--case lifting-cylinder`, with the tube's diameter and lifting speed "
               "(the tables below say how much each moves the angle). A laboratory's rotating drum, closed by glass "
               "ends and filmed through one: `drum --case closed` with its length, the ends' friction "
@@ -381,7 +390,9 @@ def write_doc(out: Path, doc: Path):
         ("funnel (the funnel case)", "funnel", None, None),
         ("funnel, outlet at 30 mm", "funnel-size", "funnel.height", 0.03),
         ("funnel, outlet at 45 mm", "funnel-size", "funnel.height", 0.045),
-        ("funnel, outlet at 60 mm", "funnel-size", "funnel.height", 0.06)])
+        ("funnel, outlet at 60 mm", "funnel-size", "funnel.height", 0.06),
+        ("funnel scaled 1.5 (funnel-large)", "funnel-scaled", "funnel.outlet", 0.06),
+        ("funnel scaled 2", "funnel-scaled", "funnel.outlet", 0.08)])
     lines += ["", "## The drum against its rotation speed (mu_r = 0.1)", "",
               "| rpm | Froude number | dynamic angle [deg] | n | wall per run [s] |", "|---|---|---|---|---|"]
     drum_base = select(data["drum"], "rolling.mu_r", 0.1)
@@ -402,7 +413,7 @@ def write_doc(out: Path, doc: Path):
         for j, mu_r in enumerate((0.1, 0.4)):
             m, h, n = mean_ci(means[(name, mu_r)])
             if math.isfinite(m):
-                ax.errorbar([mu_r + (k - 3) * 0.012], [m], yerr=[h if math.isfinite(h) else 0], fmt="os^vDPX"[k],
+                ax.errorbar([mu_r + (k - 3) * 0.012], [m], yerr=[h if math.isfinite(h) else 0], fmt="os^vDPX<>"[k],
                             color=f"C{k}", label=label[name] if j == 0 else None, capsize=3)
     ax.set_xlabel("rolling friction mu_r")
     ax.set_ylabel("angle [deg]")
