@@ -92,7 +92,8 @@ def move_wall(solver, loop: dict, index: int, velocity=(0.0, 0.0, 0.0), spin: fl
                                                 [window[0], "inf" if math.isinf(window[1]) else window[1]]])
 
 
-def _replay_motions(solver, loop: dict) -> None:
+def replay_wall_motions(solver, loop: dict) -> None:
+    """Set again every wall motion that ``move_wall`` recorded in ``loop``, in order (a resumed run)."""
     for index, velocity, spin, (t_on, t_off) in loop.get("wall_motions", []):
         solver.set_wall_motion(index, velocity=tuple(velocity), spin=spin,
                                window=(t_on, math.inf if t_off == "inf" else t_off))
@@ -161,7 +162,7 @@ def simulate_stages(mod, cfg: dict, *, progress: bool = False, frame_cb=None, ch
         run.update(meta["run"])
         run["entries"] = [tuple(e) for e in run["entries"]]
         loop = meta["loop"]
-        _replay_motions(solver, loop)
+        replay_wall_motions(solver, loop)
     bar = Progress(enabled=bool(progress))
     bar.phase("run", n_end * dt, "s simulated", solver.time, bound=hasattr(mod, "control"))
     t0 = time.perf_counter()
