@@ -51,6 +51,11 @@ SWEEPS = {  # name -> the sweep's arguments (in the order they run: the side by 
                       "--zip", "pour.radius=0.025,0.0375,0.05", "--zip", "pour.z=0.07,0.105,0.14",
                       "--zip", "pour.rate=3542,7970,14168", *MU_R, "--set", "pour.count=20000",
                       "--set", "base.radius=0.15", "--seeds", str(SEEDS)],
+    # float64 against the cases' float32 (inherited from the rough pile, where pile-cost showed it equal)
+    "funnel-large-float64": ["poured-pile", "--case", "funnel-large", *MU_R, "--set", "precision=float64",
+                             "--seeds", str(SEEDS)],  # (the case's own precision: its runs are the case's)
+    "lifting-float64": ["poured-pile", "--case", "lifting-cylinder", *MU_R, "--set", "precision=float64",
+                        "--seeds", str(SEEDS)],
     "lifting-diameter": ["poured-pile", "--case", "lifting-cylinder", "--zip", "cylinder.diameter=0.06,0.1",
                          "--zip", "pour.radius=0.025,0.03", "--seeds", str(SEEDS)],
 }
@@ -200,6 +205,34 @@ def fmt(m, h):
 SCALES = ((1.0, 0.04, 0.03, 3542.0), (1.5, 0.06, 0.045, 7970.0), (2.0, 0.08, 0.06, 14168.0))  # s, outlet, height, feed
 
 
+def precision_rows(data) -> list[str]:
+    """float32 (the cases' precision, inherited from the rough pile) against float64 on the same seeds: the
+    angle's difference with Welch's 95 % interval; shown equal where it holds 0 inside +-0.5 deg."""
+    pairs = [("lifting cylinder (D 80 mm; the case: float32)", "lifting", "lifting-float64", None),
+             ("fixed funnel scaled 1.5 (its size study's float32; the case funnel-large: float64)", "funnel-scaled",
+              "funnel-large-float64", ("funnel.outlet", 0.06))]
+    if not any(data.get(hi) for _, _, hi, _ in pairs):
+        return []
+    lines = ["", "## float32 against float64", "",
+             "The lifting cylinder and funnel cases run float32, as the rough pile does (docs/bench/pile-cost.md "
+             "measured it equal there, 12 seeds each); here each protocol's float32 - float64 on the same seeds, Welch's 95 % interval (equal: it holds 0 and "
+             "lies inside ±0.5 deg; 'holds 0' alone: not yet shown equal).", "",
+             "| protocol | mu_r = 0.1 [deg] | mu_r = 0.4 [deg] |", "|---|---|---|"]
+    for what, lo, hi, flt in pairs:
+        cells = []
+        for mu_r in (0.1, 0.4):
+            a = select(data.get(lo) or [], "rolling.mu_r", mu_r)
+            a = select(a, *flt) if flt else a
+            b = select(data.get(hi) or [], "rolling.mu_r", mu_r)
+            va, vb = ([r.get("angle_of_repose_deg", math.nan) for r in x] for x in (a, b))
+            d, h = welch(va, vb) if len(va) > 1 and len(vb) > 1 else (math.nan, math.nan)
+            verdict = ("" if not math.isfinite(d) else " equal" if abs(d) + h <= 0.5 else
+                       " holds 0" if abs(d) <= h else " **differs**")
+            cells.append((fmt(d, h) + verdict) if math.isfinite(d) else "(not run)")
+        lines.append(f"| {what} | {cells[0]} | {cells[1]} |")
+    return lines
+
+
 def funnel_scaled(data) -> list[str]:
     """The funnel scaled whole (outlet, heights and feed cylinder by s, the feed by s^2): its angle at each
     s, each against the largest's with Welch's 95 % interval, and whether the case's size (s = 1) holds it."""
@@ -233,7 +266,8 @@ def funnel_scaled(data) -> list[str]:
     lines += ["", "Scaled whole: " + "; ".join(verdicts) + ".  (Converged, as docs/pile-size.md calls the pile, means "
               "the whole 95 % interval of the difference inside 1 deg.)  Against the fixed feed's study above, the "
               "angle no longer climbs with the cone's size: that climb was the feed's, slower for a larger cone.  "
-              "`--case funnel-large` is the s = 1.5 set-up (its runs here are that case's, seeds 1-4)."]
+              "`--case funnel-large` is the s = 1.5 set-up at float64 (the float32 runs here are its runs but for the "
+              "precision; the comparison of the two is below)."]
     return lines
 
 
@@ -244,12 +278,12 @@ def write_doc(out: Path, doc: Path):
     # a row of the side-by-side tables: (its sweep, the summary's quantity)
     qty = {"pour": ("pour", "angle_of_repose_deg"), "pour-half": ("pour-half", "angle_of_repose_deg"),
            "lifting": ("lifting", "angle_of_repose_deg"), "funnel": ("funnel", "angle_of_repose_deg"),
-           "funnel-large": ("funnel-scaled", "angle_of_repose_deg", ("funnel.outlet", 0.06)),
+           "funnel-large": ("funnel-large-float64", "angle_of_repose_deg"),
            "drum": ("drum", "dynamic_angle_deg"), "drum-wall": ("drum-closed", "wall_profile_deg"),
            "drum-bulk": ("drum-closed", "bulk_profile_deg")}
     label = {"pour": "poured pile (7084 /s, the rough case)", "pour-half": "poured pile at half the rate (3542 /s)",
              "lifting": "lifting cylinder (D 80 mm, 50 mm/s)", "funnel": "fixed funnel (outlet 40 mm at 30 mm, 3542 /s)",
-             "funnel-large": "fixed funnel scaled 1.5 (outlet 60 mm at 45 mm, 7970 /s: `--case funnel-large`)",
+             "funnel-large": "fixed funnel scaled 1.5 (outlet 60 mm at 45 mm, 7970 /s, float64: `--case funnel-large`)",
              "drum": "rotating drum, periodic slice, dynamic angle (10 rpm)",
              "drum-wall": "closed drum (end discs), wall view (10 rpm)",
              "drum-bulk": "closed drum (end discs), bulk view (10 rpm)"}
@@ -380,6 +414,7 @@ def write_doc(out: Path, doc: Path):
                   "funnel case (its outlet at 30 mm) is therefore not size-converged; a converged funnel needs its feed "
                   "scaled with its cone, as the pile-size preset scales the pour (docs/pile-size.md)."]
     lines += funnel_scaled(data)
+    lines += precision_rows(data)
     lines += tops_table(out, data, [
         ("poured pile", "pour", None, None), ("poured pile at half the rate", "pour-half", None, None),
         ("lifting cylinder, D 80 mm", "lifting", None, None),

@@ -36,11 +36,12 @@ CASES = {
                          "cone): an outlet of 60 mm held 45 mm above a rough base of radius 150 mm, a funnel 90 mm long, "
                          "fed at 7970 grains/s from a cylinder of radius 37.5 mm, until the cone reaches the outlet (about "
                          "7000 spheres at mu_r 0.1, 5100 at 0.4); within 1 deg of the funnel scaled twice at mu_r 0.1 "
-                         "(-0.22 +- 0.63 deg, 4 seeds each: docs/protocols.md, its size study); dt 4e-5 s, float32, 1e-9 J",
+                         "(-0.22 +- 0.63 deg, 4 seeds each, float32: docs/protocols.md, its size study); dt 4e-5 s, "
+                         "float64 (float32 reads -0.24 +- 0.48 deg against it at mu_r 0.1: not shown equal), 1e-9 J",
                          {"protocol": "funnel", "funnel.outlet": 0.06, "funnel.height": 0.045, "funnel.angle": 30.0,
                           "funnel.length": 0.09, "base.kind": "rough", "base.radius": 0.15, "pour.count": 20000,
                           "pour.radius": 0.0375, "pour.rate": 7970.0, "pour.follow": False, "pour.z": 0.105,
-                          "pour.sites": "random", "time.dt": 4e-5, "precision": "float32", "settle.ke": 1e-9}),
+                          "pour.sites": "random", "time.dt": 4e-5, "precision": "float64", "settle.ke": 1e-9}),
     **{f"collapse-a{a}": Case(f"the axisymmetric column collapse (Lube et al. 2004): {n} spheres poured into a tube of "
                              f"{d * 1e3:.0f} mm ({d / 0.004:.0f} grain diameters) on a flat floor, settled into a column "
                              f"of aspect ratio a = h_i / r_i near {a}, the tube lifted at 1 m/s; the deposit's runout "
