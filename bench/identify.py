@@ -95,8 +95,9 @@ def identify(out: Path, mu: float, mu_r: float, seed: int, cmds: list) -> tuple[
            f"{'yes' if held else '**no**'} | {'yes' if reg.identifiable else '**no**'} | {sd[0]:.2f}, {sd[1]:.2f} "
            f"({rho:+.2f}) | {res['runs']} | {res['wall_time_s'] / 60:.0f} | {res['stopping']} |")
     g, cross = slopes(fit, mu, mu_r)
+    miss = fit.value(mu, mu_r) - np.array(res["targets"])  # the surfaces' lack of fit where the answer is
     grads = (f"| ({mu:g}, {mu_r:g}) | {g[0][0]:+.1f}, {g[0][1]:+.1f} | {g[1][0]:+.1f}, {g[1][1]:+.1f} | "
-             f"{g[0][1] / g[0][0]:+.2f} | {g[1][1] / g[1][0]:+.2f} | {cross:.1f} |")
+             f"{g[0][1] / g[0][0]:+.2f} | {g[1][1] / g[1][0]:+.2f} | {cross:.1f} | {miss[0]:+.2f}, {miss[1]:+.2f} |")
     if reg.identifiable and held:
         says = (f"At ({mu:g}, {mu_r:g}) the pair is identified: the level lines cross, the region is one patch "
                 f"inside the box and holds the known pair.")
@@ -183,9 +184,12 @@ def main(argv=None):
           "Why: each fitted surface's slopes at the known pair [deg per unit of mu, of mu_r], the rolling "
           "friction's weight against the sliding friction's in each test (d/dmu_r over d/dmu), and the angle "
           "between the two level lines there (the box scaled to a unit square; 0: they run together, and the "
-          "region stretches along them).", "",
+          "region stretches along them), and each surface's value at the known pair less its target (the "
+          "quadratic's lack of fit there: where it is as wide as the region's band, the region can miss the known "
+          "pair).", "",
           "| known (mu, mu_r) | pile: d/dmu, d/dmu_r | drum wall view: d/dmu, d/dmu_r | pile: ratio | drum: ratio | "
-          "level lines cross at [deg] |", "|---|---|---|---|---|---|", *[r[1] for r in rows], "",
+          "level lines cross at [deg] | surface - target at the known: pile, drum [deg] |", "|---|---|---|---|---|---|---|",
+          *[r[1] for r in rows], "",
           *[x for r in rows for x in (r[2], "")], conclusion([r[3] for r in rows], pairs), ""]
     text = "\n".join(md)
     print(text)
