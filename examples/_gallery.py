@@ -32,10 +32,14 @@ ROWS = [  # (file, settings, what it checks, [(summary key, reference key or val
      [("wall_angle_deg", "bulk_angle_deg", "wall-view angle [deg] (reference: the bulk view's)")]),
     ("silo_beverloo.py", [], "a flat-bottomed silo's discharge through an orifice of 6 d against Beverloo's law",
      [("mass_flow_rate", "beverloo_mass_flow_rate", "mass flow rate [kg/s]")]),
+    ("chute_bagnold.py", [], "steady flow of a 20 d layer down a 26 deg chute against Bagnold's profile",
+     [("bagnold_exponent", 1.5, "the profile's best exponent (Bagnold: 3/2)"),
+      ("bagnold_misfit", 0.0, "Bagnold's form's RMS misfit / u_s")]),
 ]
 ENSEMBLES = [("column_collapse.py", 6, ("runout", "final_height", "aspect", "height_vs")),
              ("closed_drum.py", 6, ("wall_angle", "bulk_angle", "wall_minus")),
-             ("silo_beverloo.py", 4, ("beverloo_ratio", "mass_flow", "bulk_density"))]
+             ("silo_beverloo.py", 4, ("beverloo_ratio", "mass_flow", "bulk_density")),
+             ("chute_bagnold.py", 3, ("bagnold", "surface_speed"))]
 
 
 def rollsim(*args):
@@ -84,6 +88,11 @@ def main(argv=None):
             lines.append(f"rollsim's deposit runs out {m:.2f} ± {h:.2f} (n = {n}) of the distance Lube et al.'s fit "
                          "gives (their sands, rice and sugar scatter by 10-20 % about it), with mu 0.5 and rolling "
                          "friction mu_r 0.1 on spheres; the example's test holds one run to that band, not to the fit.")
+        elif file == "chute_bagnold.py":
+            m, _, h, n = mean_ci([r["bagnold_exponent"] for r in runs])
+            lines.append(f"The chute's profile fits Bagnold's form to a few per cent of its surface speed; its best "
+                         f"exponent is {m:.2f} ± {h:.2f} (n = {n}), below Bagnold's 1.5, in a layer of 20 d (thinner "
+                         "layers shear more linearly).")
         elif file == "silo_beverloo.py":
             m, _, h, n = mean_ci([r["beverloo_ratio"] for r in runs])
             lines.append(f"The silo passes {m:.2f} ± {h:.2f} (n = {n}) of Beverloo's rate with C = 0.58 and k = 1.5, at a "

@@ -15,8 +15,8 @@ only advances the progress bar, checks the flags (contact-slot or cell overflow,
 integrator's blow-up guard) and keeps a device-side copy of the state at the chunk's
 start, so that a blow-up is reported with the last good state (at most one chunk old).
 
-Energy guard: within one ``run()`` call nothing adds energy (the scene inserts particles
-between calls), so from the end of its first chunk on the mechanical energy E = kinetic + potential (-m g.x) + elastic
+Energy guard (off where walls move, or where gravity has a component along a periodic axis: both do
+work): within one ``run()`` call nothing adds energy (the scene inserts particles between calls), so from the end of its first chunk on the mechanical energy E = kinetic + potential (-m g.x) + elastic
 (contact springs) can only fall, up to the symplectic integrator's bounded fluctuation.
 After every chunk, E(now) - E(chunk start) > ENERGY_GROWTH x (kinetic + elastic at the
 chunk start) + 1e-9 |E| stops the run: an unstable step pumping energy into bounces is
@@ -115,6 +115,10 @@ class Solver:
         g = np.asarray(gravity, dtype=float)
         self.gravity = model.vec3(*g.tolist())
         self.gravity_np = g
+        # gravity along a periodic axis (a chute: gravity tilted, the flow wrapping round) does work without
+        # bound, and -m g.x jumps by m g L at each wrap: the energy guard would call the steady flow a blow-up
+        if any(per and g[k] != 0.0 for k, per in enumerate(self.law.periodic)):
+            self.energy_guard = False
         self.monitors = []
         self.use_graph = graph
         self.steps_done = 0

@@ -25,7 +25,8 @@ def run(tmp_path, file, *sets) -> dict:
 
 
 def test_every_example_is_checked_here_and_short():
-    checked = {"incline.py", "ball_rolling_law.py", "column_collapse.py", "closed_drum.py", "silo_beverloo.py"}
+    checked = {"incline.py", "ball_rolling_law.py", "column_collapse.py", "closed_drum.py", "silo_beverloo.py",
+               "chute_bagnold.py"}
     assert set(EXAMPLES) == checked
     for name in EXAMPLES:
         text = (ROOT / "examples" / name).read_text()
@@ -68,3 +69,12 @@ def test_silo_discharges_near_beverloos_rate(tmp_path):
     # 4 seeds at this fill: W / W_B = 0.80 +- 0.07 (std 0.046); 0.6-1.0 is that band widened to four standard
     # deviations (Beverloo's C = 0.58 is itself a fit, 0.55-0.65 over the materials Nedderman cites)
     assert 0.6 < s["beverloo_ratio"] < 1.0, s["beverloo_ratio"]
+
+
+def test_chute_flows_steadily_with_bagnolds_profile(tmp_path):
+    s = run(tmp_path, "chute_bagnold.py")
+    assert s["steady"] and 0.3 < s["surface_speed"] < 1.5
+    # 3 seeds at the defaults: RMS misfit 3.5 % of u_s (std 0.7 %), best exponent 1.25 (std 0.07); the bounds
+    # are those widened to five standard deviations (and below 1: a linear, Couette-like profile)
+    assert s["bagnold_misfit"] < 0.07, s["bagnold_misfit"]
+    assert 1.0 < s["bagnold_exponent"] < 1.6, s["bagnold_exponent"]

@@ -63,3 +63,22 @@ def test_readme_custom_scene_runs():
     v1 = 5 / 7 * 0.2
     assert s["stop_time"] is not None
     assert s["max_displacement"] == pytest.approx(7 * v1**2 / (10 * 0.1 * 9.81), rel=0.05)
+
+
+def test_the_energy_guard_is_off_where_gravity_runs_along_a_periodic_axis():
+    """A chute (gravity tilted along a periodic axis) gains energy without bound and jumps -m g.x at each
+    wrap: the energy guard is off there, on where gravity is across every periodic axis (a drum's slice)."""
+    import rollsim as rs
+
+    def solver(gravity, periodic):
+        b = rs.ModelBuilder(precision="float64")
+        g = b.add_material(rs.Material("g", 2500.0))
+        b.set_contact(g, g, rs.ContactParams(kn=1e4, kt=1e4, cn=0.1, ct=0.1, mu=0.5))
+        b.set_domain((0, 0, 0), (0.04, 0.04, 0.04), periodic=periodic)
+        b.add_spheres([(0.01, 0.02, 0.02), (0.03, 0.02, 0.02)], [0.002, 0.002], g)
+        model, state = b.finalize()
+        return rs.Solver(model, state, dt=1e-5, gravity=gravity)
+
+    assert not solver((4.1, 0.0, -8.9), (True, True, False)).energy_guard
+    assert solver((0.0, 0.0, -9.81), (True, True, False)).energy_guard
+    assert solver((4.1, 0.0, -8.9), (False, False, False)).energy_guard
