@@ -252,8 +252,9 @@ def cmd_sweep(args) -> int:
             raise ConfigError("--grid", "(none given)", "at least one --grid KEY=V1,V2,... (or --zip; or "
                               "--seeds K > 1 alone: K replicates of one configuration)")
         defn = define(scene_ref(mod), args.case, grid, zipped, args.set, seeds=args.seeds or 1)
-        if scene_versions([scene_ref(mod)]):
-            defn["scene_files"] = scene_versions([scene_ref(mod)])
+        files = scene_versions([scene_ref(mod)])
+        if files:
+            defn["scene_files"] = files
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", args.workers, "an integer >= 1")
     if args.seeds is not None and not 1 <= args.seeds <= 1000:

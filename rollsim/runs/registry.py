@@ -33,13 +33,18 @@ FULL, STAGES = ("run",), ("build", "measure")
 _LOADED: dict[tuple[str, str], object] = {}  # (path, sha256) -> module: one import per version of a file
 
 
+def _declares(mod) -> bool:
+    """Whether a module of ``rollsim.scenes`` is a built-in scene (not one of its parts or blocks)."""
+    return all(hasattr(mod, a) for a in ("NAME", "PARAMS", "CASES", "run"))
+
+
 def all_scenes() -> dict:
     from .. import scenes as pkg  # rollsim/scenes -> scenes/ (package-dir mapping)
 
     found = {}
     for info in pkgutil.iter_modules(pkg.__path__):
         mod = importlib.import_module(f"{pkg.__name__}.{info.name}")
-        if all(hasattr(mod, a) for a in ("NAME", "PARAMS", "CASES", "run")):
+        if _declares(mod):
             found[mod.NAME] = mod
     return found
 
@@ -65,7 +70,7 @@ def _builtin_of(path: Path):
     for folder in pkg.__path__:
         if path.parent == Path(folder).resolve() and path.stem != "__init__":
             mod = importlib.import_module(f"{pkg.__name__}.{path.stem}")
-            if all(hasattr(mod, a) for a in ("NAME", "PARAMS", "CASES", "run")):
+            if _declares(mod):
                 return mod
     return None
 
@@ -181,12 +186,9 @@ def scene_versions(refs) -> dict:
 def refuse_edited(stored: dict, defn: dict, out, what: str) -> None:
     """A sweep or calibration directory started from scene files that have changed since: refused, naming
     the file (before the generic 'another definition' refusal)."""
-    old, new = stored.get("scene_files") or {}, defn.get("scene_files") or {}
-    for ref, sha in new.items():
-        if ref in old and old[ref] != sha:
-            raise ConfigError("SCENE", ref, f"the scene file as it was when the {what} in {out} started (SHA-256 "
-                              f"{old[ref][:12]}..., now {sha[:12]}...): an edited scene file cannot continue it; "
-                              "restore the file, or start again with --overwrite")
+    old = stored.get("scene_files") or {}
+    for ref in defn.get("scene_files") or {}:
+        check_scene_version(ref, old.get(ref), f"the {what} in {out}")
 
 
 def scene_files(folder: Path) -> list[tuple[Path, object]]:

@@ -56,7 +56,6 @@ def parse_targets(texts: list[str], mod, case) -> tuple[list, list]:
     scene and case, or the SCENE[/CASE] a target names (``split_measure``); one target must be the
     command's own scene and case's."""
     from ..runs.registry import get_scene
-    from .sweep_design import SCENE_RESULTS
 
     targets, measures = [], []
     for text in texts:

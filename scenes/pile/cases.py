@@ -3,6 +3,11 @@ LIGGGHTS comparisons, the laboratory protocols (lifting cylinder, funnel) and th
 
 from rollsim.params import Case
 
+FUNNEL = {"protocol": "funnel", "funnel.outlet": 0.04, "funnel.height": 0.03, "funnel.angle": 30.0,
+          "funnel.length": 0.06, "base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000,
+          "pour.radius": 0.025, "pour.rate": 3542.0, "pour.follow": False, "pour.z": 0.07,
+          "pour.sites": "random", "time.dt": 4e-5, "precision": "float32", "settle.ke": 1e-9}
+
 CASES = {
     "flat": Case("600 spheres poured onto a flat floor (low mu_r: the bottom layer rolls away, a flat mound)",
                  {"base.kind": "flat", "base.radius": 0.1, "pour.count": 600, "settle.max_time": 1.0}),
@@ -28,20 +33,16 @@ CASES = {
                    "feed) held 30 mm above the rough base of radius 94.1 mm, fed at 3542 grains/s (half the rough "
                    "case's rate) from a cylinder of radius 25 mm near its top, until the cone reaches the outlet (up to "
                    "4000 spheres); dt 4e-5 s, float32, 1e-9 J",
-                   {"protocol": "funnel", "funnel.outlet": 0.04, "funnel.height": 0.03, "funnel.angle": 30.0,
-                    "funnel.length": 0.06, "base.kind": "rough", "base.radius": 0.0941, "pour.count": 4000,
-                    "pour.radius": 0.025, "pour.rate": 3542.0, "pour.follow": False, "pour.z": 0.07,
-                    "pour.sites": "random", "time.dt": 4e-5, "precision": "float32", "settle.ke": 1e-9}),
+                   FUNNEL),
     "funnel-large": Case("the fixed funnel scaled 1.5 times whole, its feed 2.25 times (the same feed per area of the "
                          "cone): an outlet of 60 mm held 45 mm above a rough base of radius 150 mm, a funnel 90 mm long, "
                          "fed at 7970 grains/s from a cylinder of radius 37.5 mm, until the cone reaches the outlet (about "
                          "7000 spheres at mu_r 0.1, 5100 at 0.4); within 1 deg of the funnel scaled twice at mu_r 0.1 "
                          "(-0.22 +- 0.63 deg, 4 seeds each, float32: docs/protocols.md, its size study); dt 4e-5 s, "
                          "float64 (float32 reads -0.24 +- 0.48 deg against it at mu_r 0.1: not shown equal), 1e-9 J",
-                         {"protocol": "funnel", "funnel.outlet": 0.06, "funnel.height": 0.045, "funnel.angle": 30.0,
-                          "funnel.length": 0.09, "base.kind": "rough", "base.radius": 0.15, "pour.count": 20000,
-                          "pour.radius": 0.0375, "pour.rate": 7970.0, "pour.follow": False, "pour.z": 0.105,
-                          "pour.sites": "random", "time.dt": 4e-5, "precision": "float64", "settle.ke": 1e-9}),
+                         FUNNEL | {"funnel.outlet": 0.06, "funnel.height": 0.045, "funnel.length": 0.09,
+                                   "base.radius": 0.15, "pour.count": 20000, "pour.radius": 0.0375,
+                                   "pour.rate": 7970.0, "pour.z": 0.105, "precision": "float64"}),
     **{f"collapse-a{a}": Case(f"the axisymmetric column collapse (Lube et al. 2004): {n} spheres poured into a tube of "
                              f"{d * 1e3:.0f} mm ({d / 0.004:.0f} grain diameters) on a flat floor, settled into a column "
                              f"of aspect ratio a = h_i / r_i near {a}, the tube lifted at 1 m/s; the deposit's runout "
