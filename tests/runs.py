@@ -1,9 +1,13 @@
-"""What the reliability tests share: a small pile, the CLI in a subprocess, and a run's outputs as the
-bytes (and summary numbers) that a bitwise-equal run must reproduce."""
+"""What the reliability tests share: a small pile, the CLI in a subprocess, a run's outputs as the
+bytes (and summary numbers) that a bitwise-equal run must reproduce, a run stopped as a signal would stop
+it, and a Dask scheduler with workers started as separate processes."""
 
+import contextlib
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 PILE = ["poured-pile", "--set", "pour.count=100", "--set", "base.radius=0.02", "--set", "settle.max_time=0.05",
@@ -29,3 +33,57 @@ def outputs(d: Path) -> dict:
             else:
                 files[rel] = p.read_bytes()
     return files
+
+
+def stopped_after(argv: list, writes: int, monkeypatch) -> int:
+    """``rollsim`` ``argv`` run in this process and stopped as a signal would stop it, at its ``writes``-th
+    checkpoint; the exit code."""
+    from rollsim.app.cli import main
+    from rollsim.io.checkpoint import Checkpointer
+
+    real = Checkpointer.write
+    count = {"n": 0}
+
+    def write(self, step, arrays, info):
+        count["n"] += 1
+        if count["n"] == writes:
+            self.stop = signal.SIGINT
+        return real(self, step, arrays, info)
+
+    monkeypatch.setattr(Checkpointer, "write", write)
+    rc = main(argv)
+    monkeypatch.setattr(Checkpointer, "write", real)
+    return rc
+
+
+@contextlib.contextmanager
+def dask_cluster(tmp_path: Path, workers: int):
+    """A ``dask scheduler`` and ``workers`` ``dask worker`` processes on loopback, one thread each; yields the
+    scheduler's address once every worker has joined, and stops them all on the way out."""
+    dask = Path(sys.executable).parent / "dask"
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(sched_file)], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    try:
+        t0 = time.time()
+        while not sched_file.exists() and time.time() - t0 < 60:
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        for _ in range(workers):
+            procs.append(subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--no-dashboard",
+                                           "--host", "127.0.0.1"], stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(workers, timeout=120)
+        yield address
+    finally:
+        for pr in procs:
+            pr.terminate()
+        for pr in procs:
+            try:
+                pr.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                pr.kill()

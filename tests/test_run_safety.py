@@ -14,8 +14,7 @@ from pathlib import Path
 import pytest
 
 from rollsim.app.cli import main
-from rollsim.io.checkpoint import Checkpointer
-from runs import PILE, cli, outputs
+from runs import PILE, cli, outputs, stopped_after
 
 
 @pytest.fixture(scope="module")
@@ -27,19 +26,7 @@ def reference(tmp_path_factory):
 
 def _stopped_after(d: Path, writes: int, monkeypatch, every="1000steps") -> int:
     """Run PILE into d and stop it as a signal would, at the ``writes``-th checkpoint; the exit code."""
-    real = Checkpointer.write
-    count = {"n": 0}
-
-    def write(self, step, arrays, info):
-        count["n"] += 1
-        if count["n"] == writes:
-            self.stop = signal.SIGINT
-        return real(self, step, arrays, info)
-
-    monkeypatch.setattr(Checkpointer, "write", write)
-    rc = main(["run", *PILE, "--checkpoint-every", every, "--quiet", "--out", str(d)])
-    monkeypatch.setattr(Checkpointer, "write", real)
-    return rc
+    return stopped_after(["run", *PILE, "--checkpoint-every", every, "--quiet", "--out", str(d)], writes, monkeypatch)
 
 
 def _truncate(p: Path):

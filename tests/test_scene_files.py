@@ -6,17 +6,14 @@ files and the built-in scenes run as scripts (``python FILE --out DIR``)."""
 
 import json
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from rollsim.app.cli import main
-from rollsim.io.checkpoint import Checkpointer
-from runs import cli, outputs
+from runs import cli, dask_cluster, outputs, stopped_after
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["--set", "column.fill_height=0.03", "--set", "column.radius=0.015"]  # about 150 grains, 1-2 s a run
@@ -29,22 +26,6 @@ def scene(tmp_path):
     d.mkdir()
     shutil.copy(ROOT / "examples" / "column_collapse.py", d / "collapse.py")
     return d / "collapse.py"
-
-
-def _stopped_after(scene, d: Path, writes: int, monkeypatch) -> int:
-    real = Checkpointer.write
-    count = {"n": 0}
-
-    def write(self, step, arrays, info):
-        count["n"] += 1
-        if count["n"] == writes:
-            self.stop = signal.SIGINT
-        return real(self, step, arrays, info)
-
-    monkeypatch.setattr(Checkpointer, "write", write)
-    rc = main(["run", str(scene), *SMALL, "--checkpoint-every", "2000steps", "--quiet", "--out", str(d)])
-    monkeypatch.setattr(Checkpointer, "write", real)
-    return rc
 
 
 def test_a_scene_file_runs_shows_lists_renders_and_records_its_version(scene, tmp_path, capsys):
@@ -71,7 +52,8 @@ def test_a_scene_file_resumes_bitwise_and_an_edited_one_is_refused(scene, tmp_pa
     ref = tmp_path / "ref"
     assert main(["run", str(scene), *SMALL, "--checkpoint-every", "off", "--quiet", "--out", str(ref)]) == 0
     d = tmp_path / "cut"
-    assert _stopped_after(scene, d, 3, monkeypatch) == 130  # after the tube's lift (its motion is replayed)
+    argv = ["run", str(scene), *SMALL, "--checkpoint-every", "2000steps", "--quiet", "--out", str(d)]
+    assert stopped_after(argv, 3, monkeypatch) == 130  # after the tube's lift (its motion is replayed)
     assert main(["status", str(d)]) == 1
     edited = tmp_path / "edited"
     shutil.copytree(d, edited)
@@ -153,32 +135,13 @@ def test_a_joint_calibration_over_a_scene_file_and_a_built_in_scene(tmp_path):
 
 @pytest.mark.slow
 def test_a_scene_file_sweeps_on_an_external_scheduler_and_worker(scene, tmp_path):
-    dask = Path(sys.executable).parent / "dask"
-    sched_file = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                               "--scheduler-file", str(sched_file)], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)]
-    try:
-        t0 = time.time()
-        while not sched_file.exists() and time.time() - t0 < 60:
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
-        procs.append(subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--no-dashboard", "--host",
-                                       "127.0.0.1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    with dask_cluster(tmp_path, 1) as address:
         out = tmp_path / "s"
         p = cli("sweep", scene, *SMALL, "--seeds", "2", "--scheduler", address, "--out", out, timeout=600)
         assert p.returncode == 0, p.stdout + p.stderr
         rows = (out / "sweep.csv").read_text().splitlines()
         assert len(rows) == 3 and all(",done," in r for r in rows[1:])
         assert "runout_ratio" in p.stdout  # the ensemble's lines
-    finally:
-        for pr in procs:
-            pr.terminate()
-        for pr in procs:
-            try:
-                pr.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                pr.kill()
 
 
 def test_scene_files_and_built_in_scenes_run_as_scripts(tmp_path):

@@ -16,6 +16,7 @@ import pytest
 from rollsim.app.cli import main
 from rollsim.studies.paper_study import paper_pile_report
 from rollsim.studies.sweep_results import calibrate_over, crossing
+from runs import dask_cluster
 
 TINY = ["--set", "pour.count=60", "--set", "base.radius=0.015", "--set", "settle.max_time=0.15",
         "--set", "output.frame_interval=0", "--set", "output.render=false"]
@@ -120,25 +121,8 @@ def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_a_scheduler_and_two_workers_started_as_separate_processes(tmp_path):
-    dask = Path(sys.executable).parent / "dask"
-    sched_file = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                               "--scheduler-file", str(sched_file)], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)]
-    try:
-        t0 = time.time()
-        while not sched_file.exists() and time.time() - t0 < 60:
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
+    with dask_cluster(tmp_path, 2) as address:
         assert address.startswith("tcp://127.0.0.1:")
-        for _ in range(2):
-            procs.append(subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--no-dashboard",
-                                           "--host", "127.0.0.1"], stdout=subprocess.DEVNULL,
-                                          stderr=subprocess.DEVNULL))
-        from distributed import Client
-
-        with Client(address, timeout="30s") as c:
-            c.wait_for_workers(2, timeout=120)
         out = tmp_path / "s"
         p = subprocess.run([sys.executable, "-m", "rollsim", "sweep", "poured-pile", "--grid",
                             "rolling.mu_r=0,0.3", *TINY, "--scheduler", address, "--out", str(out)],
@@ -146,14 +130,6 @@ def test_a_scheduler_and_two_workers_started_as_separate_processes(tmp_path):
         assert p.returncode == 0, p.stdout + p.stderr
         rows = _rows(out)
         assert [r["status"] for r in rows] == ["done", "done"]
-    finally:
-        for pr in procs:
-            pr.terminate()
-        for pr in procs:
-            try:
-                pr.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                pr.kill()
 
 
 def test_calibration_interpolates_with_its_interval():
