@@ -68,12 +68,12 @@ def rollsim(*args) -> None:
 
 
 def joint_result(cal_dir: Path, args: list, cmds: list):
-    """A two-target calibration run (or kept, when its calibration.json is there), its command recorded:
-    (calibration.json, the quadratic surfaces, the joint region, the runs' mu and mu_r)."""
+    """A two-target calibration run (resumed where it stopped: one finished on its budget goes on when the
+    budget has grown, and is read back otherwise), its command recorded: (calibration.json, the surfaces,
+    the joint region, the runs' mu and mu_r)."""
     from rollsim import calibration_joint as cj
 
-    if not (cal_dir / "calibration.json").is_file():
-        rollsim(*args)
+    rollsim(*args)
     cmds.append(command(*args))
     res = json.loads((cal_dir / "calibration.json").read_text())
     runs = res["each_run"]
@@ -188,10 +188,11 @@ def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
 
     return ["## Two parameters from two measurements", "",
             f"contact.mu and rolling.mu_r together from the angle of repose and the 2H/D angle of the same piles: the "
-            f"3 x 3 design above (`{command(*sweep)}`, {len(runs)} runs), a quadratic surface of each quantity, and "
-            f"the joint 95 % region for the targets of rollsim's ensemble at mu = 0.5, mu_r = {mu_r:g} "
+            f"3 x 3 design above (`{command(*sweep)}`, {len(runs)} runs), a quadratic surface of each quantity with "
+            f"its lack of fit as a discrepancy (rms {math.sqrt(fit.delta[0]):.2f} and {math.sqrt(fit.delta[1]):.2f} "
+            f"deg), and the joint 95 % region for the targets of rollsim's ensemble at mu = 0.5, mu_r = {mu_r:g} "
             f"({', '.join(f'{q} = {t:.2f} ± {u:.2f}' for q, (t, u, _) in zip(QUANTITIES, tv))}, n = {tv[0][2]}); "
-            f"the residual scatter {math.sqrt(fit.sigma[0, 0]):.2f} and {math.sqrt(fit.sigma[1, 1]):.2f} deg, "
+            f"the scatter at one design point {math.sqrt(fit.sigma[0, 0]):.2f} and {math.sqrt(fit.sigma[1, 1]):.2f} deg, "
             f"correlated {fit.sigma[0, 1] / math.sqrt(fit.sigma[0, 0] * fit.sigma[1, 1]):+.2f} within a run.", "",
             "| estimate (mu, mu_r) | mu: simultaneous 95 % | mu_r: simultaneous 95 % | holds the known | identifiable |",
             "|---|---|---|---|---|",
@@ -363,10 +364,12 @@ def main(argv=None):
             f"rollsim's ensembles at mu = 0.5, mu_r = {a.mu_r[0]:g}: another laboratory test's quantity (named by its "
             "scene and case, `SCENE/CASE:QTY=VALUE+-U`; each design point run in both tests with one seed), or the "
             "same piles' count of spheres that roll off the base. Each row is one `rollsim calibrate` with both "
-            "targets: its 3 x 3 start design, then the runs that shrink the joint region most, until both "
-            f"half-widths are {TWO_TEST_TOLERANCE} or its budget of runs is spent. \"scatter\": each quantity's "
-            "run-to-run standard deviation about its surface (deg; spheres for the count), and their correlation "
-            "within a design point.", "",
+            "targets: its 3 x 3 start design, then in each batch a run at the region's point farthest from every "
+            "run (while one is more than an eighth of the box away) and the runs that shrink the joint region most, "
+            f"until both half-widths are {TWO_TEST_TOLERANCE} or its budget of runs is spent; the surfaces' lack of "
+            "fit enters the region as a discrepancy (rollsim/calibration_joint.py). \"scatter\": each quantity's "
+            "run-to-run standard deviation at one design point (deg; spheres for the count), and their correlation "
+            "within a run.", "",
             "| second measurement's target | estimate (mu, mu_r) | mu: simultaneous 95 % | mu_r: simultaneous 95 % | "
             "holds the known | identifiable | scatter | runs | wall [min] | stopped on |",
             "|---|---|---|---|---|---|---|---|---|---|", *[r for r, _ in rows2], "", *[x for _, f in rows2 for x in (f, "")]]

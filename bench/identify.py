@@ -12,8 +12,9 @@ For each known pair (contact.mu, rolling.mu_r):
    seed 1) do not reuse;
 2. ``rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=T1+-U1 --target
    drum/closed:dynamic_angle_deg=T2+-U2 --over contact.mu=0.2,0.7 --over rolling.mu_r=0.05,0.4 --tolerance
-   0.03 --budget 24``: each design point run in both tests with the same values and seed, the quadratic
-   surfaces of both quantities, and the joint 95 % region (``rollsim/calibration_joint.py``);
+   0.03 --budget 32``: each design point run in both tests with the same values and seed, the polynomial
+   surfaces of both quantities (the cubic once the design carries it), their lack of fit as a discrepancy,
+   runs where the region has none (its probes), and the joint 95 % region (``rollsim/calibration_joint.py``);
 3. the estimate and the simultaneous 95 % intervals against the known pair, whether the pair is
    identifiable (the region one patch inside the box), the runs and the wall time.
 
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -37,7 +39,7 @@ from calibration import command, joint_result, mean_u, rollsim  # noqa: E402  (b
 ROOT = Path(__file__).resolve().parents[1]
 BOX = (("contact.mu", 0.2, 0.7), ("rolling.mu_r", 0.05, 0.4))
 PILE_SEEDS, DRUM_SEEDS = 12, 6
-TOLERANCE, BUDGET = 0.03, 24
+TOLERANCE, BUDGET = 0.03, 32
 QUIET = ["--set", "output.frame_interval=0", "--set", "output.render=false"]
 
 
@@ -85,6 +87,9 @@ def identify(out: Path, mu: float, mu_r: float, seed: int, cmds: list) -> tuple[
     sd = np.sqrt(np.diag(fit.sigma))
     rho = fit.sigma[0, 1] / (sd[0] * sd[1])
     name = f"identification-{mu:g}-{mu_r:g}.png"
+    surface = {2: "quadratic", 3: "cubic"}[fit.degree]
+    grid = {(round(a, 9), round(b, 9)) for a in np.linspace(BOX[0][1], BOX[0][2], 3) for b in np.linspace(BOX[1][1], BOX[1][2], 3)}
+    probes = sum((round(a, 9), round(b, 9)) not in grid for a, b in zip(x1, x2))  # runs off the start grid
     figure(name, fit, reg, res["targets"], x1, x2, mu, mu_r)
 
     def iv(v, k):
@@ -93,7 +98,8 @@ def identify(out: Path, mu: float, mu_r: float, seed: int, cmds: list) -> tuple[
     row = (f"| ({mu:g}, {mu_r:g}) | {t1:.2f} ± {u1:.2f} (n = {n1}) | {t2:.2f} ± {u2:.2f} (n = {n2}) | "
            f"({reg.estimate[0]:.3f}, {reg.estimate[1]:.3f}) | {iv(reg.interval1, 0)} | {iv(reg.interval2, 1)} | "
            f"{'yes' if held else '**no**'} | {'yes' if reg.identifiable else '**no**'} | {sd[0]:.2f}, {sd[1]:.2f} "
-           f"({rho:+.2f}) | {res['runs']} | {res['wall_time_s'] / 60:.0f} | {res['stopping']} |")
+           f"({rho:+.2f}) | {surface} | {math.sqrt(fit.delta[0]):.2f}, {math.sqrt(fit.delta[1]):.2f} | {probes} | "
+           f"{res['runs']} | {res['wall_time_s'] / 60:.0f} | {res['stopping']} |")
     g, cross = slopes(fit, mu, mu_r)
     miss = fit.value(mu, mu_r) - np.array(res["targets"])  # the surfaces' lack of fit where the answer is
     grads = (f"| ({mu:g}, {mu_r:g}) | {g[0][0]:+.1f}, {g[0][1]:+.1f} | {g[1][0]:+.1f}, {g[1][1]:+.1f} | "
@@ -175,18 +181,20 @@ def main(argv=None):
     md = [f"# mu and mu_r from two laboratory tests (`python bench/identify.py {' '.join(argv)}`)", "",
           (__doc__ or "").split("\n\n", 2)[2].split("\n\nEvery step")[0].strip(), "",
           "The commands:", "", *[f"    {c}" for c in cmds], "",
-          "\"scatter\": each quantity's run-to-run standard deviation about its surface [deg], and their correlation "
-          "within a design point.", "",
+          "\"scatter\": each quantity's run-to-run standard deviation at one design point (the pure error) [deg], and "
+          "their correlation within a run; \"surface\": the polynomial fitted; \"discrepancy\": the root mean squared "
+          "bias of each surface at the design points, beyond the scatter (its lack of fit, a part of the region's "
+          "width); \"off the grid\": runs away from the 3 x 3 start grid (the probes where the region had none, "
+          "and estimates).", "",
           "| known (mu, mu_r) | pile's angle T1 ± U1 [deg] | closed drum, wall view T2 ± U2 [deg] | estimate (mu, mu_r) | "
-          "mu: simultaneous 95 % | mu_r: simultaneous 95 % | holds the known | identifiable | scatter | runs | "
-          "wall [min] | stopped on |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|", *[r[0] for r in rows], "",
+          "mu: simultaneous 95 % | mu_r: simultaneous 95 % | holds the known | identifiable | scatter | surface | "
+          "discrepancy [deg] | off the grid | runs | wall [min] | stopped on |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|", *[r[0] for r in rows], "",
           "Why: each fitted surface's slopes at the known pair [deg per unit of mu, of mu_r], the rolling "
           "friction's weight against the sliding friction's in each test (d/dmu_r over d/dmu), and the angle "
           "between the two level lines there (the box scaled to a unit square; 0: they run together, and the "
           "region stretches along them), and each surface's value at the known pair less its target (the "
-          "quadratic's lack of fit there: where it is as wide as the region's band, the region can miss the known "
-          "pair).", "",
+          "surfaces' lack of fit there, which the discrepancy must cover for the region to hold the known pair).", "",
           "| known (mu, mu_r) | pile: d/dmu, d/dmu_r | drum wall view: d/dmu, d/dmu_r | pile: ratio | drum: ratio | "
           "level lines cross at [deg] | surface - target at the known: pile, drum [deg] |", "|---|---|---|---|---|---|---|",
           *[r[1] for r in rows], "",

@@ -2,20 +2,37 @@
 rolling.mu_r) in which two simulated quantities (e.g. the angle of repose and the pile's 2H/D angle)
 reproduce two measured targets T1 +- U1, T2 +- U2; and whether the pair is identifiable from them.
 
-The model.  Each quantity is a quadratic surface in the centred u = (x1 - c1, x2 - c2),
-y_q = phi(u)^T b_q + e_q, phi = (1, u1, u2, u1^2, u1 u2, u2^2), fitted by least squares to the same runs
-(a design of at least six distinct points: ``tests/test_calibration_joint.py`` uses 3 x 3), with the two
-errors of one run correlated: Sigma (2 x 2) is estimated from the residuals with nu = n - 6 degrees of
-freedom.  The targets' errors are independent normals of standard deviations U_q / 1.96.
+The model.  Each quantity is a polynomial surface in the scaled u = ((x1 - c1) / h1, (x2 - c2) / h2) (c the
+design's centre, h the half-spans of its box), y_q = phi(u)^T b_q + e_q, fitted by least squares to the same
+runs: the quadratic phi = (1, u1, u2, u1^2, u1 u2, u2^2) on a design of at least six distinct points
+(``tests/test_calibration_joint.py`` uses 3 x 3), and the full cubic (phi and u1^3, u1^2 u2, u1 u2^2, u2^3)
+once the design carries it (``cubic_supported``: four or more levels of each key, ten or more distinct
+points, a well-conditioned design matrix and six or more residual degrees of freedom).  A response that
+saturates (the pile's angle in mu) bends between three levels in a way no quadratic through them follows:
+the cubic follows it where the design has looked.
 
-The region (the two-dimensional form of ``calibration.py``'s Fieller argument).  At the true x, D(x) =
-T - f^(x) has mean 0 and covariance V(x) = diag(U / 1.96)^2 + phi^T M phi Sigma (M = (X^T X)^-1); the
-statistic Q(x) = D^T V^-1 D is then Hotelling-like: with Sigma estimated, Q <= (2 nu / (nu - 1))
-F_(0.95)(2, nu - 1) (exact without the targets' errors; conservative as they dominate, where Q tends to
-chi^2_2, whose quantile is smaller).  The region is {x : Q(x) <= q} on a grid over the design's box
-widened by a tenth of its span on each side (``WIDEN``: the surfaces are fitted inside the box, and far
-outside it a quadratic's curvature invents patches); its projections on the two axes are simultaneous
-95 % intervals of each parameter.
+The scatter.  The two errors of one run are correlated: Sigma (2 x 2).  Where design points are repeated
+(the start grid runs each twice) Sigma is their pure error, the scatter of runs at one point about their
+mean, with nu = n - m degrees of freedom (m distinct points), and what the surface leaves unexplained
+beyond it is its lack of fit (Draper & Smith, Applied Regression Analysis, 3rd ed., sec. 2.1): SS_lof =
+SS_res - SS_pe with m - p degrees of freedom, E SS_lof = (m - p) sigma^2 + sum_i n_i b_i^2 (b_i the
+surface's bias at point i).  Its excess over the pure error, Delta_q = max(0, SS_lof,q - (m - p) Sigma_qq) / n,
+is the mean squared bias per run, taken as the variance of the surface's error at any x (the model
+discrepancy of Kennedy & O'Hagan 2001, J. R. Stat. Soc. B 63, 425; the discrepancy variance of history
+matching, Vernon, Goldstein & Bower 2010, Bayesian Analysis 5, 619).  Without repeats, Sigma is the
+residuals' (nu = n - p) and Delta = 0: the residuals then hold the lack of fit themselves.
+
+The region (the two-dimensional form of ``calibration.py``'s Fieller argument; history matching's
+non-implausible set).  At the true x, D(x) = T - f^(x) has mean 0 (up to the discrepancy) and covariance
+V(x) = diag(U / 1.96)^2 + phi^T M phi Sigma + diag(Delta) (M = (X^T X)^-1); the statistic Q(x) = D^T V^-1 D is
+then Hotelling-like: with Sigma estimated, Q <= (2 nu / (nu - 1)) F_(0.95)(2, nu - 1) (exact without the
+targets' errors and the discrepancy; conservative as they dominate, where Q tends to chi^2_2, whose
+quantile is smaller).  The region is {x : Q(x) <= q} on a grid over the design's box widened by a tenth of
+its span on each side (``WIDEN``: the surfaces are fitted inside the box, and far outside it a
+polynomial's curvature invents patches); its projections on the two axes are simultaneous 95 % intervals
+of each parameter.  Delta measures the bias where the design has runs; ``probe`` is where the design has
+none inside the region, so that the sequential design (``rollsim/studies/calibrate_joint.py``) puts runs
+where the answer is claimed and the lack of fit there is measured, not assumed away.
 
 Identifiable means the region is one patch inside the widened box, not reaching its edge: two measurements that
 depend on the parameters in different proportions pin both.  Where they move together (the gradients
@@ -34,7 +51,11 @@ import numpy as np
 Z95 = 1.959963984540054
 GRID = 241  # points per axis of the region's grid
 WIDEN = 0.1  # the grid covers the design's box widened by this fraction of its span on each side: beyond
-# it the quadratic surfaces extrapolate, and their curvature there makes patches that are not the data's
+# it the surfaces extrapolate, and their curvature there makes patches that are not the data's
+CUBIC_DOF = 6  # residual degrees of freedom the cubic must leave, as the quadratic on the 3 x 3 start grid
+# with two seeds leaves 12: fewer and Sigma, with it the region's threshold, rests on too few runs
+CUBIC_COND = 1e4  # the scaled cubic design's largest condition number: above it a term is set by one run
+PROBE_GAP = 0.125  # a region point this far (the box scaled to a unit square) from every run is unlooked at
 
 
 def f_quantile_2(p: float, m: float) -> float:
@@ -43,49 +64,102 @@ def f_quantile_2(p: float, m: float) -> float:
     return 0.5 * m * ((1.0 - p) ** (-2.0 / m) - 1.0)
 
 
-def _phi(u1, u2):
+def _phi(u1, u2, degree: int = 2):
     u1 = np.asarray(u1, dtype=float)
     u2 = np.asarray(u2, dtype=float)
-    return np.stack([np.ones_like(u1), u1, u2, u1 * u1, u1 * u2, u2 * u2], axis=-1)
+    terms = [np.ones_like(u1), u1, u2, u1 * u1, u1 * u2, u2 * u2]
+    if degree == 3:
+        terms += [u1 ** 3, u1 * u1 * u2, u1 * u2 * u2, u2 ** 3]
+    return np.stack(terms, axis=-1)
 
 
 @dataclasses.dataclass(frozen=True)
 class SurfaceFit:
-    """Both quadratic surfaces: coefficients B (6 x 2), centre c, M = (X^T X)^-1, residual covariance
-    Sigma (2 x 2) with nu degrees of freedom, the design's box."""
+    """Both surfaces: coefficients B (p x 2) of the polynomial of ``degree`` in u = (x - c) / h, M =
+    (X^T X)^-1, the scatter Sigma (2 x 2) with nu degrees of freedom (pure error where points repeat), the
+    discrepancy variances Delta (2,), the design's box and its distinct points."""
     B: np.ndarray
     c: tuple
     M: np.ndarray
     sigma: np.ndarray
     nu: int
     box: tuple
+    degree: int = 2
+    h: tuple = (1.0, 1.0)
+    delta: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    points: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+
+    def basis(self, x1, x2) -> np.ndarray:
+        return _phi((np.asarray(x1) - self.c[0]) / self.h[0], (np.asarray(x2) - self.c[1]) / self.h[1], self.degree)
 
     def value(self, x1, x2) -> np.ndarray:
-        return _phi(np.asarray(x1) - self.c[0], np.asarray(x2) - self.c[1]) @ self.B
+        return self.basis(x1, x2) @ self.B
 
 
-def fit_surfaces(x1, x2, y) -> SurfaceFit:
-    """Least squares of both quantities (y: n x 2) on the quadratic surface; needs six distinct points and
-    more than seven runs."""
+def _levels(v) -> int:
+    return len(np.unique(np.round(np.asarray(v, dtype=float), 9)))
+
+
+def cubic_supported(x1, x2) -> bool:
+    """Whether a design carries the full cubic (the module docstring): four or more levels of each key, ten
+    or more distinct points, CUBIC_DOF residual degrees of freedom, a condition number under CUBIC_COND."""
+    x1 = np.asarray(x1, dtype=float)
+    x2 = np.asarray(x2, dtype=float)
+    if _levels(x1) < 4 or _levels(x2) < 4 or len(x1) - 10 < CUBIC_DOF:
+        return False
+    if len({(round(a, 9), round(b, 9)) for a, b in zip(x1, x2)}) < 10:
+        return False
+    h1 = max(0.5 * (x1.max() - x1.min()), 1e-300)
+    h2 = max(0.5 * (x2.max() - x2.min()), 1e-300)
+    X = _phi((x1 - x1.mean()) / h1, (x2 - x2.mean()) / h2, 3)
+    return bool(np.linalg.cond(X) < CUBIC_COND)
+
+
+def fit_surfaces(x1, x2, y, degree: int | None = None) -> SurfaceFit:
+    """Least squares of both quantities (y: n x 2) on the polynomial surface (``degree`` 2 or 3; None: the
+    cubic where ``cubic_supported``), the pure error and the lack of fit (module docstring); the quadratic
+    needs six distinct points and more than seven runs."""
     x1 = np.asarray(x1, dtype=float)
     x2 = np.asarray(x2, dtype=float)
     y = np.asarray(y, dtype=float)
-    if len({(a, b) for a, b in zip(x1, x2)}) < 6 or len(x1) < 8:
+    keys = [(round(a, 9), round(b, 9)) for a, b in zip(x1, x2)]
+    distinct = sorted(set(keys))
+    if len(distinct) < 6 or len(x1) < 8:
         raise ValueError("a quadratic surface needs six distinct design points and at least eight runs")
+    if degree is None:
+        degree = 3 if cubic_supported(x1, x2) else 2
     c = (float(x1.mean()), float(x2.mean()))
-    X = _phi(x1 - c[0], x2 - c[1])
+    h = (max(0.5 * float(x1.max() - x1.min()), 1e-300), max(0.5 * float(x2.max() - x2.min()), 1e-300))
+    X = _phi((x1 - c[0]) / h[0], (x2 - c[1]) / h[1], degree)
+    p = X.shape[1]
     M = np.linalg.inv(X.T @ X)
     B = M @ X.T @ y
     res = y - X @ B
-    nu = len(x1) - 6
-    return SurfaceFit(B, c, M, res.T @ res / nu, nu, (float(x1.min()), float(x1.max()), float(x2.min()), float(x2.max())))
+    n, m = len(x1), len(distinct)
+    pe = np.zeros((2, 2))
+    for k in distinct:
+        idx = [i for i, kk in enumerate(keys) if kk == k]
+        d = y[idx] - y[idx].mean(axis=0)
+        pe += d.T @ d
+    delta = np.zeros(2)
+    if n - m >= 3:  # repeats enough to tell the scatter from the surface's bias
+        nu = n - m
+        sigma = pe / nu
+        lof = np.diag(res.T @ res) - np.diag(pe)
+        delta = np.maximum(0.0, lof - (m - p) * np.diag(sigma)) / n
+    else:
+        nu = n - p
+        sigma = res.T @ res / nu
+    return SurfaceFit(B, c, M, sigma, nu, (float(x1.min()), float(x1.max()), float(x2.min()), float(x2.max())),
+                      degree, h, delta, np.array(distinct, dtype=float))
 
 
 @dataclasses.dataclass(frozen=True)
 class Region:
     """The joint 95 % region on a grid: its mask over (g1, g2), the estimate (the grid point of least Q),
     each parameter's simultaneous interval (the region's projection; None where it reaches the grid's
-    edge) and whether the pair is identifiable (one bounded patch)."""
+    edge), whether the pair is identifiable (one bounded patch), and the probe: the region's point inside
+    the box farthest from every design point, with that distance (the box a unit square), or None."""
     g1: np.ndarray
     g2: np.ndarray
     inside: np.ndarray  # (len(g2), len(g1)) bool
@@ -95,6 +169,8 @@ class Region:
     interval1: tuple | None
     interval2: tuple | None
     identifiable: bool
+    probe: tuple | None = None
+    probe_gap: float = 0.0
 
 
 def region(fit: SurfaceFit, targets, u95, level: float = 0.95) -> Region:
@@ -104,10 +180,10 @@ def region(fit: SurfaceFit, targets, u95, level: float = 0.95) -> Region:
     g1 = np.linspace(lo1 - WIDEN * s1, hi1 + WIDEN * s1, GRID)
     g2 = np.linspace(lo2 - WIDEN * s2, hi2 + WIDEN * s2, GRID)
     X1, X2 = np.meshgrid(g1, g2)
-    P = _phi(X1 - fit.c[0], X2 - fit.c[1])  # (G2, G1, 6)
+    P = fit.basis(X1, X2)  # (G2, G1, p)
     D = np.asarray(targets, dtype=float) - P @ fit.B  # (G2, G1, 2)
     lev = np.einsum("...i,ij,...j->...", P, fit.M, P)
-    lab = np.diag((np.asarray(u95, dtype=float) / Z95) ** 2)
+    lab = np.diag((np.asarray(u95, dtype=float) / Z95) ** 2 + np.asarray(fit.delta, dtype=float))
     V = lab + lev[..., None, None] * fit.sigma  # (G2, G1, 2, 2)
     q = np.einsum("...i,...ij,...j->...", D, np.linalg.inv(V), D)
     nu = fit.nu
@@ -124,9 +200,16 @@ def region(fit: SurfaceFit, targets, u95, level: float = 0.95) -> Region:
 
     i1, i2 = span(cols, g1), span(rows, g2)
     one_patch = _patches(inside) == 1
-    return Region(g1, g2, inside, q, thr, est, i1, i2, bool(one_patch and i1 is not None and i2 is not None))
-
-
+    probe, gap = None, 0.0
+    inbox = inside & (X1 >= lo1) & (X1 <= hi1) & (X2 >= lo2) & (X2 <= hi2)
+    if inbox.any() and len(fit.points) and s1 > 0 and s2 > 0:
+        a, b = (X1[inbox] - lo1) / s1, (X2[inbox] - lo2) / s2
+        pa, pb = (fit.points[:, 0] - lo1) / s1, (fit.points[:, 1] - lo2) / s2
+        dist = np.sqrt(((a[:, None] - pa[None]) ** 2 + (b[:, None] - pb[None]) ** 2).min(axis=1))
+        j = int(np.argmax(dist))
+        probe, gap = (float(X1[inbox][j]), float(X2[inbox][j])), float(dist[j])
+    return Region(g1, g2, inside, q, thr, est, i1, i2, bool(one_patch and i1 is not None and i2 is not None),
+                  probe, gap)
 def _patches(mask: np.ndarray) -> int:
     """Connected patches of a boolean grid (4-neighbours)."""
     seen = np.zeros_like(mask, dtype=bool)
@@ -145,3 +228,4 @@ def _patches(mask: np.ndarray) -> int:
                     seen[p] = True
                     stack.append(p)
     return n
+

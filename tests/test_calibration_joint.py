@@ -1,7 +1,9 @@
 """Two parameters from two measurements (``rollsim/calibration_joint.py``) on synthetic responses of known
-truth and correlated noise (NumPy only): the joint 95 % region holds the truth 93-97 % of the time; two
+truth and correlated noise (NumPy only): the joint 95 % region holds the truth 93-99 % of the time; two
 quantities that move the parameters in different proportions identify both, two that depend on one
-combination of them do not (the region is a ridge to the edge)."""
+combination of them do not (the region is a ridge to the edge); the cubic where the design carries it, the
+lack of fit beside the pure error, and on a response that saturates, as the pile's angle does in mu, the
+sequential design's region holds the known pair that a quadratic on the start grid left out."""
 
 import numpy as np
 import pytest
@@ -46,7 +48,9 @@ def test_the_joint_region_holds_the_truth_95_percent_of_the_time():
         reg = cj.region(cj.fit_surfaces(MU, MUR, y), t, u95)
         i, j = np.argmin(np.abs(reg.g1 - truth[0])), np.argmin(np.abs(reg.g2 - truth[1]))
         hits += bool(reg.inside[j, i])
-    assert 0.93 <= hits / trials <= 0.985, hits / trials  # conservative where the targets' part is large
+    # conservative where the targets' part is large, and as the discrepancy, estimated >= 0, adds to V even
+    # where the truth is the quadratic (598/600 would say the region is no longer a 95 % one)
+    assert 0.93 <= hits / trials <= 0.99, hits / trials
 
 
 def test_two_different_measurements_identify_both_parameters():
@@ -96,3 +100,81 @@ def test_the_joint_command_design_runs_to_an_identified_pair(tmp_path):
         assert a < truth[0] < b and c < truth[1] < d
     cjs.write_outputs(tmp_path, defn, res)
     assert (tmp_path / "calibration.png").stat().st_size > 0 and "Joint calibration" in (tmp_path / "report.md").read_text()
+
+
+# A response that saturates in mu, as the poured pile's angle does (docs/identification.md: 22.0, 30.0 and
+# 30.2 deg at mu 0.2, 0.45 and 0.7 with mu_r 0.4), and a second that saturates more slowly, in nearly the
+# same proportion of mu to mu_r: the pile with the closed drum's wall view, where the quadratic through
+# three levels of mu misses the value between them by more than the region's band is wide.
+def pile_like(mu, mur):
+    return 21.9 + 21.0 * mur - (3.8 + 11.3 * mur) / 0.24 * np.exp(-(mu - 0.1) / 0.07)
+
+
+def drum_like(mu, mur):
+    return 42.0 + 24.6 * mur - (9.0 + 5.0 * mur) * np.exp(-(mu - 0.2) / 0.155)
+
+
+def test_the_cubic_is_fitted_where_the_design_carries_it_and_not_on_the_start_grid():
+    def cubic(mu, mur):
+        return 3.0 + 2.0 * mu - mur + 5.0 * mu**3 - 4.0 * mu * mu * mur + 7.0 * mur**3
+
+    assert not cj.cubic_supported(MU, MUR)
+    g = np.linspace(0.3, 0.7, 4)
+    m1, m2 = (np.repeat(v.ravel(), 2) for v in np.meshgrid(g, np.linspace(0.05, 0.3, 4)))
+    assert cj.cubic_supported(m1, m2)
+    fit = cj.fit_surfaces(m1, m2, np.stack([cubic(m1, m2), cubic(m1, m2) + 1.0], axis=1))
+    assert fit.degree == 3
+    assert fit.value(0.41, 0.27) == pytest.approx([cubic(0.41, 0.27), cubic(0.41, 0.27) + 1.0], abs=1e-9)
+    assert cj.fit_surfaces(MU, MUR, np.stack([cubic(MU, MUR)] * 2, axis=1)).degree == 2
+
+
+def test_the_lack_of_fit_is_measured_beside_the_pure_error():
+    """On a design that looks between the grid's levels (cell centres beside the 3 x 3 grid, two seeds each),
+    the quadratic's discrepancy is near zero where the truth is quadratic and large where it saturates; the
+    scatter is the repeats' own either way."""
+    mid1, mid2 = np.meshgrid([0.35, 0.45, 0.55, 0.65], [0.0875, 0.1625, 0.2375])
+    m1 = np.concatenate([MU, np.repeat(mid1.ravel(), 2)])
+    m2 = np.concatenate([MUR, np.repeat(mid2.ravel(), 2)])
+    rng = np.random.default_rng(8)
+    small, large = [], []
+    for _ in range(40):
+        e = rng.normal(0.0, SD, (len(m1), 2))
+        quad = cj.fit_surfaces(m1, m2, np.stack([angle(m1, m2), flatness(m1, m2)], axis=1) + e, degree=2)
+        sat = cj.fit_surfaces(m1, m2, np.stack([pile_like(m1 - 0.1, m2), drum_like(m1 - 0.1, m2)], axis=1) + e,
+                              degree=2)
+        assert quad.nu == sat.nu == len(m1) - 21  # the repeats' degrees of freedom
+        small.append(np.sqrt(quad.delta))
+        large.append(np.sqrt(sat.delta))
+    assert np.mean(small, axis=0).max() < 0.15 and np.mean(large, axis=0)[0] > 0.4
+
+
+@pytest.mark.parametrize("truth", [(0.3, 0.3), (0.5, 0.15)])
+def test_the_sequential_region_holds_the_truth_on_a_saturating_response(tmp_path, truth, monkeypatch):
+    """The identification's failure, reproduced: the pile-like and drum-like responses with the real scatter
+    and targets' U, the closed drum's box and budget.  A quadratic fitted to the start grid and its
+    centre left the known pair outside the region; the probes, the cubic they carry and the discrepancy must
+    hold it in at least 8 of 10 calibrations (the region's 95 % with the discrepancy's own uncertainty)."""
+    from rollsim.studies import calibrate_joint as cjs
+
+    monkeypatch.setattr(cj, "GRID", 81)
+    sd, u95 = np.array([0.6, 1.6]), np.array([0.3, 1.0])
+    hits = 0
+    for trial in range(10):
+        rng = np.random.default_rng([trial, 17])
+        t = np.array([pile_like(*truth), drum_like(*truth)]) + rng.normal(0, u95 / cj.Z95)
+        defn = cjs.define("poured-pile", "rough", [], [("a", t[0], u95[0]), ("b", t[1], u95[1])],
+                          [("contact.mu", 0.2, 0.7), ("rolling.mu_r", 0.05, 0.4)], 0.03, "32") | {"seed0": 0}
+
+        def evaluate(batch):
+            out = []
+            for r in batch:
+                e = np.random.default_rng([trial, 9, r["seed"]]).normal(0.0, sd)
+                out.append([pile_like(*r["x"]) + e[0], drum_like(*r["x"]) + e[1]])
+            return out
+
+        res = cjs.calibrate_runs(defn, tmp_path / str(trial), evaluate, 2, log=lambda m: None)
+        x = np.array([r["x"] for r in res["each_run"]])
+        reg = cj.region(cj.fit_surfaces(x[:, 0], x[:, 1], [r["y"] for r in res["each_run"]]), t, u95)
+        i, j = np.argmin(np.abs(reg.g1 - truth[0])), np.argmin(np.abs(reg.g2 - truth[1]))
+        hits += bool(reg.inside[j, i])
+    assert hits >= 8, hits

@@ -12,11 +12,16 @@ each design point then runs in both, with the same key values and seed (DIR/runs
     rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=25.1+-0.4 \\
         --target drum/drum:dynamic_angle_deg=39.6+-0.3 --over contact.mu=0.3,0.7 --over rolling.mu_r=0.05,0.3 ...
 
-The design: a 3 x 3 grid over the two brackets, ``calibrate.START_SEEDS`` seeds each; then, one batch of a
-run per worker at a time, each next run at the candidate (a grid point, or the current estimate on a
-lattice of a twentieth of each bracket) whose run would shrink the region most (its area on the grid, the
-surfaces and scatter as now, only the design matrix grown), until the pair is identifiable with both
-simultaneous half-widths at most ``--tolerance`` (in each key's own units) or ``--budget`` is spent.  The
+The design: a 3 x 3 grid over the two brackets, ``calibrate.START_SEEDS`` seeds each; then one batch of a
+run per worker at a time.  The first run of a batch goes to the region's probe (``calibration_joint``: its
+point inside the box farthest from every run) while that is more than ``PROBE_GAP`` of the box from the
+design: the runs then look where the answer is claimed, and the surfaces' lack of fit there enters the
+region, as history matching's waves sample the non-implausible set (Vernon, Goldstein & Bower 2010).  Each
+other run goes to the candidate (a grid point, or the current estimate on a lattice of a twentieth of each
+bracket) whose run would shrink the region most (its area on the grid, the surfaces and scatter as now,
+only the design matrix grown).  It stops when the pair is identifiable with both simultaneous half-widths at
+most ``--tolerance`` (in each key's own units) and no point of the region is unlooked at, or when
+``--budget`` is spent.  The
 state file, the resumption and the outputs (calibration.json, runs.csv, report.md with calibration.png:
 the region, each target's level line, the runs) are those of ``calibrate.py``.
 """
@@ -72,25 +77,30 @@ def _area(fit: cj.SurfaceFit, defn: dict) -> float:
 
 
 def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[list[float]]:
-    """``k`` runs, one after another by the region's area after one more run at each candidate."""
+    """``k`` runs: the first at the region's probe while the region has a point unlooked at (module
+    docstring), the others one after another by the region's area after one more run at each candidate."""
     import dataclasses
+
+    def grow(f, x):
+        phi = f.basis(np.array(x[0]), np.array(x[1]))
+        return dataclasses.replace(f, M=np.linalg.inv(np.linalg.inv(f.M) + np.outer(phi, phi)))
 
     step = [(h - l) / 20.0 for l, h in zip(defn["lo"], defn["hi"])]
     est = [min(max(round(v / s) * s, l), h) for v, s, l, h in zip(reg.estimate, step, defn["lo"], defn["hi"])]
     grid = grid_points(defn)
     options = grid + ([est] if est not in grid else [])
     out = []
-    for _ in range(k):
+    if k and reg.probe is not None and reg.probe_gap > cj.PROBE_GAP:
+        out.append([float(v) for v in reg.probe])
+        fit = grow(fit, out[-1])
+    while len(out) < k:
         best, best_a = None, math.inf
         for x in options:
-            phi = cj._phi(np.array(x[0] - fit.c[0]), np.array(x[1] - fit.c[1]))
-            grown = dataclasses.replace(fit, M=np.linalg.inv(np.linalg.inv(fit.M) + np.outer(phi, phi)))
-            a = _area(grown, defn)
+            a = _area(grow(fit, x), defn)
             if a < best_a - 1e-12:
                 best, best_a = x, a
         out.append([float(v) for v in best])
-        phi = cj._phi(np.array(best[0] - fit.c[0]), np.array(best[1] - fit.c[1]))
-        fit = dataclasses.replace(fit, M=np.linalg.inv(np.linalg.inv(fit.M) + np.outer(phi, phi)))
+        fit = grow(fit, best)
     return out
 
 
@@ -101,7 +111,8 @@ def status(defn, runs, elapsed):
     reg = cj.region(fit, defn["targets"], defn["u95"])
     tol = defn["tolerance"]
     widths = [None if iv is None else 0.5 * (iv[1] - iv[0]) for iv in (reg.interval1, reg.interval2)]
-    if tol is not None and reg.identifiable and all(w is not None and w <= tol for w in widths):
+    if tol is not None and reg.identifiable and all(w is not None and w <= tol for w in widths) and \
+            reg.probe_gap <= cj.PROBE_GAP:
         return fit, reg, f"tolerance: half-widths {widths[0]:.4g} and {widths[1]:.4g} <= {tol:g}"
     return fit, reg, spent(defn, len(runs), elapsed)
 
@@ -140,7 +151,8 @@ def calibrate_runs(defn: dict, out: Path, evaluate, workers: int = 1, log=print,
             "brackets": [[a, b] for a, b in zip(defn["lo"], defn["hi"])], "estimate": list(reg.estimate),
             "intervals": [None if v is None else list(v) for v in (reg.interval1, reg.interval2)],
             "identifiable": reg.identifiable, "runs": len(runs), "stopping": reason, "wall_time_s": elapsed(),
-            "fit": {"B": fit.B.tolist(), "centre": list(fit.c), "sigma": fit.sigma.tolist(), "dof": fit.nu,
+            "fit": {"B": fit.B.tolist(), "degree": fit.degree, "centre": list(fit.c), "scale": list(fit.h),
+                    "sigma": fit.sigma.tolist(), "dof": fit.nu, "discrepancy": fit.delta.tolist(),
                     "threshold": reg.threshold},
             "each_run": [{k: r[k] for k in ("id", "x", "seed", "y")} for r in runs]} | (
         {"measures": defn["measures"]} if "measures" in defn else {})
@@ -203,8 +215,11 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
           f"{iv(res['intervals'][0])}, {k2} {iv(res['intervals'][1])}; "
           + ("identifiable" if res["identifiable"] else "not identifiable from these two measurements over these "
              "brackets (the region reaches the edge: they fix one combination of the two)") + f".** {res['runs']} "
-          f"runs; stopped on {res['stopping']}; {res['wall_time_s']:.0f} s of wall time. Method: "
-          "rollsim/calibration_joint.py.", "", "![joint region](calibration.png)", ""]
+          f"runs; stopped on {res['stopping']}; {res['wall_time_s']:.0f} s of wall time. Surfaces: "
+          f"{ {2: 'quadratic', 3: 'cubic'}[fit.degree]}; scatter at one design point "
+          f"{np.sqrt(fit.sigma[0, 0]):.3g} and {np.sqrt(fit.sigma[1, 1]):.3g} ({fit.nu} degrees of freedom); lack of "
+          f"fit beyond it (the discrepancy, rms) {np.sqrt(fit.delta[0]):.3g} and {np.sqrt(fit.delta[1]):.3g}. "
+          "Method: rollsim/calibration_joint.py.", "", "![joint region](calibration.png)", ""]
     write_json(out / "calibration.json", res)
     write_text(out / "report.md", "\n".join(md))
     return [out / "calibration.json", out / "report.md", png, out / "runs.csv"]
