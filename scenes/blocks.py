@@ -18,6 +18,8 @@ keeps whatever else it must remember in ``loop``.  The default ``control`` runs 
 Other blocks (each with units in SI):
 
 - ``lattice_fill(lo, hi, radius, ...)``: sphere centres on a cubic lattice in a box, jittered;
+- ``restore_run``, ``frame_if_due``, ``steps_of``: a hand-written loop's resume, frames and step counts
+  (the built-in scenes' loops use them);
 - ``move_wall(solver, loop, index, ...)``: a wall's motion schedule from now on (a lift, a spin-up, a door);
 - ``kinetic_energy_per_grain(solver)``: what a settling check compares with its bound;
 - ``settle`` (``rollsim.settle``): run until the kinetic energy per grain stays below a bound;
@@ -99,6 +101,39 @@ def replay_wall_motions(solver, loop: dict) -> None:
                                window=(t_on, math.inf if t_off == "inf" else t_off))
 
 
+def steps_of(interval: float, dt: float) -> int:
+    """Steps between two events ``interval`` [s] apart at the step ``dt`` [s] (frames, checks): the nearest
+    whole number, 0 where ``interval`` <= 0 (the event never recurs)."""
+    return int(round(interval / dt)) if interval > 0 else 0
+
+
+def restore_run(solver, resume, loop: dict, key: str = "loop") -> dict | None:
+    """Resume a run: the checkpoint's state arrays into ``solver`` (positions, velocities, spins, contact
+    histories, flags), its step count, and its ``meta[key]`` (the loop's variables) into ``loop``, with the
+    frame entries as tuples again (JSON made them lists).  Returns the checkpoint's meta (None without
+    ``resume``) for what else the scene saved beside the loop."""
+    if resume is None:
+        return None
+    from rollsim.io.checkpoint import restore_state
+
+    arrays, meta = resume
+    restore_state(solver.state, arrays, solver.model)
+    solver.steps_done = int(meta["steps_done"])
+    loop.update(meta[key])
+    if "entries" in loop:
+        loop["entries"] = [tuple(e) for e in loop["entries"]]
+    return meta
+
+
+def frame_if_due(solver, loop: dict, frame_cb, every: int) -> None:
+    """Write the next VTK frame when ``loop["next_frame"]`` (a step) is reached: ``frame_cb(solver, entries)``
+    returns the frame's (time [s], file) entry, appended to ``loop["entries"]``; the next is ``every``
+    steps on.  Nothing without a callback or with ``every`` = 0."""
+    if frame_cb is not None and every and solver.steps_done >= loop["next_frame"]:
+        loop["entries"].append(frame_cb(solver, loop["entries"]))
+        loop["next_frame"] = solver.steps_done + every
+
+
 def kinetic_energy_per_grain(solver, rotation: bool = True) -> float:
     """The grains' mean kinetic energy [J] (moving grains only), with their rotation's unless ``rotation``
     is False (a grain spinning about the vertical on a floor keeps its spin: the law has no twisting
@@ -143,7 +178,7 @@ def simulate_stages(mod, cfg: dict, *, progress: bool = False, frame_cb=None, ch
                     threads: int = 1):
     """The stage loop (module docstring): (summary, solver, frame entries)."""
     from rollsim.flags import is_active
-    from rollsim.io.checkpoint import restore_state, state_arrays
+    from rollsim.io.checkpoint import state_arrays
     from rollsim.progress import Progress
 
     solver = _call(mod.build, cfg, threads=threads)
@@ -151,16 +186,12 @@ def simulate_stages(mod, cfg: dict, *, progress: bool = False, frame_cb=None, ch
     dt = solver.dt
     chunk = max(1, int(round(cfg["output.check_interval"] / dt)))
     n_end = int(round(cfg["time.t_end"] / dt))
-    frame_every = int(round(cfg["output.frame_interval"] / dt)) if cfg["output.frame_interval"] > 0 else 0
+    frame_every = steps_of(cfg["output.frame_interval"], dt)
     control = getattr(mod, "control", default_control)
     run = {"next_frame": 0, "entries": [], "wall_time_s": 0.0, "particle_steps": 0, "ended_by": "time.t_end"}
     loop: dict = {}
-    if resume is not None:
-        arrays, meta = resume
-        restore_state(state, arrays, model)
-        solver.steps_done = int(meta["steps_done"])
-        run.update(meta["run"])
-        run["entries"] = [tuple(e) for e in run["entries"]]
+    meta = restore_run(solver, resume, run, key="run")
+    if meta is not None:
         loop = meta["loop"]
         replay_wall_motions(solver, loop)
     bar = Progress(enabled=bool(progress))
@@ -180,9 +211,7 @@ def simulate_stages(mod, cfg: dict, *, progress: bool = False, frame_cb=None, ch
         active = int(np.count_nonzero(is_active(state.particle_flags.numpy())))
         solver.run(steps=steps)
         run["particle_steps"] += active * steps
-        if frame_cb is not None and frame_every and solver.steps_done >= run["next_frame"]:
-            run["entries"].append(frame_cb(solver, run["entries"]))
-            run["next_frame"] = solver.steps_done + frame_every
+        frame_if_due(solver, run, frame_cb, frame_every)
         bar.update(solver.time, f"{run['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f} M particle-steps/s")
         if checkpoint is not None and checkpoint.due(solver.steps_done, dt):
             checkpoint.write(solver.steps_done, state_arrays(state), {

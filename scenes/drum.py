@@ -299,8 +299,9 @@ def measure(cfg: dict, profiles: dict, chords: dict) -> dict:
 def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint=None, resume=None, threads: int = 1):
     """Turn the drum, sample, measure: (summary, solver, frame entries, last snapshot).  Resumable between
     snapshots (the loop's variables and the profiles so far are in each checkpoint)."""
-    from rollsim.io.checkpoint import restore_state, state_arrays
+    from rollsim.io.checkpoint import state_arrays
     from rollsim.progress import Progress
+    from rollsim.scenes.blocks import frame_if_due, restore_run, steps_of
 
     solver, radii = build(cfg, threads)
     model, state = solver.model, solver.state
@@ -308,16 +309,11 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     period = 2.0 * math.pi / omega(cfg)
     total = (cfg["drum.start_up"] + cfg["drum.revolutions"]) * period
     start = cfg["drum.start_up"] * period
-    frame_every = int(round(cfg["output.frame_interval"] / dt)) if cfg["output.frame_interval"] > 0 else 0
+    frame_every = steps_of(cfg["output.frame_interval"], dt)
     names = list(views(cfg, np.zeros((0, 3))))
     loop = {"next_frame": 0, "entries": [], "profiles": {v: [] for v in names}, "chords": {v: [] for v in names},
             "sample": 0, "wall_time_s": 0.0, "particle_steps": 0}
-    if resume is not None:
-        arrays, meta = resume
-        restore_state(state, arrays, model)
-        solver.steps_done = int(meta["steps_done"])
-        loop.update(meta["loop"])
-        loop["entries"] = [tuple(e) for e in loop["entries"]]
+    restore_run(solver, resume, loop)
     bar = Progress(enabled=bool(progress))
     bar.phase("turn", total, "s simulated", solver.time, bound=True)
     t0 = time.perf_counter()
@@ -333,9 +329,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
                 n = min(n, max(1, loop["next_frame"] - solver.steps_done))
             solver.run(steps=n)
             loop["particle_steps"] += n * model.particle_count
-            if frame_cb is not None and frame_every and solver.steps_done >= loop["next_frame"]:
-                loop["entries"].append(frame_cb(solver, loop["entries"]))
-                loop["next_frame"] = solver.steps_done + frame_every
+            frame_if_due(solver, loop, frame_cb, frame_every)
             bar.update(solver.time, f"{loop['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f} M particle-steps/s")
 
     if checkpoint is not None:

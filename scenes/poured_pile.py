@@ -253,7 +253,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     solver's state plus the variables in ``loop`` and ``Pour`` (with the random generator's state);
     ``checkpoint`` (a ``rollsim.checkpoint.Checkpointer``) saves them when due, ``resume`` = (arrays,
     meta) of such a checkpoint restores them, and the run continues with exactly the same launches."""
-    from rollsim.io.checkpoint import restore_state, state_arrays
+    from rollsim.io.checkpoint import state_arrays
+    from rollsim.scenes.blocks import frame_if_due, restore_run, steps_of
 
     solver, first, n_base, radii, rng = build(cfg, threads)
     model, state = solver.model, solver.state
@@ -261,7 +262,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     pour = Pour(cfg, solver, first, radii, rng, z_base)
     dt = solver.dt
     batch = max(1, int(round(cfg["pour.interval"] / dt)))
-    frame_every = int(round(cfg["output.frame_interval"] / dt)) if cfg["output.frame_interval"] > 0 else 0
+    frame_every = steps_of(cfg["output.frame_interval"], dt)
     hold_steps = max(1, int(round(cfg["settle.hold"] / dt)))
     check = max(1, min(batch, hold_steps))
     n = len(radii)
@@ -279,15 +280,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     def lift_tube(lift):
         solver.set_wall_motion(tube, velocity=(0.0, 0.0, cfg["cylinder.speed"]), window=(lift["start"], lift["end"]))
 
-    if resume is not None:
-        arrays, meta = resume
-        restore_state(state, arrays, solver.model)
-        solver.steps_done = int(meta["steps_done"])
-        loop.update(meta["loop"])
-        loop["entries"] = [tuple(e) for e in loop["entries"]]
-        pour.inserted, pour.due = int(meta["pour"]["inserted"]), float(meta["pour"]["due"])
-        pour.clamped = int(meta["pour"].get("clamped", 0))
-        rng.bit_generator.state = meta["pour"]["rng"]
+    meta = restore_run(solver, resume, loop)
+    if meta is not None:
+        pour.restore(meta["pour"])
         if loop["lift"] is not None:  # the tube's motion, as it was set (a closed form of t: the same place)
             lift_tube(loop["lift"])
     from rollsim.progress import Progress
@@ -308,9 +303,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         loop["particle_steps"] += active * steps
         ts = loop.setdefault("thread_steps", {})  # threads -> steps run on them (a resume may change --threads)
         ts[str(solver.threads)] = ts.get(str(solver.threads), 0) + steps
-        if frame_cb is not None and frame_every and solver.steps_done >= loop["next_frame"]:
-            loop["entries"].append(frame_cb(solver, loop["entries"]))
-            loop["next_frame"] = solver.steps_done + frame_every
+        frame_if_due(solver, loop, frame_cb, frame_every)
         rate = f"{loop['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f} M particle-steps/s"
         if loop["phase"] in ("start", "pour"):
             bar.update(pour.inserted, rate)
@@ -324,8 +317,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
             return
         info = {"steps_done": solver.steps_done, "dt": dt,
                 "loop": loop | {"wall_time_s": wall()},
-                "pour": {"inserted": pour.inserted, "due": pour.due, "clamped": pour.clamped,
-                         "rng": rng.bit_generator.state},
+                "pour": pour.snapshot(),
                 "progress": f"{loop['phase']}: {pour.inserted} of {n} inserted, t = {solver.time:.4g} s simulated"}
         checkpoint.write(solver.steps_done, state_arrays(state), info)
 

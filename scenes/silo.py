@@ -203,8 +203,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     """Pour, settle, open, discharge, measure: (summary, solver, frame entries).  Resumable between batches,
     settle checks and samples (the loop's variables, the pour's and the passages so far are in each
     checkpoint; the door's motion is a closed form of t, set again on resume)."""
-    from rollsim.io.checkpoint import restore_state, state_arrays
+    from rollsim.io.checkpoint import state_arrays
     from rollsim.progress import Progress
+    from rollsim.scenes.blocks import frame_if_due, restore_run, steps_of
 
     solver, first, radii, rng = build(cfg, threads)
     model, state = solver.model, solver.state
@@ -214,7 +215,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     hold = max(1, int(round(cfg["settle.hold"] / dt)))
     check_every = max(1, min(batch, hold))
     sample = max(1, int(round(cfg["discharge.sample"] / dt)))
-    frame_every = int(round(cfg["output.frame_interval"] / dt)) if cfg["output.frame_interval"] > 0 else 0
+    frame_every = steps_of(cfg["output.frame_interval"], dt)
     r_o, d = cfg["orifice.diameter"] / 2, 2.0 * float(radii.mean())
     loop = {"phase": "start", "next_frame": 0, "entries": [], "calm_for": 0, "settled": False, "ke_per": math.nan,
             "wall_time_s": 0.0, "particle_steps": 0, "pour_end": None, "fill": None, "open": None, "passed": {},
@@ -224,15 +225,9 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         o = loop["open"]
         solver.set_wall_motion(1, velocity=(cfg["door.speed"], 0.0, 0.0), window=(o["start"], o["end"]))
 
-    if resume is not None:
-        arrays, meta = resume
-        restore_state(state, arrays, model)
-        solver.steps_done = int(meta["steps_done"])
-        loop.update(meta["loop"])
-        loop["entries"] = [tuple(e) for e in loop["entries"]]
-        pour.inserted, pour.due, pour.clamped = int(meta["pour"]["inserted"]), float(meta["pour"]["due"]), \
-            int(meta["pour"]["clamped"])
-        rng.bit_generator.state = meta["pour"]["rng"]
+    meta = restore_run(solver, resume, loop)
+    if meta is not None:
+        pour.restore(meta["pour"])
         if loop["open"] is not None:
             open_door()
     bar = Progress(enabled=bool(progress))
@@ -245,9 +240,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         active = int(np.count_nonzero(is_active(state.particle_flags.numpy())))
         solver.run(steps=steps)
         loop["particle_steps"] += active * steps
-        if frame_cb is not None and frame_every and solver.steps_done >= loop["next_frame"]:
-            loop["entries"].append(frame_cb(solver, loop["entries"]))
-            loop["next_frame"] = solver.steps_done + frame_every
+        frame_if_due(solver, loop, frame_cb, frame_every)
         bar.update(pour.inserted if loop["phase"] == "pour" else solver.time,
                    f"{loop['particle_steps'] / max(wall(), 1e-9) / 1e6:.2f} M particle-steps/s")
 
@@ -255,8 +248,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         if checkpoint is not None and checkpoint.due(solver.steps_done, dt):
             checkpoint.write(solver.steps_done, state_arrays(state), {
                 "steps_done": solver.steps_done, "dt": dt, "loop": loop | {"wall_time_s": wall()},
-                "pour": {"inserted": pour.inserted, "due": pour.due, "clamped": pour.clamped,
-                         "rng": rng.bit_generator.state},
+                "pour": pour.snapshot(),
                 "progress": f"{loop['phase']}: {pour.inserted} poured, {len(loop['passed'])} passed, "
                             f"t = {solver.time:.4g} s simulated"})
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import rollsim as rs
-from rollsim.scenes.blocks import STAGE_PARAMS, replay_wall_motions, kinetic_energy_per_grain, lattice_fill, move_wall
+from rollsim.scenes.blocks import (STAGE_PARAMS, frame_if_due, kinetic_energy_per_grain, lattice_fill, move_wall,
+                                   replay_wall_motions, restore_run, steps_of)
 from rollsim.walls import mesh
 
 
@@ -61,3 +62,32 @@ def test_move_wall_is_kept_in_the_loop_and_replayed():
     assert np.array_equal(s.state.particle_x.numpy(), fresh.state.particle_x.numpy())
     assert {p.key for p in STAGE_PARAMS} == {"time.t_end", "output.check_interval", "output.frame_interval",
                                              "output.render"}
+
+
+def test_a_hand_written_loop_resumes_and_writes_its_frames_with_the_blocks():
+    """``restore_run`` puts a checkpoint's arrays, step count and loop back (entries as tuples again);
+    ``frame_if_due`` writes a frame every ``steps_of(interval, dt)`` steps and none with 0."""
+    from rollsim.io.checkpoint import state_arrays
+
+    assert steps_of(0.002, 1e-4) == 20 and steps_of(0.0, 1e-4) == 0 and steps_of(-1.0, 1e-4) == 0
+    s = _two_grains()
+    loop = {"next_frame": 0, "entries": [], "phase": "pour"}
+    every = steps_of(0.002, s.dt)
+
+    def frame(solver, entries):
+        return (solver.time, f"frame_{len(entries)}.vtu")
+
+    for _ in range(5):
+        s.run(steps=every // 2)
+        frame_if_due(s, loop, frame, every)
+    assert [name for _, name in loop["entries"]] == ["frame_0.vtu", "frame_1.vtu", "frame_2.vtu"]
+    frame_if_due(s, loop, frame, 0)
+    frame_if_due(s, loop, None, every)
+    assert len(loop["entries"]) == 3
+    meta = {"steps_done": s.steps_done, "loop": {**loop, "entries": [list(e) for e in loop["entries"]]}, "extra": 1}
+    fresh = _two_grains()
+    again = {"next_frame": 0, "entries": [], "phase": "start"}
+    assert restore_run(fresh, None, again) is None and again["phase"] == "start"
+    got = restore_run(fresh, (state_arrays(s.state), meta), again)
+    assert got["extra"] == 1 and fresh.steps_done == s.steps_done and again == loop
+    assert np.array_equal(fresh.state.particle_x.numpy(), s.state.particle_x.numpy())

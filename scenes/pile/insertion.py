@@ -69,6 +69,16 @@ class Pour:
         self.activate = make_particle_kernels(solver.law)
         self.due = 0.0  # fractional particles owed by the rate
 
+    def snapshot(self) -> dict:
+        """What a checkpoint keeps of the pour (JSON-able): the count inserted, the fraction owed, the
+        clamped batches and the random generator's state; ``restore`` sets them back."""
+        return {"inserted": self.inserted, "due": self.due, "clamped": self.clamped, "rng": self.rng.bit_generator.state}
+
+    def restore(self, saved: dict) -> None:
+        self.inserted, self.due = int(saved["inserted"]), float(saved["due"])
+        self.clamped = int(saved.get("clamped", 0))
+        self.rng.bit_generator.state = saved["rng"]
+
     def region_bottom(self, x, v, active):
         if not self.cfg["pour.follow"]:
             return self.cfg["pour.z"]
