@@ -126,8 +126,8 @@ def conclusion(found: list[dict], pairs) -> str:
                 "count (calibration-joint.md) the fallback.")
     missed = [f"({m:g}, {r:g})" for f, (m, r) in zip(found, pairs) if not f["identified"]]
     return (f"The poured pile with the closed drum's wall view does not identify mu and mu_r at {', '.join(missed)} "
-            f"(of {len(found)} known pairs): the two tests weigh rolling against sliding friction in nearly the "
-            f"same ratio, their level lines cross at {crosses} deg, and the region is a band along them.  The "
+            f"(of {len(found)} known pairs): their level lines cross at {crosses} deg (the box a unit square), too "
+            "shallow a crossing for the targets' and the runs' scatter, and the region is a band along them.  The "
             "advice stays the poured pile with the count of spheres that roll off its base (calibration-joint.md).  "
             "The wall times are the calibrations' own, beside other jobs on the same two cores.")
 
