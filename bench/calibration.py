@@ -216,10 +216,10 @@ SECOND = {"drum": ("drum", "drum", "dynamic_angle_deg", "the drum's dynamic angl
 TWO_TEST_TOLERANCE = 0.03
 
 
-def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, str]:
+def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, str, tuple[str, bool]]:
     """Section 4 with a second laboratory test: the target ensembles of both tests at mu = 0.5 and the first
     --mu-r, then ``rollsim calibrate`` with both targets over (contact.mu, rolling.mu_r); the page's row and
-    the figure's markdown."""
+    the figure's markdown, and (what it is, whether it identified the known pair)."""
     from rollsim import calibration_joint as cj
     from rollsim.runs.rundir import read_summary
     from rollsim.studies.calibrate_input import measure_label
@@ -280,12 +280,17 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
         def plateau(ss):
             return sum(s["pile_height"] >= 0.8 * s["fill_top"] for s in ss), len(ss)
 
-        design = [read_summary(cal_dir / "runs" / r["id"] / measure_label(scene, case)) for r in runs]
+        design = [read_summary(cal_dir / "runs" / r["id"] / measure_label(scene, case)) for r in res["each_run"]]
         (a1, b1), (a2, b2) = plateau([s for s in design if s]), plateau([s for s in second if s])
-        says += (f" The lifted fill's core stood as a plateau (the pile's height at least 0.8 of the fill's top, "
-                 f"the rest a cone) in {a1} of {b1} design runs and {a2} of {b2} target runs: two outcomes, which "
-                 "a smooth surface with normal scatter (the region's model) does not describe.")
-    return row, f"{says}\n\n![{what}](images/{name})"
+        cut = sum(bool(s.get("truncated_cone")) for s in [*design, *second] if s)
+        stood = (f" The lifted fill's core stood as a plateau (the pile's height at least 0.8 of the fill's top, "
+                 f"the rest a cone) in {a1} of {b1} design runs and {a2} of {b2} target runs")
+        if a1 + a2 == 0 and cut == 0:
+            says += stood + " and no pile is a truncated cone (rollsim.repose's top radius): one outcome, a cone."
+        else:
+            says += (stood + f", {cut} piles are truncated cones: two outcomes, which a smooth surface with normal "
+                     "scatter (the region's model) does not describe.")
+    return row, f"{says}\n\n![{what}](images/{name})", (what, bool(reg.identifiable and held))
 
 
 def liggghts_target(text: str) -> tuple[float, float, float, int, str]:
@@ -372,7 +377,16 @@ def main(argv=None):
             "within a run.", "",
             "| second measurement's target | estimate (mu, mu_r) | mu: simultaneous 95 % | mu_r: simultaneous 95 % | "
             "holds the known | identifiable | scatter | runs | wall [min] | stopped on |",
-            "|---|---|---|---|---|---|---|---|---|---|", *[r for r, _ in rows2], "", *[x for _, f in rows2 for x in (f, "")]]
+            "|---|---|---|---|---|---|---|---|---|---|", *[r for r, _, _ in rows2], "", *[x for _, f, _ in rows2 for x in (f, "")]]
+        found = [w for _, _, (w, ok) in rows2 if ok]
+        joint_md.append(
+            f"Of these second measurements, {', '.join(found)} identif{'ies' if len(found) == 1 else 'y'} mu and mu_r "
+            "at the known pair." if found else
+            "None of these second measurements identifies mu and mu_r at the known pair: each fixes a combination "
+            "of them (a band across the box), and a bounded interval of one key, where the table gives one, is the "
+            "most it pins.  What is left is mu measured directly (the grains sliding on a plate of their own "
+            "material) and mu_r calibrated alone from the pile ([calibration](calibration.md)); the closed drum's "
+            "wall view beside the pile is on [identification](identification.md).")
     this = "python bench/calibration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     md = [f"# Calibration: known mu_r recovered (`{this}`)", "",
           "A target angle made at a known mu_r, with its own 95 % half-width as the laboratory's U, handed to "

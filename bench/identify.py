@@ -122,14 +122,15 @@ def conclusion(found: list[dict], pairs) -> str:
     crosses = ", ".join(f"{f['cross']:.1f}" for f in found)
     if all(f["identified"] for f in found):
         return (f"The poured pile with the closed drum's wall view identifies mu and mu_r at each of the {len(found)} "
-                f"known pairs (level lines crossing at {crosses} deg): this pair of tests is the advice, the roll-off "
-                "count (calibration-joint.md) the fallback.")
+                f"known pairs (level lines crossing at {crosses} deg): this pair of tests is the advice.")
     missed = [f"({m:g}, {r:g})" for f, (m, r) in zip(found, pairs) if not f["identified"]]
     return (f"The poured pile with the closed drum's wall view does not identify mu and mu_r at {', '.join(missed)} "
             f"(of {len(found)} known pairs): their level lines cross at {crosses} deg (the box a unit square), too "
-            "shallow a crossing for the targets' and the runs' scatter, and the region is a band along them.  The "
-            "advice stays the poured pile with the count of spheres that roll off its base (calibration-joint.md).  "
-            "The wall times are the calibrations' own, beside other jobs on the same two cores.")
+            "shallow a crossing for the targets' and the runs' scatter, and the region is a band along them.  "
+            "calibration-joint.md tries other second measurements on the pile (the periodic drum, the lifting "
+            "cylinder, the count of spheres that roll off the base); where none identifies both, mu measured "
+            "directly and mu_r calibrated alone from the pile (calibration.md) is what is left.  The wall times are "
+            "the calibrations' own, beside other jobs on the same two cores.")
 
 
 def slopes(fit, mu: float, mu_r: float, h: float = 1e-4):
