@@ -76,10 +76,14 @@ class DeckOptions(NamedTuple):
                 grain-base contact is then 0.7 m R^2 (both masses), its rolling dashpot 1/sqrt(2) of
                 rollsim's, whose fixed sphere adds nothing (1.4 m R^2); by default, with the linear law,
                 the base is BASE_DENSITY_FACTOR times denser (its mass enters nothing else there)
+    skin        LIGGGHTS' neighbour skin in grain radii (``neighbor S bin``; 0.2 by default, as rollsim's
+                builder), so that each code may run at its fastest skin: the skin changes which pairs
+                the lists hold, not the forces
     """
 
     tension: bool = False
     light_base: bool = False
+    skin: float = 0.2
 
     @staticmethod
     def of(point: Path) -> "DeckOptions":
@@ -91,11 +95,15 @@ class DeckOptions(NamedTuple):
         if base.exists():
             atoms = base.read_text().split("Atoms", 1)[1].split()
             light = math.isclose(float(atoms[3]), rho)
-        return DeckOptions(tension="hooke/stiffness" in text and "limitForce on" not in text, light_base=light)
+        r0 = float(re.search(r"radius constant (\S+)", text).group(1))
+        skin = float(re.search(r"^neighbor (\S+) bin", text, re.M).group(1)) / r0
+        return DeckOptions(tension="hooke/stiffness" in text and "limitForce on" not in text, light_base=light,
+                           skin=round(skin, 6))
 
     def label(self) -> str:
         return (("tension (no limitForce)" if self.tension else "limitForce on") + ", "
-                + ("base of the grains' density" if self.light_base else "base 1e9 x denser"))
+                + ("base of the grains' density" if self.light_base else "base 1e9 x denser")
+                + (f", skin {self.skin:g} r" if self.skin != 0.2 else ""))
 
 
 def deck(cfg: dict, workdir: Path, opts: DeckOptions = DeckOptions()) -> Path:
@@ -155,7 +163,7 @@ def deck(cfg: dict, workdir: Path, opts: DeckOptions = DeckOptions()) -> Path:
     else:
         lines.append("create_box 2 domain")
     lines += [
-        f"neighbor {0.2 * r0:.10g} bin",
+        f"neighbor {opts.skin * r0:.10g} bin",
         "neigh_modify delay 0 every 1 check yes",
         *fixes,
         f"pair_style gran model {law} tangential history {rolling}{law_opts}",
@@ -358,6 +366,9 @@ def main(argv=None):
     ap.add_argument("--liggghts-light-base", action="store_true",
                     help="the frozen base spheres of the grains' density in LIGGGHTS, so that its epsd rolling "
                          "inertia counts their mass (rollsim's fixed spheres add none), to measure what that changes")
+    ap.add_argument("--liggghts-skin", type=float, default=0.2, metavar="S",
+                    help="LIGGGHTS' neighbour skin in grain radii (default 0.2): its fastest skin may not be "
+                         "rollsim's")
     ap.add_argument("--other-deck", metavar="DIR", action="append", default=[],
                     help="a comparison of the same case and seeds run with another LIGGGHTS deck or other rollsim "
                          "settings (read from its files): nothing is run there; the page sets both codes' ensembles "
@@ -367,7 +378,9 @@ def main(argv=None):
                          "LIGGGHTS at the case's: the two codes each at their own settings, on the same pile "
                          "(repeatable)")
     a = ap.parse_args(argv)
-    opts = DeckOptions(tension=a.liggghts_tension, light_base=a.liggghts_light_base)
+    if not (0.0 < a.liggghts_skin <= 10.0):
+        sys.exit(f"--liggghts-skin {a.liggghts_skin:g}: a skin in grain radii, > 0 and <= 10")
+    opts = DeckOptions(tension=a.liggghts_tension, light_base=a.liggghts_light_base, skin=a.liggghts_skin)
     if shutil.which("liggghts") is None:
         sys.exit("liggghts is not on PATH (apt-get install liggghts)")
     out = Path(a.out)

@@ -48,6 +48,11 @@ def test_the_liggghts_pile_deck_is_written(tmp_path):
     assert mod.DeckOptions.of(tmp_path / "light") == mod.DeckOptions(tension=True, light_base=True)
     mod.deck(cfg, tmp_path / "matched" / "liggghts")
     assert mod.DeckOptions.of(tmp_path / "matched") == mod.DeckOptions()
+    # LIGGGHTS' own skin (in grain radii): written as its neighbor distance, read back, named in the label
+    mod.deck(cfg, tmp_path / "skin" / "liggghts", mod.DeckOptions(skin=0.6))
+    assert f"neighbor {0.6 * cfg['particles.radius']:.10g} bin" in (tmp_path / "skin" / "liggghts" / "in.pile").read_text()
+    assert mod.DeckOptions.of(tmp_path / "skin") == mod.DeckOptions(skin=0.6)
+    assert "skin 0.6 r" in mod.DeckOptions(skin=0.6).label() and "skin" not in mod.DeckOptions().label()
 
 
 def test_the_hertz_pile_deck_states_the_materials_and_no_tension(tmp_path):
