@@ -88,7 +88,10 @@ def identify(out: Path, mu: float, mu_r: float, seed: int, cmds: list) -> tuple[
     rho = fit.sigma[0, 1] / (sd[0] * sd[1])
     name = f"identification-{mu:g}-{mu_r:g}.png"
     surface = {2: "quadratic", 3: "cubic"}[fit.degree]
-    grid = {(round(a, 9), round(b, 9)) for a in np.linspace(BOX[0][1], BOX[0][2], 3) for b in np.linspace(BOX[1][1], BOX[1][2], 3)}
+    from rollsim.studies.calibrate_joint import grid_points
+
+    (_, lo1, hi1), (_, lo2, hi2) = BOX
+    grid = {(round(a, 9), round(b, 9)) for a, b in grid_points({"lo": [lo1, lo2], "hi": [hi1, hi2]})}
     probes = sum((round(a, 9), round(b, 9)) not in grid for a, b in zip(x1, x2))  # runs off the start grid
     figure(name, fit, reg, res["targets"], x1, x2, mu, mu_r)
 

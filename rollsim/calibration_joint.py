@@ -158,8 +158,7 @@ def fit_surfaces(x1, x2, y, degree: int | None = None) -> SurfaceFit:
 class Region:
     """The joint 95 % region on a grid: its mask over (g1, g2), the estimate (the grid point of least Q),
     each parameter's simultaneous interval (the region's projection; None where it reaches the grid's
-    edge), whether the pair is identifiable (one bounded patch), and the probe: the region's point inside
-    the box farthest from every design point, with that distance (the box a unit square), or None."""
+    edge) and whether the pair is identifiable (one bounded patch)."""
     g1: np.ndarray
     g2: np.ndarray
     inside: np.ndarray  # (len(g2), len(g1)) bool
@@ -169,8 +168,6 @@ class Region:
     interval1: tuple | None
     interval2: tuple | None
     identifiable: bool
-    probe: tuple | None = None
-    probe_gap: float = 0.0
 
 
 def region(fit: SurfaceFit, targets, u95, level: float = 0.95) -> Region:
@@ -200,16 +197,24 @@ def region(fit: SurfaceFit, targets, u95, level: float = 0.95) -> Region:
 
     i1, i2 = span(cols, g1), span(rows, g2)
     one_patch = _patches(inside) == 1
-    probe, gap = None, 0.0
-    inbox = inside & (X1 >= lo1) & (X1 <= hi1) & (X2 >= lo2) & (X2 <= hi2)
-    if inbox.any() and len(fit.points) and s1 > 0 and s2 > 0:
-        a, b = (X1[inbox] - lo1) / s1, (X2[inbox] - lo2) / s2
-        pa, pb = (fit.points[:, 0] - lo1) / s1, (fit.points[:, 1] - lo2) / s2
-        dist = np.sqrt(((a[:, None] - pa[None]) ** 2 + (b[:, None] - pb[None]) ** 2).min(axis=1))
-        j = int(np.argmax(dist))
-        probe, gap = (float(X1[inbox][j]), float(X2[inbox][j])), float(dist[j])
-    return Region(g1, g2, inside, q, thr, est, i1, i2, bool(one_patch and i1 is not None and i2 is not None),
-                  probe, gap)
+    return Region(g1, g2, inside, q, thr, est, i1, i2, bool(one_patch and i1 is not None and i2 is not None))
+
+
+def probe(fit: SurfaceFit, reg: Region) -> tuple[tuple | None, float]:
+    """The region's point inside the design's box farthest from every design point, and that distance (the
+    box scaled to a unit square): where the design has not looked at the surfaces the region rests on; (None,
+    0) for an empty region."""
+    lo1, hi1, lo2, hi2 = fit.box
+    s1, s2 = hi1 - lo1, hi2 - lo2
+    X1, X2 = np.meshgrid(reg.g1, reg.g2)
+    inbox = reg.inside & (X1 >= lo1) & (X1 <= hi1) & (X2 >= lo2) & (X2 <= hi2)
+    if not (inbox.any() and len(fit.points) and s1 > 0 and s2 > 0):
+        return None, 0.0
+    a, b = (X1[inbox] - lo1) / s1, (X2[inbox] - lo2) / s2
+    pa, pb = (fit.points[:, 0] - lo1) / s1, (fit.points[:, 1] - lo2) / s2
+    dist = np.sqrt(((a[:, None] - pa[None]) ** 2 + (b[:, None] - pb[None]) ** 2).min(axis=1))
+    j = int(np.argmax(dist))
+    return (float(X1[inbox][j]), float(X2[inbox][j])), float(dist[j])
 def _patches(mask: np.ndarray) -> int:
     """Connected patches of a boolean grid (4-neighbours)."""
     seen = np.zeros_like(mask, dtype=bool)

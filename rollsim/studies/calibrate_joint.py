@@ -13,8 +13,8 @@ each design point then runs in both, with the same key values and seed (DIR/runs
         --target drum/drum:dynamic_angle_deg=39.6+-0.3 --over contact.mu=0.3,0.7 --over rolling.mu_r=0.05,0.3 ...
 
 The design: a 3 x 3 grid over the two brackets, ``calibrate.START_SEEDS`` seeds each; then one batch of a
-run per worker at a time.  The first run of a batch goes to the region's probe (``calibration_joint``: its
-point inside the box farthest from every run) while that is more than ``PROBE_GAP`` of the box from the
+run per worker at a time.  The first run of a batch goes to the region's probe (``calibration_joint.probe``:
+its point inside the box farthest from every run) while that is more than ``PROBE_GAP`` of the box from the
 design: the runs then look where the answer is claimed, and the surfaces' lack of fit there enters the
 region, as history matching's waves sample the non-implausible set (Vernon, Goldstein & Bower 2010).  Each
 other run goes to the candidate (a grid point, or the current estimate on a lattice of a twentieth of each
@@ -90,8 +90,9 @@ def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[li
     grid = grid_points(defn)
     options = grid + ([est] if est not in grid else [])
     out = []
-    if k and reg.probe is not None and reg.probe_gap > cj.PROBE_GAP:
-        out.append([float(v) for v in reg.probe])
+    point, gap = cj.probe(fit, reg)
+    if k and point is not None and gap > cj.PROBE_GAP:
+        out.append([float(v) for v in point])
         fit = grow(fit, out[-1])
     while len(out) < k:
         best, best_a = None, math.inf
@@ -112,7 +113,7 @@ def status(defn, runs, elapsed):
     tol = defn["tolerance"]
     widths = [None if iv is None else 0.5 * (iv[1] - iv[0]) for iv in (reg.interval1, reg.interval2)]
     if tol is not None and reg.identifiable and all(w is not None and w <= tol for w in widths) and \
-            reg.probe_gap <= cj.PROBE_GAP:
+            cj.probe(fit, reg)[1] <= cj.PROBE_GAP:
         return fit, reg, f"tolerance: half-widths {widths[0]:.4g} and {widths[1]:.4g} <= {tol:g}"
     return fit, reg, spent(defn, len(runs), elapsed)
 
