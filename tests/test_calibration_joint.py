@@ -178,3 +178,29 @@ def test_the_sequential_region_holds_the_truth_on_a_saturating_response(tmp_path
         i, j = np.argmin(np.abs(reg.g1 - truth[0])), np.argmin(np.abs(reg.g2 - truth[1]))
         hits += bool(reg.inside[j, i])
     assert hits >= 8, hits
+
+
+@pytest.mark.xfail(strict=True, reason="known: on a response without scatter whose parts are separable in mu and "
+                   "mu_r (1/x in mu), the 3 x 3 start grid sees an exact quadratic (zero residuals), the one probe's "
+                   "lack of fit is averaged over every run, and the region stops on its tolerance beside the truth")
+def test_the_region_holds_the_truth_of_a_deterministic_one_over_x_response(tmp_path, monkeypatch):
+    from rollsim.studies import calibrate_joint as cjs
+
+    monkeypatch.setattr(cj, "GRID", 121)
+
+    def f1(mu, mur):
+        return 30.0 - 2.0 / (mu + 0.05) + 20.0 * mur
+
+    def f2(mu, mur):
+        return 40.0 - 1.0 / (mu + 0.05) + 60.0 * mur
+
+    truth = (0.3, 0.3)
+    t = [f1(*truth), f2(*truth)]
+    defn = cjs.define("poured-pile", "rough", [], [("a", t[0], 0.1), ("b", t[1], 0.1)],
+                      [("contact.mu", 0.2, 0.7), ("rolling.mu_r", 0.05, 0.4)], 0.03, "32") | {"seed0": 0}
+    res = cjs.calibrate_runs(defn, tmp_path, lambda batch: [[f1(*r["x"]), f2(*r["x"])] for r in batch], 2,
+                             log=lambda m: None)
+    x = np.array([r["x"] for r in res["each_run"]])
+    reg = cj.region(cj.fit_surfaces(x[:, 0], x[:, 1], [r["y"] for r in res["each_run"]]), t, [0.1, 0.1])
+    i, j = np.argmin(np.abs(reg.g1 - truth[0])), np.argmin(np.abs(reg.g2 - truth[1]))
+    assert reg.inside[j, i]
