@@ -94,6 +94,7 @@ def identify(out: Path, mu: float, mu_r: float, seed: int, cmds: list) -> tuple[
     grid = {(round(a, 9), round(b, 9)) for a, b in grid_points({"lo": [lo1, lo2], "hi": [hi1, hi2]})}
     probes = sum((round(a, 9), round(b, 9)) not in grid for a, b in zip(x1, x2))  # runs off the start grid
     figure(name, fit, reg, res["targets"], x1, x2, mu, mu_r)
+    local = np.sqrt(fit.discrepancy(mu, mu_r))  # the held-out discrepancy where the answer is
 
     def iv(v, k):
         return "reaches the box's edge" if v is None else f"[{v[0]:.3f}, {v[1]:.3f}] (±{0.5 * (v[1] - v[0]):.3f})"
@@ -101,7 +102,8 @@ def identify(out: Path, mu: float, mu_r: float, seed: int, cmds: list) -> tuple[
     row = (f"| ({mu:g}, {mu_r:g}) | {t1:.2f} ± {u1:.2f} (n = {n1}) | {t2:.2f} ± {u2:.2f} (n = {n2}) | "
            f"({reg.estimate[0]:.3f}, {reg.estimate[1]:.3f}) | {iv(reg.interval1, 0)} | {iv(reg.interval2, 1)} | "
            f"{'yes' if held else '**no**'} | {'yes' if reg.identifiable else '**no**'} | {sd[0]:.2f}, {sd[1]:.2f} "
-           f"({rho:+.2f}) | {surface} | {math.sqrt(fit.delta[0]):.2f}, {math.sqrt(fit.delta[1]):.2f} | {probes} | "
+           f"({rho:+.2f}) | {surface} | {math.sqrt(fit.delta[0]):.2f}, {math.sqrt(fit.delta[1]):.2f} | "
+           f"{local[0]:.2f}, {local[1]:.2f} | {probes} | "
            f"{res['runs']} | {res['wall_time_s'] / 60:.0f} | {res['stopping']} |")
     g, cross = slopes(fit, mu, mu_r)
     miss = fit.value(mu, mu_r) - np.array(res["targets"])  # the surfaces' lack of fit where the answer is
@@ -188,12 +190,14 @@ def main(argv=None):
           "\"scatter\": each quantity's run-to-run standard deviation at one design point (the pure error) [deg], and "
           "their correlation within a run; \"surface\": the polynomial fitted; \"discrepancy\": the root mean squared "
           "bias of each surface at the design points, beyond the scatter (its lack of fit, a part of the region's "
-          "width); \"off the grid\": runs away from the 3 x 3 start grid (the probes where the region had none, "
+          "width); \"held out at the known\": the same measured by leaving each design point out, weighted to the "
+          "known pair (rollsim/calibration_joint.py; the region takes the larger of the two at each point); "
+          "\"off the grid\": runs away from the 3 x 3 start grid (the probes where the region had none, "
           "and estimates).", "",
           "| known (mu, mu_r) | pile's angle T1 ± U1 [deg] | closed drum, wall view T2 ± U2 [deg] | estimate (mu, mu_r) | "
           "mu: simultaneous 95 % | mu_r: simultaneous 95 % | holds the known | identifiable | scatter | surface | "
-          "discrepancy [deg] | off the grid | runs | wall [min] | stopped on |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|", *[r[0] for r in rows], "",
+          "discrepancy [deg] | held out at the known [deg] | off the grid | runs | wall [min] | stopped on |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|", *[r[0] for r in rows], "",
           "Why: each fitted surface's slopes at the known pair [deg per unit of mu, of mu_r], the rolling "
           "friction's weight against the sliding friction's in each test (d/dmu_r over d/dmu), and the angle "
           "between the two level lines there (the box scaled to a unit square; 0: they run together, and the "

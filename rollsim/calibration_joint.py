@@ -17,14 +17,27 @@ mean, with nu = n - m degrees of freedom (m distinct points), and what the surfa
 beyond it is its lack of fit (Draper & Smith, Applied Regression Analysis, 3rd ed., sec. 2.1): SS_lof =
 SS_res - SS_pe with m - p degrees of freedom, E SS_lof = (m - p) sigma^2 + sum_i n_i b_i^2 (b_i the
 surface's bias at point i).  Its excess over the pure error, Delta_q = max(0, SS_lof,q - (m - p) Sigma_qq) / n,
-is the mean squared bias per run, taken as the variance of the surface's error at any x (the model
-discrepancy of Kennedy & O'Hagan 2001, J. R. Stat. Soc. B 63, 425; the discrepancy variance of history
-matching, Vernon, Goldstein & Bower 2010, Bayesian Analysis 5, 619).  Without repeats, Sigma is the
-residuals' (nu = n - p) and Delta = 0: the residuals then hold the lack of fit themselves.
+is the mean squared bias per run at the design's points (the model discrepancy of Kennedy & O'Hagan 2001,
+J. R. Stat. Soc. B 63, 425; the discrepancy variance of history matching, Vernon, Goldstein & Bower 2010,
+Bayesian Analysis 5, 619).  Without repeats, Sigma is the residuals' (nu = n - p) and Delta = 0: the
+residuals then hold the lack of fit themselves.
+
+A mean over the design says little where the answer is: on a response whose parts are separable (1/x in mu,
+linear in mu_r) a 3 x 3 grid sees an exact quadratic, and the one run between its levels that shows the bias
+is averaged with every other.  So the discrepancy is also measured where it matters, by holding each design
+point out (cross-validation, Stone 1974, J. R. Stat. Soc. B 36, 111): e_i = ybar_i - f^_(-i)(x_i), the surface
+refitted without point i's n_i runs, has E e_i^2 = Sigma_qq (1 / n_i + phi_i^T M_(-i) phi_i) + b_i^2; its excess
+h_i = e_i^2 - Sigma_qq (1 / n_i + phi_i^T M_(-i) phi_i) estimates b_i^2 where the surface has not seen the point.
+Delta_q(x) = max(0, sum_i w_i(x) h_i,q / sum_i w_i(x)), with Gaussian weights w_i = exp(-|x - x_i|^2 / (2
+LOCAL_SCALE^2)) in the box scaled to a unit square (averaged before it is floored, so that noise alone does
+not inflate it), and the region takes max(Delta_q(x), Delta_q) at each x.  A point whose removal leaves the
+surface undetermined has no h_i.  On a quadratic truth with noise the region's coverage stays that of the
+mean discrepancy (``tests/test_calibration_joint.py``); on deterministic curved responses it holds the truth
+where the mean alone did not.
 
 The region (the two-dimensional form of ``calibration.py``'s Fieller argument; history matching's
 non-implausible set).  At the true x, D(x) = T - f^(x) has mean 0 (up to the discrepancy) and covariance
-V(x) = diag(U / 1.96)^2 + phi^T M phi Sigma + diag(Delta) (M = (X^T X)^-1); the statistic Q(x) = D^T V^-1 D is
+V(x) = diag(U / 1.96)^2 + phi^T M phi Sigma + diag(Delta(x)) (M = (X^T X)^-1); the statistic Q(x) = D^T V^-1 D is
 then Hotelling-like: with Sigma estimated, Q <= (2 nu / (nu - 1)) F_(0.95)(2, nu - 1) (exact without the
 targets' errors and the discrepancy; conservative as they dominate, where Q tends to chi^2_2, whose
 quantile is smaller).  The region is {x : Q(x) <= q} on a grid over the design's box widened by a tenth of
@@ -54,8 +67,12 @@ WIDEN = 0.1  # the grid covers the design's box widened by this fraction of its 
 # it the surfaces extrapolate, and their curvature there makes patches that are not the data's
 CUBIC_DOF = 6  # residual degrees of freedom the cubic must leave, as the quadratic on the 3 x 3 start grid
 # with two seeds leaves 12: fewer and Sigma, with it the region's threshold, rests on too few runs
+CUBIC_SPARE = 3  # distinct design points beyond the cubic's ten: with fewer it interpolates them, and a held-out
+# point cannot show how far it swings between them
 CUBIC_COND = 1e4  # the scaled cubic design's largest condition number: above it a term is set by one run
 PROBE_GAP = 0.125  # a region point this far (the box scaled to a unit square) from every run is unlooked at
+LOCAL_SCALE = 0.2  # the length (the box scaled to a unit square) over which a design point's held-out error
+# speaks for the surface's bias: a fifth of the box, under the start grid's spacing of a half
 
 
 def f_quantile_2(p: float, m: float) -> float:
@@ -88,6 +105,40 @@ class SurfaceFit:
     h: tuple = (1.0, 1.0)
     delta: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     points: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+    held_out: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))  # (m, 2): e^2 - s^2
+
+    def discrepancy(self, x1, x2) -> np.ndarray:
+        """The surfaces' discrepancy variance at (x1, x2) (shape (..., 2)): the held-out squared errors of the
+        design points less their scatter, averaged with Gaussian weights of LOCAL_SCALE (the box scaled to a
+        unit square) and then floored at zero (module docstring)."""
+        x1, x2 = np.asarray(x1, dtype=float), np.asarray(x2, dtype=float)
+        w1, w2, h = self._weights(x1, x2)
+        if h is None:
+            return np.zeros(x1.shape + (2,))
+        w = w1 * w2
+        return np.maximum(0.0, (w @ h) / np.maximum(w.sum(axis=-1), 1e-300)[..., None])
+
+    def discrepancy_grid(self, g1, g2) -> np.ndarray:
+        """``discrepancy`` on the grid g1 x g2, shape (len(g2), len(g1), 2): the Gaussian weights factor into
+        one per axis, so the sums are matrix products."""
+        w1, _, h = self._weights(np.asarray(g1, dtype=float), np.asarray(g1, dtype=float))
+        _, w2, _ = self._weights(np.asarray(g2, dtype=float), np.asarray(g2, dtype=float))
+        if h is None:
+            return np.zeros((len(g2), len(g1), 2))
+        norm = w2 @ w1.T  # (G2, G1)
+        num = np.stack([(w2 * h[:, q]) @ w1.T for q in range(2)], axis=-1)
+        return np.maximum(0.0, num / np.maximum(norm, 1e-300)[..., None])
+
+    def _weights(self, x1, x2):
+        ok = np.all(np.isfinite(self.held_out), axis=1)
+        if not ok.any():
+            return None, None, None
+        lo1, hi1, lo2, hi2 = self.box
+        s1, s2 = max(hi1 - lo1, 1e-300), max(hi2 - lo2, 1e-300)
+        pa, pb = (self.points[ok, 0] - lo1) / s1, (self.points[ok, 1] - lo2) / s2
+        w1 = np.exp(-0.5 * (((x1 - lo1) / s1)[..., None] - pa) ** 2 / LOCAL_SCALE ** 2)
+        w2 = np.exp(-0.5 * (((x2 - lo2) / s2)[..., None] - pb) ** 2 / LOCAL_SCALE ** 2)
+        return w1, w2, self.held_out[ok]
 
     def basis(self, x1, x2) -> np.ndarray:
         return _phi((np.asarray(x1) - self.c[0]) / self.h[0], (np.asarray(x2) - self.c[1]) / self.h[1], self.degree)
@@ -102,12 +153,12 @@ def _levels(v) -> int:
 
 def cubic_supported(x1, x2) -> bool:
     """Whether a design carries the full cubic (the module docstring): four or more levels of each key, ten
-    or more distinct points, CUBIC_DOF residual degrees of freedom, a condition number under CUBIC_COND."""
+    + CUBIC_SPARE or more distinct points, CUBIC_DOF residual degrees of freedom, a condition number under CUBIC_COND."""
     x1 = np.asarray(x1, dtype=float)
     x2 = np.asarray(x2, dtype=float)
     if _levels(x1) < 4 or _levels(x2) < 4 or len(x1) - 10 < CUBIC_DOF:
         return False
-    if len({(round(a, 9), round(b, 9)) for a, b in zip(x1, x2)}) < 10:
+    if len({(round(a, 9), round(b, 9)) for a, b in zip(x1, x2)}) < 10 + CUBIC_SPARE:
         return False
     h1 = max(0.5 * (x1.max() - x1.min()), 1e-300)
     h2 = max(0.5 * (x2.max() - x2.min()), 1e-300)
@@ -150,8 +201,18 @@ def fit_surfaces(x1, x2, y, degree: int | None = None) -> SurfaceFit:
     else:
         nu = n - p
         sigma = res.T @ res / nu
+    held = np.full((m, 2), np.nan)
+    for a, k in enumerate(distinct):
+        at = np.array([kk == k for kk in keys])
+        Xr = X[~at]
+        if np.linalg.matrix_rank(Xr) < p:  # without this point the surface is not determined: no word on it
+            continue
+        Mr = np.linalg.inv(Xr.T @ Xr)
+        phi = X[at][0]
+        e = y[at].mean(axis=0) - phi @ (Mr @ Xr.T @ y[~at])
+        held[a] = e * e - np.diag(sigma) * (1.0 / at.sum() + phi @ Mr @ phi)
     return SurfaceFit(B, c, M, sigma, nu, (float(x1.min()), float(x1.max()), float(x2.min()), float(x2.max())),
-                      degree, h, delta, np.array(distinct, dtype=float))
+                      degree, h, delta, np.array(distinct, dtype=float), held)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,21 +231,43 @@ class Region:
     identifiable: bool
 
 
-def region(fit: SurfaceFit, targets, u95, level: float = 0.95) -> Region:
-    """The joint ``level`` region of the module docstring for targets (T1, T2) with 95 % half-widths u95."""
+_BASIS_CACHE: dict = {}
+
+
+def _statistic(fit: SurfaceFit, targets, u95, level: float):
+    """The region's grid g1, g2, its statistic Q on it and the threshold (module docstring)."""
     lo1, hi1, lo2, hi2 = fit.box
     s1, s2 = hi1 - lo1, hi2 - lo2
     g1 = np.linspace(lo1 - WIDEN * s1, hi1 + WIDEN * s1, GRID)
     g2 = np.linspace(lo2 - WIDEN * s2, hi2 + WIDEN * s2, GRID)
-    X1, X2 = np.meshgrid(g1, g2)
-    P = fit.basis(X1, X2)  # (G2, G1, p)
+    key = (fit.box, fit.c, fit.h, fit.degree, GRID)
+    if key not in _BASIS_CACHE:  # the sequential design asks for one box's grid once per candidate run
+        _BASIS_CACHE.clear()
+        _BASIS_CACHE[key] = fit.basis(*np.meshgrid(g1, g2))  # (G2, G1, p)
+    P = _BASIS_CACHE[key]
     D = np.asarray(targets, dtype=float) - P @ fit.B  # (G2, G1, 2)
     lev = np.einsum("...i,ij,...j->...", P, fit.M, P)
-    lab = np.diag((np.asarray(u95, dtype=float) / Z95) ** 2 + np.asarray(fit.delta, dtype=float))
-    V = lab + lev[..., None, None] * fit.sigma  # (G2, G1, 2, 2)
-    q = np.einsum("...i,...ij,...j->...", D, np.linalg.inv(V), D)
+    dis = np.maximum(fit.discrepancy_grid(g1, g2), np.asarray(fit.delta, dtype=float))  # (G2, G1, 2)
+    lab = (np.asarray(u95, dtype=float) / Z95) ** 2
+    v11 = lev * fit.sigma[0, 0] + lab[0] + dis[..., 0]
+    v22 = lev * fit.sigma[1, 1] + lab[1] + dis[..., 1]
+    v12 = lev * fit.sigma[0, 1]
+    d1, d2 = D[..., 0], D[..., 1]
+    q = (d1 * d1 * v22 - 2.0 * d1 * d2 * v12 + d2 * d2 * v11) / (v11 * v22 - v12 * v12)  # D^T V^-1 D
     nu = fit.nu
     thr = 2.0 * nu / (nu - 1) * f_quantile_2(level, nu - 1) if nu > 1 else math.inf
+    return g1, g2, q, thr
+
+
+def area(fit: SurfaceFit, targets, u95, level: float = 0.95) -> float:
+    """The fraction of the region's grid inside the region (what the sequential design shrinks)."""
+    _, _, q, thr = _statistic(fit, targets, u95, level)
+    return float((q <= thr).mean())
+
+
+def region(fit: SurfaceFit, targets, u95, level: float = 0.95) -> Region:
+    """The joint ``level`` region of the module docstring for targets (T1, T2) with 95 % half-widths u95."""
+    g1, g2, q, thr = _statistic(fit, targets, u95, level)
     inside = q <= thr
     k = np.unravel_index(np.argmin(q), q.shape)
     est = (float(g1[k[1]]), float(g2[k[0]]))

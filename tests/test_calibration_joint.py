@@ -180,27 +180,56 @@ def test_the_sequential_region_holds_the_truth_on_a_saturating_response(tmp_path
     assert hits >= 8, hits
 
 
-@pytest.mark.xfail(strict=True, reason="known: on a response without scatter whose parts are separable in mu and "
-                   "mu_r (1/x in mu), the 3 x 3 start grid sees an exact quadratic (zero residuals), the one probe's "
-                   "lack of fit is averaged over every run, and the region stops on its tolerance beside the truth")
-def test_the_region_holds_the_truth_of_a_deterministic_one_over_x_response(tmp_path, monkeypatch):
+# Responses without scatter, curved in ways a polynomial through three levels does not follow: 1/x in mu (its
+# parts separable, so the 3 x 3 grid sees an exact quadratic), a kink, the saturating pair above and a tanh
+# step; the targets' U is small (0.1), so the surfaces' bias is all that can put the truth outside.
+DETERMINISTIC = {
+    "one-over-x": (lambda m, r: 30.0 - 2.0 / (m + 0.05) + 20.0 * r, lambda m, r: 40.0 - 1.0 / (m + 0.05) + 60.0 * r),
+    "kink": (lambda m, r: 20.0 + 20.0 * np.minimum(m, 0.4) + 20.0 * r,
+             lambda m, r: 35.0 + 10.0 * np.minimum(m, 0.45) + 50.0 * r),
+    "saturating": (pile_like, drum_like),
+    "tanh": (lambda m, r: 25.0 + 8.0 * np.tanh((m - 0.35) / 0.08) + 30.0 * r - 20.0 * r * r,
+             lambda m, r: 30.0 + 3.0 * np.tanh((m - 0.4) / 0.1) + 40.0 * r * np.sqrt(m)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DETERMINISTIC))
+def test_the_region_holds_the_truth_of_deterministic_curved_responses(tmp_path, monkeypatch, name):
+    """At five known pairs each, the sequential region holds the truth at every one, and never stops on its
+    tolerance beside it (the mean discrepancy alone held 6 of these 20, and stopped beside the truth on 1/x);
+    the 95 % region's miss rate is for scatter, and here there is none."""
     from rollsim.studies import calibrate_joint as cjs
 
     monkeypatch.setattr(cj, "GRID", 121)
+    f1, f2 = DETERMINISTIC[name]
+    for k, truth in enumerate([(0.3, 0.3), (0.5, 0.15), (0.25, 0.1), (0.6, 0.35), (0.4, 0.2)]):
+        t = [float(f1(*truth)), float(f2(*truth))]
+        defn = cjs.define("poured-pile", "rough", [], [("a", t[0], 0.1), ("b", t[1], 0.1)],
+                          [("contact.mu", 0.2, 0.7), ("rolling.mu_r", 0.05, 0.4)], 0.03, "32") | {"seed0": 0}
+        res = cjs.calibrate_runs(defn, tmp_path / str(k), lambda batch: [[float(f1(*r["x"])), float(f2(*r["x"]))]
+                                                                          for r in batch], 2, log=lambda m: None)
+        x = np.array([r["x"] for r in res["each_run"]])
+        reg = cj.region(cj.fit_surfaces(x[:, 0], x[:, 1], [r["y"] for r in res["each_run"]]), t, [0.1, 0.1])
+        i, j = np.argmin(np.abs(reg.g1 - truth[0])), np.argmin(np.abs(reg.g2 - truth[1]))
+        assert reg.inside[j, i], (name, truth, res["stopping"], reg.estimate)
 
-    def f1(mu, mur):
-        return 30.0 - 2.0 / (mu + 0.05) + 20.0 * mur
 
-    def f2(mu, mur):
-        return 40.0 - 1.0 / (mu + 0.05) + 60.0 * mur
-
-    truth = (0.3, 0.3)
-    t = [f1(*truth), f2(*truth)]
-    defn = cjs.define("poured-pile", "rough", [], [("a", t[0], 0.1), ("b", t[1], 0.1)],
-                      [("contact.mu", 0.2, 0.7), ("rolling.mu_r", 0.05, 0.4)], 0.03, "32") | {"seed0": 0}
-    res = cjs.calibrate_runs(defn, tmp_path, lambda batch: [[f1(*r["x"]), f2(*r["x"])] for r in batch], 2,
-                             log=lambda m: None)
-    x = np.array([r["x"] for r in res["each_run"]])
-    reg = cj.region(cj.fit_surfaces(x[:, 0], x[:, 1], [r["y"] for r in res["each_run"]]), t, [0.1, 0.1])
-    i, j = np.argmin(np.abs(reg.g1 - truth[0])), np.argmin(np.abs(reg.g2 - truth[1]))
-    assert reg.inside[j, i]
+def test_the_held_out_discrepancy_is_the_bias_where_the_surface_has_not_looked():
+    """Brute force beside the closed form: each point's held-out error by refitting without it; on a 1/x
+    response the discrepancy near a point between the grid's levels is its held-out error squared, and zero
+    on an exact quadratic."""
+    f1, f2 = DETERMINISTIC["one-over-x"]
+    m1, m2 = np.append(MU, [0.35, 0.35]), np.append(MUR, [0.15, 0.15])
+    y = np.stack([f1(m1, m2), f2(m1, m2)], axis=1)
+    fit = cj.fit_surfaces(m1, m2, y, degree=2)
+    X = cj._phi((m1 - fit.c[0]) / fit.h[0], (m2 - fit.c[1]) / fit.h[1], 2)
+    out = (np.abs(m1 - 0.35) < 1e-9)
+    b = np.linalg.lstsq(X[~out], y[~out], rcond=None)[0]
+    e = y[out][0] - X[out][0] @ b
+    k = [i for i, p in enumerate(fit.points) if np.allclose(p, (0.35, 0.15))][0]
+    assert fit.held_out[k] == pytest.approx(e * e, rel=1e-9)  # no scatter: h = e^2
+    assert np.all(np.abs(e) > 0.04)
+    d = fit.discrepancy(0.35, 0.15)
+    assert 0.5 * e[0] ** 2 < d[0] <= e[0] ** 2
+    quad = cj.fit_surfaces(m1, m2, np.stack([angle(m1, m2), flatness(m1, m2)], axis=1), degree=2)
+    assert np.abs(quad.discrepancy(0.35, 0.15)).max() < 1e-12

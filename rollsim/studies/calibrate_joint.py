@@ -17,9 +17,12 @@ run per worker at a time.  The first run of a batch goes to the region's probe (
 its point inside the box farthest from every run) while that is more than ``PROBE_GAP`` of the box from the
 design: the runs then look where the answer is claimed, and the surfaces' lack of fit there enters the
 region, as history matching's waves sample the non-implausible set (Vernon, Goldstein & Bower 2010).  Each
-other run goes to the candidate (a grid point, or the current estimate on a lattice of a twentieth of each
-bracket) whose run would shrink the region most (its area on the grid, the surfaces and scatter as now,
-only the design matrix grown).  It stops when the pair is identifiable with both simultaneous half-widths at
+other run goes to the candidate (a grid point, or the current estimate and its eight neighbours on a lattice
+of a twentieth of each bracket) whose run would shrink the region most: its area on the grid, the surfaces
+and scatter as now, the design matrix grown and, for a point not yet run, its held-out error taken as no
+more than its scatter (a run that agrees settles the local discrepancy; a repeat says nothing new of it).
+Where runs shrink it alike (a response without scatter), a new point goes before a repeat and the one
+nearest the estimate first: a level of each key the design has not seen is what shows a bias.  It stops when the pair is identifiable with both simultaneous half-widths at
 most ``--tolerance`` (in each key's own units) and no point of the region is unlooked at, or when
 ``--budget`` is spent.  The
 state file, the resumption and the outputs (calibration.json, runs.csv, report.md with calibration.png:
@@ -72,8 +75,7 @@ def grid_points(defn: dict) -> list[list[float]]:
 
 
 def _area(fit: cj.SurfaceFit, defn: dict) -> float:
-    reg = cj.region(fit, defn["targets"], defn["u95"])
-    return float(reg.inside.mean())
+    return cj.area(fit, defn["targets"], defn["u95"])
 
 
 def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[list[float]]:
@@ -83,22 +85,37 @@ def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[li
 
     def grow(f, x):
         phi = f.basis(np.array(x[0]), np.array(x[1]))
-        return dataclasses.replace(f, M=np.linalg.inv(np.linalg.inv(f.M) + np.outer(phi, phi)))
+        f = dataclasses.replace(f, M=np.linalg.inv(np.linalg.inv(f.M) + np.outer(phi, phi)))
+        if np.any(np.all(np.abs(f.points - np.asarray(x, dtype=float)) < 1e-9, axis=1)):
+            return f  # a repeat narrows the scatter's share, and says nothing new of the surfaces' bias there
+        # a new point as if it agrees with the surfaces: its held-out error no more than its scatter
+        return dataclasses.replace(f, points=np.vstack([f.points, [x]]), held_out=np.vstack([f.held_out, [[0.0, 0.0]]]))
 
     step = [(h - l) / 20.0 for l, h in zip(defn["lo"], defn["hi"])]
-    est = [min(max(round(v / s) * s, l), h) for v, s, l, h in zip(reg.estimate, step, defn["lo"], defn["hi"])]
     grid = grid_points(defn)
-    options = grid + ([est] if est not in grid else [])
+    options = list(grid)
+    for d1 in (-1, 0, 1):  # the estimate and its neighbours on the lattice: where the bias near it is settled
+        for d2 in (-1, 0, 1):
+            x = [min(max((round(v / s) + d) * s, l), h)
+                 for v, s, d, l, h in zip(reg.estimate, step, (d1, d2), defn["lo"], defn["hi"])]
+            if x not in options:
+                options.append(x)
     out = []
     point, gap = cj.probe(fit, reg)
     if k and point is not None and gap > cj.PROBE_GAP:
         out.append([float(v) for v in point])
         fit = grow(fit, out[-1])
+    span = [h - l for l, h in zip(defn["lo"], defn["hi"])]
+
+    def order(f, x):  # among runs that shrink the region alike, a new point before a repeat, then the nearest
+        repeat = bool(np.any(np.all(np.abs(f.points - np.asarray(x, dtype=float)) < 1e-9, axis=1)))
+        return repeat, math.hypot((x[0] - reg.estimate[0]) / span[0], (x[1] - reg.estimate[1]) / span[1])
+
     while len(out) < k:
         best, best_a = None, math.inf
         for x in options:
             a = _area(grow(fit, x), defn)
-            if a < best_a - 1e-12:
+            if a < best_a - 1e-12 or (a <= best_a + 1e-12 and order(fit, x) < order(fit, best)):
                 best, best_a = x, a
         out.append([float(v) for v in best])
         fit = grow(fit, best)
