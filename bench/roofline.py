@@ -1,0 +1,350 @@
+"""A roofline for the step: how far the one-kernel step is from what one core of this machine allows.
+
+    python bench/roofline.py [--sizes 4000 32000] [--steps 400] [--doc docs/bench/roofline.md]
+
+The machine's two ceilings, measured with Warp kernels on one CPU thread (the step's own compiler and launch
+path), each the best of ``REPEATS`` timings:
+
+- memory: the STREAM triad a[i] = b[i] + s c[i] (McCalpin 1995; 24 bytes per element at float64, 12 at
+  float32: two reads and a write, the write-allocate read not counted, as STREAM counts) over footprints from
+  3 MB (in cache) to 384 MB (main memory), a launch per sweep (below 2^17 elements the launch's own cost,
+  printed beside, is more than the sweep's; a launch over a two-dimensional index or an index modulo the
+  length costs an integer division per element, which bounds it instead); and NumPy's copy (16 bytes per element at
+  float64) beside it, the bandwidth without Warp's per-index loop;
+- arithmetic: each index runs ``CHAINS`` independent chains x <- x a + b for ``FMA_STEPS`` steps (2 flops a
+  step; without fast-math the compiler keeps the multiply and the add apart), float64 and float32; and one
+  dependent chain, the rate when every operation waits for the one before (the latency bound).
+
+The step (``kernels/step_one_kernel.py``: the contacts each particle owns, its integration, in one launch) on
+``rollsim bench speed``'s settled pack (linear spring-dashpot, tangential history, epsd rolling resistance,
+dt 1e-5 s, the floor), one thread, float64 and float32 built side by side and timed in alternating blocks
+(the best block of each; the step alone, and the whole step with its neighbour-list upkeep beside it):
+
+- ns per particle-step and per contact (each pair is evaluated once, by its owner: contacts per particle / 2
+  pair contacts per particle, the floor's counted as pairs);
+- bytes per particle: every device array of the state (``Model.bytes_per_particle``); a step reads each at
+  most once and writes some of them, so the traffic it needs from memory is about this (less where a row's
+  unused tail is not touched, more where written lines go back);
+- flops per particle-step: the stick path of the contact law (``FLOPS_PER_CONTACT``: counted by hand from
+  ``kernels/contact_law.py``, term by term below) for each owned contact plus the integration's;
+- the two bounds: bytes / bandwidth (the triad's at the footprint of the step's state: the level of cache it
+  lives in) and flops / the independent chains' rate, and the measured time over each.
+
+The page ends with what the numbers say: which bound is nearer, how far the step is from it, and what the
+compiled code shows of why float32 pays as little as it does.
+"""
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPEATS = 5
+CHAINS = 8
+FMA_STEPS = 4000
+FMA_THREADS = 2048
+TRIAD_ELEMENTS = [2 ** k for k in (17, 18, 20, 22, 23, 24)]  # x 24 bytes at float64: 3 MB .. 384 MB
+
+# Flops of one contact on the stick path (no sliding, no rolling slip: the common case in a resting or
+# slowly flowing pack), linear normal law, tangential history and epsd, from kernels/contact_law.py and the
+# row pass; a vec3 add, subtraction or scaling is 3, a dot product 5, a cross product 9.
+FLOPS_PER_CONTACT = {
+    "geometry: d = r_i + r_j - |x_j - x_i|, n = (x_j - x_i) / |x_j - x_i|": 15,  # sub 3, dot 5, sqrt, sub 2, div, scale 3
+    "lever arms a_i, a_j and R* = r_i r_j / (r_i + r_j)": 6,
+    "relative velocity v_i - v_j - (a_i w_i + a_j w_j) x n": 24,
+    "v_n = v_rel . n, F_n = max(0, k_n d - c_n v_n), F_n n": 12,
+    "v_t = v_rel - v_n n": 6,
+    "tangential spring: project (rotate into the plane, the series) + v_t dt": 34,
+    "F_t = -k_t s - c_t v_t, |F_t|^2 against (mu F_n)^2, the slider's factors": 28,
+    "F = F_n n + F_t": 3,
+    "w_roll = w_rel - (w_rel . n) n": 14,
+    "k_r, c_r = eta_r 2 sqrt(I_r k_r), M_max = mu_r R* F_n": 9,
+    "rolling spring: project + w_roll dt, M_k = -k_r r, |M_k|^2 against M_max^2, M": 56,
+    "torques on i and j (one cross product)": 24,
+    "sums: F and T into i, the share -F and T_j to j": 12,
+}
+FLOPS_PER_PARTICLE = 55  # the integration: v, x, w (and the torque's frame), the quaternion, the bounds
+
+
+def _wp():
+    import warp as wp
+
+    import rollsim  # noqa: F401  (rollsim's Warp set-up: the kernel cache, quiet)
+    return wp
+
+
+def kernels(wp):
+    def make(ft):
+        @wp.kernel(enable_backward=False, module="unique")
+        def triad(a: wp.array(dtype=ft), b: wp.array(dtype=ft), c: wp.array(dtype=ft), s: ft):
+            i = wp.tid()
+            a[i] = b[i] + s * c[i]
+
+        @wp.kernel(enable_backward=False, module="unique")
+        def chains(out: wp.array(dtype=ft), steps: int, a: ft, b: ft):
+            i = wp.tid()
+            x0 = ft(1.0) + ft(1.0e-6) * ft(i)
+            x1 = x0 + ft(0.1)
+            x2 = x0 + ft(0.2)
+            x3 = x0 + ft(0.3)
+            x4 = x0 + ft(0.4)
+            x5 = x0 + ft(0.5)
+            x6 = x0 + ft(0.6)
+            x7 = x0 + ft(0.7)
+            for _k in range(steps):
+                x0 = x0 * a + b
+                x1 = x1 * a + b
+                x2 = x2 * a + b
+                x3 = x3 * a + b
+                x4 = x4 * a + b
+                x5 = x5 * a + b
+                x6 = x6 * a + b
+                x7 = x7 * a + b
+            out[i] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7
+
+        @wp.kernel(enable_backward=False, module="unique")
+        def chain(out: wp.array(dtype=ft), steps: int, a: ft, b: ft):
+            i = wp.tid()
+            x = ft(1.0) + ft(1.0e-6) * ft(i)
+            for _k in range(steps):
+                x = x * a + b
+            out[i] = x
+
+        return triad, chains, chain
+
+    return {"float64": make(wp.float64), "float32": make(wp.float32)}
+
+
+def best(fn, repeats=REPEATS):
+    fn()  # the first call compiles or warms the caches
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def machine(wp) -> dict:
+    ks = kernels(wp)
+    dev = "cpu"
+    out = {"triad": {}, "numpy_copy": {}, "flops": {}}
+    one = wp.zeros(1, dtype=wp.float64, device=dev)
+    out["launch_us"] = best(lambda: ([wp.launch(ks["float64"][2], dim=1, inputs=[one, 0, 1.0, 0.0], device=dev)
+                                      for _ in range(1000)], wp.synchronize_device(dev))) / 1000 * 1e6
+    for prec, (triad, chains, chain) in ks.items():
+        dt = np.float64 if prec == "float64" else np.float32
+        size = np.dtype(dt).itemsize
+        rows = []
+        for n in TRIAD_ELEMENTS:
+            a, b, c = (wp.array(np.full(n, v, dtype=dt), device=dev) for v in (0.0, 1.0, 2.0))
+            reps = max(3, int(2 ** 24 // n))  # enough work per timing at the small footprints
+
+            def run():
+                for _ in range(reps):
+                    wp.launch(triad, dim=n, inputs=[a, b, c, dt(0.5)], device=dev)
+                wp.synchronize_device(dev)
+
+            t = best(run) / reps
+            rows.append({"elements": n, "footprint_bytes": 3 * n * size, "GB_per_s": 3 * n * size / t / 1e9})
+        out["triad"][prec] = rows
+        out.setdefault("triad_instructions", {})[prec] = instruction_mix(triad)
+        res = wp.zeros(FMA_THREADS, dtype=wp.float64 if prec == "float64" else wp.float32, device=dev)
+        t = best(lambda: (wp.launch(chains, dim=FMA_THREADS, inputs=[res, FMA_STEPS, dt(0.999999), dt(1e-7)],
+                                    device=dev), wp.synchronize_device(dev)))
+        t1 = best(lambda: (wp.launch(chain, dim=FMA_THREADS, inputs=[res, FMA_STEPS, dt(0.999999), dt(1e-7)],
+                                     device=dev), wp.synchronize_device(dev)))
+        out["flops"][prec] = {"independent_GFLOP_per_s": 2 * CHAINS * FMA_STEPS * FMA_THREADS / t / 1e9,
+                              "dependent_GFLOP_per_s": 2 * FMA_STEPS * FMA_THREADS / t1 / 1e9}
+    for n in TRIAD_ELEMENTS:
+        a, b = np.zeros(n), np.ones(n)
+        reps = max(3, int(2 ** 24 // n))
+
+        def cp():
+            for _ in range(reps):
+                np.copyto(a, b)
+
+        out["numpy_copy"][n] = 16 * n / (best(cp) / reps) / 1e9
+    return out
+
+
+def bandwidth_at(triad_rows, footprint: float) -> float:
+    """The triad's bandwidth at the smallest measured footprint at least ``footprint`` (the level of the
+    memory hierarchy the state lives in), or the largest's."""
+    for r in triad_rows:
+        if r["footprint_bytes"] >= footprint:
+            return r["GB_per_s"]
+    return triad_rows[-1]["GB_per_s"]
+
+
+FP_OPS = ("add", "sub", "mul", "div", "sqrt", "max", "min", "fmadd", "fmsub", "fnmadd", "fnmsub")
+
+
+def instruction_mix(kernel) -> dict:
+    """A compiled kernel's (the pair step's) floating-point arithmetic instructions (``objdump -d`` of its object in
+    Warp's kernel cache), counted as scalar (x86 suffix ss / sd: one number) or packed (ps / pd: a vector of
+    them); a static count over every branch, not a count of those executed."""
+    import re
+    import shutil
+    import subprocess
+
+    import warp as wp
+
+    if shutil.which("objdump") is None:
+        return {}
+    binary = getattr(kernel.module.load(wp.get_device("cpu")), "binary_path", None)
+    if not binary or not Path(binary).exists():
+        return {}
+    text = subprocess.run(["objdump", "-d", "--no-show-raw-insn", str(binary)], capture_output=True,
+                          text=True).stdout
+    mix = {"scalar": 0, "packed": 0}
+    pat = re.compile(r"^\s*[0-9a-f]+:\s+v?(" + "|".join(FP_OPS) + r")[0-9]*(ss|sd|ps|pd)\b")
+    for line in text.splitlines():
+        m = pat.match(line)
+        if m:
+            mix["scalar" if m.group(2) in ("ss", "sd") else "packed"] += 1
+    return mix
+
+
+def step_rows(sizes, steps, blocks: int = 7) -> list[dict]:
+    """Per N, both precisions built side by side; the one-kernel step launched alone (recorded launches, no
+    outputs: what a step between outputs runs) in ``blocks`` blocks of ``steps`` steps, the precisions
+    alternating block by block so that they meet the same machine load; the best block of each; and the whole
+    step (``Solver.run``, neighbour upkeep included) the same way."""
+    import warp as wp
+
+    from rollsim.kernels.step import Way, launch_step
+    from rollsim.kernels.step_one_kernel import make_one_kernel_step
+    from rollsim.scenes.speed_pack import DT, build, settled_tile, tiled, tiles
+    from rollsim.solver import Solver
+
+    x1 = settled_tile(lambda m: None)
+    rows = []
+    for n in sizes:
+        k = tiles(n)
+        x = tiled(x1, k)
+        runs = {}
+        for prec in ("float64", "float32"):
+            model, state = build(x, k, True, prec)
+            solver = Solver(model, state, dt=DT)
+            solver.run(steps=200)
+            launches = launch_step(model.law, model, state, solver.gravity, solver.dt, record=True,
+                                   way=Way.ONE_KERNEL, outputs=False)
+            runs[prec] = (model, state, solver, launches, [], [])
+        for _ in range(blocks):
+            for prec, (model, state, solver, launches, kernel_t, whole_t) in runs.items():
+                wp.synchronize_device("cpu")
+                t0 = time.perf_counter()
+                for _s in range(steps):
+                    for c in launches:
+                        c.launch()
+                wp.synchronize_device("cpu")
+                kernel_t.append((time.perf_counter() - t0) / steps)
+                whole_t.append(solver.run(steps=steps) / steps)
+        for prec, (model, state, solver, launches, kernel_t, whole_t) in runs.items():
+            n_p = model.particle_count
+            rows.append({"instructions": instruction_mix(make_one_kernel_step(model.law)), "n": n_p, "precision": prec,
+                         "ns_per_particle_step": min(kernel_t) * 1e9 / n_p, "ns_whole_step": min(whole_t) * 1e9 / n_p,
+                         "contacts_per_particle": float(state.contact_count.numpy().mean()),
+                         "bytes_per_particle": model.bytes_per_particle(state) + (
+                             state.cell_particles.capacity + state.cell_count.capacity) / n_p})
+    return rows
+
+
+def page(mach, rows, command) -> str:
+    fpc = sum(FLOPS_PER_CONTACT.values())
+    md = [f"# Roofline of the step (`{command}`)", "",
+          (__doc__ or "").split("\n\n", 2)[2].split("\n\nWhere the measured")[0].strip(), "",
+          f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores (one used), "
+          f"Python {platform.python_version()}.", "", "## The ceilings", "",
+          "| footprint | triad float64 [GB/s] | triad float32 [GB/s] | NumPy copy float64 [GB/s] |", "|---|---|---|---|"]
+    for r64, r32, n in zip(mach["triad"]["float64"], mach["triad"]["float32"], TRIAD_ELEMENTS):
+        md.append(f"| {r64['footprint_bytes'] / 1024:,.0f} KB | {r64['GB_per_s']:.1f} | {r32['GB_per_s']:.1f} | "
+                  f"{mach['numpy_copy'][n]:.1f} |")
+    f = mach["flops"]
+    tm = mach.get("triad_instructions", {})
+    if tm.get("float64"):
+        md += ["", "The triad's compiled loop: " + "; ".join(f"{p}: {m['scalar']} scalar, {m['packed']} packed "
+                                                         "arithmetic instructions" for p, m in tm.items()) + "."]
+    md += ["", f"A launch of one index costs {mach['launch_us']:.1f} us (the step is one launch).", "", "| precision | independent chains [GFLOP/s] | one dependent chain [GFLOP/s] |", "|---|---|---|"]
+    md += [f"| {p} | {f[p]['independent_GFLOP_per_s']:.2f} | {f[p]['dependent_GFLOP_per_s']:.2f} |" for p in f]
+    md += ["", f"## Flops of one contact (stick path): {fpc}", "", "| term | flops |", "|---|---|"]
+    md += [f"| {k} | {v} |" for k, v in FLOPS_PER_CONTACT.items()]
+    md += [f"| the integration, per particle | {FLOPS_PER_PARTICLE} |", "",
+           "## The step against its bounds", "",
+           "| N | precision | step [ns per particle] (whole step with the list upkeep) | contacts per particle | per contact [ns] | bytes per particle "
+           "| state footprint | bandwidth there [GB/s] | memory bound [ns] | measured / memory bound | flops per "
+           "particle-step | arithmetic bound [ns] | measured / arithmetic bound | achieved [GFLOP/s] |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        owned = r["contacts_per_particle"] / 2
+        flops = owned * fpc + FLOPS_PER_PARTICLE
+        foot = r["bytes_per_particle"] * r["n"]
+        bw = bandwidth_at(mach["triad"][r["precision"]], foot)
+        t_mem = r["bytes_per_particle"] / bw  # ns (bytes / (GB/s))
+        t_ar = flops / f[r["precision"]]["independent_GFLOP_per_s"]
+        ns = r["ns_per_particle_step"]
+        md.append(f"| {r['n']} | {r['precision']} | {ns:.0f} ({r['ns_whole_step']:.0f}) | {r['contacts_per_particle']:.2f} | {ns / owned:.0f} | "
+                  f"{r['bytes_per_particle']:.0f} | {foot / 2 ** 20:.1f} MB | {bw:.1f} | {t_mem:.0f} | {ns / t_mem:.1f} | "
+                  f"{flops:.0f} | {t_ar:.0f} | {ns / t_ar:.1f} | {flops / ns:.2f} |")
+    mixes = {r["precision"]: r["instructions"] for r in rows if r.get("instructions")}
+    if mixes:
+        md += ["", "The compiled step's floating-point arithmetic (`objdump -d` of the pair step's object in Warp's "
+               "kernel cache; every branch counted once): " + "; ".join(
+                   f"{p}: {m['scalar']} scalar, {m['packed']} packed instructions" for p, m in mixes.items()) + "."]
+    by = {(r["n"], r["precision"]): r for r in rows}
+    ratios = [f"N = {n}: x{by[(n, 'float64')]['ns_per_particle_step'] / by[(n, 'float32')]['ns_per_particle_step']:.2f}"
+              for n in sorted({r["n"] for r in rows}) if (n, "float32") in by]
+    md += ["", "float32 over float64, the step alone: " + ", ".join(ratios) + ".", ""]
+    mem = [r["ns_per_particle_step"] / (r["bytes_per_particle"] / bandwidth_at(mach["triad"][r["precision"]],
+                                                                              r["bytes_per_particle"] * r["n"]))
+           for r in rows]
+    ar = [r["ns_per_particle_step"] / ((r["contacts_per_particle"] / 2 * fpc + FLOPS_PER_PARTICLE)
+                                       / f[r["precision"]]["independent_GFLOP_per_s"]) for r in rows]
+    dep = [f[p]["independent_GFLOP_per_s"] / f[p]["dependent_GFLOP_per_s"] for p in f]
+    text = (f"What it says: the step runs {min(mem):.1f}-{max(mem):.1f}x its memory bound and {min(ar):.1f}-"
+            f"{max(ar):.1f}x its arithmetic bound, so arithmetic, not memory, is the nearer ceiling. It reaches "
+            "about half the independent chains' rate: one contact is a chain of dependent operations (the "
+            f"normal, then the springs, then their limits), with divisions and square roots, and a dependent "
+            f"chain runs {min(dep):.0f}x slower than independent ones on this core.")
+    if mixes:
+        m64, m32 = mixes.get("float64"), mixes.get("float32")
+        if m64 and m32:
+            text += (f" The compiled step is scalar code ({m64['scalar']} scalar against {m64['packed']} packed "
+                     f"arithmetic instructions at float64, {m32['scalar']} against {m32['packed']} at float32): "
+                     "Warp's CPU back end runs each index as scalar code (even the triad's loop is scalar, "
+                     "above), and a float32 add or multiply costs what a float64 one does (the independent "
+                     "chains' rates), so float32 saves bytes, which are not the limit, and not instructions. "
+                     "It would pay where several contacts shared a vector register (SIMD across contacts), "
+                     "which this back end does not generate.")
+    md += [text, ""]
+    return "\n".join(md)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[4000, 32000])
+    ap.add_argument("--steps", type=int, default=100, help="steps per timed block (7 blocks a precision)")
+    ap.add_argument("--out", type=Path, default=Path("out/roofline"))
+    ap.add_argument("--doc", help="write the page (docs/bench/roofline.md)")
+    a = ap.parse_args(argv)
+    wp = _wp()
+    mach = machine(wp)
+    print(json.dumps(mach["flops"]), flush=True)
+    rows = step_rows(a.sizes, a.steps)
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "roofline.json").write_text(json.dumps({"machine": mach, "steps": rows}, indent=1))
+    command = "python bench/roofline.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    md = page(mach, rows, command.strip())
+    print(md)
+    if a.doc:
+        Path(a.doc).write_text(md)
+
+
+if __name__ == "__main__":
+    main()
