@@ -256,7 +256,54 @@ def step_rows(sizes, steps, blocks: int = 7) -> list[dict]:
     return rows
 
 
-def page(mach, rows, command) -> str:
+ORDERS = ("cell order (ModelBuilder sort=True)", "as tiled", "by height", "shuffled")
+
+
+def order_rows(sizes, steps, blocks: int = 5) -> list[dict]:
+    """The step at float64 on the same pack with its particles stored in four orders: the builder's cell
+    order (``ModelBuilder(sort=True)``, what a re-sort at list rebuilds would keep), the tiles' order (each
+    1000-sphere tile in a block), by height (as a pour fills a pile: the order of arrival), and a random
+    permutation (no locality); alternating blocks, the best of each, ns per particle-step."""
+    import warp as wp
+
+    from rollsim.builder import ModelBuilder
+    from rollsim.kernels.step import Way, launch_step
+    from rollsim.scenes import speed_pack as sp
+    from rollsim.solver import Solver
+
+    x1 = sp.settled_tile(lambda m: None)
+    out = []
+    for n in sizes:
+        k = sp.tiles(n)
+        x = sp.tiled(x1, k)
+        xs = {ORDERS[0]: x, ORDERS[1]: x, ORDERS[2]: x[np.argsort(x[:, 2], kind="stable")],
+              ORDERS[3]: x[np.random.default_rng(0).permutation(len(x))]}
+        runs = {}
+        for name, xx in xs.items():
+            sort = name == ORDERS[0]
+            sp.ModelBuilder = lambda **kw: ModelBuilder(**(kw | {"sort": sort}))
+            try:
+                model, state = sp.build(xx, k, True, "float64")
+            finally:
+                sp.ModelBuilder = ModelBuilder
+            solver = Solver(model, state, dt=sp.DT)
+            solver.run(steps=200)
+            runs[name] = (launch_step(model.law, model, state, solver.gravity, solver.dt, record=True,
+                                      way=Way.ONE_KERNEL, outputs=False), [])
+        for _ in range(blocks):
+            for name, (launches, ts) in runs.items():
+                wp.synchronize_device("cpu")
+                t0 = time.perf_counter()
+                for _s in range(steps):
+                    for c in launches:
+                        c.launch()
+                wp.synchronize_device("cpu")
+                ts.append((time.perf_counter() - t0) / steps * 1e9 / len(x))
+        out.append({"n": len(x), "ns": {name: min(ts) for name, (_, ts) in runs.items()}})
+    return out
+
+
+def page(mach, rows, command, orders=()) -> str:
     fpc = sum(FLOPS_PER_CONTACT.values())
     md = [f"# Roofline of the step (`{command}`)", "",
           (__doc__ or "").split("\n\n", 2)[2].split("\n\nWhere the measured")[0].strip(), "",
@@ -274,7 +321,7 @@ def page(mach, rows, command) -> str:
     md += ["", f"A launch of one index costs {mach['launch_us']:.1f} us (the step is one launch).", "", "| precision | independent chains [GFLOP/s] | one dependent chain [GFLOP/s] |", "|---|---|---|"]
     md += [f"| {p} | {f[p]['independent_GFLOP_per_s']:.2f} | {f[p]['dependent_GFLOP_per_s']:.2f} |" for p in f]
     md += ["", f"## Flops of one contact (stick path): {fpc}", "", "| term | flops |", "|---|---|"]
-    md += [f"| {k} | {v} |" for k, v in FLOPS_PER_CONTACT.items()]
+    md += [f"| {k.replace('|', chr(92) + '|')} | {v} |" for k, v in FLOPS_PER_CONTACT.items()]
     md += [f"| the integration, per particle | {FLOPS_PER_PARTICLE} |", "",
            "## The step against its bounds", "",
            "| N | precision | step [ns per particle] (whole step with the list upkeep) | contacts per particle | per contact [ns] | bytes per particle "
@@ -323,6 +370,16 @@ def page(mach, rows, command) -> str:
                      "It would pay where several contacts shared a vector register (SIMD across contacts), "
                      "which this back end does not generate.")
     md += [text, ""]
+    if orders:
+        md += ["## Locality: the same pack in four storage orders (float64, the step alone)", "",
+               (order_rows.__doc__ or "").split("\n\n")[0].replace("\n    ", " "), "",
+               "| N | " + " | ".join(f"{o} [ns]" for o in ORDERS) + " | shuffled / cell order | by height / cell order |",
+               "|---|" + "---|" * (len(ORDERS) + 2)]
+        for r in orders:
+            ns = r["ns"]
+            md.append(f"| {r['n']} | " + " | ".join(f"{ns[o]:.0f}" for o in ORDERS) +
+                      f" | {ns[ORDERS[3]] / ns[ORDERS[0]]:.2f} | {ns[ORDERS[2]] / ns[ORDERS[0]]:.2f} |")
+        md.append("")
     return "\n".join(md)
 
 
@@ -330,6 +387,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[4000, 32000])
     ap.add_argument("--steps", type=int, default=100, help="steps per timed block (7 blocks a precision)")
+    ap.add_argument("--order-sizes", type=int, nargs="*", default=[], help="the locality study's sizes")
     ap.add_argument("--out", type=Path, default=Path("out/roofline"))
     ap.add_argument("--doc", help="write the page (docs/bench/roofline.md)")
     a = ap.parse_args(argv)
@@ -337,10 +395,11 @@ def main(argv=None):
     mach = machine(wp)
     print(json.dumps(mach["flops"]), flush=True)
     rows = step_rows(a.sizes, a.steps)
+    orders = order_rows(a.order_sizes, a.steps) if a.order_sizes else []
     a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "roofline.json").write_text(json.dumps({"machine": mach, "steps": rows}, indent=1))
+    (a.out / "roofline.json").write_text(json.dumps({"machine": mach, "steps": rows, "orders": orders}, indent=1))
     command = "python bench/roofline.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    md = page(mach, rows, command.strip())
+    md = page(mach, rows, command.strip(), orders)
     print(md)
     if a.doc:
         Path(a.doc).write_text(md)
