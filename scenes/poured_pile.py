@@ -124,7 +124,7 @@ PARAMS = [
     Param("neighbours.skin", 0.6, "-", "Verlet skin of the neighbour lists, x the smallest radius: pairs closer than "
           "2 r_max + skin are listed, and the lists are rebuilt when a grain has moved skin / 2; larger means "
           "fewer rebuilds and longer rows, the same contacts: the result is bitwise the same for any skin "
-          "(docs/bench/pile-cost.md measures the time)", lo=0, hi=10),
+          "(docs/bench/pile-skin.md measures the time)", lo=0, hi=10),
     Param("sleep.speed", 0.0, "m/s", "a grain whose speed and spin x radius stay below this for sleep.time, "
           "in balance within half its weight, sleeps (held at rest, its resting contacts not evaluated) until its "
           "balance moves by its weight or a contact with an awake grain or a moving wall starts, opens or moves "
@@ -390,6 +390,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         "particle_steps_per_s": loop["particle_steps"] / wall_s if wall_s > 0 else None,
         "thread_steps": dict(loop.get("thread_steps", {})),  # threads of the step -> steps run on them
         "mean_contacts_per_particle": float(counts[moving].mean()) if moving.any() else 0.0,
+        "list_rebuilds": solver.rebuilds,  # the neighbour lists' rebuilds (the skin's cost: bench/pile_skin.py)
         "contact_law": {"precision": solver.law.precision, "tangential": solver.law.tangential,
                         "rolling": list(solver.law.rolling)},
         "protocol": cfg["protocol"],
