@@ -306,7 +306,8 @@ def order_rows(sizes, steps, blocks: int = 5) -> list[dict]:
 def page(mach, rows, command, orders=()) -> str:
     fpc = sum(FLOPS_PER_CONTACT.values())
     md = [f"# Roofline of the step (`{command}`)", "",
-          (__doc__ or "").split("\n\n", 2)[2].split("\n\nWhere the measured")[0].strip(), "",
+          (__doc__ or "").split("\n\n", 2)[2].split("\n\nThe page ends")[0].strip().replace(
+              "``REPEATS``", str(REPEATS)).replace("``CHAINS``", str(CHAINS)).replace("``FMA_STEPS``", str(FMA_STEPS)), "",
           f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores (one used), "
           f"Python {platform.python_version()}.", "", "## The ceilings", "",
           "| footprint | triad float64 [GB/s] | triad float32 [GB/s] | NumPy copy float64 [GB/s] |", "|---|---|---|---|"]

@@ -206,3 +206,34 @@ def test_the_closed_drum_deck_turns_both_meshes_and_dumps_at_rollsims_snapshots(
     assert text.count("write_dump") == len(steps)
     assert steps[0] == round((cfg["drum.start_up"] + 1 / cfg["drum.samples"]) * period / cfg["time.dt"])
     assert math.isclose(period, 2 * math.pi / drum.omega(cfg))
+
+
+def test_the_large_pile_scales_the_converged_set_up_as_the_pile_size_preset_does():
+    """N^(1/3) lengths and an N^(2/3) rate from the converged 4000: the preset's own 20 000-sphere set-up
+    (docs/bench/pile-cost.md: base 0.1609 m, cylinder 0.04827 m, 20715 spheres/s) within 0.5 %."""
+    mod = load(BENCH / "pile_large.py")
+    assert mod.settings(4000) == {k: pytest.approx(v) for k, v in mod.BASE.items()}
+    s = mod.settings(20000)
+    assert s["base.radius"] == pytest.approx(0.1609, rel=5e-3)
+    assert s["pour.radius"] == pytest.approx(0.04827, rel=5e-3)
+    assert s["pour.rate"] == pytest.approx(20715, rel=5e-3)
+
+
+def test_the_roofline_bounds_follow_the_measured_ceilings():
+    """The page's bounds: bytes over the triad's bandwidth at the state's footprint (the level it lives in),
+    flops over the chains' rate; a made-up machine and step give the hand-computed numbers."""
+    mod = load(BENCH / "roofline.py")
+    triad = [{"footprint_bytes": 1e6, "GB_per_s": 100.0}, {"footprint_bytes": 1e8, "GB_per_s": 20.0}]
+    assert mod.bandwidth_at(triad, 5e5) == 100.0 and mod.bandwidth_at(triad, 5e6) == 20.0
+    assert mod.bandwidth_at(triad, 1e9) == 20.0
+    mach = {"triad": {"float64": triad, "float32": triad}, "numpy_copy": {n: 1.0 for n in mod.TRIAD_ELEMENTS},
+            "flops": {p: {"independent_GFLOP_per_s": 10.0, "dependent_GFLOP_per_s": 1.0} for p in ("float64", "float32")},
+            "launch_us": 9.0}
+    mach["triad"] = {p: triad + [{"footprint_bytes": 2e8, "GB_per_s": 20.0}] * (len(mod.TRIAD_ELEMENTS) - 2)
+                     for p in ("float64", "float32")}
+    row = {"n": 1000, "precision": "float64", "ns_per_particle_step": 200.0, "ns_whole_step": 210.0,
+           "contacts_per_particle": 4.0, "bytes_per_particle": 1000.0, "instructions": {}}
+    md = mod.page(mach, [row], "python bench/roofline.py")
+    flops = 2 * sum(mod.FLOPS_PER_CONTACT.values()) + mod.FLOPS_PER_PARTICLE
+    # footprint 1 MB: 100 GB/s, 10 ns memory bound (x20); flops / 10 GFLOP/s the arithmetic bound
+    assert f"| 1000 | float64 | 200 (210) | 4.00 | 100 | 1000 | 1.0 MB | 100.0 | 10 | 20.0 | {flops} | {flops / 10:.0f} |" in md

@@ -196,8 +196,9 @@ DETERMINISTIC = {
 @pytest.mark.parametrize("name", sorted(DETERMINISTIC))
 def test_the_region_holds_the_truth_of_deterministic_curved_responses(tmp_path, monkeypatch, name):
     """At five known pairs each, the sequential region holds the truth at every one, and never stops on its
-    tolerance beside it (the mean discrepancy alone held 6 of these 20, and stopped beside the truth on 1/x);
-    the 95 % region's miss rate is for scatter, and here there is none."""
+    tolerance beside it (with the mean discrepancy alone, and the design without the held-out errors, every one
+    of the four fails; on 1/x it stopped on its tolerance beside the truth); the 95 % region's miss rate is
+    for scatter, and here there is none."""
     from rollsim.studies import calibrate_joint as cjs
 
     monkeypatch.setattr(cj, "GRID", 121)
