@@ -10,7 +10,9 @@ case's default (``poured-pile --case rough``: dt 4e-5 s, float32, the settle sto
 simulation alone), its peak resident memory (``getrusage`` of the child: the whole process, Python, Warp
 and the host copies included), and the device arrays per particle (``Model.bytes_per_particle`` with the cell table: as the run ended,
 in its summary, the rows widened as the pile grew, and as the same configuration's model is allocated
-before the pour, built apart). An existing run is reused; its memory is then not measured.
+before the pour, built apart). An existing run is reused (its memory is then not measured), a stopped one
+resumed; ``--partial`` reports a run that has not ended from its last checkpoint instead: its steps,
+particle-steps and wall time so far.
 """
 
 from __future__ import annotations
@@ -33,13 +35,35 @@ def settings(n: int) -> dict:
             "pour.rate": round(BASE["pour.rate"] * s ** (2 / 3), 1)}
 
 
-def run(n: int, out: Path, case: str) -> dict:
+def so_far(out: Path) -> dict | None:
+    """A run stopped before its end (no summary.json), from its last checkpoint's meta: the steps, the
+    particle-steps and the wall time so far, and where the pour was; None without a checkpoint."""
+    import numpy as np
+
+    ckpts = sorted((out / "checkpoints").glob("ckpt-*.npz"))
+    if not ckpts:
+        return None
+    with np.load(ckpts[-1]) as z:
+        meta = json.loads(z["meta.json"].tobytes().decode())
+    loop = meta["loop"]
+    return {"partial": meta["progress"], "steps": meta["steps_done"], "wall_time_s": loop["wall_time_s"],
+            "particle_steps_per_s": loop["particle_steps"] / loop["wall_time_s"], "n_inserted": meta["pour"]["inserted"],
+            "angle_of_repose_deg": float("nan"), "settled": False, "peak_rss_bytes": None,
+            "device_bytes_per_particle": float("nan")}
+
+
+def run(n: int, out: Path, case: str, partial: bool = False) -> dict:
     sets = [a for k, v in settings(n).items() for a in ("--set", f"{k}={v:g}")]
     rss = None
+    if not (out / "summary.json").exists() and partial and so_far(out) is not None:
+        return so_far(out) | {"device_bytes_at_start": device_bytes(n, case)}
     if not (out / "summary.json").exists():
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        subprocess.run([sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", case, *QUIET, *sets,
-                        "--out", str(out)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # a run stopped partway (its checkpoints kept) is resumed, bitwise the uninterrupted one
+        cmd = ["run", "--resume", str(out)] if (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()) \
+            else ["run", "poured-pile", "--case", case, *QUIET, *sets, "--out", str(out)]
+        subprocess.run([sys.executable, "-m", "rollsim", *cmd], check=True, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
         after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
         rss = after * 1024 if after > before else None  # KB on Linux; only a new maximum is this child's
     s = json.loads((out / "summary.json").read_text())
@@ -63,13 +87,16 @@ def main(argv=None):
     ap.add_argument("--case", default="rough")
     ap.add_argument("--out", type=Path, default=Path("out/pile-large"))
     ap.add_argument("--doc", help="write the table as a markdown page")
+    ap.add_argument("--partial", action="store_true", help="report a run that has not ended from its last "
+                    "checkpoint (its rate so far) instead of resuming it")
     a = ap.parse_args(argv)
     rows = []
     for n in a.counts:
-        s = run(n, a.out / f"n{n}", a.case)
+        s = run(n, a.out / f"n{n}", a.case, a.partial)
         rows.append((n, s))
         print(f"N {n}: {s['wall_time_s']:.1f} s, {s['steps']} steps, {s['particle_steps_per_s'] / 1e6:.2f} M "
-              f"particle-steps/s, angle {s['angle_of_repose_deg']:.2f} deg", flush=True)
+              f"particle-steps/s, angle {s['angle_of_repose_deg']:.2f} deg" + (
+                  f" (not ended: {s['partial']})" if s.get("partial") else ""), flush=True)
     ref = rows[0][1]["particle_steps_per_s"]
     md = [f"# Scale on one machine (`python bench/pile_large.py {' '.join(argv if argv is not None else sys.argv[1:])}`)",
           "", (__doc__ or "").split("\n\n", 2)[2].strip(), "",
@@ -78,11 +105,14 @@ def main(argv=None):
           "settled |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, s in rows:
         st = ", ".join(f"{k} {v:g}" for k, v in settings(n).items() if k != "pour.count")
-        rss = "not measured (the run existed)" if s["peak_rss_bytes"] is None else f"{s['peak_rss_bytes'] / 2 ** 20:.0f}"
-        md.append(f"| {n} | {st} | {s['n_inserted'] + s['n_base_particles']} | {s['steps']} | {s['wall_time_s']:.1f} | "
+        rss = "not measured (an existing or unfinished run)" if s["peak_rss_bytes"] is None else f"{s['peak_rss_bytes'] / 2 ** 20:.0f}"
+        grains = f"{s['n_inserted'] + s['n_base_particles']}" if "n_base_particles" in s else \
+            f"not ended: {s['partial']} (its last checkpoint)"
+        md.append(f"| {n} | {st} | {grains} | {s['steps']} | {s['wall_time_s']:.1f} | "
                   f"{s['particle_steps_per_s'] / 1e6:.2f} | {s['particle_steps_per_s'] / ref:.2f} | {rss} | "
-                  f"{s['device_bytes_per_particle']:.0f} ({s['device_bytes_at_start']:.0f}) | "
-                  f"{s['angle_of_repose_deg']:.2f} | {s['settled']} |")
+                  + ("- " if s.get("partial") else f"{s['device_bytes_per_particle']:.0f} ")
+                  + f"({s['device_bytes_at_start']:.0f}) | "
+                  + ("- | - |" if s.get("partial") else f"{s['angle_of_repose_deg']:.2f} | {s['settled']} |"))
     text = "\n".join(md) + "\n"
     print(text)
     if a.doc:

@@ -76,8 +76,14 @@ def main(argv=None):
         (w, _), (r, rc), (b, _) = mean_ci(walls), mean_ci(ratio), mean_ci(reb)
         rows.append(f"| {skin:g}{' (default)' if skin == a.default else ''} | {w:.2f} | {b:.1f} | "
                     f"{r:.3f} ± {rc:.3f} |")
-    best = max(skins, key=lambda k: sum(res[(a.default, s)]["wall_time_s"] / res[(k, s)]["wall_time_s"]
-                                         for s in a.seeds))
+    def speed(k):
+        return mean_ci([res[(a.default, s)]["wall_time_s"] / res[(k, s)]["wall_time_s"] for s in a.seeds])
+
+    best = max(skins, key=lambda k: speed(k)[0])
+    bm, bc = speed(best)
+    verdict = (f"Fastest on average: skin {best:g}, x{bm:.3f} ± {bc:.3f} over the default" +
+               (": its interval holds 1, so no skin is measurably faster than the default here."
+                if best != a.default and abs(bm - 1) <= bc else "."))
     md = [f"# The skin against the default pile's wall time (`python bench/pile_skin.py "
           f"{' '.join(argv if argv is not None else sys.argv[1:])}`)", "",
           (__doc__ or "").split("\n\n", 2)[2].strip(), "",
@@ -86,7 +92,7 @@ def main(argv=None):
           "| skin [x r] | wall per pile [s] | list rebuilds per 1000 steps | speed over the default skin "
           "(95 %) |", "|---|---|---|---|", *rows, "",
           f"Every seed's final pile is {'bitwise the same at every skin' if same else 'NOT bitwise the same'}. "
-          f"Fastest: skin {best:g}.", "",
+          + verdict, "",
           "Every run:", "", "| skin | seed | wall [s] | rebuilds | steps | angle [deg] |", "|---|---|---|---|---|---|"]
     md += [f"| {k:g} | {s} | {res[(k, s)]['wall_time_s']:.2f} | {res[(k, s)]['list_rebuilds']} | "
            f"{res[(k, s)]['steps']} | {res[(k, s)]['angle_of_repose_deg']:.4f} |" for s in a.seeds for k in skins]

@@ -12,8 +12,11 @@ from pathlib import Path
 
 PILE = ["poured-pile", "--set", "pour.count=100", "--set", "base.radius=0.02", "--set", "settle.max_time=0.05",
         "--set", "output.frame_interval=0.01", "--set", "output.render=false"]
-# numbers that depend on the wall clock or on how the run was started
-NOT_COMPARED = {"wall_time_s", "particle_steps_per_s", "steps_per_s", "provenance", "resumed", "checkpoints"}
+# numbers that depend on the wall clock or on how the run was started (a resumed run allocates its arrays for
+# the state it restores, not for the widest they grew to before, and lists its neighbours afresh: the same
+# rows, so the same bits, and a rebuild more at each resume)
+NOT_COMPARED = {"wall_time_s", "particle_steps_per_s", "steps_per_s", "provenance", "resumed", "checkpoints",
+                "device_bytes_per_particle", "list_rebuilds"}
 
 
 def cli(*args, timeout=300):
