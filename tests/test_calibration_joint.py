@@ -3,7 +3,8 @@ truth and correlated noise (NumPy only): the joint 95 % region holds the truth 9
 quantities that move the parameters in different proportions identify both, two that depend on one
 combination of them do not (the region is a ridge to the edge); the cubic where the design carries it, the
 lack of fit beside the pure error, and on a response that saturates, as the pile's angle does in mu, the
-sequential design's region holds the known pair that a quadratic on the start grid left out."""
+sequential design's region holds the known pair that a quadratic on the start grid left out; on responses
+without scatter (1/x, a kink, a tanh step) the held-out discrepancy keeps every known pair in."""
 
 import numpy as np
 import pytest
