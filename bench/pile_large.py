@@ -38,13 +38,12 @@ def settings(n: int) -> dict:
 def so_far(out: Path) -> dict | None:
     """A run stopped before its end (no summary.json), from its last checkpoint's meta: the steps, the
     particle-steps and the wall time so far, and where the pour was; None without a checkpoint."""
-    import numpy as np
+    from rollsim.io.checkpoint import latest_meta
 
-    ckpts = sorted((out / "checkpoints").glob("ckpt-*.npz"))
-    if not ckpts:
+    found = latest_meta(out)  # the newest checkpoint that verifies whole
+    if found is None:
         return None
-    with np.load(ckpts[-1]) as z:
-        meta = json.loads(z["meta.json"].tobytes().decode())
+    meta = found[1]
     loop = meta["loop"]
     return {"partial": meta["progress"], "steps": meta["steps_done"], "wall_time_s": loop["wall_time_s"],
             "particle_steps_per_s": loop["particle_steps"] / loop["wall_time_s"], "n_inserted": meta["pour"]["inserted"],
@@ -77,8 +76,7 @@ def device_bytes(n: int, case: str) -> float:
 
     sets = [f"{k}={v:g}" for k, v in settings(n).items()] + [q for q in QUIET[1::2]]
     solver = poured_pile.build(configure(poured_pile, case, sets=sets), 1)[0]
-    return solver.model.bytes_per_particle(solver.state) + (
-        solver.state.cell_particles.capacity + solver.state.cell_count.capacity) / solver.model.particle_count
+    return solver.model.bytes_per_particle(solver.state, cells=True)
 
 
 def main(argv=None):

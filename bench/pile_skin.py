@@ -23,13 +23,11 @@ from __future__ import annotations
 import argparse
 import filecmp
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
 
 QUIET = ["--set", "output.frame_interval=0", "--set", "output.render=false"]
-T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
 
 
 def run(out: Path, case: str, skin: float, seed: int) -> dict:
@@ -41,11 +39,11 @@ def run(out: Path, case: str, skin: float, seed: int) -> dict:
 
 
 def mean_ci(v):
-    m = sum(v) / len(v)
-    if len(v) < 2:
-        return m, math.nan
-    s = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1))
-    return m, T975.get(len(v) - 1, 1.96) * s / math.sqrt(len(v))
+    """(mean, 95 % Student t half-width) of the seeds' values (``rollsim.stats.mean_ci``)."""
+    from rollsim.stats import mean_ci as stats_mean_ci
+
+    m, _, half, _ = stats_mean_ci(v)
+    return m, half
 
 
 def main(argv=None):

@@ -211,17 +211,33 @@ def instruction_mix(kernel) -> dict:
     return mix
 
 
+def recorded_step(model, state):
+    """The solver on the pack after 200 steps (its lists and slots grown) and the one-kernel step's launches,
+    recorded without outputs (what a step between outputs runs), to be timed alone."""
+    from rollsim.kernels.step import Way, launch_step
+    from rollsim.scenes.speed_pack import DT
+    from rollsim.solver import Solver
+
+    solver = Solver(model, state, dt=DT)
+    solver.run(steps=200)
+    return solver, launch_step(model.law, model, state, solver.gravity, solver.dt, record=True, way=Way.ONE_KERNEL,
+                               outputs=False)
+
+
+def time_launches(launches, steps: int) -> float:
+    """Seconds per step of the recorded launches replayed ``steps`` times (``bench_speed``'s timer)."""
+    from rollsim.studies.bench_speed import _time
+
+    return _time(lambda: [c.launch() for c in launches], steps, "cpu")
+
+
 def step_rows(sizes, steps, blocks: int = 7) -> list[dict]:
     """Per N, both precisions built side by side; the one-kernel step launched alone (recorded launches, no
     outputs: what a step between outputs runs) in ``blocks`` blocks of ``steps`` steps, the precisions
     alternating block by block so that they meet the same machine load; the best block of each; and the whole
     step (``Solver.run``, neighbour upkeep included) the same way."""
-    import warp as wp
-
-    from rollsim.kernels.step import Way, launch_step
     from rollsim.kernels.step_one_kernel import make_one_kernel_step
-    from rollsim.scenes.speed_pack import DT, build, settled_tile, tiled, tiles
-    from rollsim.solver import Solver
+    from rollsim.scenes.speed_pack import build, settled_tile, tiled, tiles
 
     x1 = settled_tile(lambda m: None)
     rows = []
@@ -231,28 +247,17 @@ def step_rows(sizes, steps, blocks: int = 7) -> list[dict]:
         runs = {}
         for prec in ("float64", "float32"):
             model, state = build(x, k, True, prec)
-            solver = Solver(model, state, dt=DT)
-            solver.run(steps=200)
-            launches = launch_step(model.law, model, state, solver.gravity, solver.dt, record=True,
-                                   way=Way.ONE_KERNEL, outputs=False)
-            runs[prec] = (model, state, solver, launches, [], [])
+            runs[prec] = (model, state, *recorded_step(model, state), [], [])
         for _ in range(blocks):
             for prec, (model, state, solver, launches, kernel_t, whole_t) in runs.items():
-                wp.synchronize_device("cpu")
-                t0 = time.perf_counter()
-                for _s in range(steps):
-                    for c in launches:
-                        c.launch()
-                wp.synchronize_device("cpu")
-                kernel_t.append((time.perf_counter() - t0) / steps)
+                kernel_t.append(time_launches(launches, steps))
                 whole_t.append(solver.run(steps=steps) / steps)
         for prec, (model, state, solver, launches, kernel_t, whole_t) in runs.items():
             n_p = model.particle_count
             rows.append({"instructions": instruction_mix(make_one_kernel_step(model.law)), "n": n_p, "precision": prec,
                          "ns_per_particle_step": min(kernel_t) * 1e9 / n_p, "ns_whole_step": min(whole_t) * 1e9 / n_p,
                          "contacts_per_particle": float(state.contact_count.numpy().mean()),
-                         "bytes_per_particle": model.bytes_per_particle(state) + (
-                             state.cell_particles.capacity + state.cell_count.capacity) / n_p})
+                         "bytes_per_particle": model.bytes_per_particle(state, cells=True)})
     return rows
 
 
@@ -264,12 +269,7 @@ def order_rows(sizes, steps, blocks: int = 5) -> list[dict]:
     order (``ModelBuilder(sort=True)``, what a re-sort at list rebuilds would keep), the tiles' order (each
     1000-sphere tile in a block), by height (as a pour fills a pile: the order of arrival), and a random
     permutation (no locality); alternating blocks, the best of each, ns per particle-step."""
-    import warp as wp
-
-    from rollsim.builder import ModelBuilder
-    from rollsim.kernels.step import Way, launch_step
     from rollsim.scenes import speed_pack as sp
-    from rollsim.solver import Solver
 
     x1 = sp.settled_tile(lambda m: None)
     out = []
@@ -278,27 +278,11 @@ def order_rows(sizes, steps, blocks: int = 5) -> list[dict]:
         x = sp.tiled(x1, k)
         xs = {ORDERS[0]: x, ORDERS[1]: x, ORDERS[2]: x[np.argsort(x[:, 2], kind="stable")],
               ORDERS[3]: x[np.random.default_rng(0).permutation(len(x))]}
-        runs = {}
-        for name, xx in xs.items():
-            sort = name == ORDERS[0]
-            sp.ModelBuilder = lambda **kw: ModelBuilder(**(kw | {"sort": sort}))
-            try:
-                model, state = sp.build(xx, k, True, "float64")
-            finally:
-                sp.ModelBuilder = ModelBuilder
-            solver = Solver(model, state, dt=sp.DT)
-            solver.run(steps=200)
-            runs[name] = (launch_step(model.law, model, state, solver.gravity, solver.dt, record=True,
-                                      way=Way.ONE_KERNEL, outputs=False), [])
+        runs = {name: (recorded_step(*sp.build(xx, k, True, "float64", sort=name == ORDERS[0]))[1], [])
+                for name, xx in xs.items()}
         for _ in range(blocks):
             for name, (launches, ts) in runs.items():
-                wp.synchronize_device("cpu")
-                t0 = time.perf_counter()
-                for _s in range(steps):
-                    for c in launches:
-                        c.launch()
-                wp.synchronize_device("cpu")
-                ts.append((time.perf_counter() - t0) / steps * 1e9 / len(x))
+                ts.append(time_launches(launches, steps) * 1e9 / len(x))
         out.append({"n": len(x), "ns": {name: min(ts) for name, (_, ts) in runs.items()}})
     return out
 

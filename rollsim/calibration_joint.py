@@ -112,33 +112,35 @@ class SurfaceFit:
         design points less their scatter, averaged with Gaussian weights of LOCAL_SCALE (the box scaled to a
         unit square) and then floored at zero (module docstring)."""
         x1, x2 = np.asarray(x1, dtype=float), np.asarray(x2, dtype=float)
-        w1, w2, h = self._weights(x1, x2)
+        h = self._held()
         if h is None:
             return np.zeros(x1.shape + (2,))
-        w = w1 * w2
+        w = self._weights(x1, 0) * self._weights(x2, 1)
         return np.maximum(0.0, (w @ h) / np.maximum(w.sum(axis=-1), 1e-300)[..., None])
 
     def discrepancy_grid(self, g1, g2) -> np.ndarray:
         """``discrepancy`` on the grid g1 x g2, shape (len(g2), len(g1), 2): the Gaussian weights factor into
         one per axis, so the sums are matrix products."""
-        w1, _, h = self._weights(np.asarray(g1, dtype=float), np.asarray(g1, dtype=float))
-        _, w2, _ = self._weights(np.asarray(g2, dtype=float), np.asarray(g2, dtype=float))
+        h = self._held()
         if h is None:
             return np.zeros((len(g2), len(g1), 2))
+        w1, w2 = self._weights(np.asarray(g1, dtype=float), 0), self._weights(np.asarray(g2, dtype=float), 1)
         norm = w2 @ w1.T  # (G2, G1)
         num = np.stack([(w2 * h[:, q]) @ w1.T for q in range(2)], axis=-1)
         return np.maximum(0.0, num / np.maximum(norm, 1e-300)[..., None])
 
-    def _weights(self, x1, x2):
+    def _held(self):
+        """The held-out excesses of the points that have one, or None."""
         ok = np.all(np.isfinite(self.held_out), axis=1)
-        if not ok.any():
-            return None, None, None
-        lo1, hi1, lo2, hi2 = self.box
-        s1, s2 = max(hi1 - lo1, 1e-300), max(hi2 - lo2, 1e-300)
-        pa, pb = (self.points[ok, 0] - lo1) / s1, (self.points[ok, 1] - lo2) / s2
-        w1 = np.exp(-0.5 * (((x1 - lo1) / s1)[..., None] - pa) ** 2 / LOCAL_SCALE ** 2)
-        w2 = np.exp(-0.5 * (((x2 - lo2) / s2)[..., None] - pb) ** 2 / LOCAL_SCALE ** 2)
-        return w1, w2, self.held_out[ok]
+        return self.held_out[ok] if ok.any() else None
+
+    def _weights(self, v, axis: int):
+        """The Gaussian weight along key ``axis`` of each point with a held-out excess, at the values v
+        (shape v.shape + (points,)), the box scaled to a unit square."""
+        ok = np.all(np.isfinite(self.held_out), axis=1)
+        lo, hi = self.box[2 * axis], self.box[2 * axis + 1]
+        s = max(hi - lo, 1e-300)
+        return np.exp(-0.5 * (((v - lo) / s)[..., None] - (self.points[ok, axis] - lo) / s) ** 2 / LOCAL_SCALE ** 2)
 
     def basis(self, x1, x2) -> np.ndarray:
         return _phi((np.asarray(x1) - self.c[0]) / self.h[0], (np.asarray(x2) - self.c[1]) / self.h[1], self.degree)
@@ -187,10 +189,10 @@ def fit_surfaces(x1, x2, y, degree: int | None = None) -> SurfaceFit:
     B = M @ X.T @ y
     res = y - X @ B
     n, m = len(x1), len(distinct)
+    at_point = [np.array([kk == k for kk in keys]) for k in distinct]  # each distinct point's runs
     pe = np.zeros((2, 2))
-    for k in distinct:
-        idx = [i for i, kk in enumerate(keys) if kk == k]
-        d = y[idx] - y[idx].mean(axis=0)
+    for at in at_point:
+        d = y[at] - y[at].mean(axis=0)
         pe += d.T @ d
     delta = np.zeros(2)
     if n - m >= 3:  # repeats enough to tell the scatter from the surface's bias
@@ -202,8 +204,7 @@ def fit_surfaces(x1, x2, y, degree: int | None = None) -> SurfaceFit:
         nu = n - p
         sigma = res.T @ res / nu
     held = np.full((m, 2), np.nan)
-    for a, k in enumerate(distinct):
-        at = np.array([kk == k for kk in keys])
+    for a, at in enumerate(at_point):
         Xr = X[~at]
         if np.linalg.matrix_rank(Xr) < p:  # without this point the surface is not determined: no word on it
             continue

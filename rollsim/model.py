@@ -79,13 +79,17 @@ class Model:
     def vec3(self):
         return wp.types.vector(3, self.law.float_type)
 
-    def bytes_per_particle(self, state: "State") -> float:
+    def bytes_per_particle(self, state: "State", cells: bool = False) -> float:
+        """Device bytes per particle of the particle-long arrays (model and state, the threaded step's
+        deferred slots); ``cells``: with the cell table too (its slots are not particle-long)."""
         arrays = [self.particle_radius, self.particle_inv_mass, self.particle_inv_inertia, self.particle_rolling_inertia,
                   self.particle_material] + [
             getattr(state, f.name) for f in dataclasses.fields(State)]
         total = sum(a.capacity for a in arrays if isinstance(a, wp.array) and a.shape and a.shape[0] == self.particle_count)
         # the threaded step's deferred share slots (N / 4 or more, not N long)
         total += sum(a.capacity for a in (state.defer_link, state.defer_share) if a is not None and a.shape[0] != self.particle_count)
+        if cells:
+            total += state.cell_particles.capacity + state.cell_count.capacity
         return total / self.particle_count
 
 

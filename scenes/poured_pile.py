@@ -391,8 +391,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         "thread_steps": dict(loop.get("thread_steps", {})),  # threads of the step -> steps run on them
         "mean_contacts_per_particle": float(counts[moving].mean()) if moving.any() else 0.0,
         "list_rebuilds": solver.rebuilds,  # the neighbour lists' rebuilds (the skin's cost: bench/pile_skin.py)
-        "device_bytes_per_particle": model.bytes_per_particle(state) + (
-            state.cell_particles.capacity + state.cell_count.capacity) / model.particle_count,  # as it ended
+        "device_bytes_per_particle": model.bytes_per_particle(state, cells=True),  # as it ended
         "contact_law": {"precision": solver.law.precision, "tangential": solver.law.tangential,
                         "rolling": list(solver.law.rolling)},
         "protocol": cfg["protocol"],

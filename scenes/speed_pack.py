@@ -61,13 +61,14 @@ def tile_grid(k):
 
 
 def build(x, k_tiles, rolling=True, precision="float64", all_models_compiled=False, device=None, cell_table="auto",
-          law="linear"):
-    """The pack as a model (``cell_table``: ``ModelBuilder.set_domain``'s; ``law``: one of ``LAWS``).  ``all_models_compiled``: rolling off for every particle, but the law is
+          law="linear", sort=True):
+    """The pack as a model (``cell_table``: ``ModelBuilder.set_domain``'s; ``law``: one of ``LAWS``; ``sort``
+    False: the particles stored in the order of ``x``, not in cell order).  ``all_models_compiled``: rolling off for every particle, but the law is
     built with all four rolling models behind the runtime switch (one extra material per model, each
     given one particle, then every particle set back to the rolling-free material): what a scene would
     pay if the kernels were not specialised to the models its pairs use."""
     # as LIGGGHTS: no quaternion, particles stored in spatial order (LIGGGHTS sorts its atoms by default)
-    b = ModelBuilder(precision=precision, device=device, orientation=False, sort=True)
+    b = ModelBuilder(precision=precision, device=device, orientation=False, sort=sort)
     if law == "hertz":
         g = b.add_material(Material("grain", RHO, youngs_modulus=E_HZ, poisson_ratio=NU_HZ))
         f = b.add_material(Material("floor", RHO, youngs_modulus=E_HZ, poisson_ratio=NU_HZ))

@@ -124,8 +124,7 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
             "rolling": "epsd" if rolling else "none", "steps": steps, "wall_s": wall, "wall_s_repeats": walls,
             "particle_steps_per_s": n * steps / wall, "contacts_per_particle": float(state.contact_count.numpy().mean()),
             "rebuilds_per_1000_steps": 1000 * solver.rebuilds / int(state.step.numpy()[0]),
-            "bytes_per_particle": model.bytes_per_particle(state) + (state.cell_particles.capacity +
-                                                                     state.cell_count.capacity) / n}
+            "bytes_per_particle": model.bytes_per_particle(state, cells=True)}
     if solver.threads > 1:
         return base | {"kernel_shares": None}  # the shares are measured on the one-thread rows
     prof = kernel_profile(solver, max(20, min(200, steps // 5)))

@@ -83,10 +83,13 @@ def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[li
     docstring), the others one after another by the region's area after one more run at each candidate."""
     import dataclasses
 
+    def run_before(f, x):  # a design point already run
+        return bool(np.any(np.all(np.abs(f.points - np.asarray(x, dtype=float)) < 1e-9, axis=1)))
+
     def grow(f, x):
         phi = f.basis(np.array(x[0]), np.array(x[1]))
         f = dataclasses.replace(f, M=np.linalg.inv(np.linalg.inv(f.M) + np.outer(phi, phi)))
-        if np.any(np.all(np.abs(f.points - np.asarray(x, dtype=float)) < 1e-9, axis=1)):
+        if run_before(f, x):
             return f  # a repeat narrows the scatter's share, and says nothing new of the surfaces' bias there
         # a new point as if it agrees with the surfaces: its held-out error no more than its scatter
         return dataclasses.replace(f, points=np.vstack([f.points, [x]]), held_out=np.vstack([f.held_out, [[0.0, 0.0]]]))
@@ -108,8 +111,7 @@ def next_runs(fit: cj.SurfaceFit, reg: cj.Region, defn: dict, k: int) -> list[li
     span = [h - l for l, h in zip(defn["lo"], defn["hi"])]
 
     def order(f, x):  # among runs that shrink the region alike, a new point before a repeat, then the nearest
-        repeat = bool(np.any(np.all(np.abs(f.points - np.asarray(x, dtype=float)) < 1e-9, axis=1)))
-        return repeat, math.hypot((x[0] - reg.estimate[0]) / span[0], (x[1] - reg.estimate[1]) / span[1])
+        return run_before(f, x), math.hypot((x[0] - reg.estimate[0]) / span[0], (x[1] - reg.estimate[1]) / span[1])
 
     while len(out) < k:
         best, best_a = None, math.inf
