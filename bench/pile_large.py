@@ -1,11 +1,13 @@
 """Scale on one machine: the default pile poured at a large N beside the converged 4000, one thread.
 
-    python bench/pile_large.py [--counts 4000 200000] [--out DIR] [--doc docs/bench/pile-large.md]
+    python bench/pile_large.py [--counts 4000 200000] [--sort-every 0 1000] [--out DIR] [--doc docs/bench/pile-large.md]
 
 Each count is the converged pile's set-up (``docs/pile-size.md``: 4000 spheres, base radius 94.1 mm, pour
 cylinder 28.2 mm, 7084 spheres/s) scaled as the pile-size preset scales it: lengths as N^(1/3), the pour
 rate as N^(2/3) (the same pour height per second over a base of area ~ N^(2/3)); every other setting the
-case's default (``poured-pile --case rough``: dt 4e-5 s, float32, the settle stop). One run at a time,
+case's default (``poured-pile --case rough``: dt 4e-5 s, float32, the settle stop), with each re-sort
+interval asked for (``neighbours.sort_every``, steps; 0: the grains stay in the slots they were poured
+into, in the order they arrived; ``rollsim/reorder.py``). One run at a time,
 ``rollsim run`` in a child process: its wall time and particle-steps per second from summary.json (the
 simulation alone), its peak resident memory (``getrusage`` of the child: the whole process, Python, Warp
 and the host copies included), and the device arrays per particle (``Model.bytes_per_particle`` with the cell table: as the run ended,
@@ -51,8 +53,10 @@ def so_far(out: Path) -> dict | None:
             "device_bytes_per_particle": float("nan")}
 
 
-def run(n: int, out: Path, case: str, partial: bool = False) -> dict:
+def run(n: int, out: Path, case: str, partial: bool = False, sort_every: int | None = None) -> dict:
     sets = [a for k, v in settings(n).items() for a in ("--set", f"{k}={v:g}")]
+    if sort_every is not None:
+        sets += ["--set", f"neighbours.sort_every={sort_every}"]
     rss = None
     if not (out / "summary.json").exists() and partial and so_far(out) is not None:
         return so_far(out) | {"device_bytes_at_start": device_bytes(n, case)}
@@ -83,26 +87,29 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--counts", type=int, nargs="+", default=[4000, 200000])
     ap.add_argument("--case", default="rough")
+    ap.add_argument("--sort-every", type=int, nargs="+", default=[None],
+                    help="re-sort intervals (neighbours.sort_every, steps): a row per count and interval")
     ap.add_argument("--out", type=Path, default=Path("out/pile-large"))
     ap.add_argument("--doc", help="write the table as a markdown page")
     ap.add_argument("--partial", action="store_true", help="report a run that has not ended from its last "
                     "checkpoint (its rate so far) instead of resuming it")
     a = ap.parse_args(argv)
     rows = []
-    for n in a.counts:
-        s = run(n, a.out / f"n{n}", a.case, a.partial)
-        rows.append((n, s))
-        print(f"N {n}: {s['wall_time_s']:.1f} s, {s['steps']} steps, {s['particle_steps_per_s'] / 1e6:.2f} M "
-              f"particle-steps/s, angle {s['angle_of_repose_deg']:.2f} deg" + (
+    for n, every in ((n, e) for n in a.counts for e in a.sort_every):
+        s = run(n, a.out / (f"n{n}" if every is None else f"n{n}-sort{every}"), a.case, a.partial, every)
+        rows.append((n, every, s))
+        print(f"N {n}, sort every {every}: {s['wall_time_s']:.1f} s, {s['steps']} steps, "
+              f"{s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s, angle {s['angle_of_repose_deg']:.2f} deg" + (
                   f" (not ended: {s['partial']})" if s.get("partial") else ""), flush=True)
-    ref = rows[0][1]["particle_steps_per_s"]
+    ref = rows[0][2]["particle_steps_per_s"]
     md = [f"# Scale on one machine (`python bench/pile_large.py {' '.join(argv if argv is not None else sys.argv[1:])}`)",
           "", (__doc__ or "").split("\n\n", 2)[2].strip(), "",
           "| N poured | settings | grains in all (with the base) | steps | wall [s] | M particle-steps/s | over the "
           f"first row | peak resident memory [MB] | device arrays per particle at the end (at the start) [B] | angle [deg] | "
           "settled |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for n, s in rows:
+    for n, every, s in rows:
         st = ", ".join(f"{k} {v:g}" for k, v in settings(n).items() if k != "pour.count")
+        st += "" if every is None else f", neighbours.sort_every {every}"
         rss = "not measured (an existing or unfinished run)" if s["peak_rss_bytes"] is None else f"{s['peak_rss_bytes'] / 2 ** 20:.0f}"
         grains = f"{s['n_inserted'] + s['n_base_particles']}" if "n_base_particles" in s else \
             f"not ended: {s['partial']} (its last checkpoint)"

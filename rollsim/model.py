@@ -70,6 +70,9 @@ class Model:
 
     # ModelBuilder(sort=True): builder_index[i] is the builder's index (add_spheres) of particle i; else None
     builder_index: np.ndarray | None = None
+    # a sorting run (``reorder.py``): order[i] is the index as built of the particle whose arrays are in slot
+    # i now; None: as built
+    order: np.ndarray | None = None
     # sleeping particles (``kernels/sleep.py``, ``law.sleep``): a particle calm (|v|, |w| R below
     # sleep_speed [m/s]) for sleep_time [s] sleeps
     sleep_speed: float = 0.0
@@ -169,6 +172,10 @@ class State:
     # sleeping particles (``law.sleep``, ``kernels/sleep.py``): calm steps in a row, wake requests
     particle_calm: wp.array | None = None
     wake: wp.array | None = None
+    # a sorting run (``Solver(sort_every=S)``, ``reorder.py``): each slot's particle index as built, and the
+    # step of the last sort
+    particle_tag: wp.array | None = None
+    sorted_at: wp.array | None = None
 
     # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
     # per-entry results and shares): not checkpointed, not kept as the last good state

@@ -78,6 +78,9 @@ class Solver:
     impact_speed [m/s] the fastest approach a Hertz-Mindlin contact must be stable at (its stiffness grows
                  with the overlap; ``timestep.py``); None: the fastest initial particle or a fall through
                  the domain's height
+    sort_every   re-sort the particles in storage in cell order for memory locality every this many steps, at
+                 the start of a chunk (``reorder.py``; LAMMPS' ``atom_modify sort``); 0: never (particle pairs
+                 only; not with a particle monitor, which follows a slot)
     """
 
     MIN_PARTICLES_PER_THREAD = MIN_PARTICLES_PER_THREAD  # ``rollsim/threads.py``
@@ -85,7 +88,8 @@ class Solver:
     def __init__(self, model, state, *, dt: float | None = None, dt_fraction: float = DEFAULT_DT_FRACTION,
                  gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
                  max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True,
-                 guards: bool = True, threads: int = 1, two_pass: bool = False, impact_speed: float | None = None):
+                 guards: bool = True, threads: int = 1, two_pass: bool = False, impact_speed: float | None = None,
+                 sort_every: int = 0):
         self.model = model
         self.state = state
         self.law = model.law
@@ -128,6 +132,14 @@ class Solver:
         self.cell_widenings = 0  # times the cell slots were given more places (estimated places)
         if not (isinstance(threads, int) and threads >= 1):
             raise ConfigError("threads", threads, "an integer >= 1")
+        if not (isinstance(sort_every, int) and not isinstance(sort_every, bool) and sort_every >= 0):
+            raise ConfigError("sort_every", sort_every, "an integer >= 0 (steps; 0: never)")
+        self.sort_every = sort_every if self.law.pairs else 0
+        self.sorts = 0  # re-sorts that moved particles
+        if self.sort_every:
+            from .reorder import allocate
+
+            allocate(state)
         # one CPU thread runs the pair step as one kernel in index order, CPU threads its threaded form (the
         # same bits); CUDA (or ``two_pass``) the two passes (the same bits); walls only: one kernel
         cpu = wp.get_device(model.device).is_cpu
@@ -218,6 +230,9 @@ class Solver:
     def add_monitor(self, monitor):
         from .kernels.monitor import make_monitor_kernel
 
+        if self.sort_every:
+            raise ConfigError("sort_every", self.sort_every, "0 with a particle monitor (it follows a slot, and "
+                              "sorting moves the particles between slots)")
         wp.load_module(make_monitor_kernel(self.law).module, device=self.model.device)
         self.monitors.append(monitor)
         self._graphs.clear()  # captured graphs do not include the new monitor
@@ -324,13 +339,18 @@ class Solver:
 
             bar = tqdm(total=steps, unit="step", unit_scale=True, leave=False, mininterval=0.5)
         chunk = max(1, min(int(chunk), steps)) if steps else 1
+        t_sort = time.perf_counter()
+        self._sort_if_due()  # host work of the run, timed with it
+        t_sort = time.perf_counter() - t_sort
         self._fit_rows()  # rows restored from a checkpoint may be of the other kind
         self.request_rebuild()
-        t0 = time.perf_counter()
+        t0 = time.perf_counter() - t_sort
         done = 0
         e_prev = None  # the energy baseline is taken after the first chunk (the elastic part needs forces)
         while done < steps:
             n = min(chunk, steps - done)
+            if done and self._sort_if_due():
+                self.request_rebuild()
             self._keep()
             if self.threads > 1:
                 if self._driver is None:
@@ -360,6 +380,26 @@ class Solver:
         if bar is not None:
             bar.close()
         return dtw
+
+    def _sort_if_due(self) -> bool:
+        """Re-sort the particles (``reorder.resort``) when ``sort_every`` steps have passed since the last
+        sort (``State.sorted_at``, saved in checkpoints: a resumed run sorts at the same steps); the caller
+        flags the rebuild.  Returns whether particles moved."""
+        if not self.sort_every:
+            return False
+        st = self.state
+        if self.steps_done - int(st.sorted_at.numpy()[0]) < self.sort_every:
+            return False
+        from .reorder import resort
+
+        k0 = st.contact_id.shape[1]
+        moved = resort(self.model, st)
+        st.sorted_at.assign(np.array([self.steps_done], dtype=np.int64))
+        if st.contact_id.shape[1] != k0:  # wider rows: new arrays
+            self._graphs.clear()
+            self._good = None
+        self.sorts += int(moved)
+        return moved
 
     def check_initial_state(self, max_overlap: float = MAX_INITIAL_OVERLAP):
         """Refuse initial speeds too high for dt and heavy initial overlaps (ConfigError).

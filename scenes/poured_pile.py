@@ -125,6 +125,10 @@ PARAMS = [
           "2 r_max + skin are listed, and the lists are rebuilt when a grain has moved skin / 2; larger means "
           "fewer rebuilds and longer rows, the same contacts: the result is bitwise the same for any skin "
           "(docs/bench/pile-skin.md measures the time)", lo=0, hi=10),
+    Param("neighbours.sort_every", 1000, "steps", "re-sort the grains in memory in cell order every this many "
+          "steps (rollsim/reorder.py; LAMMPS' atom_modify sort): a pour stores them in the order they arrive, "
+          "so a grain's neighbours lie far apart in memory; the same physics, the sums in another order "
+          "(docs/bench/pile-order.md measures the time and the angles); 0: never", kind=int, lo=0, hi=10**9),
     Param("sleep.speed", 0.0, "m/s", "a grain whose speed and spin x radius stay below this for sleep.time, "
           "in balance within half its weight, sleeps (held at rest, its resting contacts not evaluated) until its "
           "balance moves by its weight or a contact with an awake grain or a moving wall starts, opens or moves "

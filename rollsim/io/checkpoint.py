@@ -134,6 +134,10 @@ def restore_state(state, arrays: dict, model=None):
             raise ConfigError("checkpoint", f"{key} {src.shape} {src.dtype}",
                               f"{a.numpy().shape} {a.numpy().dtype} (the configuration's model)")
         a.assign(src)
+    if model is not None and state.particle_tag is not None:  # a sorting run: the model's arrays in its order
+        from ..reorder import apply_order
+
+        apply_order(model, state.particle_tag.numpy())
     state.row_kind = None  # owner or full rows: whichever solver wrote them (Solver._fit_rows)
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from rollsim.flags import is_active, is_fixed
+from rollsim.reorder import built_index
 from rollsim.progress import duration
 
 
@@ -19,7 +20,7 @@ def particle_point_data(model, state):
         "velocity": state.particle_v.numpy()[sel].astype(float),
         "angular_velocity": (state.particle_omega.numpy()[sel].astype(float) if state.particle_omega is not None
                              else np.zeros((int(sel.sum()), 3))),
-        "id": np.flatnonzero(sel).astype(np.int32),
+        "id": built_index(state)[sel].astype(np.int32),  # the index as built, wherever a sort moved it
         "contact_count": state.contact_count.numpy()[sel].astype(np.int32),
         "fixed": is_fixed(flags[sel]).astype(np.int32),
     }

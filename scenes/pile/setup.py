@@ -139,7 +139,8 @@ def build(cfg: dict, threads: int = 1):
     first = int(b.add_spheres(park, radii, grain, active=False)[0])
     model, state = b.finalize()
     solver = rs.Solver(model, state, dt=cfg["time.dt"], dt_fraction=cfg["time.dt_fraction"],
-                       gravity=(0.0, 0.0, -9.81), force_dt=cfg["time.force_dt"], threads=threads)
+                       gravity=(0.0, 0.0, -9.81), force_dt=cfg["time.force_dt"], threads=threads,
+                       sort_every=cfg.get("neighbours.sort_every", 0))
     return solver, first, n_base, radii, rng
 
 
