@@ -113,6 +113,57 @@ def test_insertion_never_overlaps(sites):
     assert pour.inserted >= 150
 
 
+def _clear_of_all_pairs(cand, xe, re, rmax):
+    """The all-pairs reference of ``insertion.clear_of``."""
+    if not len(xe):
+        return cand
+    d = np.linalg.norm(cand[:, None, :] - xe[None, :, :], axis=2)
+    return cand[np.all(d > rmax + re[None, :] + 1e-9, axis=1)]
+
+
+def _random_sites_all_pairs(rng, want, zb, rc, hc, rmax, xe, re, tries=10000):
+    """The reference of ``insertion.random_sites``: every candidate tested against every site taken."""
+    out, left = [], tries
+    while len(out) < want and left > 0:
+        n = min(left, 4 * want)
+        left -= n
+        rho = (rc - rmax) * np.sqrt(rng.uniform(0.0, 1.0, n))
+        phi = rng.uniform(0.0, 2.0 * np.pi, n)
+        cand = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), rng.uniform(zb + rmax, zb + hc - rmax, n)])
+        for c in _clear_of_all_pairs(cand, xe, re, rmax):
+            if len(out) == want:
+                break
+            if not out or np.all(np.linalg.norm(np.asarray(out) - c, axis=1) > 2 * rmax + 1e-9):
+                out.append(c)
+    return np.asarray(out).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_insertion_cell_lists_take_the_sites_the_all_pairs_tests_take(seed):
+    """``clear_of`` and ``random_sites`` look only at the spheres in reach (cell lists): bit for bit the
+    sites of the all-pairs tests, on a cylinder crowded with spheres of mixed radii (some touching sites)
+    and sites packed against each other."""
+    from rollsim.scenes.pile.insertion import clear_of
+
+    rng = np.random.default_rng(seed)
+    rc, hc, r = 0.03, 0.02, 0.002
+    n_e = [0, 1, 40, 400, 900, 1500][seed]
+    xe = np.column_stack([rng.uniform(-rc, rc, (n_e, 2)), rng.uniform(-0.005, hc + 0.005, n_e)])
+    re = r * rng.uniform(0.5, 1.5, n_e)
+    cand = np.column_stack([rng.uniform(-rc, rc, (3000, 2)), rng.uniform(0.0, hc, 3000)])
+    if n_e:  # candidates at exactly the touching distance of a sphere, either side of it
+        k = rng.integers(0, n_e, 200)
+        u = rng.normal(size=(200, 3))
+        u /= np.linalg.norm(u, axis=1)[:, None]
+        cand[:200] = xe[k] + u * (r + re[k] + 1e-9)[:, None] * (1 + rng.choice([-1e-15, 0.0, 1e-15], 200))[:, None]
+    np.testing.assert_array_equal(clear_of(cand, xe, re, r), _clear_of_all_pairs(cand, xe, re, r))
+    for want in (50, 600):
+        a = random_sites(np.random.default_rng(seed), want, 0.0, rc, hc, r, xe, re)
+        b = _random_sites_all_pairs(np.random.default_rng(seed), want, 0.0, rc, hc, r, xe, re)
+        np.testing.assert_array_equal(a, b)
+    assert len(a) > 100 or n_e > 400  # sites were taken (a crowded cylinder takes fewer)
+
+
 def test_random_sites_fill_the_cylinder_uniformly_without_overlaps():
     """pour.sites = random: uniform over the disc's area and the height (the mean radius^2 of the sites is
     (rc - r)^2 / 2, their mean height the middle), clear of each other and of spheres already there, and no

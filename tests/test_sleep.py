@@ -90,7 +90,9 @@ def test_sleep_changes_no_bit_where_nothing_comes_to_rest():
     none sleeps, and the law with sleep compiled in gives exactly the bits of the law without it."""
     out = []
     for sets in ([], ["sleep.speed=1e-3", "sleep.time=1"]):
-        cfg = pour_cfg("settle.max_time=0.1", "settle.ke=1e-30", *sets)
+        # unsorted: this trajectory ends with grains calm for 19 steps (the check below that calm steps
+        # were counted); the sorted one (the same physics, other round-off) ends with none calm
+        cfg = pour_cfg("settle.max_time=0.1", "settle.ke=1e-30", "neighbours.sort_every=0", *sets)
         summary, _, solver = pp.simulate(cfg)
         assert solver.law.sleep == bool(sets)
         out.append(solver.state)

@@ -30,19 +30,58 @@ def insertion_sites(cfg: dict) -> int:
     return int(np.count_nonzero(np.hypot(gx, gy) <= rc - rmax)) * nz
 
 
+def near_pairs(a: np.ndarray, b: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """The index pairs (i, j) of points a[i], b[j] with |a_i - b_j| <= ``reach`` on every axis, and some
+    farther (those in neighbouring cells of side ``reach``); no pair nearer than ``reach`` is missed.  A
+    cell list (NumPy, no loop over the points): b binned, each a looked up in its 27 neighbour cells."""
+    if not len(a) or not len(b):
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    lo = np.minimum(a.min(0), b.min(0))
+    ca = np.floor((a - lo) / reach).astype(np.int64) + 1  # + 1: a neighbour cell index is never negative
+    cb = np.floor((b - lo) / reach).astype(np.int64) + 1
+    dims = np.maximum(ca.max(0), cb.max(0)) + 2
+
+    def key(c):
+        return (c[..., 2] * dims[1] + c[..., 1]) * dims[0] + c[..., 0]
+
+    kb = key(cb)
+    order = np.argsort(kb, kind="stable")
+    cells, start, count = np.unique(kb[order], return_index=True, return_counts=True)
+    off = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
+    kn = key(ca[:, None, :] + off[None, :, :]).ravel()  # (len(a) * 27) neighbour cells
+    pos = np.minimum(np.searchsorted(cells, kn), len(cells) - 1)
+    hit = cells[pos] == kn
+    ia = np.repeat(np.arange(len(a)), 27)[hit]
+    st, ct = start[pos[hit]], count[pos[hit]]
+    i = np.repeat(ia, ct)
+    first = np.repeat(np.cumsum(ct) - ct, ct)
+    j = order[np.repeat(st, ct) + np.arange(int(ct.sum())) - first]
+    return i, j
+
+
 def clear_of(cand: np.ndarray, xe: np.ndarray, re: np.ndarray, rmax: float) -> np.ndarray:
-    """The candidate sites (spheres of radius rmax) that overlap none of the spheres (xe, re)."""
-    if not len(xe):
+    """The candidate sites (spheres of radius rmax) that overlap none of the spheres (xe, re): a site is
+    dropped where |c - x_e| <= rmax + r_e + 1e-9 (the norm as ``np.linalg.norm`` computes it, tested only
+    on the pairs a cell list finds within reach: ``tests/test_pile.py`` holds this to the all-pairs test)."""
+    if not len(xe) or not len(cand):
         return cand
-    d = np.linalg.norm(cand[:, None, :] - xe[None, :, :], axis=2)
-    return cand[np.all(d > rmax + re[None, :] + 1e-9, axis=1)]
+    i, j = near_pairs(cand, xe, rmax + float(re.max()) + 1e-6)
+    d = np.linalg.norm(cand[i] - xe[j], axis=1)
+    hit = np.zeros(len(cand), dtype=bool)
+    hit[i[d <= rmax + re[j] + 1e-9]] = True  # not (d > limit): a nan distance drops the site, as before
+    hit[i[np.isnan(d)]] = True
+    return cand[~hit]
 
 
 def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, xe, re, tries: int = 10000):
     """Up to ``want`` sites uniform in the cylinder (axis z, radius rc, from zb to zb + hc), each a sphere of
     radius rmax wholly inside it, clear of each other and of the spheres (xe, re) already there: Monte Carlo
-    with ``tries`` candidates at most (LIGGGHTS ``insert/rate/region ... overlapcheck yes ntry_mc``)."""
+    with ``tries`` candidates at most (LIGGGHTS ``insert/rate/region ... overlapcheck yes ntry_mc``).  A
+    candidate is taken when it is clear of every site taken before it (farther than 2 rmax + 1e-9), tested
+    against the sites in its 27 neighbour cells (side 2.5 rmax: a site farther away cannot be that close)."""
     out = []
+    h = 2.5 * rmax
+    cells: dict = {}
     left = tries
     while len(out) < want and left > 0:
         n = min(left, 4 * want)
@@ -53,7 +92,11 @@ def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, x
         for c in clear_of(cand, xe, re, rmax):
             if len(out) == want:
                 break
-            if not out or np.all(np.linalg.norm(np.asarray(out) - c, axis=1) > 2 * rmax + 1e-9):
+            cx, cy, cz = (int(v) for v in np.floor(c / h))
+            near = [out[k] for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+                    for k in cells.get((cx + dx, cy + dy, cz + dz), ())]
+            if not near or np.all(np.linalg.norm(np.asarray(near) - c, axis=1) > 2 * rmax + 1e-9):
+                cells.setdefault((cx, cy, cz), []).append(len(out))
                 out.append(c)
     return np.asarray(out).reshape(-1, 3)
 
