@@ -1,7 +1,8 @@
 """Storage order and the step: a pile's grains in the order they arrived against cell order.
 
     python bench/pile_order.py [--piles out/pile-large/n4000-sort0 out/pile-large/n200000-sort0]
-                               [--ensemble out/pile-order-ensemble] [--doc docs/bench/pile-order.md]
+                               [--ensemble out/pile-order-ensemble] [--threads-out out/pile-order-threads]
+                               [--doc docs/bench/pile-order.md]
 
 A pour activates its slots in the order the grains arrive, so the grains that end side by side on the
 cone's flank were poured seconds apart and sit far apart in memory: a row's partners miss the cache.
@@ -18,6 +19,11 @@ cone's flank were poured seconds apart and sit far apart in memory: a row's part
    mean with its 95 % Student t interval, the difference with its Welch interval; a sort changes the order
    of the force sums, so the piles are not bitwise each other's (``tests/test_reorder.py`` checks the
    same physics to round-off on a pack).
+3. **Two threads on a whole pour** (``--threads-out DIR``): the 20 000-sphere pour of
+   ``docs/bench/pile-cost.md`` (``THREADS_POUR``), ``rollsim run`` in a child process with one thread
+   and with two, without sorting and with the default sort, one run at a time on the otherwise idle
+   machine, one after the other, each its own folder (an existing run is reused); the wall time is the
+   summary's (the simulation alone).  One and two threads must end bitwise equal (final.vtu).
 """
 
 from __future__ import annotations
@@ -80,6 +86,32 @@ def step_row(d: Path, blocks: int = 4, steps: int = 250) -> dict:
             "ns": ns, "sort_s": sort_s, "sort_share": sort_s / (best["cell order"] / steps * 1000)}
 
 
+THREADS_POUR = {"pour.count": 20000, "base.radius": 0.1609, "pour.radius": 0.04827, "pour.rate": 20715.0}
+
+
+def thread_runs(out: Path) -> list[dict]:
+    """The four whole pours of section 3: {sort_every, threads, wall, steps, angle, bitwise}."""
+    import filecmp
+    import subprocess
+
+    rows = []
+    for every in (0, 1000):
+        for threads in (1, 2):
+            d = out / f"sort{every}-t{threads}"
+            if not (d / "summary.json").exists():
+                sets = [a for k, v in THREADS_POUR.items() for a in ("--set", f"{k}={v:g}")]
+                subprocess.run([sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "rough", *sets,
+                                "--set", "output.frame_interval=0", "--set", "output.render=false", "--set",
+                                f"neighbours.sort_every={every}", "--threads", str(threads), "--out", str(d)],
+                               check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            s = json.loads((d / "summary.json").read_text())
+            rows.append({"sort_every": every, "threads": threads, "wall": s["wall_time_s"], "steps": s["steps"],
+                         "angle": s["angle_of_repose_deg"], "thread_steps": s.get("thread_steps"),
+                         "bitwise": threads == 1 or filecmp.cmp(out / f"sort{every}-t1" / "final.vtu",
+                                                                d / "final.vtu", shallow=False)})
+    return rows
+
+
 def ensemble(d: Path) -> dict:
     """{sort_every: [(seed, angle, wall time), ...]} of a sweep over neighbours.sort_every."""
     sw = json.loads((d / "sweep.json").read_text())
@@ -94,7 +126,7 @@ def ensemble(d: Path) -> dict:
     return out
 
 
-def page(rows, ens, command: str) -> str:
+def page(rows, ens, command: str, threads=()) -> str:
     from rollsim.stats import mean_ci
     from rollsim.studies.pile_size import welch
 
@@ -122,6 +154,15 @@ def page(rows, ens, command: str) -> str:
                    + ("the interval holds 0, the same answer." if abs(d) <= h else "**the interval excludes 0.**"),
                    "", "The wall times are those of the sweep's runs, one configuration after the other on a shared "
                    "machine; the step's cost is the table above, measured side by side."]
+    if threads:
+        md += ["", "## Two threads on a whole 20 000-sphere pour", "",
+               "| neighbours.sort_every | threads (steps) | wall [s] | one thread / this | over the unsorted one thread "
+               "| angle [deg] | bitwise the one thread's |", "|---|---|---|---|---|---|---|"]
+        one = {r["sort_every"]: r["wall"] for r in threads if r["threads"] == 1}
+        for r in threads:
+            md.append(f"| {r['sort_every']} | {r['threads']} ({r['steps']}) | {r['wall']:.1f} | "
+                      f"{one[r['sort_every']] / r['wall']:.2f} | {one[0] / r['wall']:.2f} | {r['angle']:.2f} | "
+                      f"{'yes' if r['bitwise'] else '**no**'} |")
     return "\n".join(md) + "\n"
 
 
@@ -130,6 +171,7 @@ def main(argv=None):
     ap.add_argument("--piles", type=Path, nargs="*", default=[Path("out/pile-large/n4000-sort0"),
                                                              Path("out/pile-large/n200000-sort0")])
     ap.add_argument("--ensemble", type=Path, default=None)
+    ap.add_argument("--threads-out", type=Path, default=None, help="section 3's runs (none without it)")
     ap.add_argument("--doc", help="write the page")
     a = ap.parse_args(argv)
     rows = []
@@ -137,7 +179,8 @@ def main(argv=None):
         rows.append(step_row(d))
         print(rows[-1], flush=True)
     ens = ensemble(a.ensemble) if a.ensemble else {}
-    text = page(rows, ens, "python bench/pile_order.py " + " ".join(argv if argv is not None else sys.argv[1:]))
+    threads = thread_runs(a.threads_out) if a.threads_out else []
+    text = page(rows, ens, "python bench/pile_order.py " + " ".join(argv if argv is not None else sys.argv[1:]), threads)
     print(text)
     if a.doc:
         Path(a.doc).write_text(text)

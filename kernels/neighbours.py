@@ -22,7 +22,8 @@ otherwise, so a captured step contains the same launches on every step):
 1. ``clear_cells``      count[c] = 0 for every slot of the cell table (cells: side h >= 2 R_max + s);
 2. ``bin_particles``    each active particle takes a place in its cell's slot with an atomic
                         counter (an overfull slot sets ``overflow[0] = 2``: never silent);
-3. ``build_rows``       row i is copied aside (``scratch_*``), rebuilt from the walls and the
+3. ``build_rows``       row i is copied aside (``scratch_*``: a row per launch on the CPU, which runs
+                        its rows one after the other; a row per particle on CUDA), rebuilt from the walls and the
                         27 cells around i's cell by insertion in key order, and each entry takes
                         the history of the same key in the old row (a merge of two sorted rows),
                         or none (a new entry: not in contact).  A row with more than K partners
@@ -307,6 +308,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         # In:
         first: int,
         owned_only: int,
+        scratch_row: int,
         # State out:
         x_ref: wp.array(dtype=vec3),
         contact_id: wp.array2d(dtype=wp.int32),
@@ -327,19 +329,23 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         if not is_moving(f):
             contact_id[i, 0] = SLOT_FREE  # a fixed particle's contacts live in its moving partners' rows
             return
-        # the old row aside (its history only where in contact)
+        # the old row aside (its history only where in contact), in the scratch row of this launch (a CPU
+        # launch runs its rows one after the other) or of this row (CUDA: every row at once)
+        sr = i
+        if scratch_row >= 0:
+            sr = scratch_row
         for k in range(k_max):
             key = contact_id[i, k]
-            scratch_id[i, k] = key
+            scratch_id[sr, k] = key
             if key == SLOT_FREE:
                 break
             t = contact_touch[i, k]
-            scratch_touch[i, k] = t
+            scratch_touch[sr, k] = t
             if t != wp.int8(0):
                 if wp.static(law.tangential):
-                    scratch_shear[i, k] = contact_shear[i, k]
+                    scratch_shear[sr, k] = contact_shear[i, k]
                 if wp.static(law.rolling_spring):
-                    scratch_roll[i, k] = contact_roll[i, k]
+                    scratch_roll[sr, k] = contact_roll[i, k]
         xi = particle_x[i]
         ri = particle_radius[i]
         x_ref[i] = xi
@@ -401,7 +407,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
             key = contact_id[i, e]
             found = bool(False)
             while o < k_max:
-                old = scratch_id[i, o]
+                old = scratch_id[sr, o]
                 if old == SLOT_FREE or old > key:
                     break
                 if old == key:
@@ -410,15 +416,15 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                 o += 1
             t = wp.int8(0)
             if found:
-                t = scratch_touch[i, o]
+                t = scratch_touch[sr, o]
             contact_touch[i, e] = t
             s = zero
             r = zero
             if t != wp.int8(0):
                 if wp.static(law.tangential):
-                    s = scratch_shear[i, o]
+                    s = scratch_shear[sr, o]
                 if wp.static(law.rolling_spring):
-                    r = scratch_roll[i, o]
+                    r = scratch_roll[sr, o]
             if wp.static(law.tangential):
                 contact_shear[i, e] = s
             if wp.static(law.rolling_spring):
@@ -551,15 +557,20 @@ def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bo
 
 
 def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int | None = None, record: bool = False,
-                      owned_only: bool = False):
-    """The row rebuild (flagged steps) of particles first .. first + count - 1."""
+                      owned_only: bool = False, scratch_row: int = 0):
+    """The row rebuild (flagged steps) of particles first .. first + count - 1, the old rows set aside in
+    scratch row ``scratch_row`` (a CPU launch: one row at a time; each thread its own), or each in its own
+    where the state has a scratch row per particle (CUDA)."""
     build_rows = make_grid_kernels(law).build_rows
     g = model.grid
+    if state.scratch_id.shape[0] == model.particle_count:
+        scratch_row = -1
     return wp.launch(
         build_rows, dim=model.particle_count - first if count is None else count,
         inputs=[law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point,
                 model.wall_normal, model.wall_shape, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
-                state.cell_particles, state.particle_flags, state.particle_x, int(first), int(owned_only), state.x_ref,
+                state.cell_particles, state.particle_flags, state.particle_x, int(first), int(owned_only),
+                int(scratch_row), state.x_ref,
                 state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.scratch_id,
                 state.scratch_touch, state.scratch_shear, state.scratch_roll, state.overflow],
         device=model.device, record_cmd=record)

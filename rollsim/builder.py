@@ -324,7 +324,7 @@ class ModelBuilder:
         k_slots = max(int(k_slots), 1)
         from .resources import check_memory
 
-        need = estimate_bytes(law, n, k_slots, grid.cell_total, grid.capacity)
+        need = estimate_bytes(law, n, k_slots, grid.cell_total, grid.capacity, cpu=wp.get_device(self.device).is_cpu)
         check_memory(need, f"{n} particles with {k_slots} contact slots each and {grid.cell_total} cells of "
                      f"{grid.capacity} places", device=self.device)
 
@@ -379,7 +379,7 @@ class ModelBuilder:
             contact_shear=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.tangential else None,
             contact_roll=wp.zeros((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None,
             contact_touch=wp.zeros((n, k_slots), dtype=wp.int8, device=dev) if law.pairs else None,
-            contact_mirror=wp.zeros((n, k_slots), dtype=wp.int32, device=dev) if law.pairs else None,
+            contact_mirror=None,  # the two-pass step's (``State.allocate_step_arrays``)
             x_ref=arr(x, vec3) if law.pairs else None,
             rebuild=wp.array([1, 0, 0], dtype=wp.int32, device=dev) if law.pairs else None,
             contact_count=wp.zeros(n, dtype=wp.int32, device=dev),
@@ -395,10 +395,7 @@ class ModelBuilder:
             state.particle_calm = wp.zeros(n, dtype=wp.int32, device=dev)
             state.wake = wp.zeros(n, dtype=wp.int32, device=dev)
         if law.pairs:
-            state.scratch_id = wp.empty((n, k_slots), dtype=wp.int32, device=dev)
-            state.scratch_touch = wp.empty((n, k_slots), dtype=wp.int8, device=dev)
-            state.scratch_shear = wp.empty((n, k_slots), dtype=vec3, device=dev) if law.tangential else None
-            state.scratch_roll = wp.empty((n, k_slots), dtype=vec3, device=dev) if law.rolling_spring else None
+            state.allocate_scratch(law, 1 if wp.get_device(dev).is_cpu else n)
         if not rot and np.any(w != 0):
             raise ConfigError("particle.omega", "non-zero", "zero when the contact law has no rotation "
                               "(no tangential force and no rolling resistance)")

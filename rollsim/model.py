@@ -137,7 +137,8 @@ class State:
     contact_shear: wp.array | None
     contact_roll: wp.array | None
     contact_touch: wp.array | None  # (N, K) int8, with particle pairs: 1 while the entry is in contact
-    contact_mirror: wp.array | None  # (N, K) int32: for an entry j > i, the position of i in row j
+    contact_mirror: wp.array | None  # (N, K) int32: for an entry j > i, the position of i in row j (the
+    # two-pass step's full rows only; set at each rebuild)
     x_ref: wp.array | None  # (N,) positions at the last list rebuild (particle pairs)
     rebuild: wp.array | None  # (3,) int32: rebuild now, rebuild next step, rebuilds so far
     contact_count: wp.array
@@ -148,7 +149,8 @@ class State:
     removed: wp.array  # (1,) int32: particles removed for leaving the domain
     cell_count: wp.array  # (cells,) int32
     cell_particles: wp.array  # (cells, capacity) int32
-    # the old rows during a rebuild (particle pairs; transient, not saved)
+    # the old row during its rebuild (particle pairs; transient, not saved): one row per row rebuilt at once,
+    # (N, K) on CUDA, (T, K) on the CPU, whose launches run their rows one after the other (T threads)
     scratch_id: wp.array | None = None
     scratch_touch: wp.array | None = None
     scratch_shear: wp.array | None = None
@@ -179,7 +181,7 @@ class State:
 
     # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
     # per-entry results and shares): not checkpointed, not kept as the last good state
-    TRANSIENT = ("cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
+    TRANSIENT = ("contact_mirror", "cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
                  "entry_f", "entry_t", "entry_e", "share", "defer", "defer_slot", "defer_head", "defer_tail",
                  "defer_link", "defer_share")
     ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
@@ -192,6 +194,11 @@ class State:
         that needs more: ``grow_defer_slots``)."""
         if not law.pairs:
             return
+        if self.scratch_id.shape[0] < threads:  # a row rebuilt on each thread at once
+            self.allocate_scratch(law, threads)
+        if not fused and self.contact_mirror is None:
+            n, k = self.contact_id.shape
+            self.contact_mirror = wp.zeros((n, k), dtype=wp.int32, device=self.contact_id.device)
         if fused and threads > 1 and self.defer is None:
             n, k = self.contact_id.shape
             dev = self.contact_id.device
@@ -210,6 +217,17 @@ class State:
             self.entry_f = wp.zeros((n, k), dtype=vec3, device=dev)
             self.entry_t = wp.zeros((n, k), dtype=vec3, device=dev) if law.rotation else None
             self.entry_e = wp.zeros((n, k), dtype=ft, device=dev)
+
+    def allocate_scratch(self, law, rows: int):
+        """The rebuild's scratch rows: ``rows`` rows of the state's K (``kernels/neighbours.py``, ``build_rows``:
+        row i uses scratch row ``scratch_row``, or i where there are N)."""
+        k = self.contact_id.shape[1]
+        dev = self.contact_id.device
+        vec3 = self.particle_x.dtype
+        self.scratch_id = wp.empty((rows, k), dtype=wp.int32, device=dev)
+        self.scratch_touch = wp.empty((rows, k), dtype=wp.int8, device=dev)
+        self.scratch_shear = wp.empty((rows, k), dtype=vec3, device=dev) if law.tangential else None
+        self.scratch_roll = wp.empty((rows, k), dtype=vec3, device=dev) if law.rolling_spring else None
 
     def grow_defer_slots(self, law, slots: int):
         """Room for ``slots`` deferred shares (threaded one-kernel step; reallocated zero, host side)."""
@@ -269,7 +287,8 @@ class State:
         return out
 
 
-def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: int, fused: bool = False) -> int:
+def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: int, fused: bool = False,
+                   cpu: bool = True) -> int:
     """Device memory of a model and its state (the arrays ``finalize`` allocates, and those of the force
     step, ``State.allocate_step_arrays``: ``fused`` the one-kernel step's shares, else the per-entry
     results, the larger) [bytes]."""
@@ -279,8 +298,13 @@ def estimate_bytes(law: ContactLaw, n: int, k_slots: int, cells: int, capacity: 
     per += 4 + 3 * f * 3 + (3 * f * 2 if rot else 0) + (4 * f if law.quaternion else 0)  # flags, x v f, omega t, q
     entry = 4 + (3 * f if law.tangential else 0) + (3 * f if law.rolling_spring else 0)
     per += k_slots * entry
-    if law.pairs:  # touch flags, mirrors, reference positions, the scratch rows, the shares or per-entry results
-        per += k_slots * (1 + 4) + 3 * f + k_slots * (entry + 1)
-        per += 8 * f if fused else k_slots * (3 * f * (2 if rot else 1) + f)
+    rows_aside = 0
+    if law.pairs:  # touch flags, reference positions; the shares, or the two-pass step's mirrors and per-entry
+        # results; the rebuild's scratch rows: one per particle on CUDA, one on the CPU (and one more per thread
+        # beyond the first: a few kB)
+        per += k_slots + 3 * f
+        per += 8 * f if fused else k_slots * (4 + 3 * f * (2 if rot else 1) + f)
+        per += 0 if cpu else k_slots * (entry + 1)
+        rows_aside = k_slots * (entry + 1) if cpu else 0
     per += 4 + f  # contact count, elastic energy
-    return int(n * per + cells * (capacity + 1) * 4 + 4096)
+    return int(n * per + cells * (capacity + 1) * 4 + rows_aside + 4096)

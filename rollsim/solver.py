@@ -543,7 +543,7 @@ class Solver:
         k = max(k0 + 2, int(math.ceil(1.25 * k0)))
         grid = m.grid
         check_memory(estimate_bytes(m.law, m.particle_count, k, grid.cell_total, st.cell_particles.shape[1],
-                                    self.way.owner_rows),
+                                    self.way.owner_rows, wp.get_device(m.device).is_cpu),
                      f"{m.particle_count} particles with {k} contact slots each", device=m.device)
         self._restart_chunk(lambda: st.resize_rows(k))
         self.row_widenings += 1
@@ -576,7 +576,7 @@ class Solver:
         c0 = st.cell_particles.shape[1]
         c = max(c0 + 2, int(math.ceil(1.5 * c0)))
         check_memory(estimate_bytes(m.law, m.particle_count, st.contact_id.shape[1], m.grid.cell_total, c,
-                                    self.way.owner_rows),
+                                    self.way.owner_rows, wp.get_device(m.device).is_cpu),
                      f"{m.particle_count} particles and {m.grid.cell_total} cell slots of {c} places", device=m.device)
         def grow():
             st.cell_particles = wp.zeros((m.grid.cell_total, c), dtype=wp.int32, device=m.device)

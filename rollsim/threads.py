@@ -161,7 +161,7 @@ class ThreadDriver:
         def rows(t):
             a, b = n * t // T, n * (t + 1) // T
             if b > a:
-                launch_build_rows(law, model, st, first=a, count=b - a, owned_only=True)
+                launch_build_rows(law, model, st, first=a, count=b - a, owned_only=True, scratch_row=t)
 
         self._on_threads(rows)
         part = self._partition()
