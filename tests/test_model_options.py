@@ -61,3 +61,20 @@ def test_no_orientation_changes_nothing_else(monkeypatch, orientation):
     Solver(m1, s1, dt=bs.DT).run(steps=200)
     for f in ("particle_x", "particle_v", "particle_omega", "contact_shear", "contact_roll"):
         np.testing.assert_array_equal(getattr(s0, f).numpy(), getattr(s1, f).numpy(), err_msg=f)
+
+
+@pytest.mark.parametrize("threads,two_pass", [(1, False), (2, False), (1, True)])
+def test_a_step_allocates_only_the_rows_it_uses(monkeypatch, threads, two_pass):
+    """The one-kernel step's owner rows need no mirror links, and a CPU launch rebuilds its rows one after
+    the other: one scratch row per thread, not per particle (the two-pass step, CUDA's, keeps its mirrors).
+    The trajectory is the same bits whatever the scratch (``tests/test_threads.py``); here the storage."""
+    monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)
+    x = bs.tiled(bs.settled_tile(), (2, 1))
+    model, state = bs.build(x, (2, 1))
+    solver = Solver(model, state, dt=bs.DT, threads=threads, two_pass=two_pass)
+    solver.run(steps=50)
+    n, k = state.contact_id.shape
+    assert state.scratch_id.shape == (threads, k) and state.scratch_shear.shape == (threads, k)
+    assert (state.contact_mirror is None) == (not two_pass)
+    if two_pass:
+        assert state.contact_mirror.shape == (n, k) and state.contact_mirror.numpy().any()
