@@ -6,8 +6,8 @@ Measured on the 200 000-sphere pile as it ended (``python bench/pile_order.py``,
 the step costs more in the order of arrival than in cell order.  LAMMPS and LIGGGHTS re-sort their atoms
 for the same reason (``atom_modify sort Nfreq binsize``, every 1000 steps by default).
 
-Every ``S`` steps (checked at the start of a ``Solver.run`` chunk, so the step of a sort depends on the
-state alone and a resumed run sorts where the first did) the host:
+At every step > 0 that is a multiple of ``S`` (``Solver.run`` ends a chunk there, so the steps of the sorts
+do not depend on how a run was split into calls, and a resumed run sorts where the first did) the host:
 
 1. orders the active particles by the cell of side 2 R_max they are in (``builder.spatial_order``: z, then
    y, then x; ties by slot), among the slots that active particles hold: an inactive slot (a grain still
@@ -53,12 +53,12 @@ MODEL_HOST_FIELDS = ("radius_np", "mass_np", "material_np")
 
 def allocate(state) -> None:
     """The arrays a sorting run keeps (once): ``particle_tag`` (N,) int32, the particle's index as built,
-    and ``sorted_at`` (1,) int64, the step of the last sort (0 before the first)."""
+    and ``sorted_at`` (1,) int64, the step of the last sort (-1 before the first)."""
     if state.particle_tag is None:
         n = state.particle_flags.shape[0]
         dev = state.particle_flags.device
         state.particle_tag = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=dev)
-        state.sorted_at = wp.zeros(1, dtype=wp.int64, device=dev)
+        state.sorted_at = wp.array(np.array([-1], dtype=np.int64), dtype=wp.int64, device=dev)
 
 
 def slot_order(state, model) -> np.ndarray:

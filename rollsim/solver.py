@@ -78,9 +78,10 @@ class Solver:
     impact_speed [m/s] the fastest approach a Hertz-Mindlin contact must be stable at (its stiffness grows
                  with the overlap; ``timestep.py``); None: the fastest initial particle or a fall through
                  the domain's height
-    sort_every   re-sort the particles in storage in cell order for memory locality every this many steps, at
-                 the start of a chunk (``reorder.py``; LAMMPS' ``atom_modify sort``); 0: never (particle pairs
-                 only; not with a particle monitor, which follows a slot)
+    sort_every   re-sort the particles in storage in cell order for memory locality at every multiple of this
+                 many steps (a chunk ends there: the same steps however ``run`` is called; ``reorder.py``; LAMMPS'
+                 ``atom_modify sort``); 0: never (particle pairs only; not with a particle monitor, which
+                 follows a slot)
     """
 
     MIN_PARTICLES_PER_THREAD = MIN_PARTICLES_PER_THREAD  # ``rollsim/threads.py``
@@ -349,8 +350,11 @@ class Solver:
         e_prev = None  # the energy baseline is taken after the first chunk (the elastic part needs forces)
         while done < steps:
             n = min(chunk, steps - done)
-            if done and self._sort_if_due():
-                self.request_rebuild()
+            if self.sort_every:  # a chunk ends at each multiple of sort_every: the sorts' steps do not depend
+                # on how the steps were split into run() calls and chunks
+                n = min(n, self.sort_every - self.steps_done % self.sort_every)
+                if done and self._sort_if_due():
+                    self.request_rebuild()
             self._keep()
             if self.threads > 1:
                 if self._driver is None:
@@ -382,14 +386,14 @@ class Solver:
         return dtw
 
     def _sort_if_due(self) -> bool:
-        """Re-sort the particles (``reorder.resort``) when ``sort_every`` steps have passed since the last
-        sort (``State.sorted_at``, saved in checkpoints: a resumed run sorts at the same steps); the caller
-        flags the rebuild.  Returns whether particles moved."""
+        """Re-sort the particles (``reorder.resort``) at every step > 0 that is a multiple of ``sort_every``,
+        once (``State.sorted_at``, saved in checkpoints, holds the step of the last); the caller flags the
+        rebuild.  Returns whether particles moved."""
         if not self.sort_every:
             return False
         st = self.state
-        if self.steps_done - int(st.sorted_at.numpy()[0]) < self.sort_every:
-            return False
+        if not self.steps_done or self.steps_done % self.sort_every or int(st.sorted_at.numpy()[0]) == self.steps_done:
+            return False  # (not at step 0: the order a run starts in is its builder's)
         from .reorder import resort
 
         k0 = st.contact_id.shape[1]

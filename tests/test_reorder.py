@@ -118,6 +118,21 @@ def test_a_sorted_run_follows_the_unsorted_one_to_round_off():
     assert e1["total"] == pytest.approx(e0["total"], rel=1e-9)
 
 
+def test_the_sorts_do_not_depend_on_how_the_steps_are_split_into_calls():
+    """A sort happens at each multiple of sort_every (a chunk ends there), so one call of 300 steps and
+    calls of 1, 37, 100, 62 and 100 steps give the same bits."""
+    out = []
+    for calls in ([300], [1, 37, 100, 62, 100]):
+        model, state = shuffled_pack()
+        solver = Solver(model, state, dt=DT, sort_every=60)
+        for n in calls:
+            solver.run(steps=n, chunk=45)
+        assert solver.sorts == 4 and int(state.sorted_at.numpy()[0]) == 240  # steps 60, ..., 240 (300: the next call)
+        out.append(state.numpy())
+    for f in STATE_FIELDS + ("particle_tag",):
+        np.testing.assert_array_equal(out[0][f], out[1][f], err_msg=f)
+
+
 @pytest.fixture
 def small_systems_on_threads(monkeypatch):
     monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)
