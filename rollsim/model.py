@@ -33,6 +33,9 @@ PRECISIONS = ("float32", "float64")
 # rows (Solver._widen_rows).  Short rows are fast: on the 32k speed pack rows of K = 12 / 10 / 9 / 8 ran
 # x1.00 / 1.14 / 1.14 / 1.25 (the same trajectory each time).
 ROW_MARGIN = 1
+# the threaded rebuild's scratch rows: thread t's is row t x this, so that no two threads write one cache line
+# (16 rows of the narrowest array, the int8 touch flags, are 16 K >= 64 bytes)
+SCRATCH_STRIDE = 16
 SKIN_FRACTION = 0.2  # default Verlet skin: 0.2 R_min (0.4 mm for 2 mm spheres, LIGGGHTS' usual 0.1 d)
 
 
@@ -194,8 +197,8 @@ class State:
         that needs more: ``grow_defer_slots``)."""
         if not law.pairs:
             return
-        if self.scratch_id.shape[0] < threads:  # a row rebuilt on each thread at once
-            self.allocate_scratch(law, threads)
+        if threads > 1 and self.scratch_id.shape[0] < threads * SCRATCH_STRIDE:  # a row rebuilt on each
+            self.allocate_scratch(law, threads * SCRATCH_STRIDE)  # thread at once, a cache line or more apart
         if not fused and self.contact_mirror is None:
             n, k = self.contact_id.shape
             self.contact_mirror = wp.zeros((n, k), dtype=wp.int32, device=self.contact_id.device)

@@ -19,6 +19,7 @@ import warp as wp
 from .kernels.neighbours import REBUILD_NOW, launch_build_rows, launch_rebuild, mark_deferred
 from .kernels.step_threads import deferred_struct, launch_pair_threads
 from .flags import is_moving
+from .model import SCRATCH_STRIDE
 
 # Fewer particles per thread and the threaded step is slower than one thread (its list rebuilds cost
 # host work, about 1-3 ms each, and small slabs defer a large share of their particles): measured by
@@ -152,16 +153,20 @@ class ThreadDriver:
 
     def _rebuild_threaded(self):
         """A flagged step's list rebuild for the threaded step: the cells (this thread), the owner rows (in T
-        equal index ranges, one per thread), the new partition, then its deferred shares (``mark_deferred``)."""
+        index ranges of equal numbers of moving particles, one per thread), the new partition, then its deferred shares (``mark_deferred``)."""
         law, model, st = self.law, self.model, self.state
         launch_rebuild(law, model, st, rows=False)
         self._balance()
         n, T = model.particle_count, self.threads
+        # index ranges of equal numbers of moving particles (a fixed or inactive particle's row is empty)
+        cum = np.cumsum(is_moving(st.particle_flags.numpy()))
+        cuts = [0] + [int(np.searchsorted(cum, cum[-1] * t / T, side="right")) for t in range(1, T)] + [n]
 
         def rows(t):
-            a, b = n * t // T, n * (t + 1) // T
+            a, b = cuts[t], cuts[t + 1]
             if b > a:
-                launch_build_rows(law, model, st, first=a, count=b - a, owned_only=True, scratch_row=t)
+                launch_build_rows(law, model, st, first=a, count=b - a, owned_only=True,
+                                  scratch_row=t * SCRATCH_STRIDE)
 
         self._on_threads(rows)
         part = self._partition()

@@ -5,6 +5,7 @@ import pytest
 
 import rollsim.builder as rm
 from rollsim.scenes import speed_pack as bs
+from rollsim.model import SCRATCH_STRIDE
 from rollsim.solver import Solver
 
 BUILDER_INIT = rm.ModelBuilder.__init__
@@ -74,7 +75,8 @@ def test_a_step_allocates_only_the_rows_it_uses(monkeypatch, threads, two_pass):
     solver = Solver(model, state, dt=bs.DT, threads=threads, two_pass=two_pass)
     solver.run(steps=50)
     n, k = state.contact_id.shape
-    assert state.scratch_id.shape == (threads, k) and state.scratch_shear.shape == (threads, k)
+    rows = 1 if threads == 1 else threads * SCRATCH_STRIDE  # threads a cache line apart
+    assert state.scratch_id.shape == (rows, k) and state.scratch_shear.shape == (rows, k)
     assert (state.contact_mirror is None) == (not two_pass)
     if two_pass:
         assert state.contact_mirror.shape == (n, k) and state.contact_mirror.numpy().any()
