@@ -22,8 +22,8 @@ cone's flank were poured seconds apart and sit far apart in memory: a row's part
 3. **Two threads on a whole pour** (``--threads-out DIR``): the 20 000-sphere pour of
    ``docs/bench/pile-cost.md`` (``THREADS_POUR``), ``rollsim run`` in a child process with one thread
    and with two, without sorting and with the default sort, one run at a time on the otherwise idle
-   machine, one after the other, each its own folder (an existing run is reused); the wall time is the
-   summary's (the simulation alone).  One and two threads must end bitwise equal (final.vtu).
+   machine, one after the other, in ``--thread-rounds`` rounds, each run its own folder (an existing run
+   is reused); the wall time is the summary's (the simulation alone).  One and two threads must end bitwise equal (final.vtu).
 """
 
 from __future__ import annotations
@@ -89,26 +89,28 @@ def step_row(d: Path, blocks: int = 4, steps: int = 250) -> dict:
 THREADS_POUR = {"pour.count": 20000, "base.radius": 0.1609, "pour.radius": 0.04827, "pour.rate": 20715.0}
 
 
-def thread_runs(out: Path) -> list[dict]:
-    """The four whole pours of section 3: {sort_every, threads, wall, steps, angle, bitwise}."""
+def thread_runs(out: Path, rounds: int = 1) -> list[dict]:
+    """Section 3's pours, ``rounds`` rounds of the four (each round the four one after the other, so that a
+    change of the machine's load meets them alike): {sort_every, threads, round, wall, steps, angle, bitwise}."""
     import filecmp
     import subprocess
 
     rows = []
-    for every in (0, 1000):
-        for threads in (1, 2):
-            d = out / f"sort{every}-t{threads}"
-            if not (d / "summary.json").exists():
-                sets = [a for k, v in THREADS_POUR.items() for a in ("--set", f"{k}={v:g}")]
-                subprocess.run([sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "rough", *sets,
-                                "--set", "output.frame_interval=0", "--set", "output.render=false", "--set",
-                                f"neighbours.sort_every={every}", "--threads", str(threads), "--out", str(d)],
-                               check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            s = json.loads((d / "summary.json").read_text())
-            rows.append({"sort_every": every, "threads": threads, "wall": s["wall_time_s"], "steps": s["steps"],
-                         "angle": s["angle_of_repose_deg"], "thread_steps": s.get("thread_steps"),
-                         "bitwise": threads == 1 or filecmp.cmp(out / f"sort{every}-t1" / "final.vtu",
-                                                                d / "final.vtu", shallow=False)})
+    for r in range(rounds):
+        for every in (0, 1000):
+            for threads in (1, 2):
+                d = out / f"sort{every}-t{threads}" if r == 0 else out / f"sort{every}-t{threads}-r{r}"
+                if not (d / "summary.json").exists():
+                    sets = [a for k, v in THREADS_POUR.items() for a in ("--set", f"{k}={v:g}")]
+                    subprocess.run([sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", "rough", *sets,
+                                    "--set", "output.frame_interval=0", "--set", "output.render=false", "--set",
+                                    f"neighbours.sort_every={every}", "--threads", str(threads), "--out", str(d)],
+                                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                s = json.loads((d / "summary.json").read_text())
+                one = d.parent / d.name.replace(f"-t{threads}", "-t1")
+                rows.append({"sort_every": every, "threads": threads, "round": r, "wall": s["wall_time_s"],
+                             "steps": s["steps"], "angle": s["angle_of_repose_deg"],
+                             "bitwise": threads == 1 or filecmp.cmp(one / "final.vtu", d / "final.vtu", shallow=False)})
     return rows
 
 
@@ -155,14 +157,23 @@ def page(rows, ens, command: str, threads=()) -> str:
                    "", "The wall times are those of the sweep's runs, one configuration after the other on a shared "
                    "machine; the step's cost is the table above, measured side by side."]
     if threads:
+        rounds = sorted({r["round"] for r in threads})
         md += ["", "## Two threads on a whole 20 000-sphere pour", "",
-               "| neighbours.sort_every | threads (steps) | wall [s] | one thread / this | over the unsorted one thread "
-               "| angle [deg] | bitwise the one thread's |", "|---|---|---|---|---|---|---|"]
-        one = {r["sort_every"]: r["wall"] for r in threads if r["threads"] == 1}
-        for r in threads:
-            md.append(f"| {r['sort_every']} | {r['threads']} ({r['steps']}) | {r['wall']:.1f} | "
-                      f"{one[r['sort_every']] / r['wall']:.2f} | {one[0] / r['wall']:.2f} | {r['angle']:.2f} | "
-                      f"{'yes' if r['bitwise'] else '**no**'} |")
+               f"{len(rounds)} round(s); the wall time's median over the rounds, and each round's ratio.", "",
+               "| neighbours.sort_every | threads (steps) | wall [s] (each round) | one thread / this (each round) "
+               "| over the unsorted one thread | angle [deg] | bitwise the one thread's |", "|---|---|---|---|---|---|---|"]
+        wall = {(r["sort_every"], r["threads"], r["round"]): r["wall"] for r in threads}
+        for every in (0, 1000):
+            for t in (1, 2):
+                rs = [r for r in threads if r["sort_every"] == every and r["threads"] == t]
+                med = float(np.median([r["wall"] for r in rs]))
+                one = float(np.median([wall[(every, 1, k)] for k in rounds]))
+                base = float(np.median([wall[(0, 1, k)] for k in rounds]))
+                each = ", ".join(f"{wall[(every, 1, k)] / wall[(every, t, k)]:.2f}" for k in rounds)
+                walls = ", ".join(f"{r['wall']:.1f}" for r in rs)
+                md.append(f"| {every} | {t} ({rs[0]['steps']}) | {med:.1f} ({walls}) | "
+                          f"{one / med:.2f} ({each}) | {base / med:.2f} | {rs[0]['angle']:.2f} | "
+                          f"{'yes' if all(r['bitwise'] for r in rs) else '**no**'} |")
     return "\n".join(md) + "\n"
 
 
@@ -172,6 +183,7 @@ def main(argv=None):
                                                              Path("out/pile-large/n200000-sort0")])
     ap.add_argument("--ensemble", type=Path, default=None)
     ap.add_argument("--threads-out", type=Path, default=None, help="section 3's runs (none without it)")
+    ap.add_argument("--thread-rounds", type=int, default=1, help="rounds of section 3's four pours")
     ap.add_argument("--doc", help="write the page")
     a = ap.parse_args(argv)
     rows = []
@@ -179,7 +191,7 @@ def main(argv=None):
         rows.append(step_row(d))
         print(rows[-1], flush=True)
     ens = ensemble(a.ensemble) if a.ensemble else {}
-    threads = thread_runs(a.threads_out) if a.threads_out else []
+    threads = thread_runs(a.threads_out, a.thread_rounds) if a.threads_out else []
     text = page(rows, ens, "python bench/pile_order.py " + " ".join(argv if argv is not None else sys.argv[1:]), threads)
     print(text)
     if a.doc:
