@@ -159,7 +159,8 @@ def page(rows, ens, command: str, threads=()) -> str:
     if threads:
         rounds = sorted({r["round"] for r in threads})
         md += ["", "## Two threads on a whole 20 000-sphere pour", "",
-               f"{len(rounds)} round(s); the wall time's median over the rounds, and each round's ratio.", "",
+               f"{len(rounds)} round(s): the wall time's median over the rounds; the ratios are each round's (its runs "
+               "side by side) and their median.", "",
                "| neighbours.sort_every | threads (steps) | wall [s] (each round) | one thread / this (each round) "
                "| over the unsorted one thread | angle [deg] | bitwise the one thread's |", "|---|---|---|---|---|---|---|"]
         wall = {(r["sort_every"], r["threads"], r["round"]): r["wall"] for r in threads}
@@ -167,12 +168,12 @@ def page(rows, ens, command: str, threads=()) -> str:
             for t in (1, 2):
                 rs = [r for r in threads if r["sort_every"] == every and r["threads"] == t]
                 med = float(np.median([r["wall"] for r in rs]))
-                one = float(np.median([wall[(every, 1, k)] for k in rounds]))
-                base = float(np.median([wall[(0, 1, k)] for k in rounds]))
-                each = ", ".join(f"{wall[(every, 1, k)] / wall[(every, t, k)]:.2f}" for k in rounds)
+                ratios = [wall[(every, 1, k)] / wall[(every, t, k)] for k in rounds]  # side by side, per round
+                over = float(np.median([wall[(0, 1, k)] / wall[(every, t, k)] for k in rounds]))
+                each = ", ".join(f"{v:.2f}" for v in ratios)
                 walls = ", ".join(f"{r['wall']:.1f}" for r in rs)
                 md.append(f"| {every} | {t} ({rs[0]['steps']}) | {med:.1f} ({walls}) | "
-                          f"{one / med:.2f} ({each}) | {base / med:.2f} | {rs[0]['angle']:.2f} | "
+                          f"{float(np.median(ratios)):.2f} ({each}) | {over:.2f} | {rs[0]['angle']:.2f} | "
                           f"{'yes' if all(r['bitwise'] for r in rs) else '**no**'} |")
     return "\n".join(md) + "\n"
 
