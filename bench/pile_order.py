@@ -42,14 +42,13 @@ import numpy as np
 def pile_model(d: Path, sort: bool):
     """The grains of ``d/final.vtu`` at rest, with ``d/config.toml``'s grain material and domain, stored as
     in the file (``sort`` False) or in cell order."""
-    import meshio
-
     import rollsim as rs
+    from rollsim.io.pilefile import read_pile
     from rollsim.scenes.pile import setup as ps
 
     cfg = tomllib.loads((d / "config.toml").read_text())
-    m = meshio.read(d / "final.vtu")
-    x, r, fx = m.points, m.point_data["radius"], m.point_data["fixed"] != 0
+    pile = read_pile(d / "final.vtu")  # validated: finite positions, radii > 0, fixed 0 or 1
+    x, r, fx = pile.x, pile.radius, pile.fixed
     r0 = cfg["particles.radius"]
     b = rs.ModelBuilder(precision=cfg["precision"], orientation=False, sort=sort,
                         skin=cfg["neighbours.skin"] * float(r.min()))
@@ -64,6 +63,7 @@ def pile_model(d: Path, sort: bool):
 
 
 def step_row(d: Path, blocks: int = 4, steps: int = 250) -> dict:
+    from rollsim.flags import is_moving
     from rollsim.reorder import resort
 
     solvers = {}
@@ -82,7 +82,7 @@ def step_row(d: Path, blocks: int = 4, steps: int = 250) -> dict:
     resort(s.model, s.state)
     sort_s = time.perf_counter() - t
     ns = {name: v / steps / n * 1e9 for name, v in best.items()}
-    return {"pile": str(d), "n": n, "moving": int(n - np.count_nonzero(s.state.particle_flags.numpy() & 2)),
+    return {"pile": str(d), "n": n, "moving": int(np.count_nonzero(is_moving(s.state.particle_flags.numpy()))),
             "ns": ns, "sort_s": sort_s, "sort_share": sort_s / (best["cell order"] / steps * 1000)}
 
 
