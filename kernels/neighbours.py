@@ -8,31 +8,47 @@ The contact history lives in the entries (``contact_shear``, ``contact_roll``,
 springs where it reads the partner, without searching.
 
 Cut-off and trigger (Verlet 1967; Allen & Tildesley 1987, sec. 5.3; LIGGGHTS ``neighbor
-skin bin`` with ``neigh_modify delay 0``).  A row lists partner j when
+skin bin`` with ``neigh_modify delay 0``).  Each particle has a reference position ``x_ref``, its
+position when its row was last set; a row lists partner j when
 
-    |x_i - x_j| < R_i + R_j + s          (s: the skin; wall w: overlap > -s, ``walls.wall_listed``)
+    |x_ref_i - x_ref_j| < R_i + R_j + s      (s: the skin; wall w: overlap > -s, ``walls.wall_listed``)
 
-at the rebuild.  The integrator flags a rebuild as soon as any particle has moved more than
-s/2 from its position at the last rebuild (``x_ref``, minimum image along periodic axes), so
-no pair can close a gap of s between two rebuilds: every contact is in the lists.
+(minimum image along periodic axes).  The integrator flags a rebuild as soon as any particle is more
+than s/2 from its reference, so an unlisted pair is apart by more than R_i + R_j + s - s/2 - s/2:
+every contact is in the lists.
 
-The rebuild (flagged steps only; every kernel reads ``rebuild[0]`` and returns at once
-otherwise, so a captured step contains the same launches on every step):
+The rebuild (flagged steps only; every kernel reads ``rebuild[0]`` and returns at once otherwise, so a
+captured step contains the same launches on every step).  ``rebuild[0]`` is ``REBUILD_FULL`` (every
+row: the host asked, after it changed particles) or ``REBUILD_MOVED`` (the integrator's trigger):
 
+0. with partial rebuilds only (``Solver(partial_rebuild=f)``, owner rows), a ``REBUILD_MOVED`` rebuild:
+   ``select_moved`` marks the moving particles more than f s from their references (``moved = 1``)
+   and moves their references to their positions; ``choose_rebuild`` makes it a full rebuild when more
+   than ``PARTIAL_FULL_ABOVE`` of the moving particles moved.  The others keep their references (each
+   within f s <= s/2 of its position), so the trigger's bound holds for every pair;
 1. ``clear_cells``      count[c] = 0 for every slot of the cell table (cells: side h >= 2 R_max + s);
-2. ``bin_particles``    each active particle takes a place in its cell's slot with an atomic
-                        counter (an overfull slot sets ``overflow[0] = 2``: never silent);
-3. ``build_rows``       row i is copied aside (``scratch_*``: a row per launch on the CPU, which runs
-                        its rows one after the other; a row per particle on CUDA), rebuilt from the walls and the
-                        27 cells around i's cell by insertion in key order, and each entry takes
-                        the history of the same key in the old row (a merge of two sorted rows),
-                        or none (a new entry: not in contact).  A row with more than K partners
-                        sets ``overflow[0] = 1``.  ``x_ref[i] <- x_i``.  A fixed particle gets an
-                        empty row (its moving partners own their contacts with it);
-4. ``link_rows``        after every row is built: for each entry j > i of row i (a pair that
+2. ``bin_particles``    each active particle takes a place in the cell of its reference (a full
+                        rebuild first sets every reference to the position) with an atomic counter (an
+                        overfull slot sets ``overflow[0] = 2``: never silent);
+3. ``mark_rows``        (a partial rebuild) ``moved = 2`` for each row that must change: one that lists
+                        a moved particle (its entry may go) or comes within reach of a moved one's new
+                        reference (an entry to add, found in the moved one's 27 cells).  A pair of two
+                        particles that did not move keeps its entry;
+4. ``build_rows``       every row of a full rebuild, the marked ones of a partial one: row i is copied
+                        aside (``scratch_*``: a row per launch on the CPU, which runs its rows one after
+                        the other; a row per particle on CUDA), rebuilt from the walls and the 27 cells
+                        around i's reference by insertion in key order, and each entry takes the history of
+                        the same key in the old row (a merge of two sorted rows), or none (a new entry:
+                        not in contact).  A row with more than K partners sets ``overflow[0] = 1``.  A
+                        fixed particle gets an empty row (its moving partners own their contacts with it);
+5. ``link_rows``        after every row is built: for each entry j > i of row i (a pair that
                         row i evaluates, ``rows.py``), ``contact_mirror[i, k]`` = the position of
                         i in row j, where the force pass writes the partner's share.  Rows are
                         symmetric (the same cut-off test on the same positions), so i is there.
+
+After a partial rebuild every row is again exactly the set its cut-off test gives on the references, as
+after a full one, so the contacts, their history and the sums are those of rebuilding every row, bit for
+bit (``tests/test_partial_rebuild.py``); only the rows' far entries differ.
 
 Owner rows (``owned_only``, the one-kernel step of the CPU, ``step_one_kernel.pair_step`` / ``step_threads.pair_threads``): a row
 lists only the partners it evaluates (``rows.owns``: walls, partners of higher index, fixed
@@ -63,8 +79,9 @@ x <- lo + (x - lo) - L floor((x - lo) / L).  Cells may be boxes: a periodic axis
 number of cells, at least 3, across its length.  wp.HashGrid would do the binning too, but
 its CPU build is a host call that a CPU graph does not record.
 
-Why one module of about 540 lines: the rebuild's kernels (binning, row building, linking, removal, the
-deferred marking) share the cell layout and the row invariants above, and must change together.
+Why one module of about 750 lines: the rebuild's kernels (the partial rebuild's choice, binning, row
+building, linking, removal, the deferred marking) share the cell layout and the row invariants above, and
+must change together.
 """
 
 import collections
@@ -79,6 +96,15 @@ from .walls import make_wall_functions, make_wall_shape_struct
 # rebuild flags (an int32 array of 3): [0] rebuild in this step, [1] requested for the next step
 # (set by the integrator), [2] rebuilds done so far
 REBUILD_NOW, REBUILD_NEXT, REBUILD_COUNT = 0, 1, 2
+# the values of rebuild[0]: the integrator's request (a particle moved more than s/2: with partial rebuilds
+# only the rows around the particles that moved are rebuilt) and a full rebuild (every row: the host's
+# request after it changed particles, or a partial rebuild with too many particles moved)
+REBUILD_MOVED, REBUILD_FULL = 1, 2
+# the rebuild statistics (``State.rebuild_stats``, int64): [0] particles moved in this rebuild, [1] moving
+# particles in it (both reset by ``choose_rebuild``), [2] rows rebuilt so far, [3] partial rebuilds so far
+STAT_MOVED, STAT_MOVING, STAT_ROWS, STAT_PARTIAL = 0, 1, 2, 3
+# a partial rebuild becomes a full one when more than this fraction of the moving particles moved
+PARTIAL_FULL_ABOVE = 0.5
 
 
 @wp.kernel(enable_backward=False)
@@ -97,7 +123,7 @@ def clear_cells(
 def finish_step(rebuild: wp.array(dtype=wp.int32), step: wp.array(dtype=wp.int64)):
     """End of a step: count the rebuild done, pass the integrator's request on to the next step,
     advance the device-side step counter."""
-    rebuild[REBUILD_COUNT] = rebuild[REBUILD_COUNT] + rebuild[REBUILD_NOW]
+    rebuild[REBUILD_COUNT] = rebuild[REBUILD_COUNT] + wp.min(rebuild[REBUILD_NOW], 1)
     rebuild[REBUILD_NOW] = rebuild[REBUILD_NEXT]
     rebuild[REBUILD_NEXT] = 0
     step[0] = step[0] + wp.int64(1)
@@ -118,8 +144,8 @@ def request_rebuild(
     # State out:
     rebuild: wp.array(dtype=wp.int32),
 ):
-    """Rebuild the lists in the next step (after the host changed particles: insertion, a restore)."""
-    rebuild[REBUILD_NOW] = 1
+    """Rebuild every row in the next step (after the host changed particles: insertion, a restore, a sort)."""
+    rebuild[REBUILD_NOW] = REBUILD_FULL
 
 
 @functools.cache
@@ -176,7 +202,8 @@ def make_domain_keeper(law: ContactLaw):
     return keep_in_domain
 
 
-GridKernels = collections.namedtuple("GridKernels", "remove_outside bin_particles build_rows link_rows")
+GridKernels = collections.namedtuple(
+    "GridKernels", "remove_outside select_moved choose_rebuild bin_particles mark_rows build_rows link_rows")
 
 
 @functools.cache
@@ -230,6 +257,84 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         if is_moving(f):
             keep_in_domain(i, domain_lo, domain_hi, box_len, particle_x, particle_flags, contact_id, removed_out)
 
+    @wp.func
+    def stencil(cc: wp.vec3i, dims: wp.vec3i):
+        """The 27 cells around cell cc as index ranges [lo, hi) per axis: clipped to the grid along a bounded
+        axis, unwrapped along a periodic one (``wrap_cell`` takes each back into the grid)."""
+        lo = wp.vec3i(wp.max(cc[0] - 1, 0), wp.max(cc[1] - 1, 0), wp.max(cc[2] - 1, 0))
+        hi = wp.vec3i(wp.min(cc[0] + 2, dims[0]), wp.min(cc[1] + 2, dims[1]), wp.min(cc[2] + 2, dims[2]))
+        if wp.static(px):
+            lo[0] = cc[0] - 1
+            hi[0] = cc[0] + 2
+        if wp.static(py):
+            lo[1] = cc[1] - 1
+            hi[1] = cc[1] + 2
+        if wp.static(pz):
+            lo[2] = cc[2] - 1
+            hi[2] = cc[2] + 2
+        return lo, hi
+
+    @wp.func
+    def wrap_cell(m: int, n: int, periodic: wp.bool):
+        """Cell index m of an axis of n cells, wrapped when the axis is periodic."""
+        out = m
+        if periodic:
+            out = (m + n) % n
+        return out
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def select_moved(
+        # Model:
+        moved_sq: ft,
+        box_len: vec3,
+        # State in:
+        rebuild: wp.array(dtype=wp.int32),
+        particle_flags: wp.array(dtype=wp.int32),
+        particle_x: wp.array(dtype=vec3),
+        # State out:
+        x_ref: wp.array(dtype=vec3),
+        moved: wp.array(dtype=wp.int8),
+        stats: wp.array(dtype=wp.int64),
+    ):
+        """A partial rebuild's first pass (``rebuild[0] == REBUILD_MOVED``): ``moved[i] = 1`` for a moving
+        particle more than sqrt(moved_sq) from its reference position, which becomes its position; 0 for
+        the rest (``mark_rows`` marks 2 the rows that list a moved particle or come into its reach)."""
+        if rebuild[REBUILD_NOW] != REBUILD_MOVED:
+            return
+        i = wp.tid()
+        m = wp.int8(0)
+        if is_moving(particle_flags[i]):
+            wp.atomic_add(stats, STAT_MOVING, wp.int64(1))
+            x = particle_x[i]
+            u = separation(x, x_ref[i], box_len)
+            if wp.dot(u, u) > moved_sq:
+                m = wp.int8(1)
+                x_ref[i] = x
+                wp.atomic_add(stats, STAT_MOVED, wp.int64(1))
+        moved[i] = m
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def choose_rebuild(
+        # Model:
+        full_above: float,
+        # State out:
+        rebuild: wp.array(dtype=wp.int32),
+        stats: wp.array(dtype=wp.int64),
+    ):
+        """After ``select_moved`` (dim 1): a partial rebuild with more than ``full_above`` of the moving
+        particles moved becomes a full one, where rebuilding every row costs less than finding the few
+        that need none."""
+        if rebuild[REBUILD_NOW] != REBUILD_MOVED:
+            return
+        moved = stats[STAT_MOVED]
+        if float(moved) > full_above * float(stats[STAT_MOVING]):
+            rebuild[REBUILD_NOW] = REBUILD_FULL
+        else:
+            stats[STAT_PARTIAL] = stats[STAT_PARTIAL] + wp.int64(1)
+            stats[STAT_ROWS] = stats[STAT_ROWS] + moved
+        stats[STAT_MOVED] = wp.int64(0)
+        stats[STAT_MOVING] = wp.int64(0)
+
     @wp.kernel(enable_backward=False, module="unique")
     def bin_particles(
         # Model:
@@ -241,17 +346,30 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         rebuild: wp.array(dtype=wp.int32),
         particle_x: wp.array(dtype=vec3),
         particle_flags: wp.array(dtype=wp.int32),
+        # In:
+        partial: int,
         # State out:
+        x_ref: wp.array(dtype=vec3),
         cell_count: wp.array(dtype=wp.int32),
         cell_particles: wp.array2d(dtype=wp.int32),
+        stats: wp.array(dtype=wp.int64),
         overflow_out: wp.array(dtype=wp.int32),
     ):
+        """Each active particle into the cell of its reference position, which a full rebuild (or a solver
+        without partial rebuilds) first sets to its position."""
         if rebuild[REBUILD_NOW] == 0:
             return
         i = wp.tid()
-        if (particle_flags[i] & FLAG_ACTIVE) == 0:
+        f = particle_flags[i]
+        if (f & FLAG_ACTIVE) == 0:
             return
-        cc = cell_of(particle_x[i], domain_lo, inv_h, dims)
+        x = x_ref[i]
+        if partial == 0 or rebuild[REBUILD_NOW] == REBUILD_FULL:
+            x = particle_x[i]
+            x_ref[i] = x
+            if partial != 0 and (f & FLAG_FIXED) == 0:
+                wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
+        cc = cell_of(x, domain_lo, inv_h, dims)
         c = cell_slot(cc[0], cc[1], cc[2], dims, table_mask)
         slot = wp.atomic_add(cell_count, c, 1)
         if slot < cell_particles.shape[1]:
@@ -259,6 +377,67 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         else:
             if overflow_out[0] == 0:  # the first cause of a chunk is the one reported (``primitives``)
                 overflow_out[0] = 2
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def mark_rows(
+        # Model:
+        skin: ft,
+        particle_radius: wp.array(dtype=ft),
+        box_len: vec3,
+        domain_lo: vec3,
+        inv_h: vec3,
+        dims: wp.vec3i,
+        table_mask: int,
+        # State in:
+        rebuild: wp.array(dtype=wp.int32),
+        cell_count: wp.array(dtype=wp.int32),
+        cell_particles: wp.array2d(dtype=wp.int32),
+        particle_flags: wp.array(dtype=wp.int32),
+        x_ref: wp.array(dtype=vec3),
+        contact_id: wp.array2d(dtype=wp.int32),
+        # State out:
+        moved: wp.array(dtype=wp.int8),
+        stats: wp.array(dtype=wp.int64),
+    ):
+        """A partial rebuild's rows (after the binning): ``moved[j] = 2`` for the owner row j of a moving
+        particle that did not move and lists a moved one (its entry may go) or comes within reach of a moved
+        one's new reference (j < i: an entry to add).  A moved particle's row is rebuilt anyway, and a pair
+        of two that did not move keeps its entry, so every row is again the set of partners within reach
+        of the reference positions.  One launch in index order (dim N, CPU): the marks of j < i come
+        after row j's own test."""
+        if rebuild[REBUILD_NOW] != REBUILD_MOVED:
+            return
+        i = wp.tid()
+        mi = moved[i]
+        if mi == wp.int8(1):
+            xi = x_ref[i]
+            ri = particle_radius[i]
+            lo, hi = stencil(cell_of(xi, domain_lo, inv_h, dims), dims)
+            cap = cell_particles.shape[1]
+            for mz in range(lo[2], hi[2]):
+                nz = wrap_cell(mz, dims[2], pz)
+                for my in range(lo[1], hi[1]):
+                    ny = wrap_cell(my, dims[1], py)
+                    for mx in range(lo[0], hi[0]):
+                        cell = cell_slot(wrap_cell(mx, dims[0], px), ny, nz, dims, table_mask)
+                        for q in range(wp.min(cell_count[cell], cap)):
+                            j = cell_particles[cell, q]
+                            if j < i and moved[j] == wp.int8(0) and is_moving(particle_flags[j]):
+                                delta = separation(xi, x_ref[j], box_len)
+                                reach = ri + particle_radius[j] + skin
+                                if wp.dot(delta, delta) < reach * reach:
+                                    moved[j] = wp.int8(2)
+                                    wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
+        elif is_moving(particle_flags[i]):
+            for k in range(contact_id.shape[1]):
+                key = contact_id[i, k]
+                if key == SLOT_FREE:
+                    break
+                if key >= 0:
+                    if moved[key] == wp.int8(1):
+                        moved[i] = wp.int8(2)
+                        wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
+                        break
 
     @wp.func
     def insert_key(contact_id: wp.array2d(dtype=wp.int32), i: int, n: int, key: int,
@@ -304,13 +483,14 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         cell_count: wp.array(dtype=wp.int32),
         cell_particles: wp.array2d(dtype=wp.int32),
         particle_flags: wp.array(dtype=wp.int32),
-        particle_x: wp.array(dtype=vec3),
+        x_ref: wp.array(dtype=vec3),
+        moved: wp.array(dtype=wp.int8),
         # In:
         first: int,
         owned_only: int,
         scratch_row: int,
+        partial: int,
         # State out:
-        x_ref: wp.array(dtype=vec3),
         contact_id: wp.array2d(dtype=wp.int32),
         contact_touch: wp.array2d(dtype=wp.int8),
         contact_shear: wp.array2d(dtype=vec3),
@@ -324,6 +504,8 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         if rebuild[REBUILD_NOW] == 0:
             return
         i = wp.tid() + first
+        if partial != 0 and rebuild[REBUILD_NOW] != REBUILD_FULL and moved[i] == wp.int8(0):
+            return  # a partial rebuild: this row stays as it is
         k_max = contact_id.shape[1]
         f = particle_flags[i]
         if not is_moving(f):
@@ -346,55 +528,28 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                     scratch_shear[sr, k] = contact_shear[i, k]
                 if wp.static(law.rolling_spring):
                     scratch_roll[sr, k] = contact_roll[i, k]
-        xi = particle_x[i]
+        xi = x_ref[i]  # the rows are those of the reference positions (``bin_particles``, ``select_moved``)
         ri = particle_radius[i]
-        x_ref[i] = xi
         n = int(0)
         for w in range(wall_count):
             # t = 0: a wall whose place changes with t (a translating one) is listed whatever its place
             if wall_listed(wall_point, wall_normal, wall_shape, w, xi, ri, ft(0.0), skin):
                 n = insert_key(contact_id, i, n, -2 - w, overflow_out)
-        cc = cell_of(xi, domain_lo, inv_h, dims)
-        cx = cc[0]
-        cy = cc[1]
-        cz = cc[2]
+        lo, hi = stencil(cell_of(xi, domain_lo, inv_h, dims), dims)
         cap = cell_particles.shape[1]
-        # the 27 cells around i: clipped to the grid along a bounded axis, wrapped along a periodic one
-        z0 = wp.max(cz - 1, 0)
-        z1 = wp.min(cz + 2, dims[2])
-        y0 = wp.max(cy - 1, 0)
-        y1 = wp.min(cy + 2, dims[1])
-        x0 = wp.max(cx - 1, 0)
-        x1 = wp.min(cx + 2, dims[0])
-        if wp.static(pz):
-            z0 = cz - 1
-            z1 = cz + 2
-        if wp.static(py):
-            y0 = cy - 1
-            y1 = cy + 2
-        if wp.static(px):
-            x0 = cx - 1
-            x1 = cx + 2
-        for mz in range(z0, z1):
-            nz = mz
-            if wp.static(pz):
-                nz = (mz + dims[2]) % dims[2]
-            for my in range(y0, y1):
-                ny = my
-                if wp.static(py):
-                    ny = (my + dims[1]) % dims[1]
-                for mx in range(x0, x1):
-                    nx = mx
-                    if wp.static(px):
-                        nx = (mx + dims[0]) % dims[0]
-                    cell = cell_slot(nx, ny, nz, dims, table_mask)
+        for mz in range(lo[2], hi[2]):
+            nz = wrap_cell(mz, dims[2], pz)
+            for my in range(lo[1], hi[1]):
+                ny = wrap_cell(my, dims[1], py)
+                for mx in range(lo[0], hi[0]):
+                    cell = cell_slot(wrap_cell(mx, dims[0], px), ny, nz, dims, table_mask)
                     for q in range(wp.min(cell_count[cell], cap)):
                         j = cell_particles[cell, q]
                         keep = j != i
                         if owned_only != 0 and j < i:
                             keep = (particle_flags[j] & FLAG_FIXED) != 0  # a moving j < i owns the pair
                         if keep:
-                            delta = separation(xi, particle_x[j], box_len)
+                            delta = separation(xi, x_ref[j], box_len)
                             reach = ri + particle_radius[j] + skin
                             if wp.dot(delta, delta) < reach * reach:
                                 n = insert_key(contact_id, i, n, j, overflow_out)
@@ -468,7 +623,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                         q = 0
                     contact_mirror[i, k] = q
 
-    return GridKernels(remove_outside, bin_particles, build_rows, link_rows)
+    return GridKernels(remove_outside, select_moved, choose_rebuild, bin_particles, mark_rows, build_rows, link_rows)
 
 
 @wp.kernel(enable_backward=False)
@@ -533,34 +688,51 @@ def launch_remove_outside(law: ContactLaw, model, state, record: bool = False):
 
 
 def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bool = True,
-                   owned_only: bool = False):
-    """The rebuild launches of a step (each returns at once unless ``rebuild[0]`` is set): cells, binning,
-    and with ``rows`` the rows and their links (the threaded solver launches the rows per range with
-    ``launch_build_rows``).  ``record``: return the
+                   owned_only: bool = False, partial: float = 0.0):
+    """The rebuild launches of a step (each returns at once unless ``rebuild[0]`` is set): with ``partial``
+    (owner rows only; a fraction of the skin) the choice of the particles that moved more than that since
+    their rows were built, cells, binning, the rows to rebuild; and with ``rows`` the rows and their links
+    (the threaded solver launches the rows per range with ``launch_build_rows``).  ``record``: return the
     ``wp.Launch`` objects to replay instead."""
-    bin_particles = make_grid_kernels(law).bin_particles
+    gk = make_grid_kernels(law)
     g = model.grid
     dev = model.device
-    out = [
+    n = model.particle_count
+    on = int(partial > 0.0)
+    out = []
+    if on:
+        moved_sq = law.float_type((partial * model.skin) ** 2)
+        out += [wp.launch(gk.select_moved, dim=n, inputs=[moved_sq, g.length, state.rebuild, state.particle_flags,
+                                                          state.particle_x, state.x_ref, state.moved,
+                                                          state.rebuild_stats], device=dev, record_cmd=record),
+                wp.launch(gk.choose_rebuild, dim=1, inputs=[PARTIAL_FULL_ABOVE, state.rebuild, state.rebuild_stats],
+                          device=dev, record_cmd=record)]
+    out += [
         wp.launch(clear_cells, dim=g.cell_total, inputs=[state.rebuild, state.cell_count], device=dev,
                   record_cmd=record),
-        wp.launch(bin_particles, dim=model.particle_count, inputs=[g.lo, g.inv_h, g.dims, g.table_mask, state.rebuild,
-                                                                  state.particle_x, state.particle_flags,
-                                                                  state.cell_count, state.cell_particles,
-                                                                  state.overflow], device=dev, record_cmd=record),
+        wp.launch(gk.bin_particles, dim=n, inputs=[g.lo, g.inv_h, g.dims, g.table_mask, state.rebuild,
+                                                   state.particle_x, state.particle_flags, on, state.x_ref,
+                                                   state.cell_count, state.cell_particles, state.rebuild_stats,
+                                                   state.overflow], device=dev, record_cmd=record),
     ]
+    if on:
+        out.append(wp.launch(gk.mark_rows, dim=n, inputs=[
+            law.float_type(model.skin), model.particle_radius, g.length, g.lo, g.inv_h, g.dims, g.table_mask,
+            state.rebuild, state.cell_count, state.cell_particles, state.particle_flags, state.x_ref, state.contact_id,
+            state.moved, state.rebuild_stats], device=dev, record_cmd=record))
     if rows:
-        out.append(launch_build_rows(law, model, state, record=record, owned_only=owned_only))
+        out.append(launch_build_rows(law, model, state, record=record, owned_only=owned_only, partial=bool(on)))
         if not owned_only:  # owner rows have no mirror entries to link
             out.append(launch_link_rows(law, model, state, record=record))
     return out
 
 
 def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int | None = None, record: bool = False,
-                      owned_only: bool = False, scratch_row: int = 0):
-    """The row rebuild (flagged steps) of particles first .. first + count - 1, the old rows set aside in
-    scratch row ``scratch_row`` (a CPU launch: one row at a time; each thread its own), or each in its own
-    where the state has a scratch row per particle (CUDA)."""
+                      owned_only: bool = False, scratch_row: int = 0, partial: bool = False):
+    """The row rebuild (flagged steps) of particles first .. first + count - 1 (with ``partial``, of those
+    ``mark_rows`` marked, unless the rebuild is a full one), the old rows set aside in scratch row
+    ``scratch_row`` (a CPU launch: one row at a time; each thread its own), or each in its own where the
+    state has a scratch row per particle (CUDA)."""
     build_rows = make_grid_kernels(law).build_rows
     g = model.grid
     if state.scratch_id.shape[0] == model.particle_count:
@@ -569,8 +741,8 @@ def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int 
         build_rows, dim=model.particle_count - first if count is None else count,
         inputs=[law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point,
                 model.wall_normal, model.wall_shape, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
-                state.cell_particles, state.particle_flags, state.particle_x, int(first), int(owned_only),
-                int(scratch_row), state.x_ref,
+                state.cell_particles, state.particle_flags, state.x_ref, state.moved, int(first), int(owned_only),
+                int(scratch_row), int(partial),
                 state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.scratch_id,
                 state.scratch_touch, state.scratch_shear, state.scratch_roll, state.overflow],
         device=model.device, record_cmd=record)

@@ -20,6 +20,7 @@ from .kernels.contact_law import (
     ContactLaw,
     make_pair_params_struct,
 )
+from .kernels.neighbours import REBUILD_FULL
 from .kernels.primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
 from .materials import ContactParams, HertzMindlin, Material, RollingModel
 from .walls import wall_shape_struct
@@ -381,7 +382,7 @@ class ModelBuilder:
             contact_touch=wp.zeros((n, k_slots), dtype=wp.int8, device=dev) if law.pairs else None,
             contact_mirror=None,  # the two-pass step's (``State.allocate_step_arrays``)
             x_ref=arr(x, vec3) if law.pairs else None,
-            rebuild=wp.array([1, 0, 0], dtype=wp.int32, device=dev) if law.pairs else None,
+            rebuild=wp.array([REBUILD_FULL, 0, 0], dtype=wp.int32, device=dev) if law.pairs else None,
             contact_count=wp.zeros(n, dtype=wp.int32, device=dev),
             particle_e=wp.zeros(n, dtype=ft, device=dev),
             overflow=wp.zeros(1, dtype=wp.int32, device=dev),
@@ -396,6 +397,8 @@ class ModelBuilder:
             state.wake = wp.zeros(n, dtype=wp.int32, device=dev)
         if law.pairs:
             state.allocate_scratch(law, 1 if wp.get_device(dev).is_cpu else n)
+            state.moved = wp.zeros(1, dtype=wp.int8, device=dev)  # N of them with partial rebuilds (``Solver``)
+            state.rebuild_stats = wp.zeros(4, dtype=wp.int64, device=dev)
         if not rot and np.any(w != 0):
             raise ConfigError("particle.omega", "non-zero", "zero when the contact law has no rotation "
                               "(no tangential force and no rolling resistance)")

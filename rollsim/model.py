@@ -181,12 +181,16 @@ class State:
     # step of the last sort
     particle_tag: wp.array | None = None
     sorted_at: wp.array | None = None
+    # partial rebuilds (``Solver(partial_rebuild=f)``, ``kernels/neighbours.py``): each particle's mark at a rebuild
+    # (N,) int8 (one entry without; transient), and the rebuild statistics, int64 (``neighbours.STAT_*``; saved)
+    moved: wp.array | None = None
+    rebuild_stats: wp.array | None = None
 
     # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
     # per-entry results and shares): not checkpointed, not kept as the last good state
     TRANSIENT = ("contact_mirror", "cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
                  "entry_f", "entry_t", "entry_e", "share", "defer", "defer_slot", "defer_head", "defer_tail",
-                 "defer_link", "defer_share")
+                 "defer_link", "defer_share", "moved")
     ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
                   "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e", "defer_slot")
 

@@ -82,6 +82,11 @@ class Solver:
                  many steps (a chunk ends there: the same steps however ``run`` is called; ``reorder.py``; LAMMPS'
                  ``atom_modify sort``); 0: never (particle pairs only; not with a particle monitor, which
                  follows a slot)
+    partial_rebuild  a list rebuild rebuilds only the rows around the particles that moved more than this
+                 fraction of the skin since their rows were built (0 <= f <= 0.5; ``kernels/neighbours.py``):
+                 every row lists what is within reach of the reference positions, so the contacts, and the
+                 bits, are those of rebuilding every row; 0: every row at every rebuild (the two-pass step
+                 always rebuilds every row)
     """
 
     MIN_PARTICLES_PER_THREAD = MIN_PARTICLES_PER_THREAD  # ``rollsim/threads.py``
@@ -90,7 +95,7 @@ class Solver:
                  gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
                  max_initial_overlap: float = MAX_INITIAL_OVERLAP, keep_last_good: bool = True,
                  guards: bool = True, threads: int = 1, two_pass: bool = False, impact_speed: float | None = None,
-                 sort_every: int = 0):
+                 sort_every: int = 0, partial_rebuild: float = 0.0):
         self.model = model
         self.state = state
         self.law = model.law
@@ -156,6 +161,13 @@ class Solver:
         if self.threads > 1:
             self.way = Way.THREADS
         state.allocate_step_arrays(self.law, self.way.owner_rows, self.threads)
+        if not (isinstance(partial_rebuild, (int, float)) and not isinstance(partial_rebuild, bool)
+                and 0.0 <= partial_rebuild <= 0.5):
+            raise ConfigError("partial_rebuild", partial_rebuild, "0 <= partial_rebuild <= 0.5 (a fraction of the skin)")
+        # the two-pass step's full rows carry mirror links into other rows: those are rebuilt all at once
+        self.partial_rebuild = float(partial_rebuild) if self.law.pairs and self.way.owner_rows else 0.0
+        if self.partial_rebuild and state.moved.shape[0] != model.particle_count:
+            state.moved = wp.zeros(model.particle_count, dtype=wp.int8, device=model.device)
         self._fit_rows()
         # the rebuild launches behind a conditional (``wp.capture_if``) on the CPU, where reading the
         # flag costs no transfer; on CUDA they are launched every step and return at once unless flagged
@@ -248,9 +260,10 @@ class Solver:
         if self.law.pairs:
             if self._gate_rebuild:  # CPU: the rebuild launches only on a flagged step (rebuild[0])
                 wp.capture_if(self.state.rebuild, on_true=lambda: launch_rebuild(
-                    self.law, self.model, self.state, owned_only=self.way.owner_rows))
+                    self.law, self.model, self.state, owned_only=self.way.owner_rows, partial=self.partial_rebuild))
             else:  # each returns at once on an unflagged step
-                launch_rebuild(self.law, self.model, self.state, owned_only=self.way.owner_rows)
+                launch_rebuild(self.law, self.model, self.state, owned_only=self.way.owner_rows,
+                               partial=self.partial_rebuild)
         launch_step(self.law, self.model, self.state, self.gravity, self.dt, way=self.way, outputs=outputs,
                     max_overlap=self.max_overlap, max_step=self.max_step)
         self.bookkeeping()
@@ -297,6 +310,16 @@ class Solver:
     def rebuilds(self) -> int:
         """Neighbour-list rebuilds so far (0 without particle pairs)."""
         return int(self.state.rebuild.numpy()[2]) if self.law.pairs else 0
+
+    def rebuild_stats(self) -> dict:
+        """With partial rebuilds: the rows rebuilt (a full rebuild's: every moving particle's) and the partial
+        rebuilds since the state was built (``neighbours.STAT_*``, saved with the state); without, an empty dict."""
+        if not self.partial_rebuild:
+            return {}
+        from .kernels.neighbours import STAT_PARTIAL, STAT_ROWS
+
+        s = self.state.rebuild_stats.numpy()
+        return {"rows_rebuilt": int(s[STAT_ROWS]), "partial_rebuilds": int(s[STAT_PARTIAL])}
 
     # steps per captured graph: a chunk is replayed as several such graphs.  Recording a launch costs
     # about as much as running it on a small pile, and a graph is captured again whenever the rows or the

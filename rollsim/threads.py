@@ -16,7 +16,7 @@ import os
 import numpy as np
 import warp as wp
 
-from .kernels.neighbours import REBUILD_NOW, launch_build_rows, launch_rebuild, mark_deferred
+from .kernels.neighbours import REBUILD_FULL, REBUILD_NOW, launch_build_rows, launch_rebuild, mark_deferred
 from .kernels.step_threads import deferred_struct, launch_pair_threads
 from .flags import is_moving
 from .model import SCRATCH_STRIDE
@@ -155,18 +155,23 @@ class ThreadDriver:
         """A flagged step's list rebuild for the threaded step: the cells (this thread), the owner rows (in T
         index ranges of equal numbers of moving particles, one per thread), the new partition, then its deferred shares (``mark_deferred``)."""
         law, model, st = self.law, self.model, self.state
-        launch_rebuild(law, model, st, rows=False)
+        partial = self.solver.partial_rebuild
+        launch_rebuild(law, model, st, rows=False, partial=partial)
         self._balance()
         n, T = model.particle_count, self.threads
-        # index ranges of equal numbers of moving particles (a fixed or inactive particle's row is empty)
-        cum = np.cumsum(is_moving(st.particle_flags.numpy()))
+        # index ranges of equal numbers of rows to build: the moving particles' (a fixed or inactive particle's
+        # row is empty), in a partial rebuild those marked
+        work = is_moving(st.particle_flags.numpy())
+        if partial and st.rebuild.numpy()[REBUILD_NOW] != REBUILD_FULL:
+            work = st.moved.numpy() != 0
+        cum = np.cumsum(work)
         cuts = [0] + [int(np.searchsorted(cum, cum[-1] * t / T, side="right")) for t in range(1, T)] + [n]
 
         def rows(t):
             a, b = cuts[t], cuts[t + 1]
             if b > a:
                 launch_build_rows(law, model, st, first=a, count=b - a, owned_only=True,
-                                  scratch_row=t * SCRATCH_STRIDE)
+                                  scratch_row=t * SCRATCH_STRIDE, partial=bool(partial))
 
         self._on_threads(rows)
         part = self._partition()
@@ -194,7 +199,8 @@ class ThreadDriver:
         left = steps
         while left > 0:
             if flags[REBUILD_NOW] or self._spans is None:
-                flags[REBUILD_NOW] = 1
+                if self._spans is None:
+                    flags[REBUILD_NOW] = REBUILD_FULL
                 self._rebuild_threaded()
             deferred = deferred_struct(law, st)  # after the rebuild: it may have grown the slots
             n = 1 if monitors else left  # a monitor records every step

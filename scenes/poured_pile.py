@@ -129,6 +129,10 @@ PARAMS = [
           "steps (rollsim/reorder.py; LAMMPS' atom_modify sort): a pour stores them in the order they arrive, "
           "so a grain's neighbours lie far apart in memory; the same physics, the sums in another order "
           "(docs/bench/pile-order.md measures the time and the angles); 0: never", kind=int, lo=0, hi=10**9),
+    Param("neighbours.partial", 0.25, "-", "a list rebuild rebuilds only the rows around the grains that moved more "
+          "than this fraction of the skin since their rows were built (kernels/neighbours.py): the rows list what "
+          "is within reach of those positions, so the contacts and the result are bitwise those of rebuilding "
+          "every row (docs/bench/pile-partial.md measures the time); 0: every row at every rebuild", lo=0, hi=0.5),
     Param("sleep.speed", 0.0, "m/s", "a grain whose speed and spin x radius stay below this for sleep.time, "
           "in balance within half its weight, sleeps (held at rest, its resting contacts not evaluated) until its "
           "balance moves by its weight or a contact with an awake grain or a moving wall starts, opens or moves "
@@ -395,6 +399,8 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         "thread_steps": dict(loop.get("thread_steps", {})),  # threads of the step -> steps run on them
         "mean_contacts_per_particle": float(counts[moving].mean()) if moving.any() else 0.0,
         "list_rebuilds": solver.rebuilds,  # the neighbour lists' rebuilds (the skin's cost: bench/pile_skin.py)
+        # with partial rebuilds: the rows rebuilt in all and the rebuilds that were partial (bench/pile_partial.py)
+        **{f"list_{k}": v for k, v in solver.rebuild_stats().items()},
         "device_bytes_per_particle": model.bytes_per_particle(state, cells=True),  # as it ended
         "contact_law": {"precision": solver.law.precision, "tangential": solver.law.tangential,
                         "rolling": list(solver.law.rolling)},

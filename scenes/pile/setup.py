@@ -140,7 +140,8 @@ def build(cfg: dict, threads: int = 1):
     model, state = b.finalize()
     solver = rs.Solver(model, state, dt=cfg["time.dt"], dt_fraction=cfg["time.dt_fraction"],
                        gravity=(0.0, 0.0, -9.81), force_dt=cfg["time.force_dt"], threads=threads,
-                       sort_every=cfg.get("neighbours.sort_every", 0))
+                       sort_every=cfg.get("neighbours.sort_every", 0),
+                       partial_rebuild=cfg.get("neighbours.partial", 0.0))
     return solver, first, n_base, radii, rng
 
 
