@@ -2,7 +2,7 @@
 that moved, side by side.
 
     python bench/pile_partial.py [--counts 4000 32000] [--fractions 0 0.25 0.375] [--rounds 3] [--out DIR]
-                                 [--pair 200000] [--doc docs/bench/pile-partial.md]
+                                 [--pair 200000] [--threads 20000] [--doc docs/bench/pile-partial.md]
 
 Each count is the converged pile's set-up scaled as ``bench/pile_large.py`` scales it (``poured-pile --case
 rough``: dt 4e-5 s, float32, the settle stop, re-sorted every 1000 steps), run with each
@@ -11,7 +11,8 @@ f x skin since their rows were built, and of those whose rows list them or come 
 ``kernels/neighbours.py``). A round runs every fraction once, one run at a time, ``rollsim run`` in a child
 process (the wall time is summary.json's, the simulation alone); the rounds interleave the fractions, so a
 ratio is of runs made minutes apart. ``--pair N`` runs the first two fractions at N at the same time, one core
-each (the 2-core machine's two cores: a ratio under the same load). An existing run is reused. Every
+each (the 2-core machine's two cores: a ratio under the same load). ``--threads N`` pours N with one thread
+and with two (``--threads 2``), for the first two fractions, in the same rounds. An existing run is reused. Every
 fraction's final pile is compared with the first's, byte for byte (final.vtu): the rows list what is within
 reach of their reference positions, so a partial rebuild changes no contact and no bit.
 """
@@ -29,19 +30,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from pile_large import QUIET, settings  # noqa: E402
 
 
-def command(n: int, frac: float, out: Path, case: str) -> list[str]:
+def command(n: int, frac: float, out: Path, case: str, threads: int = 1) -> list[str]:
     sets = [a for k, v in settings(n).items() for a in ("--set", f"{k}={v:g}")]
     return [sys.executable, "-m", "rollsim", "run", "poured-pile", "--case", case, *QUIET, *sets, "--set",
-            f"neighbours.partial={frac:g}", "--out", str(out), "--quiet"]
+            f"neighbours.partial={frac:g}", "--threads", str(threads), "--out", str(out), "--quiet"]
 
 
 def summary(out: Path) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
-def run(n: int, frac: float, out: Path, case: str) -> dict:
+def run(n: int, frac: float, out: Path, case: str, threads: int = 1) -> dict:
     if not (out / "summary.json").exists():
-        subprocess.run(command(n, frac, out, case), check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(command(n, frac, out, case, threads), check=True, stdout=subprocess.DEVNULL)
     return summary(out)
 
 
@@ -74,6 +75,7 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--case", default="rough")
     ap.add_argument("--pair", type=int, nargs="*", default=[], help="counts run as one pair of simultaneous runs")
+    ap.add_argument("--threads", type=int, nargs="*", default=[], help="counts poured on one thread and on two")
     ap.add_argument("--out", type=Path, default=Path("out/pile-partial"))
     ap.add_argument("--doc", help="write the page here")
     a = ap.parse_args(argv)
@@ -84,6 +86,13 @@ def main(argv=None):
                 out = a.out / f"n{n}-p{f:g}-r{rnd}"
                 res[(n, f, rnd)] = (out, run(n, f, out, a.case))
                 print(f"round {rnd}, N {n}, partial {f:g}: {res[(n, f, rnd)][1]['wall_time_s']:.1f} s", flush=True)
+        for n in a.threads:
+            for f in a.fractions[:2]:
+                for t in (1, 2):
+                    out = a.out / f"n{n}-p{f:g}-t{t}-r{rnd}"
+                    res[(n, f, t, rnd)] = (out, run(n, f, out, a.case, t))
+                    print(f"round {rnd}, N {n}, partial {f:g}, {t} threads: {res[(n, f, t, rnd)][1]['wall_time_s']:.1f} s",
+                          flush=True)
     pairs = {}
     for n in a.pair:
         outs = [a.out / f"n{n}-p{f:g}-pair" for f in a.fractions[:2]]
@@ -116,6 +125,20 @@ def main(argv=None):
                   f"{s0['list_rebuilds']}, {s1['list_rebuilds']} | {row_share(s1)} | "
                   f"{s0['particle_steps_per_s'] / 1e6:.2f}, {s1['particle_steps_per_s'] / 1e6:.2f} | "
                   f"{'yes' if same_bits(o0, o1) else 'NO'} |")
+    if a.threads:
+        md += ["", "## One thread and two on a whole pour", "",
+               "| N poured | neighbours.partial | one thread [s] (each round) | two threads [s] (each round) | one / two "
+               "(each round) | median | over partial 0, one thread (median) | final piles bitwise: two threads, and "
+               "partial 0's |", "|---|---|---|---|---|---|---|---|"]
+        for n in a.threads:
+            for f in a.fractions[:2]:
+                w = {t: [res[(n, f, t, r)][1]["wall_time_s"] for r in range(a.rounds)] for t in (1, 2)}
+                q = [x / y for x, y in zip(w[1], w[2])]
+                base = [res[(n, f0, 1, r)][1]["wall_time_s"] / res[(n, f, 2, r)][1]["wall_time_s"] for r in range(a.rounds)]
+                same = all(same_bits(res[(n, f0, 1, r)][0], res[(n, f, t, r)][0]) for r in range(a.rounds) for t in (1, 2))
+                md.append(f"| {n} | {f:g} | {', '.join(f'{x:.1f}' for x in w[1])} | {', '.join(f'{x:.1f}' for x in w[2])} | "
+                          f"{', '.join(f'{x:.3f}' for x in q)} | {statistics.median(q):.3f} | "
+                          f"{statistics.median(base):.3f} | {'yes' if same else 'NO'} |")
     text = "\n".join(md) + "\n"
     print(text)
     if a.doc:

@@ -48,13 +48,18 @@ class ThreadDriver:
 
     PARTITION_BLOCK = 16  # particles of consecutive index that go to one thread (no cache line written by two)
     AXIS_EVERY = 16  # the slab axis is chosen again at every 16th rebuild
+    # partial list rebuilds between two partitions: a partial rebuild changes the rows of few particles and
+    # moves none far, so the slabs it keeps stay about as even (and any partition gives the same bits); a
+    # full rebuild (the host changed particles: insertion, a sort) always partitions anew
+    REPARTITION_EVERY = 8
 
     def __init__(self, solver, threads: int):
         from concurrent.futures import ThreadPoolExecutor
 
         self.solver = solver
         self.model, self.state, self.law, self.threads = solver.model, solver.state, solver.law, threads
-        self._spans = None  # the threads' particles (members[first .. end - 1]), set at each list rebuild
+        self._spans = None  # the threads' particles (members[first .. end - 1]), set when partitioned
+        self._kept = 0  # partial rebuilds since the last partition
         self._axis = None
         self._pool = ThreadPoolExecutor(max_workers=max(1, self.threads - 1), thread_name_prefix="rollsim")
         dev = self.model.device
@@ -153,16 +158,17 @@ class ThreadDriver:
 
     def _rebuild_threaded(self):
         """A flagged step's list rebuild for the threaded step: the cells (this thread), the owner rows (in T
-        index ranges of equal numbers of moving particles, one per thread), the new partition, then its deferred shares (``mark_deferred``)."""
+        index ranges of equal numbers of rows to build, one per thread), the partition (anew after a full
+        rebuild and after every ``REPARTITION_EVERY`` partial ones), then its deferred shares (``mark_deferred``)."""
         law, model, st = self.law, self.model, self.state
         partial = self.solver.partial_rebuild
         launch_rebuild(law, model, st, rows=False, partial=partial)
-        self._balance()
         n, T = model.particle_count, self.threads
         # index ranges of equal numbers of rows to build: the moving particles' (a fixed or inactive particle's
         # row is empty), in a partial rebuild those marked
         work = is_moving(st.particle_flags.numpy())
-        if partial and st.rebuild.numpy()[REBUILD_NOW] != REBUILD_FULL:
+        is_partial = bool(partial) and st.rebuild.numpy()[REBUILD_NOW] != REBUILD_FULL
+        if is_partial:
             work = st.moved.numpy() != 0
         cum = np.cumsum(work)
         cuts = [0] + [int(np.searchsorted(cum, cum[-1] * t / T, side="right")) for t in range(1, T)] + [n]
@@ -174,12 +180,17 @@ class ThreadDriver:
                                   scratch_row=t * SCRATCH_STRIDE, partial=bool(partial))
 
         self._on_threads(rows)
-        part = self._partition()
-        members = np.argsort(part, kind="stable").astype(np.int32)  # each thread's particles, in index order
-        ends = np.cumsum(np.bincount(part, minlength=T))
-        self._spans = [(int(e - c), int(e)) for e, c in zip(ends, np.bincount(part, minlength=T))]
-        self._part.assign(part)
-        self._members.assign(members)
+        if is_partial and self._spans is not None and self._kept < self.REPARTITION_EVERY:
+            self._kept += 1
+        else:
+            self._kept = 0
+            self._balance()
+            part = self._partition()
+            members = np.argsort(part, kind="stable").astype(np.int32)  # each thread's particles, in index order
+            ends = np.cumsum(np.bincount(part, minlength=T))
+            self._spans = [(int(e - c), int(e)) for e, c in zip(ends, np.bincount(part, minlength=T))]
+            self._part.assign(part)
+            self._members.assign(members)
         while True:
             wp.launch(mark_deferred, dim=1, inputs=[st.particle_flags, st.contact_id, self._part, st.defer,
                                                     st.defer_slot, st.defer_head, st.defer_tail, st.defer_link,
