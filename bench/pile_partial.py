@@ -11,7 +11,8 @@ f x skin since their rows were built, and of those whose rows list them or come 
 ``kernels/neighbours.py``). A round runs every fraction once, one run at a time, ``rollsim run`` in a child
 process (the wall time is summary.json's, the simulation alone); the rounds interleave the fractions, so a
 ratio is of runs made minutes apart. ``--pair N`` runs the first two fractions at N at the same time, one core
-each (the 2-core machine's two cores: a ratio under the same load). ``--threads N`` pours N with one thread
+each (the 2-core machine's two cores: a ratio under the same load; the one that ends first leaves the other
+its last minutes alone, a little faster, so the pair's ratio understates the gain). ``--threads N`` pours N with one thread
 and with two (``--threads 2``), for the first two fractions, in the same rounds. An existing run is reused. Every
 fraction's final pile is compared with the first's, byte for byte (final.vtu): the rows list what is within
 reach of their reference positions, so a partial rebuild changes no contact and no bit.
@@ -76,17 +77,19 @@ def main(argv=None):
     ap.add_argument("--case", default="rough")
     ap.add_argument("--pair", type=int, nargs="*", default=[], help="counts run as one pair of simultaneous runs")
     ap.add_argument("--threads", type=int, nargs="*", default=[], help="counts poured on one thread and on two")
+    ap.add_argument("--thread-rounds", type=int, default=None, help="rounds of those (default: --rounds)")
     ap.add_argument("--out", type=Path, default=Path("out/pile-partial"))
     ap.add_argument("--doc", help="write the page here")
     a = ap.parse_args(argv)
     res = {}
-    for rnd in range(a.rounds):
-        for n in a.counts:
+    t_rounds = a.rounds if a.thread_rounds is None else a.thread_rounds
+    for rnd in range(max(a.rounds, t_rounds)):
+        for n in a.counts if rnd < a.rounds else []:
             for f in a.fractions:
                 out = a.out / f"n{n}-p{f:g}-r{rnd}"
                 res[(n, f, rnd)] = (out, run(n, f, out, a.case))
                 print(f"round {rnd}, N {n}, partial {f:g}: {res[(n, f, rnd)][1]['wall_time_s']:.1f} s", flush=True)
-        for n in a.threads:
+        for n in a.threads if rnd < t_rounds else []:
             for f in a.fractions[:2]:
                 for t in (1, 2):
                     out = a.out / f"n{n}-p{f:g}-t{t}-r{rnd}"
@@ -132,10 +135,10 @@ def main(argv=None):
                "partial 0's |", "|---|---|---|---|---|---|---|---|"]
         for n in a.threads:
             for f in a.fractions[:2]:
-                w = {t: [res[(n, f, t, r)][1]["wall_time_s"] for r in range(a.rounds)] for t in (1, 2)}
+                w = {t: [res[(n, f, t, r)][1]["wall_time_s"] for r in range(t_rounds)] for t in (1, 2)}
                 q = [x / y for x, y in zip(w[1], w[2])]
-                base = [res[(n, f0, 1, r)][1]["wall_time_s"] / res[(n, f, 2, r)][1]["wall_time_s"] for r in range(a.rounds)]
-                same = all(same_bits(res[(n, f0, 1, r)][0], res[(n, f, t, r)][0]) for r in range(a.rounds) for t in (1, 2))
+                base = [res[(n, f0, 1, r)][1]["wall_time_s"] / res[(n, f, 2, r)][1]["wall_time_s"] for r in range(t_rounds)]
+                same = all(same_bits(res[(n, f0, 1, r)][0], res[(n, f, t, r)][0]) for r in range(t_rounds) for t in (1, 2))
                 md.append(f"| {n} | {f:g} | {', '.join(f'{x:.1f}' for x in w[1])} | {', '.join(f'{x:.1f}' for x in w[2])} | "
                           f"{', '.join(f'{x:.3f}' for x in q)} | {statistics.median(q):.3f} | "
                           f"{statistics.median(base):.3f} | {'yes' if same else 'NO'} |")
