@@ -22,7 +22,7 @@ LIGGGHTS' piles, and what it costs.
    2H/D angle (atan of twice the height over the base diameter: it weighs the pile's base, where the grains
    that roll furthest end, more than its flanks): a 3 x 3 design of contact.mu x rolling.mu_r, 2 seeds each
    (``rollsim sweep``), the quadratic surfaces of both quantities, and the joint 95 % region
-   (``rollsim/calibration_joint.py``) for the targets of rollsim's own ensemble at mu = 0.5 and the first
+   (``rollsim/measure/calibration_joint.py``) for the targets of rollsim's own ensemble at mu = 0.5 and the first
    ``--mu-r``; drawn in docs/images/calibration-joint.png, with whether the pair is identifiable.
    ``--second drum lifting roll-off``: the same with another second measurement in place of 2H/D: a second
    laboratory test's (the drum's dynamic angle, the lifting cylinder's angle: the target ensembles of both
@@ -71,7 +71,7 @@ def joint_result(cal_dir: Path, args: list, cmds: list):
     """A two-target calibration run (resumed where it stopped: one finished on its budget goes on when the
     budget has grown, and is read back otherwise), its command recorded: (calibration.json, the surfaces,
     the joint region, the runs' mu and mu_r)."""
-    from rollsim import calibration_joint as cj
+    from rollsim.measure import calibration_joint as cj
 
     rollsim(*args)
     cmds.append(command(*args))
@@ -87,7 +87,7 @@ def command(*args) -> str:
 
 
 def mean_u(values) -> tuple[float, float, int]:
-    from rollsim.stats import mean_ci
+    from rollsim.measure.stats import mean_ci
 
     m, _, h, n = mean_ci(values)
     return m, h, n
@@ -160,7 +160,7 @@ def region_figure(name: str, fit, reg, targets, x1, x2, mu_r: float, title: str)
 
 def joint(out: Path, a, targets: dict, cmds: list) -> list[str]:
     """Section 4 of the module docstring: the page's lines (and the figure)."""
-    from rollsim import calibration_joint as cj
+    from rollsim.measure import calibration_joint as cj
 
     d = out / "joint"
     sweep = ["sweep", "poured-pile", "--case", "rough", "--grid", "contact.mu=" + ",".join(map(str, JOINT_MU)),
@@ -220,7 +220,7 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
     """Section 4 with a second laboratory test: the target ensembles of both tests at mu = 0.5 and the first
     --mu-r, then ``rollsim calibrate`` with both targets over (contact.mu, rolling.mu_r); the page's row and
     the figure's markdown, and (what it is, whether it identified the known pair)."""
-    from rollsim import calibration_joint as cj
+    from rollsim.measure import calibration_joint as cj
     from rollsim.runs.rundir import read_summary
     from rollsim.studies.calibrate_input import measure_label
 
@@ -286,7 +286,7 @@ def two_tests(out: Path, a, targets: dict, test: str, cmds: list) -> tuple[str, 
         stood = (f" The lifted fill's core stood as a plateau (the pile's height at least 0.8 of the fill's top, "
                  f"the rest a cone) in {a1} of {b1} design runs and {a2} of {b2} target runs")
         if a1 + a2 == 0 and cut == 0:
-            says += stood + " and no pile is a truncated cone (rollsim.repose's top radius): one outcome, a cone."
+            says += stood + " and no pile is a truncated cone (rollsim.measure.repose's top radius): one outcome, a cone."
         else:
             says += (stood + f", {cut} piles are truncated cones: two outcomes, which a smooth surface with normal "
                      "scatter (the region's model) does not describe.")
@@ -372,7 +372,7 @@ def main(argv=None):
             "targets: its 3 x 3 start design, then in each batch a run at the region's point farthest from every "
             "run (while one is more than an eighth of the box away) and the runs that shrink the joint region most, "
             f"until both half-widths are {TWO_TEST_TOLERANCE} or its budget of runs is spent; the surfaces' lack of "
-            "fit enters the region as a discrepancy (rollsim/calibration_joint.py). \"scatter\": each quantity's "
+            "fit enters the region as a discrepancy (rollsim/measure/calibration_joint.py). \"scatter\": each quantity's "
             "run-to-run standard deviation at one design point (deg; spheres for the count), and their correlation "
             "within a run.", "",
             "| second measurement's target | estimate (mu, mu_r) | mu: simultaneous 95 % | mu_r: simultaneous 95 % | "

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from rollsim.scenes import speed_pack as bs
-from rollsim.solver import Solver
+from rollsim.engine.solver import Solver
 from rollsim.studies.bench_speed import check_sizes
 
 

@@ -48,7 +48,7 @@ def accuracy(out: Path, device: str) -> dict:
 
 def agreement(device: str, n=32000, steps=200) -> dict:
     from rollsim.scenes.speed_pack import DT, build, settled_tile, tiled, tiles
-    from rollsim.solver import Solver
+    from rollsim.engine.solver import Solver
 
     x = tiled(settled_tile(), tiles(n))
     out = {}

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rollsim.materials import hertz_contact_time
+from rollsim.engine.materials import hertz_contact_time
 from rollsim.params import resolve
 from rollsim.scenes import ball_on_plate as bp
 from rollsim.studies.liggghts import run_deck

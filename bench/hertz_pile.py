@@ -18,7 +18,7 @@ import math
 import sys
 from pathlib import Path
 
-from rollsim.stats import mean_ci
+from rollsim.measure.stats import mean_ci
 from rollsim.studies.pile_size import welch
 
 METHODS = [("angle_of_repose_deg", "sector fits"), ("height_diameter_angle_deg", "2H/D"),

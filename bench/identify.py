@@ -14,7 +14,7 @@ For each known pair (contact.mu, rolling.mu_r):
    drum/closed:dynamic_angle_deg=T2+-U2 --over contact.mu=0.2,0.7 --over rolling.mu_r=0.05,0.4 --tolerance
    0.03 --budget 32``: each design point run in both tests with the same values and seed, the polynomial
    surfaces of both quantities (the cubic once the design carries it), their lack of fit as a discrepancy,
-   runs where the region has none (its probes), and the joint 95 % region (``rollsim/calibration_joint.py``);
+   runs where the region has none (its probes), and the joint 95 % region (``rollsim/measure/calibration_joint.py``);
 3. the estimate and the simultaneous 95 % intervals against the known pair, whether the pair is
    identifiable (the region one patch inside the box), the runs and the wall time.
 
@@ -191,7 +191,7 @@ def main(argv=None):
           "their correlation within a run; \"surface\": the polynomial fitted; \"discrepancy\": the root mean squared "
           "bias of each surface at the design points, beyond the scatter (its lack of fit, a part of the region's "
           "width); \"held out at the known\": the same measured by leaving each design point out, weighted to the "
-          "known pair (rollsim/calibration_joint.py; the region takes the larger of the two at each point); "
+          "known pair (rollsim/measure/calibration_joint.py; the region takes the larger of the two at each point); "
           "\"off the grid\": runs away from the 3 x 3 start grid (the probes where the region had none, "
           "and estimates).", "",
           "| known (mu, mu_r) | pile's angle T1 ± U1 [deg] | closed drum, wall view T2 ± U2 [deg] | estimate (mu, mu_r) | "

@@ -39,7 +39,7 @@ import numpy as np
 
 import rollsim as rs
 from rollsim.io.output import write_text
-from rollsim.materials import damping_from_restitution
+from rollsim.engine.materials import damping_from_restitution
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 from rollsim.studies.liggghts import BASE_DENSITY_FACTOR, material_fixes, run_deck

@@ -36,7 +36,7 @@ import numpy as np
 from rollsim.io.pilefile import read_pile
 from rollsim.params import resolve
 from rollsim.scenes import drum
-from rollsim.stats import mean_ci
+from rollsim.measure.stats import mean_ci
 from rollsim.studies.liggghts import linear_constants, start_deck, stl_facet, table3
 from rollsim.studies.pile_size import welch
 

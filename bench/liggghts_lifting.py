@@ -7,7 +7,7 @@ The schedule is fixed so that both codes run the same simulated time: 4000 spher
 from a fixed cylinder (radius 30 mm, its bottom 75 mm above the floor) into the tube of inner diameter
 80 mm on the rough base (the case ``lifting-cylinder``); ``--fill`` seconds of settling after the pour;
 the tube lifted ``--lift`` metres at 50 mm/s; ``--slump`` seconds of settling; both final piles measured
-by rollsim's estimator (rollsim.repose).  Each code at dt 4e-5 s (rollsim float32, its defaults for this case,
+by rollsim's estimator (rollsim.measure.repose).  Each code at dt 4e-5 s (rollsim float32, its defaults for this case,
 nothing asleep; LIGGGHTS float64, skin 0.2 r).  LIGGGHTS and rollsim run at the same time,
 one core each, and a finished seed keeps its result.json.  The linear law as in bench/liggghts_pile.py
 (hooke/stiffness, absolute damping, limitForce on, tangential history, epsd rolling); the tube is atom
@@ -28,13 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from liggghts_pile import PRIMES, estimators  # bench/ is the script's folder, so it is on sys.path
-from rollsim.flags import is_moving
+from rollsim.engine.flags import is_moving
 from rollsim.io.pilefile import read_pile
 from rollsim.params import resolve
-from rollsim.repose import angle_of_repose
+from rollsim.measure.repose import angle_of_repose
 from rollsim.scenes import poured_pile as pp
 from rollsim.scenes.pile.setup import hex_layer
-from rollsim.stats import mean_ci
+from rollsim.measure.stats import mean_ci
 from rollsim.studies.liggghts import linear_constants, start_deck, stl_facet, table3
 from rollsim.studies.pile_size import welch
 

@@ -6,7 +6,7 @@ For each mu_r and seed it resolves the rollsim configuration, writes the LIGGGHT
 generated from it (DIR/mu_r=X-seed=K/liggghts/in.pile), and runs LIGGGHTS (`liggghts`, one serial
 process, in the background) and rollsim (one thread, in this process) at the same time, one core
 each, so that both see the same machine load.  Both final piles are measured with the same
-angle-of-repose code (rollsim.repose).  A finished point keeps its result.json and is not rerun
+angle-of-repose code (rollsim.measure.repose).  A finished point keeps its result.json and is not rerun
 (rerun the command to continue a comparison cut short).  DIR/comparison.md gives every run and, per
 mu_r, each code's mean angle and height with their 95 % confidence half-widths (Student t) and the
 difference of the means with its 95 % interval (Welch): the codes agree at 95 % where that interval
@@ -49,14 +49,14 @@ from typing import NamedTuple
 
 
 from pile_mu_r import add_sweep_args, write_markdown  # bench/ is the script's folder, so it is on sys.path
-from rollsim.flags import is_moving
+from rollsim.engine.flags import is_moving
 from rollsim.io.output import write_csv
 from rollsim.io.pilefile import read_pile
 from rollsim.params import resolve
-from rollsim.repose import angle_of_repose
+from rollsim.measure.repose import angle_of_repose
 from rollsim.scenes import poured_pile as pp
 from rollsim.scenes.pile.setup import hex_layer
-from rollsim.stats import mean_ci
+from rollsim.measure.stats import mean_ci
 from rollsim.studies.liggghts import BASE_DENSITY_FACTOR, hertz_fixes, linear_constants, material_fixes, start_deck
 from rollsim.studies.pile_size import welch
 
@@ -417,7 +417,7 @@ def main(argv=None):
           "", f"Case `{a.case}` ({pp.CASES[a.case].description}); {cfg['pour.count']} spheres of r = "
           f"{cfg['particles.radius'] * 1e3:g} mm; {law}, rolling `epsd` (eta_r = {cfg['rolling.eta_r']:g}); dt = "
           f"{cfg['time.dt']:g} s. Same particles, law, dt, pour and simulated time in both codes; each seed runs "
-          "both at once on this 2-core machine, one core each; angles from rollsim.repose for both "
+          "both at once on this 2-core machine, one core each; angles from rollsim.measure.repose for both "
           "(the sector fits of the free surface).", "",
           *([f"rollsim at its own settings, the deck's otherwise: {', '.join(f'`{x}`' for x in a.rollsim_set)} "
              "(LIGGGHTS keeps the case's dt and exactly its settling time; rollsim stops on its settling criterion)",
@@ -425,7 +425,7 @@ def main(argv=None):
           "Per mu_r: each code's mean over the seeds ± 95 % confidence half-width (Student t), and the difference "
           "of the means with its 95 % interval (Welch); \"agree\" where that interval holds 0.", "",
           *ensemble_table(rows, a.mu_r), "",
-          "The same piles by the other two estimators of rollsim.repose (both codes' final piles are kept in "
+          "The same piles by the other two estimators of rollsim.measure.repose (both codes' final piles are kept in "
           "each point's folder, for `rollsim angle`):", "", *estimator_table(rows, a.mu_r), "",
           *(other_runs(rows, others, a.mu_r, opts) if others else []),
           "Every run:", "",

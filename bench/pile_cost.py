@@ -41,7 +41,7 @@ from pathlib import Path
 
 from rollsim.app.status import sweep_command
 from rollsim.runs.rundir import read_summary
-from rollsim.stats import mean_ci, slope_ci
+from rollsim.measure.stats import mean_ci, slope_ci
 from rollsim.studies import pile_cost
 from rollsim.studies.pile_cost import LEVERS, REFERENCE, key_of
 from rollsim.studies.pile_size import welch

@@ -19,7 +19,7 @@ from rollsim.studies import sweep, sweep_design
 
 def main(argv=None):
     from rollsim.io.output import write_text
-    from rollsim.stats import mean_ci
+    from rollsim.measure.stats import mean_ci
     from rollsim.studies.pile_size import welch
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])

@@ -7,7 +7,7 @@ cylinder 28.2 mm, 7084 spheres/s) scaled as the pile-size preset scales it: leng
 rate as N^(2/3) (the same pour height per second over a base of area ~ N^(2/3)); every other setting the
 case's default (``poured-pile --case rough``: dt 4e-5 s, float32, the settle stop), with each re-sort
 interval asked for (``neighbours.sort_every``, steps; 0: the grains stay in the slots they were poured
-into, in the order they arrived; ``rollsim/reorder.py``). One run at a time,
+into, in the order they arrived; ``rollsim/engine/reorder.py``). One run at a time,
 ``rollsim run`` in a child process: its wall time and particle-steps per second from summary.json (the
 simulation alone), its peak resident memory (``getrusage`` of the child: the whole process, Python, Warp
 and the host copies included), and the device arrays per particle (``Model.bytes_per_particle`` with the cell table: as the run ended,

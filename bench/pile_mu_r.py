@@ -34,7 +34,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     (out / "table.json").write_text(json.dumps(rows, indent=1))
     md = [f"`python bench/pile_mu_r.py {' '.join(sys.argv[1:] if argv is None else argv)}`", "",
-          "Angles by the three methods of `rollsim/repose.py`: the sector fits of the free surface (mean ± the "
+          "Angles by the three methods of `rollsim/measure/repose.py`: the sector fits of the free surface (mean ± the "
           "sectors' standard deviation), height and base diameter (atan 2H/D), the side-view silhouette.", "",
           "| mu_r | seed | angle [deg] | ± sectors | fit residual [mm] | 2H/D [deg] | silhouette [deg] | height [mm] | "
           "base radius [mm] | in pile | removed | settled | sim time [s] | wall [s] | M particle-steps/s |",

@@ -6,7 +6,7 @@
 
 A pour activates its slots in the order the grains arrive, so the grains that end side by side on the
 cone's flank were poured seconds apart and sit far apart in memory: a row's partners miss the cache.
-``neighbours.sort_every`` (``rollsim/reorder.py``) re-sorts them in cell order every so many steps.
+``neighbours.sort_every`` (``rollsim/engine/reorder.py``) re-sorts them in cell order every so many steps.
 
 1. **The step at each pile's end** (``final.vtu`` of a run without sorting, whose slots are in the order
    of arrival): the same grains at rest built twice with the run's materials, in that stored order and in
@@ -63,8 +63,8 @@ def pile_model(d: Path, sort: bool):
 
 
 def step_row(d: Path, blocks: int = 4, steps: int = 250) -> dict:
-    from rollsim.flags import is_moving
-    from rollsim.reorder import resort
+    from rollsim.engine.flags import is_moving
+    from rollsim.engine.reorder import resort
 
     solvers = {}
     for name, sort in (("stored", False), ("cell order", True)):
@@ -129,7 +129,7 @@ def ensemble(d: Path) -> dict:
 
 
 def page(rows, ens, command: str, threads=()) -> str:
-    from rollsim.stats import mean_ci
+    from rollsim.measure.stats import mean_ci
     from rollsim.studies.pile_size import welch
 
     md = [f"# Storage order and the step (`{command}`)", "", (__doc__ or "").split("\n\n", 2)[2].strip(), ""]

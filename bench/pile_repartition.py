@@ -6,7 +6,7 @@ The pour is the converged pile's set-up scaled to ``--count`` grains as ``bench/
 (``poured-pile --case rough``, its defaults: partial rebuilds at 0.25 of the skin), run with two threads in
 this process's children, one at a time, with ``ThreadDriver.REPARTITION_EVERY`` set to each ``--every``
 (0: a new partition at every rebuild; k: a partial rebuild keeps the partition, a full rebuild and every
-k-th partial one make it anew: ``rollsim/threads.py``); the rounds interleave the settings. The wall time is
+k-th partial one make it anew: ``rollsim/engine/threads.py``); the rounds interleave the settings. The wall time is
 the simulation's (the summary's). Any partition gives the same bits: every run must end with the same angle,
 to the last digit.
 """
@@ -25,7 +25,7 @@ from pile_large import settings  # noqa: E402
 
 CHILD = """
 import json, sys
-from rollsim.threads import ThreadDriver
+from rollsim.engine.threads import ThreadDriver
 ThreadDriver.REPARTITION_EVERY = int(sys.argv[1])
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp

@@ -39,8 +39,8 @@ def run(out: Path, case: str, skin: float, seed: int) -> dict:
 
 
 def mean_ci(v):
-    """(mean, 95 % Student t half-width) of the seeds' values (``rollsim.stats.mean_ci``)."""
-    from rollsim.stats import mean_ci as stats_mean_ci
+    """(mean, 95 % Student t half-width) of the seeds' values (``rollsim.measure.stats.mean_ci``)."""
+    from rollsim.measure.stats import mean_ci as stats_mean_ci
 
     m, _, half, _ = stats_mean_ci(v)
     return m, half

@@ -123,7 +123,7 @@ def timed_round(pair, thr, acc, steps) -> tuple[float, float, float]:
 
 
 def main(argv=None):
-    from rollsim.flags import is_active
+    from rollsim.engine.flags import is_active
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--run", required=True, help="a poured-pile run directory with a checkpoint")

@@ -102,7 +102,7 @@ def runs(d: Path) -> list[dict]:
 
 
 def mean_ci(values) -> tuple[float, float, int]:
-    from rollsim.stats import mean_ci as mci
+    from rollsim.measure.stats import mean_ci as mci
 
     v = [x for x in values if isinstance(x, float) and math.isfinite(x)]
     if len(v) < 2:
@@ -120,7 +120,7 @@ def welch(a, b) -> tuple[float, float]:
 
 def trend(x, y, what: str, unit: str) -> str:
     """A sentence: the least-squares slope of y against x over every run, with its 95 % interval."""
-    from rollsim.stats import slope_ci
+    from rollsim.measure.stats import slope_ci
 
     b, h, _ = slope_ci(x, y)
     n = sum(1 for v in y if math.isfinite(v))
@@ -131,7 +131,7 @@ def trend(x, y, what: str, unit: str) -> str:
 
 
 def top_fraction(d: Path, r: dict) -> float:
-    """A pile run's top radius over its base radius (``rollsim.repose``: a truncated cone above TRUNCATED):
+    """A pile run's top radius over its base radius (``rollsim.measure.repose``: a truncated cone above TRUNCATED):
     its summary's, or measured from its final.vtu where the summary predates the measure."""
     if isinstance(r.get("top_radius"), float) and isinstance(r.get("pile_base_radius"), float):
         return r["top_radius"] / r["pile_base_radius"]
@@ -142,7 +142,7 @@ def top_fraction(d: Path, r: dict) -> float:
 
     import meshio
 
-    from rollsim.repose import angle_of_repose
+    from rollsim.measure.repose import angle_of_repose
 
     cfg = json.loads((vtu.parent / "summary.json").read_text())["config"]
     m = meshio.read(vtu)
@@ -154,10 +154,10 @@ def top_fraction(d: Path, r: dict) -> float:
 def tops_table(out: Path, data: dict, groups) -> list[str]:
     """Each protocol's top radius over base radius (mean and largest over its runs) and how many runs are
     truncated cones."""
-    from rollsim.repose import TRUNCATED
+    from rollsim.measure.repose import TRUNCATED
 
     lines = ["", "## Full cones: the piles' tops", "",
-             f"The top radius (where the flank lines reach the pile's height, `rollsim/repose.py`) over the base "
+             f"The top radius (where the flank lines reach the pile's height, `rollsim/measure/repose.py`) over the base "
              f"radius; a pile above {TRUNCATED:g} is flagged a truncated cone (summary.json `truncated_cone`, and the "
              f"line `rollsim run` prints).", "",
              "| protocol | mu_r | runs | top / base radius, mean | largest | truncated cones |", "|---|---|---|---|---|---|"]
@@ -294,7 +294,7 @@ def write_doc(out: Path, doc: Path):
              "", "Every case at the converged pile's size and fast settings (4000 spheres of radius 2 mm, dt 4e-5 s, "
              "float32; the periodic drum about 1000 spheres, the closed one 1260 in float64), mu = 0.5, epsd rolling; means "
              "over seeds with their 95 % intervals (Student t), differences with Welch's 95 % interval.  The piles' "
-             "angle is the flank fit (`rollsim/repose.py`); the drums' is the dynamic angle of the flowing surface "
+             "angle is the flank fit (`rollsim/measure/repose.py`); the drums' is the dynamic angle of the flowing surface "
              "(`scenes/drum.py`, its profile estimator; both estimators and every view side by side: "
              "[drum-estimators](bench/drum-estimators.md)).  The closed drum's wall view is what a camera sees "
              "through its glass end (the grains within 4 mm of it), its bulk view the grains 8 mm or more from "

@@ -19,7 +19,7 @@ import math
 import sys
 
 import rollsim as rs
-from rollsim.materials import damping_from_restitution
+from rollsim.engine.materials import damping_from_restitution
 
 R, RHO, KN, E, NU, V = 2e-3, 2500.0, 1e4, 1e7, 0.3, 1.0
 DT_FRACTION = 0.003  # of the stability limit: the contact's end is found to a step, an O(dt) error (0.7 % at 0.01)
@@ -70,7 +70,7 @@ def impact(law: str, mode: str, e: float, *, radius: float = R, speed: float = V
 def at_default_step(law: str, e: float, wall: bool, speed: float = 0.5) -> tuple[float, float, float]:
     """(mean, min, max) of ``PHASES`` exact impacts at ``speed``, r = 3 mm, the solver's default step for an impact
     at 0.5 m/s (the speed a Hertz pair's damping is set for)."""
-    vals = [impact(law, "exact", e, radius=3e-3, speed=speed, dt_fraction=rs.solver.DEFAULT_DT_FRACTION, wall=wall,
+    vals = [impact(law, "exact", e, radius=3e-3, speed=speed, dt_fraction=rs.engine.solver.DEFAULT_DT_FRACTION, wall=wall,
                    phase=(k + 0.5) / PHASES, design_speed=0.5) for k in range(PHASES)]
     return sum(vals) / len(vals), min(vals), max(vals)
 
@@ -111,13 +111,13 @@ def main(argv=None):
           "returned is the normal speed after the contact over the one before. `tsuji`: the usual damping for e "
           "(the linear law's zeta = -ln e / sqrt(pi^2 + ln^2 e), the Hertz law's Tsuji beta), derived for a contact "
           "that lasts to zero overlap, so a clipped one returns more; `exact`: the damping whose clipped impact "
-          "under rollsim's own step at the run's dt returns e (rollsim/restitution.py: the integrator's discrete "
+          "under rollsim's own step at the run's dt returns e (rollsim/engine/restitution.py: the integrator's discrete "
           "map, in the contact's own units, tabulated and inverted when the solver has its step).", "",
           "| e asked | linear, tsuji | linear, exact | Hertz, tsuji | Hertz, exact |", "|---|---|---|---|---|", *rows, "",
           f"The largest deviation of `exact` from the input: {100 * worst:.2f} %.", "",
           "## exact at the solver's default step", "",
           f"The sphere of r = 3 mm at 0.5 m/s against a plane and against a free sphere like it, dt = "
-          f"{rs.solver.DEFAULT_DT_FRACTION:g} of the stability limit (the solver's default): each cell the mean "
+          f"{rs.engine.solver.DEFAULT_DT_FRACTION:g} of the stability limit (the solver's default): each cell the mean "
           f"over {PHASES} impacts whose contacts begin at (k + 1/2) / {PHASES} of a step, and their range.", "",
           "| e asked | linear, wall | linear, sphere | Hertz, wall | Hertz, sphere |", "|---|---|---|---|---|", *rows2, "",
           f"The largest deviation of a mean from the input: {100 * worst2:.3f} %.  One impact scatters about its "

@@ -216,7 +216,7 @@ def recorded_step(model, state):
     recorded without outputs (what a step between outputs runs), to be timed alone."""
     from rollsim.kernels.step import Way, launch_step
     from rollsim.scenes.speed_pack import DT
-    from rollsim.solver import Solver
+    from rollsim.engine.solver import Solver
 
     solver = Solver(model, state, dt=DT)
     solver.run(steps=200)

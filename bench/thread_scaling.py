@@ -20,7 +20,7 @@ import numpy as np
 
 from rollsim.scenes import speed_pack as bs
 from rollsim.studies.bench_speed import check_sizes
-from rollsim.solver import Solver
+from rollsim.engine.solver import Solver
 
 
 MIN_PER_THREAD = Solver.MIN_PARTICLES_PER_THREAD

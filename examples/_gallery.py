@@ -74,7 +74,7 @@ def main(argv=None):
         if png is not None and not sets:
             shutil.copy(png, HERE / "images" / f"{Path(file).stem}.png")
             pictures.append((file, f"images/{Path(file).stem}.png"))
-    from rollsim.stats import mean_ci
+    from rollsim.measure.stats import mean_ci
 
     for file, seeds, keys in ENSEMBLES:
         ens = a.out / f"{Path(file).stem}-ensemble"

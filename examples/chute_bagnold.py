@@ -25,8 +25,8 @@ import math
 import numpy as np
 
 import rollsim as rs
-from rollsim.flags import is_moving
-from rollsim.materials import damping_from_restitution
+from rollsim.engine.flags import is_moving
+from rollsim.engine.materials import damping_from_restitution
 from rollsim.params import Param
 from rollsim.scenes.blocks import lattice_fill
 

@@ -2,7 +2,7 @@
 through the glass (the wall view) and away from the ends (the bulk view).
 
 What it shows: walls that spin from the start (a cylinder and two discs about y), samples gathered in
-``loop`` by ``control`` once the flow is steady, and the drum's estimator (``rollsim.drum_surface``: each
+``loop`` by ``control`` once the flow is steady, and the drum's estimator (``rollsim.measure.drum_surface``: each
 bin's highest grain over |x| < R/2, the profile averaged over the samples, then a line fit).  The end
 walls hold the grains near them back, so the surface at the glass stands steeper than in the bulk: the
 built-in ``drum --case closed`` (R 40 mm, L 40 mm, 1260 grains, 10 rpm) reads its wall view 4.1-4.4 deg
@@ -19,8 +19,8 @@ import math
 import numpy as np
 
 import rollsim as rs
-from rollsim.drum_surface import surface_angle, surface_profile
-from rollsim.materials import damping_from_restitution
+from rollsim.measure.drum_surface import surface_angle, surface_profile
+from rollsim.engine.materials import damping_from_restitution
 from rollsim.params import Param
 from rollsim.scenes.blocks import lattice_fill
 

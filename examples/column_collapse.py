@@ -3,7 +3,7 @@ height against the aspect-ratio scalings of Lube, Huppert, Sparks & Hallworth 20
 
 What it shows: a stage-form scene file with phases kept in ``loop`` (settle in the tube, lift it, let
 the heap come to rest), a wall moved by ``move_wall`` (so a resumed run lifts it too), and a built-in
-measurement (``rollsim.repose.angle_of_repose``: the deposit's footprint and height).  With a = h_i / r_i
+measurement (``rollsim.measure.repose.angle_of_repose``: the deposit's footprint and height).  With a = h_i / r_i
 the settled fill's aspect ratio, Lube et al.'s fits over sand, rice, sugar and salt are
 
     (r_inf - r_i) / r_i = 1.24 a (a < 1.7), 1.6 a^(1/2) beyond;   h_inf / r_i = a (a < 0.74), 0.88 a^(1/6)
@@ -21,9 +21,9 @@ import math
 import numpy as np
 
 import rollsim as rs
-from rollsim.materials import damping_from_restitution
+from rollsim.engine.materials import damping_from_restitution
 from rollsim.params import Param
-from rollsim.repose import angle_of_repose
+from rollsim.measure.repose import angle_of_repose
 from rollsim.scenes.blocks import kinetic_energy_per_grain, lattice_fill, move_wall
 from rollsim.scenes.pile.protocols import lube_scalings
 

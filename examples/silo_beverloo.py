@@ -20,8 +20,8 @@ import math
 import numpy as np
 
 import rollsim as rs
-from rollsim.flags import is_active
-from rollsim.materials import damping_from_restitution
+from rollsim.engine.flags import is_active
+from rollsim.engine.materials import damping_from_restitution
 from rollsim.params import Param
 from rollsim.scenes.blocks import kinetic_energy_per_grain, lattice_fill, move_wall
 from rollsim.scenes.silo import flow_rate

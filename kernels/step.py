@@ -53,7 +53,7 @@ def launch_step(law, model, state, gravity, dt, *, way: Way, first: int = 0, cou
                 record: bool = False, outputs: bool = True, max_overlap: float = MAX_OVERLAP,
                 max_step: float = MAX_STEP_OVER_RADIUS) -> list:
     """Launch the force kernels of one step of ``way`` (``threads`` launches its one-kernel form here:
-    ``rollsim.threads`` drives the threaded chunks), over particles first .. first + count - 1 (default:
+    ``rollsim.engine.threads`` drives the threaded chunks), over particles first .. first + count - 1 (default:
     all; the one-kernel step always runs all of them, in order).  ``record``: return the list of
     ``wp.Launch`` to replay instead (``model``/``state``: rollsim containers).  dt = 0 computes the
     forces and moves nothing (profiling).  ``outputs`` False (particle pairs): the step writes no outputs

@@ -1,7 +1,7 @@
 """The threaded one-kernel step: ``pair_threads``, ``step_one_kernel.pair_step`` on several CPU threads,
 each on its own slab of particles, bitwise the one-thread result for any number of threads and any
 partition (``tests/test_threads.py``).  The host side (partition, balancing, the threads) is
-``rollsim/threads.py``.
+``rollsim/engine/threads.py``.
 """
 
 import functools

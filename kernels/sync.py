@@ -12,7 +12,7 @@ barrier, against 118-128 us for a Python ``threading.Barrier``.  Acquire-release
 counter orders every write before the barrier before every read after it, on any thread.
 
 ``cycles()``: the CPU's time-stamp counter (x86 ``rdtsc``, arm64 ``cntvct_el0``): the threads time their
-own work with it, so that the host can balance their shares (``rollsim/threads.py``).
+own work with it, so that the host can balance their shares (``rollsim/engine/threads.py``).
 
 Not for CUDA (threads of a CUDA kernel are not scheduled together): there it compiles to a no-op
 returning 0, and the solver never launches the threaded step on a CUDA device.

@@ -197,7 +197,7 @@ def make_wall_functions(law) -> WallFunctions:
 def make_gap_kernel(law):
     """``wall_gaps``: ``wall_gap`` of every (particle, wall) at time t into (N, W) arrays, the device's
     geometry as the contact kernels see it (``tests/test_walls.py`` holds it to the NumPy reference
-    ``rollsim.walls.gaps``)."""
+    ``rollsim.engine.walls.gaps``)."""
     ft = law.float_type
     vec3 = wp.types.vector(3, ft)
     WallShape = make_wall_shape_struct(law)

@@ -53,7 +53,7 @@ PARAMS = [
           lo_open=True, hi=1.0),
     Param("contact.restitution_mode", "tsuji", "-", "hertz: how contact.restitution sets the damping: 'tsuji' (Tsuji's "
           "beta, as LIGGGHTS: an impact clipped at zero force returns a little more) or 'exact' (the beta whose "
-          "clipped impact returns contact.restitution: rollsim/restitution.py)", kind=str, choices=("tsuji", "exact")),
+          "clipped impact returns contact.restitution: rollsim/engine/restitution.py)", kind=str, choices=("tsuji", "exact")),
     Param("contact.tension", False, "-", "let the damped normal force pull (negative) at the end of a contact, as "
           "LIGGGHTS does unless limitForce is on (default: clipped at zero)", kind=bool),
     Param("contact.kn", KN, "N/m", "normal stiffness K_n", lo=0, lo_open=True, hi=1e12),
@@ -74,7 +74,7 @@ PARAMS = [
     Param("time.t_end", 0.3, "s", "simulated time", lo=0, lo_open=True, hi=1e4),
     Param("time.dt", None, "s", "time step (auto: time.dt_fraction x the stability limit)", lo=0, lo_open=True,
           nullable=True),
-    Param("time.dt_fraction", rs.solver.DEFAULT_DT_FRACTION, "-", "fraction of the stability limit used for an "
+    Param("time.dt_fraction", rs.engine.solver.DEFAULT_DT_FRACTION, "-", "fraction of the stability limit used for an "
           "automatic dt", lo=0, lo_open=True, hi=1),
     Param("time.force_dt", False, "-", "accept a dt above the stability limit", kind=bool),
     Param("precision", "float64", "-", "floating-point precision of the kernels", kind=str,

@@ -22,10 +22,10 @@ Other blocks (each with units in SI):
   (the built-in scenes' loops use them);
 - ``move_wall(solver, loop, index, ...)``: a wall's motion schedule from now on (a lift, a spin-up, a door);
 - ``kinetic_energy_per_grain(solver)``: what a settling check compares with its bound;
-- ``settle`` (``rollsim.settle``): run until the kinetic energy per grain stays below a bound;
+- ``settle`` (``rollsim.measure.settling``): run until the kinetic energy per grain stays below a bound;
 - ``Pour`` (``scenes/pile/insertion.py``): a cylinder above the heap that inserts grains at a rate;
-- ``rollsim.repose.angle_of_repose``: the pile's sectors, 2H/D and silhouette angles;
-  ``rollsim.drum_surface``: a drum's free surface and angle;
+- ``rollsim.measure.repose.angle_of_repose``: the pile's sectors, 2H/D and silhouette angles;
+  ``rollsim.measure.drum_surface``: a drum's free surface and angle;
 - ``render_scene``: the off-screen picture of grains and walls.
 """
 
@@ -86,7 +86,7 @@ def move_wall(solver, loop: dict, index: int, velocity=(0.0, 0.0, 0.0), spin: fl
               window=None) -> None:
     """Wall ``index`` moves from now on with translation ``velocity`` [m/s] and ``spin`` [rad/s] about its
     axis during ``window`` (t_on, t_off) [s] (default: from now on, for ever); its point moves from where it
-    was built by V clamp(t - t_on, 0, t_off - t_on) (``rollsim/walls.py``).  The wall must have been built
+    was built by V clamp(t - t_on, 0, t_off - t_on) (``rollsim/engine/walls.py``).  The wall must have been built
     with ``moving=True``.  The call is kept in ``loop["wall_motions"]`` so a resumed run sets it again."""
     window = (solver.time, math.inf) if window is None else (float(window[0]), float(window[1]))
     solver.set_wall_motion(index, velocity=tuple(map(float, velocity)), spin=float(spin), window=window)
@@ -138,7 +138,7 @@ def kinetic_energy_per_grain(solver, rotation: bool = True) -> float:
     """The grains' mean kinetic energy [J] (moving grains only), with their rotation's unless ``rotation``
     is False (a grain spinning about the vertical on a floor keeps its spin: the law has no twisting
     resistance, so a heap at rest may hold rotational energy)."""
-    from rollsim.flags import is_moving
+    from rollsim.engine.flags import is_moving
 
     st, m = solver.state, solver.model
     mov = is_moving(st.particle_flags.numpy())
@@ -177,7 +177,7 @@ def default_control(cfg: dict, solver, loop: dict) -> bool:
 def simulate_stages(mod, cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint=None, resume=None,
                     threads: int = 1):
     """The stage loop (module docstring): (summary, solver, frame entries)."""
-    from rollsim.flags import is_active
+    from rollsim.engine.flags import is_active
     from rollsim.io.checkpoint import state_arrays
     from rollsim.progress import Progress
 
@@ -231,7 +231,7 @@ def run_stages(mod, cfg: dict, out: Path, case: str | None = None, *, progress: 
     """Simulate a stage-form scene and write its outputs: frames/NAME_NNNNN.vtu and walls_NNNNN.vtu at each
     frame, final.vtu, walls.vtu, NAME.pvd, NAME.png (``render_scene``, with output.render) and summary.json
     last (``scenes/pile/report.run_with_wall_frames``)."""
-    from rollsim.walls import mesh
+    from rollsim.engine.walls import mesh
 
     from rollsim.scenes.pile.report import run_with_wall_frames
 

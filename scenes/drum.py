@@ -65,8 +65,8 @@ from pathlib import Path
 import numpy as np
 
 import rollsim as rs
-from rollsim.flags import is_moving
-from rollsim.drum_surface import chord_angle, revolution_stats, surface_angle, surface_profile
+from rollsim.engine.flags import is_moving
+from rollsim.measure.drum_surface import chord_angle, revolution_stats, surface_angle, surface_profile
 from rollsim.params import Case, Param, exact
 
 from rollsim.scenes import poured_pile as pp
@@ -168,7 +168,7 @@ def check(cfg: dict):
     if cfg["drum.radius"] < 8 * rmax:
         raise ConfigError("drum.radius", cfg["drum.radius"], f">= 8 r_max = {exact(8 * rmax)} m (a surface to measure)")
     # three cells of 2 r_max + skin (0.2 r) across the periodic axis (the cell list's minimum)
-    need = 3 * (2 * rmax + rs.model.SKIN_FRACTION * cfg["particles.radius"] * (1 - cfg["particles.radius_spread"]))
+    need = 3 * (2 * rmax + rs.engine.model.SKIN_FRACTION * cfg["particles.radius"] * (1 - cfg["particles.radius_spread"]))
     if cfg["drum.ends"] == "closed":
         if cfg["drum.view_depth"] <= rmax:  # a grain resting on the glass has its centre r from it
             raise ConfigError("drum.view_depth", cfg["drum.view_depth"], f"> r_max = {exact(rmax)} m (the wall view "
@@ -426,7 +426,7 @@ def render_section(path: Path, model, state, summary: dict, cfg: dict, title: st
 def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True, checkpoint=None, resume=None,
         extra=None, threads: int = 1) -> dict:
     """Simulate and write every output (VTK frames of the grains and the drum, drum.png); summary.json last."""
-    from rollsim.walls import mesh
+    from rollsim.engine.walls import mesh
 
     from rollsim.scenes.pile.report import run_with_wall_frames
 

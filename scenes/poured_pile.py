@@ -44,10 +44,10 @@ from pathlib import Path
 import numpy as np
 
 import rollsim as rs
-from rollsim.flags import is_active, is_moving
+from rollsim.engine.flags import is_active, is_moving
 from rollsim.params import Case, Param, exact
-from rollsim.repose import angle_of_repose
-from rollsim.settle import settle
+from rollsim.measure.repose import angle_of_repose
+from rollsim.measure.settling import settle
 
 from rollsim.scenes.pile.insertion import Pour, insertion_sites
 from rollsim.scenes.pile.report import particle_point_data, report, write_profile  # noqa: F401 (report: the runner prints it)
@@ -75,7 +75,7 @@ PARAMS = [
           lo=0.01, hi=1.0),
     Param("contact.restitution_mode", "tsuji", "-", "how contact.restitution sets the damping: 'tsuji' (the usual "
           "formula, as LIGGGHTS and EDEM: a contact clipped at zero force returns a little more, 0.55 for 0.5) or "
-          "'exact' (the damping whose clipped impact returns contact.restitution: rollsim/restitution.py)",
+          "'exact' (the damping whose clipped impact returns contact.restitution: rollsim/engine/restitution.py)",
           kind=str, choices=("tsuji", "exact")),
     Param("contact.ct_over_cn", 0.0, "-", "tangential / normal damping coefficient", lo=0, hi=10),
     Param("contact.mu", 0.5, "-", "friction coefficient (particles, base and floor)", lo=0, hi=10),
@@ -126,7 +126,7 @@ PARAMS = [
           "fewer rebuilds and longer rows, the same contacts: the result is bitwise the same for any skin "
           "(docs/bench/pile-skin.md measures the time)", lo=0, hi=10),
     Param("neighbours.sort_every", 1000, "steps", "re-sort the grains in memory in cell order every this many "
-          "steps (rollsim/reorder.py; LAMMPS' atom_modify sort): a pour stores them in the order they arrive, "
+          "steps (rollsim/engine/reorder.py; LAMMPS' atom_modify sort): a pour stores them in the order they arrive, "
           "so a grain's neighbours lie far apart in memory; the same physics, the sums in another order "
           "(docs/bench/pile-order.md measures the time and the angles); 0: never", kind=int, lo=0, hi=10**9),
     Param("neighbours.partial", 0.25, "-", "a list rebuild rebuilds only the rows around the grains that moved more "
@@ -142,7 +142,7 @@ PARAMS = [
     Param("sleep.time", 0.005, "s", "how long a grain must stay below sleep.speed to sleep", lo=0, hi=10),
     Param("time.dt", 1e-5, "s", "time step (auto: time.dt_fraction x the stability limit)", lo=0, lo_open=True,
           nullable=True),
-    Param("time.dt_fraction", rs.solver.DEFAULT_DT_FRACTION, "-", "fraction of the limit for an automatic dt",
+    Param("time.dt_fraction", rs.engine.solver.DEFAULT_DT_FRACTION, "-", "fraction of the limit for an automatic dt",
           lo=0, lo_open=True, hi=1),
     Param("time.force_dt", False, "-", "accept a dt above the stability limit", kind=bool),
     Param("precision", "float64", "-", "floating-point precision of the kernels", kind=str,
@@ -350,7 +350,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     if loop["phase"] == "pour":
         loop["phase"] = "settle"
         loop["pour_end"] = solver.time
-    # settle: kinetic energy per moving particle below the threshold for settle.hold seconds (rollsim/settle.py)
+    # settle: kinetic energy per moving particle below the threshold for settle.hold seconds (rollsim/measure/settling.py)
     bar.phase("settle", cfg["settle.max_time"], "s simulated", solver.time - loop["pour_end"], bound=True)
     if loop["phase"] == "settle":
         settle(solver, loop, advance, start=loop["pour_end"], ke=cfg["settle.ke"], hold_steps=hold_steps, check=check,
@@ -425,7 +425,7 @@ def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True,
     def walls_frame(solver, name, entries):
         """The walls beside the grains (the lifting cylinder's tube): ``walls_K.vtu`` with each
         ``pile_K.vtu``, and walls.pvd over them (the entries, from the grains' frames, survive a resume)."""
-        from rollsim.walls import mesh
+        from rollsim.engine.walls import mesh
 
         m = solver.model
         if not m.law.shaped_walls:

@@ -38,10 +38,10 @@ from pathlib import Path
 import numpy as np
 
 import rollsim as rs
-from rollsim.flags import is_active, is_moving
+from rollsim.engine.flags import is_active, is_moving
 from rollsim.params import Case, Param, exact
-from rollsim.repose import height_map
-from rollsim.settle import settle
+from rollsim.measure.repose import height_map
+from rollsim.measure.settling import settle
 
 from rollsim.scenes import poured_pile as pp
 from rollsim.scenes.pile.insertion import Pour, insertion_sites
@@ -373,7 +373,7 @@ def plot_discharge(path: Path, summary: dict, cfg: dict, title: str):
 def run(cfg: dict, out: Path, case: str | None = None, *, progress: bool = True, checkpoint=None, resume=None,
         extra=None, threads: int = 1) -> dict:
     """Simulate and write every output (VTK frames of the grains and the walls, silo.png); summary.json last."""
-    from rollsim.walls import mesh
+    from rollsim.engine.walls import mesh
 
     from rollsim.scenes.pile.report import run_with_wall_frames
 

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rollsim.materials import ContactParams, HertzMindlin, Material, Rolling, damping_from_restitution
-from rollsim.builder import ModelBuilder
-from rollsim.solver import Solver
+from rollsim.engine.materials import ContactParams, HertzMindlin, Material, Rolling, damping_from_restitution
+from rollsim.engine.builder import ModelBuilder
+from rollsim.engine.solver import Solver
 
 R, RHO, KN, E_REST, MU, MU_R, ETA_R, DT = 0.002, 2500.0, 1e4, 0.5, 0.5, 0.1, 0.3, 1e-5
 TILE, TILE_N = 0.05, 1000

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from rollsim.repose import angle_of_repose
+from rollsim.measure.repose import angle_of_repose
 from rollsim.studies.synthetic_pile import cone_pile
 
 

@@ -90,19 +90,24 @@ def test_no_import_cycle_among_the_projects_modules():
 
 
 # the layers, bottom up (docs/design.md): a module may import its own layer and those below it
-LAYERS = ("kernels", "core", "io", "scenes", "runs", "studies", "app")
+LAYERS = ("kernels", "base", "engine", "measure", "io", "scenes", "runs", "studies", "app")
+# the base layer: the modules at the top of the rollsim package, every other module lives in a layer's folder
+BASE = {"rollsim._warp", "rollsim.errors", "rollsim.params", "rollsim.progress"}
 
 
 def layer_of(module: str) -> int:
-    """The layer of a project module: rollsim.kernels.*, rollsim.io.*, rollsim.scenes.*, rollsim.runs.*,
-    rollsim.studies.*, rollsim.app.* (and ``python -m rollsim``, which is the command line); every other
-    module of the rollsim package is the core."""
+    """The layer of a project module: rollsim.kernels.*, rollsim.engine.*, rollsim.measure.*, rollsim.io.*,
+    rollsim.scenes.*, rollsim.runs.*, rollsim.studies.*, rollsim.app.* (and ``python -m rollsim``, which is
+    the command line); the modules at the top of the rollsim package are the base, and the package itself
+    (``import rollsim as rs``, which gathers the engine's and the measurements' names) ranks with measure."""
     parts = module.split(".")
     if module == "rollsim.__main__":
         return LAYERS.index("app")
+    if module == "rollsim":
+        return LAYERS.index("measure")
     if len(parts) > 1 and parts[1] in LAYERS:
         return LAYERS.index(parts[1])
-    return LAYERS.index("core")
+    return LAYERS.index("base")
 
 
 def upward_imports(graph: dict[str, set[str]]) -> list[str]:
@@ -115,6 +120,32 @@ def test_the_layers_point_one_way():
     graph = import_graph()
     assert {LAYERS[layer_of(m)] for m in graph} == set(LAYERS)
     assert upward_imports(graph) == []
+
+
+def test_every_host_module_lives_in_a_layers_folder():
+    """The top of the rollsim package holds the base only (errors, params, progress, the Warp settings):
+    a new engine or measurement module goes into its folder, where the layer check ranks it."""
+    top = {m for m in import_graph() if m.count(".") <= 1 and not m.startswith(tuple(f"rollsim.{x}" for x in LAYERS))}
+    assert top - {"rollsim", "rollsim.__main__"} == BASE
+    assert {p.name for p in (ROOT / "rollsim").iterdir() if p.is_dir() and p.name != "__pycache__"} \
+        == {"engine", "measure", "io", "runs", "studies", "app"}
+
+
+def test_the_public_api_keeps_its_names():
+    """``import rollsim as rs`` gives the engine's classes, and the folders give them too: one object each."""
+    import rollsim as rs
+    from rollsim import engine, measure
+    from rollsim.engine.solver import Solver
+    from rollsim.measure.repose import angle_of_repose
+
+    for name in rs.__all__:
+        assert getattr(rs, name) is not None, name
+        if name in engine.__all__:
+            assert getattr(rs, name) is getattr(engine, name), name
+    assert rs.Solver is Solver and rs.engine is engine and rs.measure is measure
+    assert measure.angle_of_repose is angle_of_repose
+    for pkg in (engine, measure):
+        assert all(getattr(pkg, n).__module__.startswith(pkg.__name__) for n in pkg.__all__)
 
 
 def test_the_layer_check_finds_an_upward_import_inside_a_function(tmp_path):

@@ -9,7 +9,7 @@ import pytest
 import rollsim as rs
 from rollsim.scenes.blocks import (STAGE_PARAMS, frame_if_due, kinetic_energy_per_grain, lattice_fill, move_wall,
                                    replay_wall_motions, restore_run, steps_of)
-from rollsim.walls import mesh
+from rollsim.engine.walls import mesh
 
 
 def test_the_lattice_fill_keeps_every_sphere_inside_and_apart():

@@ -1,4 +1,4 @@
-"""The statistics of a calibration (``rollsim/calibration.py``) on synthetic responses of known root (NumPy
+"""The statistics of a calibration (``rollsim/measure/calibration.py``) on synthetic responses of known root (NumPy
 only, no DEM): each level's call against the target, the interval they bound by monotonicity alone, a
 deterministic response calibrated by its root-finders without a repeated run, and the coverage of the
 sequential calibration on six shapes, three noise levels and two positions of the root (every cell of
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from rollsim import calibration as cb
+from rollsim.measure import calibration as cb
 from rollsim.studies import calibrate_coverage as cc
 
 
@@ -26,7 +26,7 @@ def test_each_level_is_called_below_above_or_not_against_its_threshold():
     ys = [0.0, 1.0, 5.0, 6.0, 10.0, 11.0]
     b = cb.Bracket(xs, ys, 5.5, 0.0, 0.0, 1.0)
     assert b.s2 == pytest.approx(0.5) and b.dof == 3 and not b.deterministic
-    from rollsim.stats import t_quantile
+    from rollsim.measure.stats import t_quantile
 
     assert b.c(2) == pytest.approx(t_quantile(0.975, 3) * math.sqrt(0.25))
     assert b.sides() == {0.0: -1, 0.5: 0, 1.0: 1}

@@ -1,4 +1,4 @@
-"""Two parameters from two measurements (``rollsim/calibration_joint.py``) on synthetic responses of known
+"""Two parameters from two measurements (``rollsim/measure/calibration_joint.py``) on synthetic responses of known
 truth and correlated noise (NumPy only): the joint 95 % region holds the truth 93-99 % of the time; two
 quantities that move the parameters in different proportions identify both, two that depend on one
 combination of them do not (the region is a ridge to the edge); the cubic where the design carries it, the
@@ -9,7 +9,7 @@ without scatter (1/x, a kink, a tanh step) the held-out discrepancy keeps every 
 import numpy as np
 import pytest
 
-from rollsim import calibration_joint as cj
+from rollsim.measure import calibration_joint as cj
 
 MU = np.repeat(np.tile([0.3, 0.5, 0.7], 3), 2)  # a 3 x 3 design, two seeds each
 MUR = np.repeat(np.repeat([0.05, 0.15, 0.3], 3), 2)

@@ -8,7 +8,7 @@ import warp as wp
 
 import rollsim as rs
 from rollsim.kernels.contact_law import ContactLaw, make_contact_law
-from rollsim.builder import ModelBuilder
+from rollsim.engine.builder import ModelBuilder
 
 ALL_MODELS = ("cdt", "epsd", "paper", "viscous")
 

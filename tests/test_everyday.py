@@ -198,7 +198,7 @@ def test_a_pour_onto_a_6_m_floor_runs(tmp_path):
 
 
 def test_a_disk_refusal_names_the_settings_that_drive_it(tmp_path, monkeypatch, capsys):
-    import rollsim.resources as res
+    import rollsim.engine.resources as res
 
     monkeypatch.setattr(res, "free_disk", lambda path: 1000)  # a nearly full disk
     assert main(["run", "poured-pile", "--set", "output.render=false", "--out", str(tmp_path / "x")]) == 2

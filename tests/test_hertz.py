@@ -15,7 +15,7 @@ import warp as wp
 
 import rollsim as rs
 from rollsim.app.cli import main
-from rollsim.materials import hertz_contact_time
+from rollsim.engine.materials import hertz_contact_time
 
 R, RHO, E, NU = 0.01, 2500.0, 1e7, 0.3
 E_STAR_WALL = E / (2 * (1 - NU**2))  # two equal materials: 1/E* = 2 (1 - nu^2) / E

@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from rollsim.app.cli import main
 from rollsim.errors import ConfigError
 from rollsim.io.output import write_pvd, write_vtu
-from rollsim.repose import angle_of_repose
+from rollsim.measure.repose import angle_of_repose
 from rollsim.runs.registry import get_scene
 from rollsim.studies.sweep_design import check_points, define, parse_lists
 from rollsim.studies.synthetic_pile import cone_pile

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-import rollsim.builder as rm
+import rollsim.engine.builder as rm
 from rollsim.scenes import speed_pack as bs
-from rollsim.model import SCRATCH_STRIDE
-from rollsim.solver import Solver
+from rollsim.engine.model import SCRATCH_STRIDE
+from rollsim.engine.solver import Solver
 
 BUILDER_INIT = rm.ModelBuilder.__init__
 
@@ -39,7 +39,7 @@ def test_spatial_order_is_a_permutation_with_the_same_trajectory(monkeypatch):
 
 def test_spatial_order_puts_inactive_particles_last_in_their_order():
     b = rm.ModelBuilder(sort=True)
-    from rollsim.materials import ContactParams, Material
+    from rollsim.engine.materials import ContactParams, Material
 
     g = b.add_material(Material("g", 2500.0))
     b.set_contact(g, g, ContactParams(kn=1e4, kt=1e4, cn=0.1, ct=0.1, mu=0.5))

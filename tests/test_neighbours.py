@@ -16,7 +16,7 @@ def brute_force_contacts(x, r, active):
 
 
 def contacts_from_slots(state):
-    from rollsim.pairs import touching_pairs
+    from rollsim.engine.pairs import touching_pairs
 
     return touching_pairs(state)
 
@@ -51,7 +51,7 @@ def test_cell_list_finds_exactly_the_brute_force_contacts(kind):
     model, state = b.finalize()
     solver = rs.Solver(model, state, dt=2e-4, gravity=(0, 0, 0), force_dt=True, max_initial_overlap=float("inf"), guards=False)
     # the host-side initial-overlap check (cell hash in NumPy) counts the same contacts
-    from rollsim.pairs import initial_overlaps
+    from rollsim.engine.pairs import initial_overlaps
 
     assert 2 * initial_overlaps(model, state)["count"] == len(brute_force_contacts(x, r, np.ones(n, bool)))  # ordered
     total = 0

@@ -7,7 +7,7 @@ import pytest
 
 import rollsim as rs
 from rollsim.errors import ConfigError
-from rollsim.pairs import touching_pairs
+from rollsim.engine.pairs import touching_pairs
 
 
 def falling_cloud(partial, periodic=False, threads=1, n=400, seed=7):

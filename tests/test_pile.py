@@ -10,8 +10,8 @@ import meshio
 import numpy as np
 import pytest
 
-from rollsim.repose import angle_of_repose
-from rollsim.flags import is_active
+from rollsim.measure.repose import angle_of_repose
+from rollsim.engine.flags import is_active
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 from rollsim.scenes.pile.insertion import Pour, random_sites

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from rollsim.flags import is_moving
+from rollsim.engine.flags import is_moving
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
 
@@ -126,7 +126,7 @@ def test_the_funnel_feeds_a_cone_until_it_reaches_the_outlet():
 def test_every_way_of_stepping_gives_the_same_lifting_cylinder(monkeypatch, threads, two_pass):
     """Sleepers, a static tube and then a translating one (listed in every row, waking the sleepers it
     touches): two threads and the two-pass step (CUDA's) give one thread's bits."""
-    from rollsim.solver import Solver
+    from rollsim.engine.solver import Solver
 
     from test_sleep import _build_with
 

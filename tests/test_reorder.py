@@ -1,4 +1,4 @@
-"""Re-sorting the particles in storage (``rollsim/reorder.py``, ``Solver(sort_every=S)``): every contact keeps
+"""Re-sorting the particles in storage (``rollsim/engine/reorder.py``, ``Solver(sort_every=S)``): every contact keeps
 its history through a sort, seen from its new owner; a sorted run follows the unsorted one to round-off; one
 thread and many, and the two-pass step, still give the same bits; a checkpoint of a sorting run restores
 its model's order; the pile's output names each grain by its index as built."""
@@ -10,11 +10,11 @@ import pytest
 import warp as wp
 
 from rollsim.errors import ConfigError
-from rollsim.flags import is_fixed
-from rollsim.model import State
-from rollsim.reorder import MODEL_FIELDS, MODEL_HOST_FIELDS, PARTICLE_FIELDS, built_index, resort
+from rollsim.engine.flags import is_fixed
+from rollsim.engine.model import State
+from rollsim.engine.reorder import MODEL_FIELDS, MODEL_HOST_FIELDS, PARTICLE_FIELDS, built_index, resort
 from rollsim.scenes.speed_pack import DT, build, settled_tile, tiled
-from rollsim.solver import Solver
+from rollsim.engine.solver import Solver
 
 STATE_FIELDS = ("particle_x", "particle_v", "particle_omega", "particle_f", "particle_t", "particle_e",
                 "contact_count", "particle_flags")
@@ -59,8 +59,8 @@ def contacts(state):
 def test_every_particle_long_array_is_moved_by_a_sort():
     """A new particle-long field of the state or the model must be named in ``reorder.py`` (moved with its
     particle) or be a row field or transient: otherwise a sort would leave it behind its particle."""
-    from rollsim.builder import ModelBuilder
-    from rollsim.materials import ContactParams, Material, Rolling
+    from rollsim.engine.builder import ModelBuilder
+    from rollsim.engine.materials import ContactParams, Material, Rolling
 
     b = ModelBuilder(precision="float64", sleep=(1e-3, 1e-2))
     g = b.add_material(Material("g", 2500.0))
@@ -178,7 +178,7 @@ def test_a_checkpoint_of_a_sorting_run_restores_the_models_order():
 
 
 def test_sorting_refuses_a_particle_monitor_and_a_bad_interval():
-    from rollsim.monitor import TrackParticle
+    from rollsim.engine.monitor import TrackParticle
 
     model, state = shuffled_pack()
     with pytest.raises(ConfigError, match="sort_every"):

@@ -1,4 +1,4 @@
-"""``contact.restitution_mode`` (``rollsim/restitution.py``): the tabulated damping returns the restitution
+"""``contact.restitution_mode`` (``rollsim/engine/restitution.py``): the tabulated damping returns the restitution
 asked for on the scaled impact it was solved from, and a DEM impact with the force clipped at zero returns
 it within 0.5 % in ``exact`` mode, for the linear and the Hertz law, where ``tsuji`` returns more."""
 
@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rollsim import restitution as rst
+from rollsim.engine import restitution as rst
 from rollsim.errors import ConfigError
-from rollsim.materials import HertzMindlin, damping_from_restitution
+from rollsim.engine.materials import HertzMindlin, damping_from_restitution
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 import restitution as bench  # noqa: E402
@@ -63,7 +63,7 @@ def test_the_discrete_table_is_the_integrator_s_map():
     e, r, v = 0.3, 3e-3, 0.5
     mass = bench.RHO * 4 / 3 * math.pi * r**3
     state, solver = None, None
-    vals = [bench.impact("linear", "tsuji", e, radius=r, speed=v, dt_fraction=rs.solver.DEFAULT_DT_FRACTION,
+    vals = [bench.impact("linear", "tsuji", e, radius=r, speed=v, dt_fraction=rs.engine.solver.DEFAULT_DT_FRACTION,
                          phase=(k + 0.5) / rst.PHASES) for k in range(rst.PHASES)]
     b = rs.ModelBuilder()
     m = b.add_material(rs.Material("glass", bench.RHO))
@@ -71,7 +71,7 @@ def test_the_discrete_table_is_the_integrator_s_map():
     b.add_plane((0, 0, 0), (0, 0, 1), m)
     b.add_sphere((0, 0, r + 1e-6), r, m, v=(0, 0, -v))
     model, state = b.finalize()
-    dt = rs.Solver(model, state, dt_fraction=rs.solver.DEFAULT_DT_FRACTION, gravity=(0, 0, 0), impact_speed=v).dt
+    dt = rs.Solver(model, state, dt_fraction=rs.engine.solver.DEFAULT_DT_FRACTION, gravity=(0, 0, 0), impact_speed=v).dt
     h = math.sqrt(bench.KN / mass) * dt
     scaled = rst._discrete("linear", np.array([rst.tsuji_zeta(e)]), h)[0]
     assert np.mean(vals) == pytest.approx(scaled, rel=1e-6, abs=1e-7)

@@ -1,4 +1,4 @@
-"""The settling criterion (``rollsim/settle.py``) on a known decay: a sphere dropped onto a plane bounces
+"""The settling criterion (``rollsim/measure/settling.py``) on a known decay: a sphere dropped onto a plane bounces
 with impact speeds u_k = e^k u_0 (a linear spring-dashpot with tension: restitution exactly e, contact
 time pi / omega_d), so the moment from which its speed stays below v* (its kinetic energy below
 m v*^2 / 2) is known in closed form, and the criterion must stop one hold window after it.  (A check
@@ -10,9 +10,9 @@ import math
 import pytest
 
 import rollsim as rs
-from rollsim.materials import damping_from_restitution
-from rollsim.settle import settle
-from rollsim.solver import Solver
+from rollsim.engine.materials import damping_from_restitution
+from rollsim.measure.settling import settle
+from rollsim.engine.solver import Solver
 
 R, RHO, KN, E, G = 1e-3, 2500.0, 1e4, 0.8, 9.81
 DROP = 0.02  # [m] fall before the first impact

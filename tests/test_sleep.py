@@ -12,7 +12,7 @@ from rollsim.io.checkpoint import state_arrays
 from rollsim.kernels.primitives import FLAG_ASLEEP
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
-from rollsim.solver import Solver
+from rollsim.engine.solver import Solver
 
 FIELDS = ("particle_flags", "particle_x", "particle_v", "particle_omega", "particle_f", "particle_t", "particle_e",
           "contact_count", "removed", "step", "rebuild", "contact_id", "contact_shear", "contact_roll",

@@ -8,7 +8,7 @@ import pytest
 @pytest.mark.slow
 def test_quick_speed_bench(tmp_path, monkeypatch):
     from rollsim.app.cli import main
-    from rollsim.solver import Solver
+    from rollsim.engine.solver import Solver
 
     monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)  # 1000 particles on two threads all the same
 

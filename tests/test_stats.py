@@ -1,11 +1,11 @@
-"""The confidence arithmetic of rollsim.stats on known numbers and by its coverage."""
+"""The confidence arithmetic of rollsim.measure.stats on known numbers and by its coverage."""
 
 import math
 
 import numpy as np
 import pytest
 
-from rollsim.stats import mean_ci, slope_ci, t_cdf, t_quantile
+from rollsim.measure.stats import mean_ci, slope_ci, t_cdf, t_quantile
 
 
 @pytest.mark.parametrize("df,q", [(1, 12.706204736), (2, 4.302652730), (3, 3.182446305), (4, 2.776445105),
@@ -40,7 +40,7 @@ def test_intervals_cover_the_truth_95_percent_of_the_time():
 
 
 def test_multiple_regression_recovers_known_coefficients_and_agrees_with_the_line():
-    from rollsim.stats import ols
+    from rollsim.measure.stats import ols
 
     x = np.linspace(0.0, 1.0, 12)
     y = 3.0 + 2.0 * x + np.array([0.1, -0.1] * 6)
@@ -54,7 +54,7 @@ def test_multiple_regression_recovers_known_coefficients_and_agrees_with_the_lin
 
 
 def test_welch_interval_reduces_to_the_pooled_t_interval_for_equal_variances_and_sizes():
-    from rollsim.stats import t_quantile
+    from rollsim.measure.stats import t_quantile
     from rollsim.studies.pile_size import welch
 
     d, hw = welch([3.0, 4.0, 5.0], [0.0, 1.0, 2.0])  # s^2 = 1 each: se^2 = 2/3, Welch dof = 2n - 2 = 4
@@ -92,7 +92,7 @@ def test_the_converged_pile_size_is_the_smallest_within_one_degree_of_the_larges
 
 
 def test_more_seeds_tell_a_firm_converged_size_from_a_loose_one_and_a_failed_one():
-    from rollsim.stats import t_quantile
+    from rollsim.measure.stats import t_quantile
     from rollsim.studies.pile_size import more_seeds_check, welch
 
     ref = {"0.1": [24.0, 24.2, 24.1], "0.4": [30.8, 30.9, 30.7]}

@@ -225,7 +225,7 @@ def test_seeds_are_replicates_with_a_mean_and_a_confidence_half_width_and_resume
     with the same points.csv as one that never stopped."""
     import os
 
-    from rollsim.stats import mean_ci
+    from rollsim.measure.stats import mean_ci
 
     args = ["sweep", "poured-pile", "--case", "small", "--grid", "rolling.mu_r=0,0.3", "--seeds", "3",
             "--set", "seed=4", *TINY, "--workers", "2", "--checkpoint-every", "200steps"]
@@ -295,7 +295,7 @@ def test_seeds_alone_are_an_ensemble_and_status_reads_a_sweep_directory(tmp_path
     import shlex
 
     from rollsim.io.lock import RunLock
-    from rollsim.stats import mean_ci
+    from rollsim.measure.stats import mean_ci
 
     out = tmp_path / "ens"
     args = ["sweep", "poured-pile", "--case", "small", "--seeds", "3", *TINY, "--workers", "1"]

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from rollsim.scenes.speed_pack import DT, build, settled_tile, tiled
-from rollsim.flags import is_fixed
+from rollsim.engine.flags import is_fixed
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
-from rollsim.solver import Solver
+from rollsim.engine.solver import Solver
 
 @pytest.fixture(autouse=True)
 def small_systems_on_threads(monkeypatch):

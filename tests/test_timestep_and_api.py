@@ -9,7 +9,7 @@ import pytest
 import rollsim as rs
 from rollsim.params import resolve
 from rollsim.scenes import ball_on_plate as bp
-from rollsim.timestep import damped_limit
+from rollsim.engine.timestep import damped_limit
 
 KN = 10822786.69
 M = 1946 * 4 / 3 * math.pi * 0.1**3
@@ -33,7 +33,7 @@ def test_ball_limit_is_the_tangential_mode():
     s = _solver("fig6")
     assert s.limit.mode == "ball-plate/tangential"
     assert s.limit.dt == pytest.approx(0.912766e-3, rel=1e-5)
-    assert s.dt == pytest.approx(rs.solver.DEFAULT_DT_FRACTION * s.limit.dt)
+    assert s.dt == pytest.approx(rs.engine.solver.DEFAULT_DT_FRACTION * s.limit.dt)
     # without tangential damping the limit is 2 sqrt(2m/(7 ks)) (verification.md 1.1)
     assert _solver("fig10").limit.modes["ball-plate/tangential"] == pytest.approx(0.927774e-3, rel=1e-5)
 

@@ -79,7 +79,7 @@ def test_an_output_path_that_is_not_writable(tmp_path, capsys):
 
 
 def test_a_run_that_cannot_fit_memory_or_disk_is_refused_up_front(tmp_path, capsys, monkeypatch):
-    import rollsim.resources as res
+    import rollsim.engine.resources as res
 
     monkeypatch.setattr(res, "available_memory", lambda: 50 * 2**20)
     assert main(["run", "poured-pile", "--set", "pour.count=100000", "--out", str(tmp_path / "m")]) == 2
@@ -94,7 +94,7 @@ def test_a_run_that_cannot_fit_memory_or_disk_is_refused_up_front(tmp_path, caps
 
 def test_the_memory_estimate_matches_the_allocation():
     from rollsim.scenes.speed_pack import build, settled_tile
-    from rollsim.model import estimate_bytes
+    from rollsim.engine.model import estimate_bytes
 
     import dataclasses
 

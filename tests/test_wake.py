@@ -14,7 +14,7 @@ from rollsim.kernels.integrate import sleep_rule
 from rollsim.kernels.primitives import FLAG_ASLEEP
 from rollsim.params import resolve
 from rollsim.scenes import poured_pile as pp
-from rollsim.solver import Solver
+from rollsim.engine.solver import Solver
 
 R = 1e-3
 KN = 1e4

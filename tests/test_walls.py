@@ -1,4 +1,4 @@
-"""Walls beyond fixed planes (``kernels/walls.py``, ``rollsim/walls.py``): the device geometry of each
+"""Walls beyond fixed planes (``kernels/walls.py``, ``rollsim/engine/walls.py``): the device geometry of each
 primitive and side against the NumPy reference and closed forms; a sphere rolling in a cylinder with
 the rolling pendulum's period; a sphere carried by a translating plane and by a turning drum; a sleeper
 woken by a wall that starts to move; bad walls refused."""
@@ -11,8 +11,8 @@ import pytest
 import rollsim as rs
 from rollsim.errors import ConfigError
 from rollsim.kernels.primitives import FLAG_ASLEEP
-from rollsim.solver import Solver
-from rollsim.walls import device_gaps, gaps, surface
+from rollsim.engine.solver import Solver
+from rollsim.engine.walls import device_gaps, gaps, surface
 
 G = 9.81
 
@@ -258,7 +258,7 @@ def test_the_first_fault_of_a_chunk_is_the_one_reported():
 def test_the_hertz_time_step_limit_counts_the_walls_surface_speed():
     """A grain at rest meets a turning drum's wall at its surface speed Omega R: the impact speed that
     sizes a Hertz pair's stiffness (``timestep.default_impact_speed``) adds it, and the limit shrinks."""
-    from rollsim.timestep import default_impact_speed, stability_limit
+    from rollsim.engine.timestep import default_impact_speed, stability_limit
 
     def drum(spin):
         b = rs.ModelBuilder()

@@ -94,13 +94,13 @@ def cmd_status(args) -> int:
 
 
 def cmd_angle(args) -> int:
-    """The angle of repose of any pile file, by every method of ``rollsim.repose``."""
+    """The angle of repose of any pile file, by every method of ``rollsim.measure.repose``."""
     import numpy as np
 
     from ..io.output import json_text
     from ..io.pilefile import read_pile, select_base
     from ..io.plots import plot_pile_profile
-    from ..repose import MIN_LAYERS, angle_of_repose
+    from ..measure.repose import MIN_LAYERS, angle_of_repose
 
     if args.sectors < 3:
         raise ConfigError("--sectors", args.sectors, "an integer >= 3")

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..model import State
+from ..engine.model import State
 
 FORMAT = 2
 DEFAULT_INTERVAL = "1min"
@@ -135,7 +135,7 @@ def restore_state(state, arrays: dict, model=None):
                               f"{a.numpy().shape} {a.numpy().dtype} (the configuration's model)")
         a.assign(src)
     if model is not None and state.particle_tag is not None:  # a sorting run: the model's arrays in its order
-        from ..reorder import apply_order
+        from ..engine.reorder import apply_order
 
         apply_order(model, state.particle_tag.numpy())
     state.row_kind = None  # owner or full rows: whichever solver wrote them (Solver._fit_rows)

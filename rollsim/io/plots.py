@@ -47,7 +47,7 @@ def plot_ball(ts: dict, radius: float, out_dir: Path, title: str):
 
 
 def plot_pile_profile(path: Path, rep, title: str):
-    """``profile.png``: the three angle-of-repose methods of ``rollsim.repose`` side by side.  Left: the
+    """``profile.png``: the three angle-of-repose methods of ``rollsim.measure.repose`` side by side.  Left: the
     height map's points against the distance from the axis, each sector's profile and its fitted line in
     its slope window; right: the side-view silhouettes with their flank fits."""
     plt = _plt()

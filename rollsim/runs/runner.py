@@ -101,7 +101,7 @@ class stop_on_signals:
 
 
 def check_resources(mod, cfg, out):
-    from ..resources import check_disk, check_memory
+    from ..engine.resources import check_disk, check_memory
 
     if not hasattr(mod, "resources"):
         return

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..solver import DEFAULT_DT_FRACTION
+from ..engine.solver import DEFAULT_DT_FRACTION
 
 FRACTIONS = (0.9, 0.5, 0.2, 0.1, 0.05, 0.02, 0.01)
 QUICK_FRACTIONS = (0.5, 0.05, 0.01)
@@ -90,10 +90,10 @@ def impact_exact(m, k, c, v0, tension: bool) -> dict:
 
 
 def impact_run(frac, precision, tension):
-    from ..materials import ContactParams, Material
-    from ..builder import ModelBuilder
-    from ..monitor import TrackParticle
-    from ..solver import Solver
+    from ..engine.materials import ContactParams, Material
+    from ..engine.builder import ModelBuilder
+    from ..engine.monitor import TrackParticle
+    from ..engine.solver import Solver
 
     b = ModelBuilder(precision=precision, normal_tension=tension)
     ball = b.add_material(Material("ball", RHO_BALL))
@@ -120,7 +120,7 @@ def impact_run(frac, precision, tension):
 
 
 def _hertz_case(frac, precision):
-    from ..materials import hertz_contact_time
+    from ..engine.materials import hertz_contact_time
     from ..params import resolve
     from ..scenes import ball_on_plate as bp
 
@@ -227,7 +227,7 @@ def run(out: Path, quick: bool = False, log=print, pile_ensembles=None) -> list[
                     add(case.replace("-elastic", ""), q, precision, solver, f, v, ref, wall, steps)
             log(f"{case} {precision}: done")
     # the pile: ensembles of seeds, against the finest-dt float64 ensemble
-    from ..stats import mean_ci
+    from ..measure.stats import mean_ci
     from .pile_size import welch
 
     pile = []  # (precision, dt / limit, dt, wall of the runs, [(wall, summary)], angles)

@@ -106,7 +106,7 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
     """One row: ``repeats`` timed runs of ``steps`` steps each on the same solver (the best one is the
     row's figure, all are kept), ``between(r)`` called after run r (the side-by-side LIGGGHTS run, so
     that the two codes alternate and meet the same machine load); then the kernel profile."""
-    from ..solver import Solver
+    from ..engine.solver import Solver
 
     model, state = build(x, k, rolling, precision, device=device, law=law)
     solver = Solver(model, state, dt=DT, threads=threads)
@@ -154,7 +154,7 @@ def unused_terms(x1, k=2, steps=200, repeats=7, log=print) -> dict:
     """
     import statistics
 
-    from ..solver import Solver
+    from ..engine.solver import Solver
 
     x = tiled(x1, k)
     runs = {}
@@ -189,7 +189,7 @@ def liggghts_deck(x, k, steps, warm, workdir: Path, rolling=True, law="linear") 
     hooke/stiffness`` with absolute damping, or ``model hertz`` (``limitForce on``: no tension, as ours)
     for law = "hertz"; rolling ``epsd`` (k_r = 2.25 k_n mu_r^2 R*^2 with its dashpot, as ours; LIGGGHTS'
     ``epsd2`` would be k_t R*^2 without a dashpot)."""
-    from ..materials import damping_from_restitution
+    from ..engine.materials import damping_from_restitution
 
     workdir.mkdir(parents=True, exist_ok=True)
     kx, ky = tile_grid(k)
@@ -265,7 +265,7 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
     runs of ours with as many LIGGGHTS runs (default 3, quick 1) and takes the best of each: on a shared
     machine the load changes from minute to minute, and the best run is the least disturbed one."""
     from ..io.output import write_json
-    from ..solver import Solver
+    from ..engine.solver import Solver
 
     sizes_given, threads_given, repeats_given = sizes, threads, repeats
     sizes = check_sizes(sizes, quick)

@@ -5,7 +5,7 @@ monotone response, by a sequential design.
     rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=26.5+-0.5 \\
         --over rolling.mu_r=0.05,0.4 --tolerance 0.02 --budget 40 --out DIR
 
-The design (``rollsim/calibration.py``, where the statistics and their argument are).  It starts from
+The design (``rollsim/measure/calibration.py``, where the statistics and their argument are).  It starts from
 ``START_SEEDS`` seeds at the bracket's ends and middle (one run each for a scene without a seed: it is
 deterministic; a seeded scene whose seeds give the same bits is found deterministic too).  Then, a batch
 of about one run per worker at a time, each new level goes into the gap at an end of the interval (the
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import calibration as cb
+from ..measure import calibration as cb
 from ..errors import ConfigError, SimulationError
 from ..runs.rundir import read_summary
 from .calibrate_input import measure_label, route_sets, stopping
@@ -245,7 +245,7 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
           f"The width is set by {res['width_by']}; the laboratory's U alone would allow +-{res['lab_floor']:.3g}. "
           f"Run-to-run scatter: {scatter}. The interval holds every level that the runs do not call below or "
           f"above the target (a one-sided test at 2.5 % each side, the laboratory's U in it), by monotonicity "
-          f"alone: rollsim/calibration.py.", "",
+          f"alone: rollsim/measure/calibration.py.", "",
           "![calibration](calibration.png)", "", f"| level of {defn['key']} | runs | mean | called |", "|---|---|---|---|",
           *[f"| {x:g} | {len(b.levels[x])} | {b.mean(x):.4g} | {names[sides[x]].removeprefix('level ')} |"
             for x in sorted(b.levels)], ""]

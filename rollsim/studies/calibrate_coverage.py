@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .. import calibration as cb
+from ..measure import calibration as cb
 
 LO, HI = 0.04, 0.4
 SHAPES = {  # name -> (f, what it is)

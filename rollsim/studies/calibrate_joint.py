@@ -1,5 +1,5 @@
 """``rollsim calibrate`` with two targets and two keys: both parameters from two measurements, with their
-joint 95 % region (``rollsim/calibration_joint.py``) and whether the pair is identifiable from them.
+joint 95 % region (``rollsim/measure/calibration_joint.py``) and whether the pair is identifiable from them.
 
     rollsim calibrate poured-pile --case rough --target angle_of_repose_deg=25.6+-0.4 \\
         --target height_diameter_angle_deg=24.9+-0.4 --over contact.mu=0.3,0.7 --over rolling.mu_r=0.05,0.3 \\
@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import calibration_joint as cj
+from ..measure import calibration_joint as cj
 from .calibrate import DEFAULT_BUDGET_S, START_SEEDS, RunBook, spent
 from .calibrate_input import measure_label, stopping
 
@@ -239,7 +239,7 @@ def write_outputs(out: Path, defn: dict, res: dict) -> list[Path]:
           f"{ {2: 'quadratic', 3: 'cubic'}[fit.degree]}; scatter at one design point "
           f"{np.sqrt(fit.sigma[0, 0]):.3g} and {np.sqrt(fit.sigma[1, 1]):.3g} ({fit.nu} degrees of freedom); lack of "
           f"fit beyond it (the discrepancy, rms) {np.sqrt(fit.delta[0]):.3g} and {np.sqrt(fit.delta[1]):.3g}. "
-          "Method: rollsim/calibration_joint.py.", "", "![joint region](calibration.png)", ""]
+          "Method: rollsim/measure/calibration_joint.py.", "", "![joint region](calibration.png)", ""]
     write_json(out / "calibration.json", res)
     write_text(out / "report.md", "\n".join(md))
     return [out / "calibration.json", out / "report.md", png, out / "runs.csv"]

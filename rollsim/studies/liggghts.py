@@ -32,7 +32,7 @@ def linear_constants(cfg: dict) -> tuple[float, float, float, float]:
     """The linear law's constants a deck writes, from a resolved configuration: (k_n, k_t, c_n of a grain
     pair at m* = m / 2, c_n of a grain-wall pair at m* = m), c_n from contact.restitution
     (``materials.damping_from_restitution``) with m the mass of a sphere of particles.radius."""
-    from ..materials import damping_from_restitution
+    from ..engine.materials import damping_from_restitution
 
     r0, rho = cfg["particles.radius"], cfg["particles.density"]
     m0 = rho * 4 / 3 * math.pi * r0**3

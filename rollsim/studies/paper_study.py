@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import math
 
-from ..stats import mean_ci, ols, slope_ci
-from ..stats import to_float as _num
+from ..measure.stats import mean_ci, ols, slope_ci
+from ..measure.stats import to_float as _num
 from .pile_size import sweep_wall
 
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import math
 
-from ..stats import mean_ci, t_quantile
-from ..stats import to_float as _num
+from ..measure.stats import mean_ci, t_quantile
+from ..measure.stats import to_float as _num
 
 TOLERANCE_DEG = 1.0
 KEY_N = "pour.count"

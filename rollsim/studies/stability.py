@@ -19,12 +19,12 @@ import time
 import numpy as np
 
 from ..errors import ConfigError, SimulationError
-from ..flags import is_active, is_fixed, is_moving
-from ..materials import ContactParams, Material, Rolling
-from ..pairs import touching_pairs
-from ..builder import ModelBuilder
-from ..solver import MAX_INITIAL_OVERLAP, MAX_INITIAL_STEP, Solver
-from ..timestep import stability_limit
+from ..engine.flags import is_active, is_fixed, is_moving
+from ..engine.materials import ContactParams, Material, Rolling
+from ..engine.pairs import touching_pairs
+from ..engine.builder import ModelBuilder
+from ..engine.solver import MAX_INITIAL_OVERLAP, MAX_INITIAL_STEP, Solver
+from ..engine.timestep import stability_limit
 
 
 @dataclasses.dataclass
@@ -239,7 +239,7 @@ def _pile_cfg(quick: bool, model: str, seed: int = 1, precision="float64"):
 
 def _pile_angle(solver, z0, shift=np.zeros(3)):
     """Angle of repose of the moving particles, in world coordinates less ``shift`` (the pile axis at 0)."""
-    from ..repose import angle_of_repose
+    from ..measure.repose import angle_of_repose
 
     st = solver.state
     f = st.particle_flags.numpy()

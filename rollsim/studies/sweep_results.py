@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 from ..runs.rundir import read_summary
-from ..stats import to_float as _num
+from ..measure.stats import to_float as _num
 from .sweep_design import PRESETS, SCENE_AGGREGATES, SCENE_RESULTS, swept_keys
 
 
@@ -46,9 +46,9 @@ def _cell(v):
 def write_points(out: Path, state: dict, rows: list[dict]) -> list[dict]:
     """DIR/points.csv: one row per point of the grid (its seeds together): the swept keys, ``n`` (the
     seeds done), and for each averaged quantity its mean, sample standard deviation and 95 % confidence
-    half-width (Student t: ``rollsim.stats.mean_ci``; nan with fewer than two seeds)."""
+    half-width (Student t: ``rollsim.measure.stats.mean_ci``; nan with fewer than two seeds)."""
     from ..io.output import write_text
-    from ..stats import mean_ci
+    from ..measure.stats import mean_ci
 
     keys = swept_keys(state)
     groups = {}

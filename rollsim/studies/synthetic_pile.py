@@ -1,5 +1,5 @@
 """Synthetic piles of spheres with a known angle, to validate the angle-of-repose measurement
-(``rollsim/repose.py``; ``python bench/angle_estimator.py``).
+(``rollsim/measure/repose.py``; ``python bench/angle_estimator.py``).
 
 ``cone_pile`` fills a cone of angle alpha, h(rho) = z0 + H - rho tan(alpha), standing on a base, with
 non-overlapping spheres by random sequential addition (RSA: uniform random candidates, each kept when it

@@ -10,7 +10,7 @@ import numpy as np
 import warp as wp
 
 import rollsim as rs
-from rollsim.flags import is_active, is_moving
+from rollsim.engine.flags import is_active, is_moving
 from rollsim.kernels.particles import make_particle_kernels
 
 

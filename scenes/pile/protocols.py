@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from rollsim.flags import is_moving
+from rollsim.engine.flags import is_moving
 from rollsim.params import exact
 
 from .setup import domain_top
@@ -70,7 +70,7 @@ def lift_plan(cfg: dict, solver, loop: dict, z_base: float) -> tuple[dict, dict]
     height above the base's top (the mean of its height map within 0.9 of the tube's radius), its kinetic
     energy per grain; the lift: start and end times, for cylinder.lift or, when 0, until the tube's rim is
     2 r_max above the fill's top, at cylinder.speed)."""
-    from rollsim.repose import height_map
+    from rollsim.measure.repose import height_map
 
     state, model = solver.state, solver.model
     x_now = state.particle_x.numpy().astype(float)

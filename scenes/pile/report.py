@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rollsim.flags import is_active, is_fixed
-from rollsim.reorder import built_index
+from rollsim.engine.flags import is_active, is_fixed
+from rollsim.engine.reorder import built_index
 from rollsim.progress import duration
 
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 import rollsim as rs
-from rollsim.materials import damping_from_restitution
+from rollsim.engine.materials import damping_from_restitution
 
 
 def hex_layer(radius_disc, r):
@@ -102,7 +102,7 @@ def build(cfg: dict, threads: int = 1):
     rho = cfg["particles.density"]
     m0 = rho * 4.0 / 3.0 * math.pi * r0**3
     sleep = (cfg["sleep.speed"], cfg["sleep.time"]) if cfg.get("sleep.speed", 0.0) > 0 else None
-    skin = cfg.get("neighbours.skin", rs.model.SKIN_FRACTION) * float(radii.min(initial=r0))
+    skin = cfg.get("neighbours.skin", rs.engine.model.SKIN_FRACTION) * float(radii.min(initial=r0))
     b = rs.ModelBuilder(precision=cfg["precision"], orientation=False,  # nothing here reads orientations
                         sleep=sleep, skin=skin)
     grain = grain_material(b, cfg, m0)

@@ -16,8 +16,8 @@ import os
 import numpy as np
 import warp as wp
 
-from .kernels.neighbours import REBUILD_FULL, REBUILD_NOW, launch_build_rows, launch_rebuild, mark_deferred
-from .kernels.step_threads import deferred_struct, launch_pair_threads
+from ..kernels.neighbours import REBUILD_FULL, REBUILD_NOW, launch_build_rows, launch_rebuild, mark_deferred
+from ..kernels.step_threads import deferred_struct, launch_pair_threads
 from .flags import is_moving
 from .model import SCRATCH_STRIDE
 

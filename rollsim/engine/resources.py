@@ -7,7 +7,7 @@ import os
 import shutil
 from pathlib import Path
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 MEMORY_MARGIN = 0.8  # use at most this share of the available memory
 DISK_MARGIN = 0.9

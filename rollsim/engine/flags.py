@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .kernels.primitives import FLAG_ACTIVE, FLAG_FIXED
+from ..kernels.primitives import FLAG_ACTIVE, FLAG_FIXED
 
 
 def is_active(flags: np.ndarray) -> np.ndarray:

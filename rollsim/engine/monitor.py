@@ -7,7 +7,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .kernels import monitor as kmon
+from ..kernels import monitor as kmon
 
 
 class TrackParticle:

@@ -14,7 +14,7 @@ import dataclasses
 import enum
 import math
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 
 class RollingModel(str, enum.Enum):
@@ -291,7 +291,7 @@ def damping_from_restitution(e: float, kn: float, mstar: float, mode: str = "tsu
     k_n on the reduced mass m*: c_n = 2 zeta sqrt(m* k_n); 0 for e >= 1.  ``tsuji``: zeta = -ln e /
     sqrt(pi^2 + ln^2 e) (``shared/reference/verification.md`` 3.3; Tsuji et al. 1992), exact for a
     contact that lasts to zero overlap; ``exact``: the zeta whose impact with the normal force clipped at
-    zero returns e (``rollsim/restitution.py``)."""
+    zero returns e (``rollsim/engine/restitution.py``)."""
     from .restitution import zeta
 
     _check_mode(mode)

@@ -11,8 +11,8 @@ import numpy as np
 import warp as wp
 
 from . import walls as walls_mod
-from .errors import ConfigError
-from .kernels.contact_law import (
+from ..errors import ConfigError
+from ..kernels.contact_law import (
     NO_LIMIT,
     NORMAL_CODES,
     ROLLING_CODES,
@@ -20,8 +20,8 @@ from .kernels.contact_law import (
     ContactLaw,
     make_pair_params_struct,
 )
-from .kernels.neighbours import REBUILD_FULL
-from .kernels.primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
+from ..kernels.neighbours import REBUILD_FULL
+from ..kernels.primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE
 from .materials import ContactParams, HertzMindlin, Material, RollingModel
 from .walls import wall_shape_struct
 from .model import PRECISIONS, ROW_MARGIN, SKIN_FRACTION, GridSpec, Model, State, estimate_bytes

@@ -25,8 +25,8 @@ import numpy as np
 import warp as wp
 
 from .flags import is_fixed
-from .kernels.contact_law import ContactLaw
-from .kernels.primitives import SLOT_FREE, share_vector
+from ..kernels.contact_law import ContactLaw
+from ..kernels.primitives import SLOT_FREE, share_vector
 
 PRECISIONS = ("float32", "float64")
 # automatic row length: the longest initial Verlet row + this many; a rebuild that needs more widens the

@@ -38,7 +38,7 @@ import numpy as np
 import warp as wp
 
 from .flags import is_active, is_fixed
-from .kernels.primitives import SLOT_FREE
+from ..kernels.primitives import SLOT_FREE
 
 # the state's particle-long arrays (moved with their particle); every other state field is a row field
 # (``State.ROW_FIELDS``), transient (``State.TRANSIENT``) or not particle-long: ``tests/test_reorder.py``

@@ -14,8 +14,8 @@ import dataclasses
 
 import numpy as np
 
-from .errors import ConfigError
-from .kernels.walls import KIND_FRUSTUM, KIND_PLANE, OPEN  # OPEN: an infinite extent, a window never closed
+from ..errors import ConfigError
+from ..kernels.walls import KIND_FRUSTUM, KIND_PLANE, OPEN  # OPEN: an infinite extent, a window never closed
 
 
 @dataclasses.dataclass
@@ -205,7 +205,7 @@ def wall_shape_struct(law, walls: list[Wall], device):
     with neither wall option (no kernel reads them)."""
     import warp as wp
 
-    from .kernels.walls import make_wall_shape_struct
+    from ..kernels.walls import make_wall_shape_struct
 
     st = make_wall_shape_struct(law)()
     if not (law.shaped_walls or law.moving_walls) or not walls:
@@ -239,7 +239,7 @@ def device_gaps(model, x, r, t: float = 0.0):
     the model's origin: (d, n, v_w, w_w) as NumPy arrays."""
     import warp as wp
 
-    from .kernels.walls import make_gap_kernel
+    from ..kernels.walls import make_gap_kernel
 
     law, dev = model.law, model.device
     ft = law.float_type

@@ -109,7 +109,7 @@ def damping_for(law: str, e: float) -> float:
         return 0.0
     d, r = table(law)
     if not r[-1] <= e:
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         raise ConfigError("contact.restitution", e, f">= {r[-1]:.4g} with contact.restitution_mode = exact (the "
                           "heaviest damping it tabulates)")
@@ -154,7 +154,7 @@ def discrete_damping(law: str, e: float, h: float) -> float:
     r = _discrete(law, d, h)
     r = np.minimum.accumulate(r)  # monotone falling, for the inversion (it is, but for rounding)
     if not r[-1] <= e:
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         raise ConfigError("contact.restitution", e, f">= {r[-1]:.4g} with contact.restitution_mode = exact at this time "
                           "step (the heaviest damping it tabulates)")

@@ -38,14 +38,14 @@ import time
 import numpy as np
 import warp as wp
 
-from .errors import ConfigError, SimulationError
+from ..errors import ConfigError, SimulationError
 from .flags import is_moving
-from .kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS, motion
-from .kernels.monitor import advance_step
-from .kernels.neighbours import (clear_cells, end_step, launch_rebuild, launch_remove_outside, make_grid_kernels,
+from ..kernels.integrate import FAULT_NONFINITE, FAULT_SPEED, MAX_STEP_OVER_RADIUS, motion
+from ..kernels.monitor import advance_step
+from ..kernels.neighbours import (clear_cells, end_step, launch_rebuild, launch_remove_outside, make_grid_kernels,
                                  mark_deferred, request_rebuild)
-from .kernels.primitives import FAULT_OVERLAP, MAX_OVERLAP
-from .kernels.step import Way, launch_step, step_kernels
+from ..kernels.primitives import FAULT_OVERLAP, MAX_OVERLAP
+from ..kernels.step import Way, launch_step, step_kernels
 from .model import State, estimate_bytes
 from .threads import MIN_PARTICLES_PER_THREAD, ThreadDriver
 from .timestep import StabilityLimit, stability_limit
@@ -69,7 +69,7 @@ class Solver:
     keep_last_good       keep a device copy of the state at each chunk's start (reported on a blow-up)
     guards       False switches the blow-up guards off (speed, overlap, energy: for tests of the search
                  on deliberately overlapping clouds)
-    threads      CPU threads (default 1) of the one-kernel pair step (``rollsim/threads.py``): bitwise the
+    threads      CPU threads (default 1) of the one-kernel pair step (``rollsim/engine/threads.py``): bitwise the
                  one thread's result (``tests/test_threads.py``).  CPU device, particle pairs only
                  (without pairs, or with ``two_pass``, one thread); at most one thread per
                  ``MIN_PARTICLES_PER_THREAD`` particles (``self.threads`` is the number used).
@@ -89,7 +89,7 @@ class Solver:
                  always rebuilds every row)
     """
 
-    MIN_PARTICLES_PER_THREAD = MIN_PARTICLES_PER_THREAD  # ``rollsim/threads.py``
+    MIN_PARTICLES_PER_THREAD = MIN_PARTICLES_PER_THREAD  # ``rollsim/engine/threads.py``
 
     def __init__(self, model, state, *, dt: float | None = None, dt_fraction: float = DEFAULT_DT_FRACTION,
                  gravity=(0.0, 0.0, -9.81), force_dt: bool = False, graph: bool = True,
@@ -226,7 +226,7 @@ class Solver:
 
     def _preload(self):
         """Compile/load every kernel of this law now, so run() times only the simulation."""
-        from .kernels.particles import make_energy_kernel
+        from ..kernels.particles import make_energy_kernel
 
         kernels = [*step_kernels(self.law, self.way), advance_step]
         if self.energy_guard:
@@ -241,7 +241,7 @@ class Solver:
         return self.steps_done * self.dt
 
     def add_monitor(self, monitor):
-        from .kernels.monitor import make_monitor_kernel
+        from ..kernels.monitor import make_monitor_kernel
 
         if self.sort_every:
             raise ConfigError("sort_every", self.sort_every, "0 with a particle monitor (it follows a slot, and "
@@ -316,7 +316,7 @@ class Solver:
         rebuilds since the state was built (``neighbours.STAT_*``, saved with the state); without, an empty dict."""
         if not self.partial_rebuild:
             return {}
-        from .kernels.neighbours import STAT_PARTIAL, STAT_ROWS
+        from ..kernels.neighbours import STAT_PARTIAL, STAT_ROWS
 
         s = self.state.rebuild_stats.numpy()
         return {"rows_rebuilt": int(s[STAT_ROWS]), "partial_rebuilds": int(s[STAT_PARTIAL])}
@@ -458,7 +458,7 @@ class Solver:
     def energy(self) -> dict:
         """Kinetic, potential and elastic energy of the moving particles [J], and their count (a device
         reduction: ``kernels/particles.py``)."""
-        from .kernels.particles import make_energy_kernel
+        from ..kernels.particles import make_energy_kernel
 
         if self._energy_buf is None:
             self._energy_buf = wp.zeros(4, dtype=wp.float64, device=self.model.device)
