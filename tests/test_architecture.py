@@ -265,3 +265,13 @@ def test_the_house_stays_in_order():
     unnamed = [p.name for p in sorted((ROOT / "bench").glob("*.py")) if f"bench/{p.name}" not in pages]
     assert not unnamed, unnamed
     assert not [p for p in (ROOT / "bench").iterdir() if p.is_dir() and p.name != "__pycache__"]
+
+
+def test_every_package_is_installed():
+    """pyproject.toml lists its packages by name: a folder of modules it does not list would work in an
+    editable install and be missing from a built wheel."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {name for name, path in project_modules().items() if path.name == "__init__.py"}
+    assert listed == found, (sorted(found - listed), sorted(listed - found))
