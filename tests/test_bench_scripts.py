@@ -237,3 +237,27 @@ def test_the_roofline_bounds_follow_the_measured_ceilings():
     flops = 2 * sum(mod.FLOPS_PER_CONTACT.values()) + mod.FLOPS_PER_PARTICLE
     # footprint 1 MB: 100 GB/s, 10 ns memory bound (x20); flops / 10 GFLOP/s the arithmetic bound
     assert f"| 1000 | float64 | 200 (210) | 4.00 | 100 | 1000 | 1.0 MB | 100.0 | 10 | 20.0 | {flops} | {flops / 10:.0f} |" in md
+    assert "divider bound" not in md  # a machine without the divider's rates: no such column
+
+
+def test_the_roofline_divider_bound_counts_each_division_and_root():
+    """The divider's bound: the hand count of one contact's divisions and square roots (the stick path, and
+    every branch) times the unit's ns per operation, per owned contact; made-up rates give the hand sums."""
+    mod = load(BENCH / "roofline.py")
+    stick = mod.DIV_SQRT_PER_CONTACT["stick"].values()
+    branch = mod.DIV_SQRT_PER_CONTACT["behind a branch"].values()
+    assert (sum(d for d, _ in stick), sum(s for _, s in stick)) == (5, 2)  # kernels/contact_law.py, read by hand
+    assert (sum(d for d, _ in branch), sum(s for _, s in branch)) == (5, 4)
+    unit = {"div_ns": 1.0, "sqrt_ns": 10.0, "div_latency_ns": 3.0, "sqrt_latency_ns": 20.0}
+    assert mod.divider_ns(unit) == 5 * 1.0 + 2 * 10.0
+    assert mod.divider_ns(unit, "all") == 10 * 1.0 + 6 * 10.0
+    triad = [{"footprint_bytes": 1e9, "GB_per_s": 100.0}] * len(mod.TRIAD_ELEMENTS)
+    mach = {"triad": {"float64": triad, "float32": triad}, "numpy_copy": {n: 1.0 for n in mod.TRIAD_ELEMENTS},
+            "flops": {p: {"independent_GFLOP_per_s": 10.0, "dependent_GFLOP_per_s": 1.0} for p in ("float64", "float32")},
+            "launch_us": 9.0, "divider": {"float64": unit}}
+    row = {"n": 1000, "precision": "float64", "ns_per_particle_step": 200.0, "ns_whole_step": 210.0,
+           "contacts_per_particle": 4.0, "bytes_per_particle": 1000.0, "instructions": {}}
+    md = mod.page(mach, [row], "python bench/roofline.py")
+    # 2 owned contacts: 2 x 25 = 50 ns (2 x 70 = 140 with every branch); 200 / 50 = 4.0
+    assert "| 50 (140) | 4.0 |" in md
+    assert "| float64 | 1.00 | 3.00 | 10.00 | 20.00 |" in md
