@@ -104,95 +104,56 @@ def _wp():
 
 
 def kernels(wp):
+    """Per precision: the triad, and one chains kernel per operation (``OPERATIONS``): each index runs
+    ``CHAINS`` independent chains x <- op(x, a, b), or with ``chained`` one (the latency)."""
     def make(ft):
         @wp.kernel(enable_backward=False, module="unique")
         def triad(a: wp.array(dtype=ft), b: wp.array(dtype=ft), c: wp.array(dtype=ft), s: ft):
             i = wp.tid()
             a[i] = b[i] + s * c[i]
 
-        @wp.kernel(enable_backward=False, module="unique")
-        def chains(out: wp.array(dtype=ft), steps: int, a: ft, b: ft):
-            i = wp.tid()
-            x0 = ft(1.0) + ft(1.0e-6) * ft(i)
-            x1 = x0 + ft(0.1)
-            x2 = x0 + ft(0.2)
-            x3 = x0 + ft(0.3)
-            x4 = x0 + ft(0.4)
-            x5 = x0 + ft(0.5)
-            x6 = x0 + ft(0.6)
-            x7 = x0 + ft(0.7)
-            for _k in range(steps):
-                x0 = x0 * a + b
-                x1 = x1 * a + b
-                x2 = x2 * a + b
-                x3 = x3 * a + b
-                x4 = x4 * a + b
-                x5 = x5 * a + b
-                x6 = x6 * a + b
-                x7 = x7 * a + b
-            out[i] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7
+        @wp.func
+        def multiply_add(x: ft, a: ft, b: ft):
+            return x * a + b
 
-        @wp.kernel(enable_backward=False, module="unique")
-        def chain(out: wp.array(dtype=ft), steps: int, a: ft, b: ft):
-            i = wp.tid()
-            x = ft(1.0) + ft(1.0e-6) * ft(i)
-            for _k in range(steps):
-                x = x * a + b
-            out[i] = x
+        @wp.func
+        def divide(x: ft, a: ft, b: ft):
+            return a / x
 
-        @wp.kernel(enable_backward=False, module="unique")
-        def divides(out: wp.array(dtype=ft), steps: int, a: ft, chained: int):
-            i = wp.tid()
-            x0 = ft(1.0) + ft(1.0e-6) * ft(i)
-            x1 = x0 + ft(0.1)
-            x2 = x0 + ft(0.2)
-            x3 = x0 + ft(0.3)
-            x4 = x0 + ft(0.4)
-            x5 = x0 + ft(0.5)
-            x6 = x0 + ft(0.6)
-            x7 = x0 + ft(0.7)
-            if chained != 0:  # one dependent chain: the latency
-                for _k in range(steps):
-                    x0 = a / x0
-            else:
-                for _k in range(steps):
-                    x0 = a / x0
-                    x1 = a / x1
-                    x2 = a / x2
-                    x3 = a / x3
-                    x4 = a / x4
-                    x5 = a / x5
-                    x6 = a / x6
-                    x7 = a / x7
-            out[i] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7
+        @wp.func
+        def root(x: ft, a: ft, b: ft):
+            return wp.sqrt(x + b)
 
-        @wp.kernel(enable_backward=False, module="unique")
-        def roots(out: wp.array(dtype=ft), steps: int, b: ft, chained: int):
-            i = wp.tid()
-            x0 = ft(1.0) + ft(1.0e-6) * ft(i)
-            x1 = x0 + ft(0.1)
-            x2 = x0 + ft(0.2)
-            x3 = x0 + ft(0.3)
-            x4 = x0 + ft(0.4)
-            x5 = x0 + ft(0.5)
-            x6 = x0 + ft(0.6)
-            x7 = x0 + ft(0.7)
-            if chained != 0:
-                for _k in range(steps):
-                    x0 = wp.sqrt(x0 + b)
-            else:
-                for _k in range(steps):
-                    x0 = wp.sqrt(x0 + b)
-                    x1 = wp.sqrt(x1 + b)
-                    x2 = wp.sqrt(x2 + b)
-                    x3 = wp.sqrt(x3 + b)
-                    x4 = wp.sqrt(x4 + b)
-                    x5 = wp.sqrt(x5 + b)
-                    x6 = wp.sqrt(x6 + b)
-                    x7 = wp.sqrt(x7 + b)
-            out[i] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7
+        def chains_of(op):
+            @wp.kernel(enable_backward=False, module="unique")
+            def chains(out: wp.array(dtype=ft), steps: int, a: ft, b: ft, chained: int):
+                i = wp.tid()
+                x0 = ft(1.0) + ft(1.0e-6) * ft(i)
+                x1 = x0 + ft(0.1)
+                x2 = x0 + ft(0.2)
+                x3 = x0 + ft(0.3)
+                x4 = x0 + ft(0.4)
+                x5 = x0 + ft(0.5)
+                x6 = x0 + ft(0.6)
+                x7 = x0 + ft(0.7)
+                if chained != 0:  # one dependent chain: the latency
+                    for _k in range(steps):
+                        x0 = op(x0, a, b)
+                else:
+                    for _k in range(steps):
+                        x0 = op(x0, a, b)
+                        x1 = op(x1, a, b)
+                        x2 = op(x2, a, b)
+                        x3 = op(x3, a, b)
+                        x4 = op(x4, a, b)
+                        x5 = op(x5, a, b)
+                        x6 = op(x6, a, b)
+                        x7 = op(x7, a, b)
+                out[i] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7
 
-        return triad, chains, chain, divides, roots
+            return chains
+
+        return triad, {"fma": chains_of(multiply_add), "div": chains_of(divide), "sqrt": chains_of(root)}
 
     return {"float64": make(wp.float64), "float32": make(wp.float32)}
 
@@ -212,9 +173,9 @@ def machine(wp) -> dict:
     dev = "cpu"
     out = {"triad": {}, "numpy_copy": {}, "flops": {}}
     one = wp.zeros(1, dtype=wp.float64, device=dev)
-    out["launch_us"] = best(lambda: ([wp.launch(ks["float64"][2], dim=1, inputs=[one, 0, 1.0, 0.0], device=dev)
+    out["launch_us"] = best(lambda: ([wp.launch(ks["float64"][1]["fma"], dim=1, inputs=[one, 0, 1.0, 0.0, 1], device=dev)
                                       for _ in range(1000)], wp.synchronize_device(dev))) / 1000 * 1e6
-    for prec, (triad, chains, chain, divides, roots) in ks.items():
+    for prec, (triad, ops) in ks.items():
         dt = np.float64 if prec == "float64" else np.float32
         size = np.dtype(dt).itemsize
         rows = []
@@ -232,19 +193,20 @@ def machine(wp) -> dict:
         out["triad"][prec] = rows
         out.setdefault("triad_instructions", {})[prec] = instruction_mix(triad)
         res = wp.zeros(FMA_THREADS, dtype=wp.float64 if prec == "float64" else wp.float32, device=dev)
-        t = best(lambda: (wp.launch(chains, dim=FMA_THREADS, inputs=[res, FMA_STEPS, dt(0.999999), dt(1e-7)],
-                                    device=dev), wp.synchronize_device(dev)))
-        t1 = best(lambda: (wp.launch(chain, dim=FMA_THREADS, inputs=[res, FMA_STEPS, dt(0.999999), dt(1e-7)],
-                                     device=dev), wp.synchronize_device(dev)))
-        out["flops"][prec] = {"independent_GFLOP_per_s": 2 * CHAINS * FMA_STEPS * FMA_THREADS / t / 1e9,
-                              "dependent_GFLOP_per_s": 2 * FMA_STEPS * FMA_THREADS / t1 / 1e9}
-        unit = {}
-        for name, kern, arg in (("div", divides, dt(2.0)), ("sqrt", roots, dt(2.0))):
-            for chained, key, ops in ((0, f"{name}_ns", CHAINS), (1, f"{name}_latency_ns", 1)):
-                tk = best(lambda: (wp.launch(kern, dim=FMA_THREADS, inputs=[res, FMA_STEPS, arg, chained], device=dev),
-                                   wp.synchronize_device(dev)))
-                unit[key] = tk / (ops * FMA_STEPS * FMA_THREADS) * 1e9
-        out.setdefault("divider", {})[prec] = unit
+
+        def per_step(op, a, b, chained):
+            """Seconds per chain step of one index: the operation's time (``chained``: its latency)."""
+            t = best(lambda: (wp.launch(ops[op], dim=FMA_THREADS, inputs=[res, FMA_STEPS, a, b, chained], device=dev),
+                              wp.synchronize_device(dev)))
+            return t / ((1 if chained else CHAINS) * FMA_STEPS * FMA_THREADS)
+
+        fma = (dt(0.999999), dt(1e-7))
+        out["flops"][prec] = {"independent_GFLOP_per_s": 2 / per_step("fma", *fma, 0) / 1e9,
+                              "dependent_GFLOP_per_s": 2 / per_step("fma", *fma, 1) / 1e9}
+        # x <- 2 / x and x <- sqrt(x + 2): normal numbers all along
+        out.setdefault("divider", {})[prec] = {
+            "div_ns": per_step("div", dt(2.0), dt(0.0), 0) * 1e9, "div_latency_ns": per_step("div", dt(2.0), dt(0.0), 1) * 1e9,
+            "sqrt_ns": per_step("sqrt", dt(0.0), dt(2.0), 0) * 1e9, "sqrt_latency_ns": per_step("sqrt", dt(0.0), dt(2.0), 1) * 1e9}
     for n in TRIAD_ELEMENTS:
         a, b = np.zeros(n), np.ones(n)
         reps = max(3, int(2 ** 24 // n))
