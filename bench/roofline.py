@@ -104,8 +104,9 @@ def _wp():
 
 
 def kernels(wp):
-    """Per precision: the triad, and one chains kernel per operation (``OPERATIONS``): each index runs
-    ``CHAINS`` independent chains x <- op(x, a, b), or with ``chained`` one (the latency)."""
+    """Per precision: the triad, and one chains kernel per operation ("fma": x a + b, "div": a / x, "sqrt":
+    sqrt(x + b)): each index runs ``CHAINS`` independent chains x <- op(x, a, b), or with ``chained`` one
+    (the latency)."""
     def make(ft):
         @wp.kernel(enable_backward=False, module="unique")
         def triad(a: wp.array(dtype=ft), b: wp.array(dtype=ft), c: wp.array(dtype=ft), s: ft):
