@@ -166,10 +166,8 @@ class ThreadDriver:
         n, T = model.particle_count, self.threads
         # index ranges of equal numbers of rows to build: the moving particles' (a fixed or inactive particle's
         # row is empty), in a partial rebuild those marked
-        work = is_moving(st.particle_flags.numpy())
         is_partial = bool(partial) and st.rebuild.numpy()[REBUILD_NOW] != REBUILD_FULL
-        if is_partial:
-            work = st.moved.numpy() != 0
+        work = st.moved.numpy() != 0 if is_partial else is_moving(st.particle_flags.numpy())
         cum = np.cumsum(work)
         cuts = [0] + [int(np.searchsorted(cum, cum[-1] * t / T, side="right")) for t in range(1, T)] + [n]
 
