@@ -393,11 +393,11 @@ def page(mach, rows, command, orders=()) -> str:
         t_mem = r["bytes_per_particle"] / bw  # ns (bytes / (GB/s))
         t_ar = flops / f[r["precision"]]["independent_GFLOP_per_s"]
         ns = r["ns_per_particle_step"]
+        t_div = owned * divider_ns(dv[r["precision"]]) if dv else None
         md.append(f"| {r['n']} | {r['precision']} | {ns:.0f} ({r['ns_whole_step']:.0f}) | {r['contacts_per_particle']:.2f} | {ns / owned:.0f} | "
                   f"{r['bytes_per_particle']:.0f} | {foot / 2 ** 20:.1f} MB | {bw:.1f} | {t_mem:.0f} | {ns / t_mem:.1f} | "
                   f"{flops:.0f} | {t_ar:.0f} | {ns / t_ar:.1f} | {flops / ns:.2f} |"
-                  + (f" {owned * divider_ns(dv[r['precision']]):.0f} ({owned * divider_ns(dv[r['precision']], 'all'):.0f}) "
-                     f"| {ns / (owned * divider_ns(dv[r['precision']])):.1f} |" if dv else ""))
+                  + (f" {t_div:.0f} ({owned * divider_ns(dv[r['precision']], 'all'):.0f}) | {ns / t_div:.1f} |" if dv else ""))
     mixes = {r["precision"]: r["instructions"] for r in rows if r.get("instructions")}
     if mixes:
         md += ["", "The compiled step's floating-point arithmetic (`objdump -d` of the pair step's object in Warp's "
@@ -431,15 +431,15 @@ def page(mach, rows, command, orders=()) -> str:
                      "It would pay where several contacts shared a vector register (SIMD across contacts), "
                      "which this back end does not generate.")
     if dv:
-        per = {r["precision"]: [] for r in rows}
-        for r in rows:
-            owned = r["contacts_per_particle"] / 2
-            per[r["precision"]].append(divider_ns(dv[r["precision"]]) / (r["ns_per_particle_step"] / owned))
-        shares = "; ".join(f"{p}: {100 * min(v):.0f}-{100 * max(v):.0f} %" for p, v in per.items())
-        all_shares = "; ".join(
-            f"{p}: {100 * min(divider_ns(dv[p], 'all') / (r['ns_per_particle_step'] / (r['contacts_per_particle'] / 2)) for r in rows if r['precision'] == p):.0f}-"
-            f"{100 * max(divider_ns(dv[p], 'all') / (r['ns_per_particle_step'] / (r['contacts_per_particle'] / 2)) for r in rows if r['precision'] == p):.0f} %"
-            for p in per)
+        def share_range(part=None):
+            """The divisions and roots' time over a contact's measured time, per precision, min-max over N."""
+            per = {}
+            for r in rows:
+                ns_contact = r["ns_per_particle_step"] / (r["contacts_per_particle"] / 2)
+                per.setdefault(r["precision"], []).append(divider_ns(dv[r["precision"]], part) / ns_contact)
+            return "; ".join(f"{p}: {100 * min(v):.0f}-{100 * max(v):.0f} %" for p, v in per.items())
+
+        shares, all_shares = share_range(), share_range("all")
         u64, u32 = dv.get("float64"), dv.get("float32")
         text += (" The divisions and square roots of the stick path alone, at the unit's rate, take "
                  f"{shares} of a contact's measured time ({all_shares} with those behind a branch, "
