@@ -10,11 +10,24 @@ def test_quick_speed_bench(tmp_path, monkeypatch):
     from rollsim.app.cli import main
     from rollsim.engine.solver import Solver
 
-    monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)  # 1000 particles on two threads all the same
+    from rollsim.studies import bench_speed
 
+    monkeypatch.setattr(Solver, "MIN_PARTICLES_PER_THREAD", 1)  # 1000 particles on two threads all the same
+    order = []
+    timed_run = bench_speed.timed_run
+
+    def recorded(prep):
+        order.append(id(prep))
+        return timed_run(prep)
+
+    monkeypatch.setattr(bench_speed, "timed_run", recorded)
     out = tmp_path / "speed"
-    assert main(["bench", "speed", "--quick", "--sizes", "1000", "--threads", "2", "--no-liggghts", "--out", str(out)]) == 0
+    assert main(["bench", "speed", "--quick", "--sizes", "1000", "--threads", "2", "--repeats", "2", "--no-liggghts",
+                 "--out", str(out)]) == 0
     rows = json.loads((out / "speed.json").read_text())
+    # the rows are timed in interleaved rounds: every row once, then every row again, in the same order
+    assert len(order) == 2 * len(rows) and len(set(order)) == len(rows) and order[:len(rows)] == order[len(rows):]
+    assert all(len(r["wall_s_repeats"]) == 2 for r in rows)
     assert {r["rolling"] for r in rows} == {"epsd", "none"}
     assert sorted(r["threads"] for r in rows) == [1, 1, 1, 2]  # --threads 2: epsd on two threads too
     assert [r["law"] for r in rows].count("hertz") == 1  # the Hertz-Mindlin row: one thread, epsd
@@ -42,7 +55,7 @@ def test_quick_speed_bench(tmp_path, monkeypatch):
     assert un["specialised_s_per_step"] > 0 and un["all_models_compiled_s_per_step"] > 0
     assert "Unused terms" in (out / "speed.md").read_text()
     assert "Hertz-Mindlin (E = 1e+07 Pa" in (out / "speed.md").read_text()
-    assert "`rollsim bench speed --quick --sizes 1000 --threads 2`" in (out / "speed.md").read_text()
+    assert "`rollsim bench speed --quick --sizes 1000 --threads 2 --repeats 2`" in (out / "speed.md").read_text()
     assert (out / "speed.png").stat().st_size > 10_000 and "ratio ours/LIGGGHTS" in (out / "speed.md").read_text()
 
 
@@ -51,3 +64,17 @@ def test_bench_cli_rejects_bad_sizes(capsys):
 
     assert main(["bench", "speed", "--sizes", "1500", "--out", "/tmp/never-written-rollsim"]) == 2
     assert "--sizes" in capsys.readouterr().err
+
+
+def test_paired_ratio_is_the_median_of_the_rounds():
+    """Row b's speed over row a's, round by round: wall_a / wall_b per round, their median and range."""
+    from rollsim.studies.bench_speed import paired
+
+    a = {"wall_s_repeats": [1.0, 2.0, 3.0]}
+    b = {"wall_s_repeats": [0.5, 1.0, 2.0]}  # b twice as fast in rounds 1 and 2, 1.5x in round 3
+    assert paired(a, b) == {"median": 2.0, "lo": 1.5, "hi": 2.0, "rounds": 3}
+    # where the load moves between rounds the best runs of each row mislead: min(a) / min(b) = 1 here,
+    # while b was twice as fast as a in two rounds of three
+    slow_b = {"wall_s_repeats": [2.0, 1.0, 1.5]}
+    assert min(a["wall_s_repeats"]) / min(slow_b["wall_s_repeats"]) == 1.0
+    assert paired(a, slow_b) == {"median": 2.0, "lo": 0.5, "hi": 2.0, "rounds": 3}

@@ -101,27 +101,34 @@ def capture_chunks(solver, steps: int, chunk: int = 250):
     solver.run(steps=steps if steps <= chunk else chunk + steps % chunk)
 
 
-def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1, repeats=1,
-            between=None, law="linear") -> dict:
-    """One row: ``repeats`` timed runs of ``steps`` steps each on the same solver (the best one is the
-    row's figure, all are kept), ``between(r)`` called after run r (the side-by-side LIGGGHTS run, so
-    that the two codes alternate and meet the same machine load); then the kernel profile."""
+def prepare(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1, law="linear") -> dict:
+    """One row's solver on the pack, warmed up (``warm`` steps) and with the graphs of a timed run captured:
+    ready for ``timed_run``; its runs' walls go to ``walls``."""
     from ..engine.solver import Solver
 
     model, state = build(x, k, rolling, precision, device=device, law=law)
     solver = Solver(model, state, dt=DT, threads=threads)
     solver.run(steps=warm)
     capture_chunks(solver, steps)
-    walls = []
-    for r in range(max(1, int(repeats))):
-        walls.append(solver.run(steps=steps))
-        if between is not None:
-            between(r)
+    return {"model": model, "state": state, "solver": solver, "steps": steps, "rolling": rolling,
+            "precision": precision, "law": law, "walls": []}
+
+
+def timed_run(prep: dict) -> float:
+    """One timed run of the row's ``steps`` steps (its wall added to the row's)."""
+    prep["walls"].append(prep["solver"].run(steps=prep["steps"]))
+    return prep["walls"][-1]
+
+
+def row_of(prep: dict) -> dict:
+    """The row of a prepared solver after its timed runs: the best run's figure (all are kept), then the
+    kernel profile (one thread)."""
+    model, state, solver, steps, walls = prep["model"], prep["state"], prep["solver"], prep["steps"], prep["walls"]
     wall = min(walls)
     n = model.particle_count
     per_step = wall / steps
-    base = {"n_particles": n, "law": law, "threads": solver.threads, "precision": precision,
-            "rolling": "epsd" if rolling else "none", "steps": steps, "wall_s": wall, "wall_s_repeats": walls,
+    base = {"n_particles": n, "law": prep["law"], "threads": solver.threads, "precision": prep["precision"],
+            "rolling": "epsd" if prep["rolling"] else "none", "steps": steps, "wall_s": wall, "wall_s_repeats": walls,
             "particle_steps_per_s": n * steps / wall, "contacts_per_particle": float(state.contact_count.numpy().mean()),
             "rebuilds_per_1000_steps": 1000 * solver.rebuilds / int(state.step.numpy()[0]),
             "bytes_per_particle": model.bytes_per_particle(state, cells=True)}
@@ -139,6 +146,27 @@ def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, th
     shares["host_overhead"] = max(0.0, 1.0 - t_sum / per_step)
     return base | {"kernel_shares": shares, "kernel_ns_per_particle": {k_: v * 1e9 / n for k_, v in prof.items()
                                                                        if k_ != "rebuild_rate"}}
+
+
+def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1, repeats=1,
+            between=None, law="linear") -> dict:
+    """One row alone: ``repeats`` timed runs of ``steps`` steps each on the same solver (the best one is the
+    row's figure, all are kept), ``between(r)`` called after run r; then the kernel profile.  ``run`` times
+    the rows of one N in interleaved rounds instead (``prepare``, ``timed_run``, ``row_of``)."""
+    prep = prepare(x, k, rolling, steps, warm=warm, precision=precision, device=device, threads=threads, law=law)
+    for r in range(max(1, int(repeats))):
+        timed_run(prep)
+        if between is not None:
+            between(r)
+    return row_of(prep)
+
+
+def paired(a: dict, b: dict) -> dict:
+    """Row b's speed over row a's from the rounds in which both ran (the rows of one N are timed in
+    interleaved rounds, so round r of each met the same machine load): the median of the per-round
+    ratios wall_a / wall_b, and their range."""
+    ratios = sorted(wa / wb for wa, wb in zip(a["wall_s_repeats"], b["wall_s_repeats"]))
+    return {"median": float(np.median(ratios)), "lo": ratios[0], "hi": ratios[-1], "rounds": len(ratios)}
 
 
 def unused_terms(x1, k=2, steps=200, repeats=7, log=print) -> dict:
@@ -261,9 +289,11 @@ def check_sizes(sizes, quick=False) -> list[int]:
 
 def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=None, repeats=None) -> list[dict]:
     """The rows: per N, epsd and none on one thread, and epsd on ``threads`` threads (default: every core
-    of the machine) beside LIGGGHTS with ``mpirun -np threads``.  Each row alternates ``repeats`` timed
-    runs of ours with as many LIGGGHTS runs (default 3, quick 1) and takes the best of each: on a shared
-    machine the load changes from minute to minute, and the best run is the least disturbed one."""
+    of the machine) beside LIGGGHTS with ``mpirun -np threads``.  The rows of one N are prepared first and
+    then timed in ``repeats`` interleaved rounds (default 3, quick 1): each round runs every row once, a
+    float64 row with its LIGGGHTS run right after.  A row's figure is the best of its runs (on a shared
+    machine the load changes from minute to minute, and the best run is the least disturbed one); a ratio
+    of two rows is the median of the rounds' ratios (``paired``)."""
     from ..io.output import write_json
     from ..engine.solver import Solver
 
@@ -288,6 +318,10 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
         configs = [(True, 1, "float64", "linear"), (False, 1, "float64", "linear"), (True, 1, "float64", "hertz")] + (
             [(True, threads, "float64", "linear")] if threaded else []) + (
             [] if quick else [(True, 1, "float32", "linear")])
+        # every row of this N is prepared first, then timed in interleaved rounds: round r runs each row
+        # once (a float64 row with its LIGGGHTS run right after), so that the ratio of two rows is taken
+        # round by round, under the same machine load (``paired``)
+        timed = []
         for rolling, nt, prec, law in configs:
             lg_runs = []
             between = None
@@ -298,10 +332,18 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
                 wd = out / "liggghts" / name
                 liggghts_deck(x, k, steps, 200, wd, rolling, law=law)
 
-                def between(r, wd=wd, nt=nt):
+                def between(r, wd=wd, nt=nt, lg_runs=lg_runs):
                     lg_runs.append(run_liggghts(wd, procs=nt))
 
-            row = measure(x, k, rolling, steps, threads=nt, precision=prec, repeats=repeats, between=between, law=law)
+            timed.append((prepare(x, k, rolling, steps, threads=nt, precision=prec, law=law), between, lg_runs, prec, nt,
+                          rolling, law))
+        for r in range(max(1, repeats)):
+            for prep, between, *_ in timed:
+                timed_run(prep)
+                if between is not None:
+                    between(r)
+        for prep, between, lg_runs, prec, nt, rolling, law in timed:
+            row = row_of(prep)
             row["liggghts_particle_steps_per_s"] = None
             row["ratio_vs_liggghts"] = None
             if have_l:
@@ -387,6 +429,12 @@ def _command(quick, sizes, threads, repeats) -> str:
         f" --threads {threads}" if threads is not None else "") + (f" --repeats {repeats}" if repeats is not None else "")
 
 
+def _paired_text(a: dict, b: dict) -> str:
+    """``paired(a, b)`` as the page writes it: x median (lo-hi)."""
+    p = paired(a, b)
+    return f"x{p['median']:.2f} ({p['lo']:.2f}-{p['hi']:.2f})"
+
+
 def _markdown(out, rows, ball, unused, quick, have_l, command="rollsim bench speed"):
     from ..io.output import write_text
 
@@ -415,14 +463,17 @@ def _markdown(out, rows, ball, unused, quick, have_l, command="rollsim bench spe
                   f"{r['contacts_per_particle']:.2f} | {r['rebuilds_per_1000_steps']:.1f} | "
                   f"{r['bytes_per_particle']:.0f} | {rss_txt} | {shares} |")
     reps = len(rows[0]["wall_s_repeats"]) if rows else 0
-    md += ["", f"Each figure is the best of {reps} timed run(s) of {rows[0]['steps'] if rows else 0} steps, ours and "
-           "LIGGGHTS alternating (every run in speed.json: `wall_s_repeats`, `liggghts_*_repeats`); the spread "
+    md += ["", f"Each figure is the best of {reps} timed run(s) of {rows[0]['steps'] if rows else 0} steps. The rows "
+           "of one N are timed in interleaved rounds: each round runs every row once, a float64 row with its "
+           "LIGGGHTS run right after it (every run in speed.json: `wall_s_repeats`, `liggghts_*_repeats`). A "
+           "ratio of two of our rows below is the median of the rounds' ratios (their range in brackets): two "
+           "rows of one round met the same machine load. The spread "
            "of our runs (slowest / fastest) per row: " + ", ".join(
                f"{max(r['wall_s_repeats']) / min(r['wall_s_repeats']):.2f}" for r in rows) + ".",
            "", "Hertz-Mindlin (E = " + f"{E_HZ:g} Pa, nu = {NU_HZ:g}, e = {E_REST:g}, the same friction and epsd; "
            "LIGGGHTS `model hertz ... limitForce on`) against the linear law on the same pack, one thread, time per "
            "step: " + ", ".join(
-        f"N = {n}: rollsim x{a['wall_s'] / b['wall_s']:.2f}" + (
+        f"N = {n}: rollsim {_paired_text(a, b)}" + (
             f", LIGGGHTS x{b['liggghts_particle_steps_per_s'] / a['liggghts_particle_steps_per_s']:.2f}"
             if a.get("liggghts_particle_steps_per_s") and b.get("liggghts_particle_steps_per_s") else "")
         for n in sorted({r['n_particles'] for r in rows})
@@ -430,18 +481,18 @@ def _markdown(out, rows, ball, unused, quick, have_l, command="rollsim bench spe
         for b in rows if b["n_particles"] == n and b.get("law", "linear") == "linear" and b["rolling"] == "epsd"
         and b["threads"] == 1 and b["precision"] == "float64") + ".",
            "", "Cost of rolling resistance (epsd vs none, same pack): " + ", ".join(
-        f"N = {n}: {100 * (a['wall_s'] / b['wall_s'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
+        f"N = {n}: {100 * (paired(a, b)['median'] - 1):+.1f} %" for n in sorted({r['n_particles'] for r in rows})
         for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
         and a["precision"] == "float64" and a.get("law", "linear") == "linear"
         for b in rows if b["n_particles"] == n and b["rolling"] == "none") + ".", "",
         "Threads (epsd): " + (", ".join(
-            f"N = {n}: {b['threads']} threads x{b['particle_steps_per_s'] / a['particle_steps_per_s']:.2f} over one"
+            f"N = {n}: {b['threads']} threads {_paired_text(a, b)} over one"
             for n in sorted({r['n_particles'] for r in rows})
             for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
             and a["precision"] == "float64" and a.get("law", "linear") == "linear"
             for b in rows if b["n_particles"] == n and b["threads"] > 1) or "one core only") + ".", "",
         "float32 (epsd, one thread): " + (", ".join(
-            f"N = {n}: x{b['particle_steps_per_s'] / a['particle_steps_per_s']:.2f} over float64"
+            f"N = {n}: {_paired_text(a, b)} over float64"
             for n in sorted({r['n_particles'] for r in rows})
             for a in rows if a["n_particles"] == n and a["rolling"] == "epsd" and a["threads"] == 1
             and a["precision"] == "float64" and a.get("law", "linear") == "linear"
