@@ -261,3 +261,51 @@ def test_the_roofline_divider_bound_counts_each_division_and_root():
     # 2 owned contacts: 2 x 25 = 50 ns (2 x 70 = 140 with every branch); 200 / 50 = 4.0
     assert "| 50 (140) | 4.0 |" in md
     assert "| float64 | 1.00 | 3.00 | 10.00 | 20.00 |" in md
+
+
+def test_the_instruction_count_reads_callgrinds_compressed_positions():
+    """callgrind's ``--dump-instr=yes`` positions (absolute, +n, -n, *) become each address's own count, a
+    call's inclusive cost (the line after ``calls=``) is not an instruction's, and only the kernel's range
+    [lo, hi) is kept."""
+    mod = load(BENCH / "step_instructions.py")
+    text = "\n".join([
+        "positions: instr line", "events: Ir", "fn=(1) 0x1000",
+        "0x1000 0 5",      # lo: offset 0
+        "+4 0 7",          # 0x1004
+        "* 0 1",           # 0x1004 again (a second cost line of the same instruction)
+        "calls=3 0x9000",
+        "+2 0 1000",       # 0x1006: a call's inclusive cost, skipped
+        "+3 0 2",          # 0x1009
+        "-9 0 4",          # 0x1000
+        "0x2000 0 9",      # hi: outside
+        "0x0ff0 0 9",      # below lo: outside
+    ])
+    assert mod.parse_callgrind(text, 0x1000, 0x2000) == {0x0: 9, 0x4: 8, 0x9: 2}
+
+
+def test_the_instruction_kinds_and_the_loops_they_run_in():
+    """AT&T instructions sort into kinds by their operands (a stack operand is a stack load or, as a move's
+    destination, a store), and each address goes to the loop whose rate its count per particle-step is
+    nearest on a log scale."""
+    mod = load(BENCH / "step_instructions.py")
+    assert mod.kind("vmulsd %xmm1,%xmm2,%xmm3") == "floating-point arithmetic"
+    assert mod.kind("vucomisd %xmm1,%xmm2") == "floating-point arithmetic"
+    assert mod.kind("vmulsd 0x40(%rsp),%xmm2,%xmm3") == "stack load"  # a folded reload
+    assert mod.kind("vmovsd %xmm1,0x50(%rsp)") == "stack store"
+    assert mod.kind("vmovsd 0x50(%rsp),%xmm1") == "stack load"
+    assert mod.kind("vmovsd 0x8(%r13,%rax,1),%xmm1") == "other memory"
+    assert mod.kind("vunpcklpd %xmm1,%xmm2,%xmm3") == "register move or shuffle"
+    assert mod.kind("imul 0x2f0(%rbx),%rax") == "other memory"
+    assert mod.kind("jbe 0x1190") == "integer or branch"
+    rates = {"particle": 1.0, "entry": 3.0, "contact": 2.0}
+    steps = 100
+    counts = {0: 100, 1: 290, 2: 210, 3: 160, 4: 10}  # 1.0, 2.9, 2.1, 1.6 (nearer 2 than 1 on a log scale), 0.1
+    cls = mod.classify(counts, steps, rates)
+    assert cls == {0: "particle", 1: "entry", 2: "contact", 3: "contact", 4: "rare"}
+    ins = {0: "vaddsd %xmm1,%xmm2,%xmm3", 1: "cmp %eax,%ecx", 2: "vmulsd %xmm1,%xmm2,%xmm3",
+           3: "vmovsd %xmm1,0x8(%rsp)", 4: "vsqrtsd %xmm1,%xmm1,%xmm1"}
+    s = mod.summarise(counts, ins, steps, rates)
+    assert s["per_particle_step"] == 7.7 and s["per_class"]["rare"] == pytest.approx(0.1)
+    assert s["per_unit"]["contact"] == pytest.approx((2.1 + 1.6) / 2.0)
+    assert s["contact_body_by_kind"]["floating-point arithmetic"] == pytest.approx(2.1 / 2.0)
+    assert s["contact_body_by_kind"]["stack store"] == pytest.approx(1.6 / 2.0)

@@ -1,0 +1,320 @@
+"""What the step executes: the one-kernel step's instructions, counted by Valgrind's callgrind.
+
+    python bench/step_instructions.py [--size 4000] [--steps 20] [--doc docs/bench/step-instructions.md]
+
+The roofline (``bench/roofline.py``) times the step against the machine's ceilings; this counts the machine
+instructions the step executes, so that a time per particle-step can be read as instructions times their
+rate.  The pack and the law are the roofline's (``rollsim bench speed``'s settled pack: linear
+spring-dashpot, tangential history, epsd, dt 1e-5 s, periodic in x and y, the floor), one thread.
+
+Method, per precision: a child process builds the pack and its solver, runs 200 steps (the lists and slots
+grown), records the step's launch (``roofline.recorded_step``: no outputs, what a step between outputs runs)
+and waits, all under ``valgrind --tool=callgrind --instr-atstart=no --dump-instr=yes`` (uninstrumented so
+far, so the set-up costs little); the parent then switches the instrumentation on (``callgrind_control -i
+on``) and lets the child replay ``--steps`` steps.  Only the instructions inside the step kernel's code are
+kept: its address from Warp's kernel hooks, its length from the compiled object in Warp's kernel cache,
+its bytes as loaded (disassembled with ``objdump``).  Valgrind runs the very code Warp loaded; it counts
+instructions, not time.
+
+Each instruction's executions per particle-step say which loop of the kernel it belongs to: about once per
+moving particle (its state, its sums, the integration), about entries-per-particle times (the row loop's
+head: every listed partner's key and distance test), about touching-per-particle times (a contact's body:
+the law, its springs, the partner's share); instructions that run less than a quarter as often as the
+nearest of these run less often (a wall's entry, a slider that slips, the step's end).  Each instruction goes to the class
+whose rate is nearest on a log scale.  The contact body's instructions are then sorted by kind:
+floating-point arithmetic, register moves and shuffles, loads and stores on the stack (values the compiler
+keeps in memory because the registers are full), other memory (the arrays), integer and branches.
+
+Beside the counts, the same step timed natively, both precisions in alternating blocks (the best block
+of each, as the roofline times it): instructions per particle-step over ns per particle-step is the rate
+at which the core retires them.
+"""
+
+import argparse
+import collections
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import roofline  # noqa: E402 (the pack, the recorded step, its timer and the hand-counted flops)
+
+CLASSES = ("particle", "entry", "contact", "rare")
+FP_ARITH = re.compile(r"^v?(add|sub|mul|div|sqrt|max|min|fmadd\w*|fmsub\w*|fnmadd\w*|fnmsub\w*|rcp\w*|rsqrt\w*|round|"
+                      r"ucomi|comi|cmp)\w*(sd|ss|pd|ps)\b|^v?(ucomi|comi)s[sd]\b|^v?(and|andn|or|xor)p[sd]\b")
+MOVES = re.compile(r"^v?(mov|unpck|shuf|blend|broadcast|insert|extract|perm|movddup|movsh|movsl|cvt)\w*")
+
+
+# --- counting -------------------------------------------------------------------------------------------
+
+def parse_callgrind(text: str, lo: int, hi: int) -> dict:
+    """Instructions executed at each address in [lo, hi) from a callgrind file written with
+    ``--dump-instr=yes`` (positions ``instr line``): {address - lo: count}.  Positions may be absolute
+    (0x...), relative to the previous line's (+n, -n) or the same (*); the cost line after a ``calls=``
+    line is a call's inclusive cost, not the instruction's own, and is skipped."""
+    counts = collections.Counter()
+    last = 0
+    skip = False
+    for line in text.splitlines():
+        if not line or line[0] not in "0123456789+-*":
+            skip = skip or line.startswith("calls=")
+            continue
+        parts = line.split()
+        p = parts[0]
+        if p == "*":
+            a = last
+        elif p[0] in "+-":
+            step = int(p[1:], 0)
+            a = last + step if p[0] == "+" else last - step
+        else:
+            a = int(p, 0)
+        last = a
+        if skip:
+            skip = False
+            continue
+        if lo <= a < hi and len(parts) >= 3:
+            counts[a - lo] += int(parts[2])
+    return dict(counts)
+
+
+def disassemble(code: bytes) -> dict:
+    """{offset: instruction text} of raw x86-64 machine code (``objdump -b binary``)."""
+    with tempfile.NamedTemporaryFile(suffix=".bin") as f:
+        f.write(code)
+        f.flush()
+        out = subprocess.run(["objdump", "-D", "-b", "binary", "-m", "i386:x86-64", "--no-show-raw-insn", f.name],
+                             capture_output=True, text=True, check=True).stdout
+    ins = {}
+    for line in out.splitlines():
+        m = re.match(r"^\s+([0-9a-f]+):\s+(.*\S)", line)
+        if m:
+            ins[int(m.group(1), 16)] = m.group(2)
+    return ins
+
+
+def kind(instruction: str) -> str:
+    """The kind of one AT&T instruction: stack load or store, other memory, floating-point arithmetic,
+    a register move or shuffle, or integer / branch."""
+    op, _, args = instruction.partition(" ")
+    args = args.strip()
+    if "(%rsp)" in args:
+        # AT&T: the destination is the last operand; an arithmetic op with a stack source is a folded load
+        return "stack store" if args.endswith("(%rsp)") and MOVES.match(op) else "stack load"
+    if "(" in args and MOVES.match(op):
+        return "other memory"
+    if FP_ARITH.match(op):
+        return "floating-point arithmetic"
+    if MOVES.match(op):
+        return "register move or shuffle"
+    if "(" in args:
+        return "other memory"
+    return "integer or branch"
+
+
+KINDS = ("floating-point arithmetic", "register move or shuffle", "stack load", "stack store", "other memory",
+         "integer or branch")
+
+
+def classify(counts: dict, particle_steps: int, rates: dict) -> dict:
+    """Each address's class (``CLASSES``) from its executions per particle-step, the nearest of ``rates``
+    (particle, entry, contact: executions per particle-step) on a log scale; ``rare`` below a quarter of
+    the lowest rate."""
+    out = {}
+    lowest = min(rates.values())
+    for a, n in counts.items():
+        f = n / particle_steps
+        if f < lowest / 4:
+            out[a] = "rare"
+        else:
+            out[a] = min(rates, key=lambda c: abs(math.log(f / rates[c])))
+    return out
+
+
+def summarise(counts: dict, ins: dict, particle_steps: int, rates: dict) -> dict:
+    """Instructions per particle-step in all and per class; per unit of each class (per particle, per row
+    entry, per touching contact); the contact body's instructions per contact by kind."""
+    cls = classify(counts, particle_steps, rates)
+    per_class = {c: sum(n for a, n in counts.items() if cls[a] == c) / particle_steps for c in CLASSES}
+    body = collections.Counter()
+    for a, n in counts.items():
+        if cls[a] == "contact":
+            body[kind(ins.get(a, "?"))] += n / particle_steps / rates["contact"]
+    return {"per_particle_step": sum(counts.values()) / particle_steps, "per_class": per_class,
+            "per_unit": {c: per_class[c] / rates[c] for c in rates},
+            "contact_body_by_kind": {k: body.get(k, 0.0) for k in KINDS}}
+
+
+# --- the child: the step under valgrind -----------------------------------------------------------------
+
+def child(precision: str, size: int, steps: int, flag: Path, dump: Path):
+    """Build, warm up and record the step; report its code; wait for ``flag``; replay ``steps`` steps."""
+    import ctypes
+    import glob
+
+    import numpy as np
+    import warp as wp
+
+    from rollsim.kernels.step_one_kernel import make_one_kernel_step
+    from rollsim.scenes.speed_pack import build, settled_tile, tiled, tiles
+
+    x1 = settled_tile(lambda m: None)
+    k = tiles(size)
+    model, state = build(tiled(x1, k), k, True, precision)
+    solver, launches = roofline.recorded_step(model, state)
+    kern = make_one_kernel_step(model.law)
+    addr = None
+    for e in kern.module.execs.values():
+        addr = ctypes.cast(e.get_kernel_hooks(kern).forward, ctypes.c_void_p).value
+    objs = glob.glob(os.path.join(wp.config.kernel_cache_dir, "**", kern.module.get_module_identifier(), "*.o"),
+                     recursive=True)
+    if addr is None or not objs:
+        raise SystemExit("the step kernel's code was not found (its hooks or its object in Warp's kernel cache)")
+    head = subprocess.run(["objdump", "-h", objs[0]], capture_output=True, text=True, check=True).stdout
+    sizes = [int(m.group(1), 16) for m in re.finditer(r"^\s*\d+\s+\.l?text\s+([0-9a-f]+)", head, re.M)]
+    length = max(sizes)
+    dump.write_bytes(ctypes.string_at(addr, length))
+    ids = state.contact_id.numpy()
+    moving = int(np.count_nonzero((state.particle_flags.numpy() & 3) == 1))  # active and not fixed
+    entries = int(np.count_nonzero(ids != -1))
+    touching = int(np.count_nonzero(state.contact_touch.numpy()))
+    print("CODE " + json.dumps({"addr": addr, "length": length, "particles": model.particle_count, "moving": moving,
+                                "entries": entries, "touching": touching, "pid": os.getpid()}), flush=True)
+    while not flag.exists():
+        time.sleep(0.1)
+    for _ in range(steps):
+        for c in launches:
+            c.launch()
+    wp.synchronize()
+    print("DONE", flush=True)
+
+
+def count(precision: str, size: int, steps: int, work: Path) -> dict:
+    """The step's instruction counts at ``precision``: the child under callgrind, instrumented for the
+    replay only."""
+    flag, dump, cg = work / f"go-{precision}", work / f"code-{precision}.bin", work / f"callgrind-{precision}.out"
+    for p in (flag, cg):
+        p.unlink(missing_ok=True)
+    cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=yes", f"--callgrind-out-file={cg}",
+           sys.executable, __file__, "--child", precision, "--size", str(size), "--steps", str(steps),
+           "--flag", str(flag), "--dump", str(dump)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    info = None
+    for line in proc.stdout:
+        if line.startswith("CODE "):
+            info = json.loads(line[5:])
+            subprocess.run(["callgrind_control", "-i", "on", str(info["pid"])], check=True, capture_output=True)
+            flag.touch()
+        elif line.startswith("DONE"):
+            break
+    if proc.wait() != 0 or info is None:
+        raise SystemExit(f"the counting run at {precision} failed (exit {proc.returncode}): {' '.join(cmd)}")
+    counts = parse_callgrind(cg.read_text(), info["addr"], info["addr"] + info["length"])
+    ins = disassemble(dump.read_bytes())
+    n = info["moving"]
+    rates = {"particle": 1.0, "entry": info["entries"] / n, "contact": info["touching"] / n}
+    return {"precision": precision, "size": size, "steps": steps, "rates": rates,
+            **summarise(counts, ins, steps * n, rates)}
+
+
+def timed(size: int, blocks: int = 7, steps: int = 200) -> dict:
+    """ns per moving particle-step of the same recorded step, both precisions built side by side and timed
+    in alternating blocks, the best block of each."""
+    import numpy as np
+
+    from rollsim.scenes.speed_pack import build, settled_tile, tiled, tiles
+
+    x1 = settled_tile(lambda m: None)
+    k = tiles(size)
+    runs = {}
+    for prec in ("float64", "float32"):
+        model, state = build(tiled(x1, k), k, True, prec)
+        moving = int(np.count_nonzero((state.particle_flags.numpy() & 3) == 1))
+        runs[prec] = (roofline.recorded_step(model, state)[1], moving, [])
+    for _ in range(blocks):
+        for launches, moving, ts in runs.values():
+            ts.append(roofline.time_launches(launches, steps) * 1e9 / moving)
+    return {p: min(ts) for p, (_, _, ts) in runs.items()}
+
+
+def page(rows: list, ns: dict, command: str) -> str:
+    flops = sum(roofline.FLOPS_PER_CONTACT.values())
+    by = {r["precision"]: r for r in rows}
+    md = [f"# What the step executes (`{command}`)", "",
+          "The one-kernel step on the roofline's settled pack (docs/bench/roofline.md), one thread, its machine "
+          "instructions counted by Valgrind's callgrind over the replayed steps only, and the same step timed "
+          "natively (both precisions in alternating blocks, the best of each). Per moving particle-step; a row "
+          "entry is a listed partner (the row loop's head runs for each), a contact a touching entry (the "
+          "contact's body runs for each); each instruction is assigned to the loop whose rate its count is "
+          "nearest (the method: `bench/step_instructions.py`).", "",
+          "| precision | entries / touching per particle | instructions per particle-step | per particle (own state, "
+          "integration) | per row entry (head) | per contact (body) | less often (walls, slipping sliders) per "
+          "particle-step | "
+          "step [ns per particle-step] | instructions per ns |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        u, c, t = r["per_unit"], r["per_class"], ns[r["precision"]]
+        md.append(f"| {r['precision']} | {r['rates']['entry']:.2f} / {r['rates']['contact']:.2f} | "
+                  f"{r['per_particle_step']:.0f} | {u['particle']:.0f} | {u['entry']:.0f} | {u['contact']:.0f} | "
+                  f"{c['rare']:.0f} | {t:.1f} | {r['per_particle_step'] / t:.1f} |")
+    md += ["", f"A contact's body by kind of instruction, per contact (the hand count of its stick path is {flops} "
+           "flops, `bench/roofline.py`'s FLOPS_PER_CONTACT; a packed instruction counts once):", "",
+           "| kind | " + " | ".join(r["precision"] for r in rows) + " |", "|---|" + "---|" * len(rows)]
+    for k in KINDS:
+        md.append(f"| {k} | " + " | ".join(f"{r['contact_body_by_kind'][k]:.0f}" for r in rows) + " |")
+    md.append("| all | " + " | ".join(f"{sum(r['contact_body_by_kind'].values()):.0f}" for r in rows) + " |")
+    if "float64" in by and "float32" in by:
+        a, b = by["float64"], by["float32"]
+        stack = sum(a["contact_body_by_kind"][k] for k in ("stack load", "stack store"))
+        md += ["", "What it says: float32 executes "
+               f"{b['per_particle_step'] / a['per_particle_step']:.2f} times the instructions of float64 per "
+               f"particle-step ({b['per_particle_step']:.0f} against {a['per_particle_step']:.0f}) and takes "
+               f"{ns['float32'] / ns['float64']:.2f} times its time: the same scalar instructions on narrower "
+               "numbers, so float32 saves memory traffic and the divider's latency, not instructions. A contact's "
+               f"body runs {sum(a['contact_body_by_kind'].values()):.0f} instructions at float64, "
+               f"{a['contact_body_by_kind']['floating-point arithmetic']:.0f} of them arithmetic, and "
+               f"{stack:.0f} loads and stores on the stack (values the compiler keeps in memory: the registers do not hold "
+               "all of a contact's live values). "
+               f"The core retires {a['per_particle_step'] / ns['float64']:.1f} instructions per ns at float64 "
+               f"and {b['per_particle_step'] / ns['float32']:.1f} at float32."]
+    return "\n".join(md) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--size", type=int, default=4000, help="particles of the pack (a multiple of 1000)")
+    ap.add_argument("--steps", type=int, default=20, help="steps counted under valgrind")
+    ap.add_argument("--out", type=Path, default=Path("out/step-instructions"))
+    ap.add_argument("--doc", help="write the page (docs/bench/step-instructions.md)")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--flag", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--dump", type=Path, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.size < 1000 or a.size % 1000:
+        sys.exit(f"--size {a.size}: a multiple of 1000 (the pack's tile), at least 1000")
+    if not 1 <= a.steps <= 1000:
+        sys.exit(f"--steps {a.steps}: 1 to 1000")
+    if a.child:
+        return child(a.child, a.size, a.steps, a.flag, a.dump)
+    for tool in ("valgrind", "callgrind_control", "objdump"):
+        if shutil.which(tool) is None:
+            sys.exit(f"{tool} is not on PATH (apt-get install valgrind binutils)")
+    a.out.mkdir(parents=True, exist_ok=True)
+    rows = [count(p, a.size, a.steps, a.out) for p in ("float64", "float32")]
+    ns = timed(a.size)
+    (a.out / "step-instructions.json").write_text(json.dumps({"rows": rows, "ns": ns}, indent=1))
+    command = "python bench/step_instructions.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    md = page(rows, ns, command.strip())
+    print(md)
+    if a.doc:
+        Path(a.doc).write_text(md)
+
+
+if __name__ == "__main__":
+    main()
