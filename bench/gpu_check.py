@@ -5,7 +5,7 @@ with agreement against the CPU.  Run it where a GPU is available (it needs nothi
 
 1. Accuracy: `rollsim bench accuracy --quick` on the CPU and on the GPU (ROLLSIM_DEVICE selects the
    device of every model); the largest relative difference of any value in accuracy.csv.
-2. Speed: `bench_speed.measure` (settled periodic pack, epsd, dt 1e-5 s, float64 and float32) on the GPU:
+2. Speed: `bench_speed.prepare`, `timed_run`, `row_of` (settled periodic pack, epsd, dt 1e-5 s, float64 and float32) on the GPU:
    particle-steps/s at each N.
 3. Agreement: the 32k pack advanced 200 steps on the CPU and on the GPU from the same state: the largest
    position difference over the particle radius (float64), and the contact count per particle.
@@ -73,7 +73,7 @@ def main():
         print("gpu_check: no CUDA device is available to Warp here; nothing to do", file=sys.stderr)
         return 2
     from rollsim.scenes.speed_pack import settled_tile, tiled, tiles
-    from rollsim.studies.bench_speed import measure
+    from rollsim.studies.bench_speed import prepare, row_of, timed_run
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -87,7 +87,9 @@ def main():
     rows = []
     for n in a.sizes:
         for precision in ("float64", "float32"):
-            r = measure(tiled(x1, tiles(n)), tiles(n), True, a.steps, precision=precision, device=a.device)
+            prep = prepare(tiled(x1, tiles(n)), tiles(n), True, a.steps, precision=precision, device=a.device)
+            timed_run(prep)
+            r = row_of(prep)
             rows.append({k: r[k] for k in ("n_particles", "precision", "particle_steps_per_s",
                                            "contacts_per_particle", "bytes_per_particle")})
             print(f"N = {n:8d} {precision}: {r['particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s, "

@@ -148,19 +148,6 @@ def row_of(prep: dict) -> dict:
                                                                        if k_ != "rebuild_rate"}}
 
 
-def measure(x, k, rolling, steps, warm=200, precision="float64", device=None, threads=1, repeats=1,
-            between=None, law="linear") -> dict:
-    """One row alone: ``repeats`` timed runs of ``steps`` steps each on the same solver (the best one is the
-    row's figure, all are kept), ``between(r)`` called after run r; then the kernel profile.  ``run`` times
-    the rows of one N in interleaved rounds instead (``prepare``, ``timed_run``, ``row_of``)."""
-    prep = prepare(x, k, rolling, steps, warm=warm, precision=precision, device=device, threads=threads, law=law)
-    for r in range(max(1, int(repeats))):
-        timed_run(prep)
-        if between is not None:
-            between(r)
-    return row_of(prep)
-
-
 def paired(a: dict, b: dict) -> dict:
     """Row b's speed over row a's from the rounds in which both ran (the rows of one N are timed in
     interleaved rounds, so round r of each met the same machine load): the median of the per-round
@@ -431,8 +418,7 @@ def _command(quick, sizes, threads, repeats) -> str:
 
 def _paired_text(a: dict, b: dict) -> str:
     """``paired(a, b)`` as the page writes it: x median (lo-hi)."""
-    p = paired(a, b)
-    return f"x{p['median']:.2f} ({p['lo']:.2f}-{p['hi']:.2f})"
+    return "x{median:.2f} ({lo:.2f}-{hi:.2f})".format(**paired(a, b))
 
 
 def _markdown(out, rows, ball, unused, quick, have_l, command="rollsim bench speed"):
