@@ -417,9 +417,11 @@ def page(mach, rows, command, orders=()) -> str:
     dep = [f[p]["independent_GFLOP_per_s"] / f[p]["dependent_GFLOP_per_s"] for p in f]
     text = (f"What it says: the step runs {min(mem):.1f}-{max(mem):.1f}x its memory bound and {min(ar):.1f}-"
             f"{max(ar):.1f}x its arithmetic bound, so arithmetic, not memory, is the nearer ceiling. It reaches "
-            f"{100 / max(ar):.0f}-{100 / min(ar):.0f} % of the independent chains' rate: one contact is a chain of dependent operations (the "
-            f"normal, then the springs, then their limits), with divisions and square roots, and a dependent "
-            f"chain runs {min(dep):.0f}x slower than independent ones on this core.")
+            f"{100 / max(ar):.0f}-{100 / min(ar):.0f} % of the independent chains' rate. The flops counted by hand "
+            "are not all the step executes: the compiled step also loads its arrays and moves values between "
+            "registers and the stack, and what it executes, counted instruction by instruction per loop and kind, "
+            "is on docs/bench/step-instructions.md (`bench/step_instructions.py`). A dependent chain runs "
+            f"{min(dep):.0f}x slower than independent ones on this core (the one-chain rates above).")
     if mixes:
         m64, m32 = mixes.get("float64"), mixes.get("float32")
         if m64 and m32:
