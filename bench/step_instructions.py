@@ -48,8 +48,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import roofline  # noqa: E402 (the pack, the recorded step, its timer and the hand-counted flops)
 
 CLASSES = ("particle", "entry", "contact", "rare")
-FP_ARITH = re.compile(r"^v?(add|sub|mul|div|sqrt|max|min|fmadd\w*|fmsub\w*|fnmadd\w*|fnmsub\w*|rcp\w*|rsqrt\w*|round|"
-                      r"ucomi|comi|cmp)\w*(sd|ss|pd|ps)\b|^v?(ucomi|comi)s[sd]\b|^v?(and|andn|or|xor)p[sd]\b")
+# the roofline's arithmetic operations, and the compares and bit operations on floating-point registers
+FP_ARITH = re.compile(r"^v?(" + "|".join(roofline.FP_OPS + ("rcp", "rsqrt", "round", "ucomi", "comi", "cmp"))
+                      + r")\w*(sd|ss|pd|ps)\b|^v?(and|andn|or|xor)p[sd]\b")
 MOVES = re.compile(r"^v?(mov|unpck|shuf|blend|broadcast|insert|extract|perm|movddup|movsh|movsl|cvt)\w*")
 
 
@@ -162,6 +163,7 @@ def child(precision: str, size: int, steps: int, flag: Path, dump: Path):
     import numpy as np
     import warp as wp
 
+    from rollsim.engine.flags import is_moving
     from rollsim.kernels.step_one_kernel import make_one_kernel_step
     from rollsim.scenes.speed_pack import build, settled_tile, tiled, tiles
 
@@ -182,7 +184,7 @@ def child(precision: str, size: int, steps: int, flag: Path, dump: Path):
     length = max(sizes)
     dump.write_bytes(ctypes.string_at(addr, length))
     ids = state.contact_id.numpy()
-    moving = int(np.count_nonzero((state.particle_flags.numpy() & 3) == 1))  # active and not fixed
+    moving = int(np.count_nonzero(is_moving(state.particle_flags.numpy())))
     entries = int(np.count_nonzero(ids != -1))
     touching = int(np.count_nonzero(state.contact_touch.numpy()))
     print("CODE " + json.dumps({"addr": addr, "length": length, "particles": model.particle_count, "moving": moving,
@@ -221,27 +223,16 @@ def count(precision: str, size: int, steps: int, work: Path) -> dict:
     n = info["moving"]
     rates = {"particle": 1.0, "entry": info["entries"] / n, "contact": info["touching"] / n}
     return {"precision": precision, "size": size, "steps": steps, "rates": rates,
-            **summarise(counts, ins, steps * n, rates)}
+            "moving_share": n / info["particles"], **summarise(counts, ins, steps * n, rates)}
 
 
-def timed(size: int, blocks: int = 7, steps: int = 200) -> dict:
-    """ns per moving particle-step of the same recorded step, both precisions built side by side and timed
-    in alternating blocks, the best block of each."""
-    import numpy as np
-
-    from rollsim.scenes.speed_pack import build, settled_tile, tiled, tiles
-
-    x1 = settled_tile(lambda m: None)
-    k = tiles(size)
-    runs = {}
-    for prec in ("float64", "float32"):
-        model, state = build(tiled(x1, k), k, True, prec)
-        moving = int(np.count_nonzero((state.particle_flags.numpy() & 3) == 1))
-        runs[prec] = (roofline.recorded_step(model, state)[1], moving, [])
-    for _ in range(blocks):
-        for launches, moving, ts in runs.values():
-            ts.append(roofline.time_launches(launches, steps) * 1e9 / moving)
-    return {p: min(ts) for p, (_, _, ts) in runs.items()}
+def timed(rows: list) -> dict:
+    """ns per moving particle-step of the same step, timed as the roofline times it (``roofline.step_rows``:
+    both precisions built side by side, alternating blocks, the best block of each), at the counted rows'
+    size."""
+    size = rows[0]["size"]
+    moving = {r["precision"]: r["moving_share"] for r in rows}
+    return {r["precision"]: r["ns_per_particle_step"] / moving[r["precision"]] for r in roofline.step_rows([size], 200)}
 
 
 def page(rows: list, ns: dict, command: str) -> str:
@@ -307,7 +298,7 @@ def main(argv=None):
             sys.exit(f"{tool} is not on PATH (apt-get install valgrind binutils)")
     a.out.mkdir(parents=True, exist_ok=True)
     rows = [count(p, a.size, a.steps, a.out) for p in ("float64", "float32")]
-    ns = timed(a.size)
+    ns = timed(rows)
     (a.out / "step-instructions.json").write_text(json.dumps({"rows": rows, "ns": ns}, indent=1))
     command = "python bench/step_instructions.py " + " ".join(argv if argv is not None else sys.argv[1:])
     md = page(rows, ns, command.strip())

@@ -322,15 +322,15 @@ def run(out: Path, quick=False, log=print, sizes=None, liggghts=True, threads=No
                 def between(r, wd=wd, nt=nt, lg_runs=lg_runs):
                     lg_runs.append(run_liggghts(wd, procs=nt))
 
-            timed.append((prepare(x, k, rolling, steps, threads=nt, precision=prec, law=law), between, lg_runs, prec, nt,
-                          rolling, law))
+            timed.append((prepare(x, k, rolling, steps, threads=nt, precision=prec, law=law), between, lg_runs, nt))
         for r in range(max(1, repeats)):
             for prep, between, *_ in timed:
                 timed_run(prep)
                 if between is not None:
                     between(r)
-        for prep, between, lg_runs, prec, nt, rolling, law in timed:
+        for prep, between, lg_runs, nt in timed:
             row = row_of(prep)
+            rolling, prec, law = prep["rolling"], prep["precision"], prep["law"]
             row["liggghts_particle_steps_per_s"] = None
             row["ratio_vs_liggghts"] = None
             if have_l:
