@@ -25,6 +25,14 @@ whose rate is nearest on a log scale.  The contact body's instructions are then 
 floating-point arithmetic, register moves and shuffles, loads and stores on the stack (values the compiler
 keeps in memory because the registers are full), other memory (the arrays), integer and branches.
 
+The same run simulates the data caches and the branch predictor (``--cache-sim=yes --branch-sim=yes``):
+valgrind's first level is the host's L1 data cache, its last level is set to the core's own L2 (its size,
+ways and line from ``/sys/devices/system/cpu/cpu0/cache``), so that a last-level miss is one that goes to the
+shared L3 or to memory; its branch model is a table of 2-bit counters for conditional branches and a
+last-target table for indirect ones.  Each loop's misses and mispredicted branches per particle-step are
+those of these models, not the core's (which this VM does not count): they say where the step waits, not
+for how long.
+
 Beside the counts, the same step timed natively, both precisions in alternating blocks (the best block
 of each, as the roofline times it): instructions per particle-step over ns per particle-step is the rate
 at which the core retires them.
@@ -56,15 +64,19 @@ MOVES = re.compile(r"^v?(mov|unpck|shuf|blend|broadcast|insert|extract|perm|movd
 
 # --- counting -------------------------------------------------------------------------------------------
 
-def parse_callgrind(text: str, lo: int, hi: int) -> dict:
-    """Instructions executed at each address in [lo, hi) from a callgrind file written with
-    ``--dump-instr=yes`` (positions ``instr line``): {address - lo: count}.  Positions may be absolute
-    (0x...), relative to the previous line's (+n, -n) or the same (*); the cost line after a ``calls=``
-    line is a call's inclusive cost, not the instruction's own, and is skipped."""
-    counts = collections.Counter()
+def parse_events(text: str, lo: int, hi: int) -> tuple[list, dict]:
+    """Every event at each address in [lo, hi) from a callgrind file written with ``--dump-instr=yes``
+    (positions ``instr line``): (the ``events:`` names, {address - lo: [count per event]}).  Positions may be
+    absolute (0x...), relative to the previous line's (+n, -n) or the same (*); a cost line may leave out
+    its trailing zeros; the cost line after a ``calls=`` line is a call's inclusive cost, not the
+    instruction's own, and is skipped."""
+    events = ["Ir"]
+    counts = {}
     last = 0
     skip = False
     for line in text.splitlines():
+        if line.startswith("events:"):
+            events = line.split()[1:]
         if not line or line[0] not in "0123456789+-*":
             skip = skip or line.startswith("calls=")
             continue
@@ -82,8 +94,49 @@ def parse_callgrind(text: str, lo: int, hi: int) -> dict:
             skip = False
             continue
         if lo <= a < hi and len(parts) >= 3:
-            counts[a - lo] += int(parts[2])
-    return dict(counts)
+            v = [int(x) for x in parts[2:2 + len(events)]]
+            v += [0] * (len(events) - len(v))
+            old = counts.get(a - lo)
+            counts[a - lo] = v if old is None else [x + y for x, y in zip(old, v)]
+    return events, counts
+
+
+def parse_callgrind(text: str, lo: int, hi: int) -> dict:
+    """Instructions executed at each address in [lo, hi) (``parse_events``' Ir): {address - lo: count}."""
+    events, counts = parse_events(text, lo, hi)
+    k = events.index("Ir")
+    return {a: v[k] for a, v in counts.items()}
+
+
+# the simulated events of a loop: each the sum of callgrind's events of that name
+WAITS = {"L1 data misses": ("D1mr", "D1mw"), "L2 misses": ("DLmr", "DLmw"), "mispredicted branches": ("Bcm", "Bim")}
+
+
+def waits(events: list, counts: dict, cls: dict, particle_steps: int) -> dict:
+    """Per class (``classify``), each of ``WAITS`` per particle-step (zero where the file has no such event)."""
+    out = {c: dict.fromkeys(WAITS, 0.0) for c in CLASSES}
+    for a, v in counts.items():
+        for name, parts in WAITS.items():
+            out[cls[a]][name] += sum(v[events.index(e)] for e in parts if e in events) / particle_steps
+    return out
+
+
+def l2_geometry(root: Path = Path("/sys/devices/system/cpu/cpu0/cache")):
+    """(size, ways, line) in bytes of the core's L2 from sysfs, or None where it is not given or valgrind
+    could not simulate it (its sets must be a power of two)."""
+    for d in sorted(root.glob("index*")):
+        try:
+            if (d / "level").read_text().strip() != "2":
+                continue
+            size = (d / "size").read_text().strip()
+            size = int(size[:-1]) * {"K": 1024, "M": 1024 ** 2}[size[-1]] if size[-1] in "KM" else int(size)
+            ways = int((d / "ways_of_associativity").read_text())
+            line = int((d / "coherency_line_size").read_text())
+        except (OSError, ValueError, KeyError):
+            return None
+        sets = size // (ways * line) if ways and line else 0
+        return (size, ways, line) if sets > 0 and sets & (sets - 1) == 0 else None
+    return None
 
 
 def disassemble(code: bytes) -> dict:
@@ -204,7 +257,9 @@ def count(precision: str, size: int, steps: int, work: Path) -> dict:
     flag, dump, cg = work / f"go-{precision}", work / f"code-{precision}.bin", work / f"callgrind-{precision}.out"
     for p in (flag, cg):
         p.unlink(missing_ok=True)
-    cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=yes", f"--callgrind-out-file={cg}",
+    l2 = l2_geometry()
+    sim = ["--cache-sim=yes", "--branch-sim=yes"] + ([f"--LL={l2[0]},{l2[1]},{l2[2]}"] if l2 else [])
+    cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=yes", *sim, f"--callgrind-out-file={cg}",
            sys.executable, __file__, "--child", precision, "--size", str(size), "--steps", str(steps),
            "--flag", str(flag), "--dump", str(dump)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -218,12 +273,14 @@ def count(precision: str, size: int, steps: int, work: Path) -> dict:
             break
     if proc.wait() != 0 or info is None:
         raise SystemExit(f"the counting run at {precision} failed (exit {proc.returncode}): {' '.join(cmd)}")
-    counts = parse_callgrind(cg.read_text(), info["addr"], info["addr"] + info["length"])
+    events, all_counts = parse_events(cg.read_text(), info["addr"], info["addr"] + info["length"])
+    counts = {a: v[events.index("Ir")] for a, v in all_counts.items()}
     ins = disassemble(dump.read_bytes())
     n = info["moving"]
     rates = {"particle": 1.0, "entry": info["entries"] / n, "contact": info["touching"] / n}
-    return {"precision": precision, "size": size, "steps": steps, "rates": rates,
-            "moving_share": n / info["particles"], **summarise(counts, ins, steps * n, rates)}
+    return {"precision": precision, "size": size, "steps": steps, "rates": rates, "l2": l2,
+            "moving_share": n / info["particles"], **summarise(counts, ins, steps * n, rates),
+            "waits": waits(events, all_counts, classify(counts, steps * n, rates), steps * n)}
 
 
 def timed(rows: list) -> dict:
@@ -260,6 +317,26 @@ def page(rows: list, ns: dict, command: str) -> str:
     for k in KINDS:
         md.append(f"| {k} | " + " | ".join(f"{r['contact_body_by_kind'][k]:.0f}" for r in rows) + " |")
     md.append("| all | " + " | ".join(f"{sum(r['contact_body_by_kind'].values()):.0f}" for r in rows) + " |")
+    if all("waits" in r for r in rows):
+        l2 = rows[0].get("l2")
+        level = (f"an L2 of {l2[0] // 1024} KiB, {l2[1]} ways, {l2[2]} B lines (sysfs)" if l2 else
+                 "the last level valgrind chose (sysfs gave no L2 it could simulate)")
+        md += ["", "Where the step waits, as valgrind's models see it (its L1 data cache is the host's, its last "
+               f"level {level}: an L2 miss goes to the shared L3 or to memory; 2-bit counters predict the branches), "
+               "per particle-step by loop (in brackets, the loop's units per particle):", "",
+               "| precision | loop | instructions | L1 data misses | L2 misses | mispredicted branches |",
+               "|---|---|---|---|---|---|"]
+        names = {"particle": "per particle", "entry": "row entries (head)", "contact": "contacts (body)",
+                 "rare": "less often"}
+        for r in rows:
+            for c in CLASSES:
+                w = r["waits"][c]
+                unit = "" if c in ("particle", "rare") else f" ({r['rates'][c]:.2f} a particle)"
+                md.append(f"| {r['precision']} | {names[c]}{unit} | {r['per_class'][c]:.0f} | "
+                          f"{w['L1 data misses']:.2f} | {w['L2 misses']:.2f} | {w['mispredicted branches']:.2f} |")
+            tot = {k: sum(r["waits"][c][k] for c in CLASSES) for k in WAITS}
+            md.append(f"| {r['precision']} | all | {r['per_particle_step']:.0f} | {tot['L1 data misses']:.2f} | "
+                      f"{tot['L2 misses']:.2f} | {tot['mispredicted branches']:.2f} |")
     if "float64" in by and "float32" in by:
         a, b = by["float64"], by["float32"]
         stack = sum(a["contact_body_by_kind"][k] for k in ("stack load", "stack store"))
@@ -274,6 +351,14 @@ def page(rows: list, ns: dict, command: str) -> str:
                "all of a contact's live values). "
                f"The core retires {a['per_particle_step'] / ns['float64']:.1f} instructions per ns at float64 "
                f"and {b['per_particle_step'] / ns['float32']:.1f} at float32."]
+        if "waits" in a and "waits" in b:
+            wa, wb = ({k: sum(r["waits"][c][k] for c in CLASSES) for k in WAITS} for r in (a, b))
+            md[-1] += (f" Per particle-step the models miss the L2 {wa['L2 misses']:.1f} times at float64 and "
+                       f"{wb['L2 misses']:.1f} at float32 (the fewer bytes of float32 fit the L2 better) and "
+                       f"mispredict {wa['mispredicted branches']:.1f} branches, "
+                       f"{a['waits']['entry']['mispredicted branches']:.1f} of them in the row loop's head (the end "
+                       "of a row and whether a listed partner touches are data, not patterns): waits that a count "
+                       "of instructions does not show.")
     return "\n".join(md) + "\n"
 
 

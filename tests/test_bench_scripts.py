@@ -309,3 +309,43 @@ def test_the_instruction_kinds_and_the_loops_they_run_in():
     assert s["per_unit"]["contact"] == pytest.approx((2.1 + 1.6) / 2.0)
     assert s["contact_body_by_kind"]["floating-point arithmetic"] == pytest.approx(2.1 / 2.0)
     assert s["contact_body_by_kind"]["stack store"] == pytest.approx(1.6 / 2.0)
+
+
+def test_the_simulated_misses_and_mispredictions_are_summed_per_loop(tmp_path):
+    """With several events a cost line gives one count per event, trailing zeros left out; each loop's L1
+    misses (D1mr + D1mw), L2 misses (DLmr + DLmw) and mispredicted branches (Bcm + Bim) are summed per
+    particle-step; the L2's geometry comes from sysfs, and one valgrind cannot simulate is refused."""
+    mod = load(BENCH / "step_instructions.py")
+    text = "\n".join([
+        "positions: instr line", "events: Ir Dr Dw D1mr D1mw DLmr DLmw Bc Bcm Bi Bim", "fn=(1) 0x1000",
+        "0x1000 0 100 10 0 2 0 1",           # trailing zeros left out
+        "+4 0 200 0 0 0 1 0 1 50 5 4 1",
+        "* 0 10",
+        "0x3000 0 7 7 7 7 7 7 7 7 7 7 7",    # outside
+    ])
+    events, counts = mod.parse_events(text, 0x1000, 0x2000)
+    assert events[0] == "Ir" and counts == {0: [100, 10, 0, 2, 0, 1, 0, 0, 0, 0, 0],
+                                            4: [210, 0, 0, 0, 1, 0, 1, 50, 5, 4, 1]}
+    assert mod.parse_callgrind(text, 0x1000, 0x2000) == {0: 100, 4: 210}
+    w = mod.waits(events, counts, {0: "particle", 4: "contact"}, 10)
+    assert w["particle"] == {"L1 data misses": 0.2, "L2 misses": 0.1, "mispredicted branches": 0.0}
+    assert w["contact"] == {"L1 data misses": 0.1, "L2 misses": 0.1, "mispredicted branches": 0.6}
+    assert w["entry"]["L2 misses"] == 0.0
+    # a file without the simulated events: zeros
+    assert mod.waits(["Ir"], {0: [5]}, {0: "particle"}, 1)["particle"]["L2 misses"] == 0.0
+
+    def cache(level, size, ways, line):
+        d = tmp_path / f"index{level}"
+        d.mkdir(exist_ok=True)
+        for name, v in (("level", level), ("size", size), ("ways_of_associativity", ways),
+                        ("coherency_line_size", line)):
+            (d / name).write_text(f"{v}\n")
+
+    assert mod.l2_geometry(tmp_path) is None  # nothing there
+    cache(1, "48K", 12, 64)
+    cache(2, "1024K", 16, 64)
+    assert mod.l2_geometry(tmp_path) == (1024 * 1024, 16, 64)
+    cache(2, "1280K", 10, 64)  # 2048 sets: a power of two
+    assert mod.l2_geometry(tmp_path) == (1280 * 1024, 10, 64)
+    cache(2, "1536K", 16, 64)  # 1536 sets: valgrind cannot simulate it
+    assert mod.l2_geometry(tmp_path) is None
