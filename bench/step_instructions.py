@@ -1,6 +1,6 @@
 """What the step executes: the one-kernel step's instructions, counted by Valgrind's callgrind.
 
-    python bench/step_instructions.py [--size 4000] [--steps 20] [--doc docs/bench/step-instructions.md]
+    python bench/step_instructions.py [--size 4000] [--small 1000] [--steps 20] [--doc docs/bench/step-instructions.md]
 
 The roofline (``bench/roofline.py``) times the step against the machine's ceilings; this counts the machine
 instructions the step executes, so that a time per particle-step can be read as instructions times their
@@ -31,7 +31,9 @@ ways and line from ``/sys/devices/system/cpu/cpu0/cache``), so that a last-level
 shared L3 or to memory; its branch model is a table of 2-bit counters for conditional branches and a
 last-target table for indirect ones.  Each loop's misses and mispredicted branches per particle-step are
 those of these models, not the core's (which this VM does not count): they say where the step waits, not
-for how long.
+for how long.  ``--small`` counts them again on a smaller pack whose state fits in the L2, and times it
+too: what changes between the two sizes (the L2 misses) and what does not (the time, the instructions, the
+mispredicted branches) says which of them the step's time follows.
 
 Beside the counts, the same step timed natively, both precisions in alternating blocks (the best block
 of each, as the roofline times it): instructions per particle-step over ns per particle-step is the rate
@@ -254,13 +256,14 @@ def child(precision: str, size: int, steps: int, flag: Path, dump: Path):
 def count(precision: str, size: int, steps: int, work: Path) -> dict:
     """The step's instruction counts at ``precision``: the child under callgrind, instrumented for the
     replay only."""
-    flag, dump, cg = work / f"go-{precision}", work / f"code-{precision}.bin", work / f"callgrind-{precision}.out"
+    tag = f"{precision}-{size}"
+    flag, dump, cg = work / f"go-{tag}", work / f"code-{tag}.bin", work / f"callgrind-{tag}.out"
     for p in (flag, cg):
         p.unlink(missing_ok=True)
     l2 = l2_geometry()
     sim = ["--cache-sim=yes", "--branch-sim=yes"] + ([f"--LL={l2[0]},{l2[1]},{l2[2]}"] if l2 else [])
     cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=yes", *sim, f"--callgrind-out-file={cg}",
-           sys.executable, __file__, "--child", precision, "--size", str(size), "--steps", str(steps),
+           sys.executable, __file__, "--child", precision, "--size", str(size), "--small", "0", "--steps", str(steps),
            "--flag", str(flag), "--dump", str(dump)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     info = None
@@ -286,13 +289,21 @@ def count(precision: str, size: int, steps: int, work: Path) -> dict:
 def timed(rows: list) -> dict:
     """ns per moving particle-step of the same step, timed as the roofline times it (``roofline.step_rows``:
     both precisions built side by side, alternating blocks, the best block of each), at the counted rows'
-    size."""
+    size; each row gets its state's size on the way (``state_mb``: every device array, ``Model.bytes_per_particle``)."""
     size = rows[0]["size"]
     moving = {r["precision"]: r["moving_share"] for r in rows}
-    return {r["precision"]: r["ns_per_particle_step"] / moving[r["precision"]] for r in roofline.step_rows([size], 200)}
+    ns = {}
+    for t in roofline.step_rows([size], 200):
+        ns[t["precision"]] = t["ns_per_particle_step"] / moving[t["precision"]]
+        for r in rows:
+            if r["precision"] == t["precision"]:
+                r["state_mb"] = t["bytes_per_particle"] * t["n"] / 1e6
+    return ns
 
 
-def page(rows: list, ns: dict, command: str) -> str:
+def page(rows: list, ns: dict, command: str, small: list | None = None, ns_small: dict | None = None) -> str:
+    """The page: ``rows`` and ``ns`` at the main size, ``small`` and ``ns_small`` (``--small``) beside them in
+    the waits' table."""
     flops = sum(roofline.FLOPS_PER_CONTACT.values())
     by = {r["precision"]: r for r in rows}
     md = [f"# What the step executes (`{command}`)", "",
@@ -323,20 +334,26 @@ def page(rows: list, ns: dict, command: str) -> str:
                  "the last level valgrind chose (sysfs gave no L2 it could simulate)")
         md += ["", "Where the step waits, as valgrind's models see it (its L1 data cache is the host's, its last "
                f"level {level}: an L2 miss goes to the shared L3 or to memory; 2-bit counters predict the branches), "
-               "per particle-step by loop (in brackets, the loop's units per particle):", "",
-               "| precision | loop | instructions | L1 data misses | L2 misses | mispredicted branches |",
-               "|---|---|---|---|---|---|"]
+               "per particle-step by loop (in brackets, the loop's units per particle), with the state's bytes and "
+               "the step's time:", "",
+               "| N | precision | state [MB] | step [ns per particle-step] | loop | instructions | L1 data misses | "
+               "L2 misses | mispredicted branches |", "|---|---|---|---|---|---|---|---|---|"]
         names = {"particle": "per particle", "entry": "row entries (head)", "contact": "contacts (body)",
                  "rare": "less often"}
-        for r in rows:
-            for c in CLASSES:
-                w = r["waits"][c]
-                unit = "" if c in ("particle", "rare") else f" ({r['rates'][c]:.2f} a particle)"
-                md.append(f"| {r['precision']} | {names[c]}{unit} | {r['per_class'][c]:.0f} | "
-                          f"{w['L1 data misses']:.2f} | {w['L2 misses']:.2f} | {w['mispredicted branches']:.2f} |")
-            tot = {k: sum(r["waits"][c][k] for c in CLASSES) for k in WAITS}
-            md.append(f"| {r['precision']} | all | {r['per_particle_step']:.0f} | {tot['L1 data misses']:.2f} | "
-                      f"{tot['L2 misses']:.2f} | {tot['mispredicted branches']:.2f} |")
+        for group, times in ((small or [], ns_small or {}), (rows, ns)):
+            for r in group:
+                head = (f"| {r['size']} | {r['precision']} | "
+                        f"{r.get('state_mb', float('nan')):.1f} | "
+                        f"{times[r['precision']]:.1f} | ")
+                for c in CLASSES:
+                    w = r["waits"][c]
+                    unit = "" if c in ("particle", "rare") else f" ({r['rates'][c]:.2f} a particle)"
+                    md.append(f"{head}{names[c]}{unit} | {r['per_class'][c]:.0f} | "
+                              f"{w['L1 data misses']:.2f} | {w['L2 misses']:.2f} | {w['mispredicted branches']:.2f} |")
+                    head = "| | | | | "
+                tot = {k: sum(r["waits"][c][k] for c in CLASSES) for k in WAITS}
+                md.append(f"{head}all | {r['per_particle_step']:.0f} | {tot['L1 data misses']:.2f} | "
+                          f"{tot['L2 misses']:.2f} | {tot['mispredicted branches']:.2f} |")
     if "float64" in by and "float32" in by:
         a, b = by["float64"], by["float32"]
         stack = sum(a["contact_body_by_kind"][k] for k in ("stack load", "stack store"))
@@ -354,17 +371,26 @@ def page(rows: list, ns: dict, command: str) -> str:
         if "waits" in a and "waits" in b:
             wa, wb = ({k: sum(r["waits"][c][k] for c in CLASSES) for k in WAITS} for r in (a, b))
             md[-1] += (f" Per particle-step the models miss the L2 {wa['L2 misses']:.1f} times at float64 and "
-                       f"{wb['L2 misses']:.1f} at float32 (the fewer bytes of float32 fit the L2 better) and "
-                       f"mispredict {wa['mispredicted branches']:.1f} branches, "
+                       f"{wb['L2 misses']:.1f} at float32 and mispredict {wa['mispredicted branches']:.1f} branches, "
                        f"{a['waits']['entry']['mispredicted branches']:.1f} of them in the row loop's head (the end "
-                       "of a row and whether a listed partner touches are data, not patterns): waits that a count "
-                       "of instructions does not show.")
+                       "of a row and whether a listed partner touches are data, not patterns).")
+            sm = {r["precision"]: r for r in small or []}
+            if "float64" in sm and ns_small:
+                s64 = sm["float64"]
+                w64 = sum(s64["waits"][c]["L2 misses"] for c in CLASSES)
+                md[-1] += (f" On the {s64['size']}-particle pack, whose state fits in the L2, the L2 misses fall to "
+                           f"{w64:.1f} per particle-step at float64 ({wa['L2 misses'] / max(w64, 1e-9):.0f} times "
+                           f"fewer), and the step takes {ns_small['float64']:.1f} ns against {ns['float64']:.1f}: "
+                           "its time does not follow the L2 misses; it matches what the two sizes share, the "
+                           "instructions and the mispredicted branches.")
     return "\n".join(md) + "\n"
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--size", type=int, default=4000, help="particles of the pack (a multiple of 1000)")
+    ap.add_argument("--small", type=int, default=1000,
+                    help="a second, smaller pack counted and timed beside (a multiple of 1000 below --size; 0: none)")
     ap.add_argument("--steps", type=int, default=20, help="steps counted under valgrind")
     ap.add_argument("--out", type=Path, default=Path("out/step-instructions"))
     ap.add_argument("--doc", help="write the page (docs/bench/step-instructions.md)")
@@ -374,6 +400,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.size < 1000 or a.size % 1000:
         sys.exit(f"--size {a.size}: a multiple of 1000 (the pack's tile), at least 1000")
+    if a.small and not (1000 <= a.small < a.size and a.small % 1000 == 0):
+        sys.exit(f"--small {a.small}: 0 or a multiple of 1000 below --size ({a.size})")
     if not 1 <= a.steps <= 1000:
         sys.exit(f"--steps {a.steps}: 1 to 1000")
     if a.child:
@@ -384,9 +412,14 @@ def main(argv=None):
     a.out.mkdir(parents=True, exist_ok=True)
     rows = [count(p, a.size, a.steps, a.out) for p in ("float64", "float32")]
     ns = timed(rows)
-    (a.out / "step-instructions.json").write_text(json.dumps({"rows": rows, "ns": ns}, indent=1))
+    small, ns_small = None, None
+    if a.small:
+        small = [count(p, a.small, a.steps, a.out) for p in ("float64", "float32")]
+        ns_small = timed(small)
+    (a.out / "step-instructions.json").write_text(json.dumps({"rows": rows, "ns": ns, "small": small,
+                                                              "ns_small": ns_small}, indent=1))
     command = "python bench/step_instructions.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    md = page(rows, ns, command.strip())
+    md = page(rows, ns, command.strip(), small, ns_small)
     print(md)
     if a.doc:
         Path(a.doc).write_text(md)

@@ -349,3 +349,29 @@ def test_the_simulated_misses_and_mispredictions_are_summed_per_loop(tmp_path):
     assert mod.l2_geometry(tmp_path) == (1280 * 1024, 10, 64)
     cache(2, "1536K", 16, 64)  # 1536 sets: valgrind cannot simulate it
     assert mod.l2_geometry(tmp_path) is None
+
+
+def test_the_instructions_page_sets_the_small_pack_beside():
+    """With ``--small`` the waits' table has both sizes, each with its state and time, and the text compares
+    their L2 misses and times."""
+    mod = load(BENCH / "step_instructions.py")
+
+    def row(prec, size, l2_misses, mb):
+        waits = {c: {"L1 data misses": 1.0, "L2 misses": l2_misses / 4, "mispredicted branches": 1.0}
+                 for c in mod.CLASSES}
+        return {"precision": prec, "size": size, "rates": {"particle": 1.0, "entry": 3.0, "contact": 2.0},
+                "per_particle_step": 1000.0, "per_class": dict.fromkeys(mod.CLASSES, 250.0),
+                "per_unit": {"particle": 250.0, "entry": 83.3, "contact": 125.0}, "moving_share": 0.9,
+                "contact_body_by_kind": dict.fromkeys(mod.KINDS, 10.0), "waits": waits, "state_mb": mb,
+                "l2": (1048576, 16, 64)}
+
+    rows = [row("float64", 4000, 8.0, 3.4), row("float32", 4000, 4.0, 2.0)]
+    small = [row("float64", 1000, 0.4, 0.9), row("float32", 1000, 0.2, 0.5)]
+    md = mod.page(rows, {"float64": 140.0, "float32": 115.0}, "cmd", small, {"float64": 136.0, "float32": 114.0})
+    assert "| 1000 | float64 | 0.9 | 136.0 | per particle | 250 | 1.00 | 0.10 | 1.00 |" in md
+    assert "| 4000 | float32 | 2.0 | 115.0 | per particle |" in md
+    assert "| | | | | all | 1000 | 4.00 | 8.00 | 4.00 |" in md
+    assert "an L2 of 1024 KiB, 16 ways, 64 B lines" in md
+    assert "fall to 0.4 per particle-step at float64 (20 times fewer), and the step takes 136.0 ns against 140.0" in md
+    assert md.index("| 1000 | float64") < md.index("| 4000 | float64")
+    assert "fall to" not in mod.page(rows, {"float64": 140.0, "float32": 115.0}, "cmd")
