@@ -25,6 +25,11 @@ whose rate is nearest on a log scale.  The contact body's instructions are then 
 floating-point arithmetic, register moves and shuffles, loads and stores on the stack (values the compiler
 keeps in memory because the registers are full), other memory (the arrays), integer and branches.
 
+The step counted and timed is the row pass with one copy of an owned entry (``rows.SPLIT_BY_TOUCH`` off):
+the solver's two copies (``bench/entry_split.py``) run the same work in two places, the gaps' copy about
+(entries - contacts) times a particle-step, a rate too near the particle's own for the attribution by rate to
+tell them apart.
+
 The same run simulates the data caches and the branch predictor (``--cache-sim=yes --branch-sim=yes``):
 valgrind's first level is the host's L1 data cache, its last level is set to the core's own L2 (its size,
 ways and line from ``/sys/devices/system/cpu/cpu0/cache``), so that a last-level miss is one that goes to the
@@ -42,6 +47,7 @@ at which the core retires them.
 
 import argparse
 import collections
+import glob
 import json
 import math
 import os
@@ -55,6 +61,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import entry_split  # noqa: E402 (the row pass with one copy of an entry)
 import roofline  # noqa: E402 (the pack, the recorded step, its timer and the hand-counted flops)
 
 CLASSES = ("particle", "entry", "contact", "rare")
@@ -213,7 +220,6 @@ def summarise(counts: dict, ins: dict, particle_steps: int, rates: dict) -> dict
 def child(precision: str, size: int, steps: int, flag: Path, dump: Path):
     """Build, warm up and record the step; report its code; wait for ``flag``; replay ``steps`` steps."""
     import ctypes
-    import glob
 
     import numpy as np
     import warp as wp
@@ -224,14 +230,20 @@ def child(precision: str, size: int, steps: int, flag: Path, dump: Path):
 
     x1 = settled_tile(lambda m: None)
     k = tiles(size)
-    model, state = build(tiled(x1, k), k, True, precision)
-    solver, launches = roofline.recorded_step(model, state)
-    kern = make_one_kernel_step(model.law)
-    addr = None
-    for e in kern.module.execs.values():
+    with entry_split.row_pass(False):  # one copy of an entry: its head runs at the entries' rate (module doc)
+        model, state = build(tiled(x1, k), k, True, precision)
+        solver, launches = roofline.recorded_step(model, state)
+        kern = make_one_kernel_step(model.law)
+    addr, block_dim = None, None
+    for key, e in kern.module.execs.items():  # keyed by (device context, block dim)
         addr = ctypes.cast(e.get_kernel_hooks(kern).forward, ctypes.c_void_p).value
-    objs = glob.glob(os.path.join(wp.config.kernel_cache_dir, "**", kern.module.get_module_identifier(), "*.o"),
-                     recursive=True)
+        block_dim = key[1]
+    # the object that was loaded: its folder's hash depends on the block dim it was built for, and its name on
+    # the CPU it was built for (valgrind's emulated CPU lacks some of the host's features, so the child builds
+    # and loads an object of its own beside the host's)
+    ident = kern.module.get_module_identifier(block_dim=block_dim)
+    name = kern.module._get_compile_output_name(wp.get_device("cpu"), block_dim=block_dim)
+    objs = [p for p in [os.path.join(wp.config.kernel_cache_dir, ident, name)] if os.path.exists(p)]
     if addr is None or not objs:
         raise SystemExit("the step kernel's code was not found (its hooks or its object in Warp's kernel cache)")
     head = subprocess.run(["objdump", "-h", objs[0]], capture_output=True, text=True, check=True).stdout
@@ -242,7 +254,8 @@ def child(precision: str, size: int, steps: int, flag: Path, dump: Path):
     moving = int(np.count_nonzero(is_moving(state.particle_flags.numpy())))
     entries = int(np.count_nonzero(ids != -1))
     touching = int(np.count_nonzero(state.contact_touch.numpy()))
-    print("CODE " + json.dumps({"addr": addr, "length": length, "particles": model.particle_count, "moving": moving,
+    print("CODE " + json.dumps({"addr": addr, "length": length, "object": objs[0], "particles": model.particle_count,
+                                "moving": moving,
                                 "entries": entries, "touching": touching, "pid": os.getpid()}), flush=True)
     while not flag.exists():
         time.sleep(0.1)
@@ -281,9 +294,30 @@ def count(precision: str, size: int, steps: int, work: Path) -> dict:
     ins = disassemble(dump.read_bytes())
     n = info["moving"]
     rates = {"particle": 1.0, "entry": info["entries"] / n, "contact": info["touching"] / n}
-    return {"precision": precision, "size": size, "steps": steps, "rates": rates, "l2": l2,
+    return {"precision": precision, "size": size, "steps": steps, "rates": rates, "l2": l2, "object": info["object"],
             "moving_share": n / info["particles"], **summarise(counts, ins, steps * n, rates),
             "waits": waits(events, all_counts, classify(counts, steps * n, rates), steps * n)}
+
+
+def static_mix(obj: str) -> dict:
+    """What a compiled step object holds (not what it executes): its instructions, those with a stack operand,
+    and those that name a vector register above 15 (xmm16-31: AVX-512's, which a CPU without it lacks)."""
+    out = subprocess.run(["objdump", "-d", "--no-show-raw-insn", obj], capture_output=True, text=True, check=True).stdout
+    lines = [ln for ln in out.splitlines() if re.match(r"^\s+[0-9a-f]+:\s", ln)]
+    return {"instructions": len(lines), "stack": sum("(%rsp)" in ln for ln in lines),
+            "upper_registers": sum(bool(re.search(r"%[xyz]mm(1[6-9]|2[0-9]|3[01])\b", ln)) for ln in lines)}
+
+
+def objects(rows: list) -> dict:
+    """Per precision, the counted object's ``static_mix`` and that of the host's own beside it (the other
+    object of the same module: valgrind's CPU and the host's get one each), where there is one."""
+    out = {}
+    for r in rows:
+        counted = r["object"]
+        others = sorted((p for p in glob.glob(os.path.join(os.path.dirname(counted), "*.o")) if p != counted),
+                        key=os.path.getmtime)
+        out[r["precision"]] = {"counted": static_mix(counted), "host": static_mix(others[-1]) if others else None}
+    return out
 
 
 def timed(rows: list) -> dict:
@@ -293,7 +327,9 @@ def timed(rows: list) -> dict:
     size = rows[0]["size"]
     moving = {r["precision"]: r["moving_share"] for r in rows}
     ns = {}
-    for t in roofline.step_rows([size], 200):
+    with entry_split.row_pass(False):  # the counted kernel
+        timings = roofline.step_rows([size], 200, blocks=15)
+    for t in timings:
         ns[t["precision"]] = t["ns_per_particle_step"] / moving[t["precision"]]
         for r in rows:
             if r["precision"] == t["precision"]:
@@ -301,13 +337,16 @@ def timed(rows: list) -> dict:
     return ns
 
 
-def page(rows: list, ns: dict, command: str, small: list | None = None, ns_small: dict | None = None) -> str:
+def page(rows: list, ns: dict, command: str, small: list | None = None, ns_small: dict | None = None,
+         objs: dict | None = None) -> str:
     """The page: ``rows`` and ``ns`` at the main size, ``small`` and ``ns_small`` (``--small``) beside them in
     the waits' table."""
     flops = sum(roofline.FLOPS_PER_CONTACT.values())
     by = {r["precision"]: r for r in rows}
     md = [f"# What the step executes (`{command}`)", "",
-          "The one-kernel step on the roofline's settled pack (docs/bench/roofline.md), one thread, its machine "
+          "The one-kernel step on the roofline's settled pack (docs/bench/roofline.md), one thread, with one copy "
+          "of a row entry (the solver's two copies, docs/bench/entry-split.md, run the same work in two places "
+          "whose rates the attribution below cannot tell apart), its machine "
           "instructions counted by Valgrind's callgrind over the replayed steps only, and the same step timed "
           "natively (both precisions in alternating blocks, the best of each). Per moving particle-step; a row "
           "entry is a listed partner (the row loop's head runs for each), a contact a touching entry (the "
@@ -322,6 +361,14 @@ def page(rows: list, ns: dict, command: str, small: list | None = None, ns_small
         md.append(f"| {r['precision']} | {r['rates']['entry']:.2f} / {r['rates']['contact']:.2f} | "
                   f"{r['per_particle_step']:.0f} | {u['particle']:.0f} | {u['entry']:.0f} | {u['contact']:.0f} | "
                   f"{c['rare']:.0f} | {t:.1f} | {r['per_particle_step'] / t:.1f} |")
+    if objs and all(o["host"] for o in objs.values()):
+        md += ["", "Valgrind cannot run AVX-512, so the code it counts is Warp's build for valgrind's CPU (16 vector "
+               "registers), while the code timed is the host's (AVX-512: 32). What the two objects hold:", "",
+               "| precision | object | instructions | with a stack operand | naming xmm16-31 |", "|---|---|---|---|---|"]
+        for p, o in objs.items():
+            for which, name in (("counted", "counted (valgrind's CPU)"), ("host", "timed (the host's)")):
+                m = o[which]
+                md.append(f"| {p} | {name} | {m['instructions']} | {m['stack']} | {m['upper_registers']} |")
     md += ["", f"A contact's body by kind of instruction, per contact (the hand count of its stick path is {flops} "
            "flops, `bench/roofline.py`'s FLOPS_PER_CONTACT; a packed instruction counts once):", "",
            "| kind | " + " | ".join(r["precision"] for r in rows) + " |", "|---|" + "---|" * len(rows)]
@@ -365,8 +412,9 @@ def page(rows: list, ns: dict, command: str, small: list | None = None, ns_small
                f"body runs {sum(a['contact_body_by_kind'].values()):.0f} instructions at float64, "
                f"{a['contact_body_by_kind']['floating-point arithmetic']:.0f} of them arithmetic, and "
                f"{stack:.0f} loads and stores on the stack (values the compiler keeps in memory: the registers do not hold "
-               "all of a contact's live values). "
-               f"The core retires {a['per_particle_step'] / ns['float64']:.1f} instructions per ns at float64 "
+               "all of a contact's live values; in the counted build, which has half the host's vector registers). "
+               f"Taking the counted instructions for the host's, the core would retire "
+               f"{a['per_particle_step'] / ns['float64']:.1f} per ns at float64 "
                f"and {b['per_particle_step'] / ns['float32']:.1f} at float32."]
         if "waits" in a and "waits" in b:
             wa, wb = ({k: sum(r["waits"][c][k] for c in CLASSES) for k in WAITS} for r in (a, b))
@@ -380,9 +428,13 @@ def page(rows: list, ns: dict, command: str, small: list | None = None, ns_small
                 w64 = sum(s64["waits"][c]["L2 misses"] for c in CLASSES)
                 md[-1] += (f" On the {s64['size']}-particle pack, whose state fits in the L2, the L2 misses fall to "
                            f"{w64:.1f} per particle-step at float64 ({wa['L2 misses'] / max(w64, 1e-9):.0f} times "
-                           f"fewer), and the step takes {ns_small['float64']:.1f} ns against {ns['float64']:.1f}: "
-                           "its time does not follow the L2 misses; it matches what the two sizes share, the "
-                           "instructions and the mispredicted branches.")
+                           f"fewer), and the step takes {ns_small['float64']:.1f} ns against {ns['float64']:.1f}")
+                if abs(ns_small["float64"] / ns["float64"] - 1.0) <= 0.1:
+                    md[-1] += (": its time does not follow the L2 misses; it matches what the two sizes share, the "
+                               "instructions and the mispredicted branches.")
+                else:
+                    md[-1] += (", more than 10 % apart: this run's timings do not say whether the time follows the "
+                               "L2 misses (run it again on a quieter machine).")
     return "\n".join(md) + "\n"
 
 
@@ -416,10 +468,11 @@ def main(argv=None):
     if a.small:
         small = [count(p, a.small, a.steps, a.out) for p in ("float64", "float32")]
         ns_small = timed(small)
+    objs = objects(rows)
     (a.out / "step-instructions.json").write_text(json.dumps({"rows": rows, "ns": ns, "small": small,
-                                                              "ns_small": ns_small}, indent=1))
+                                                              "ns_small": ns_small, "objects": objs}, indent=1))
     command = "python bench/step_instructions.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    md = page(rows, ns, command.strip(), small, ns_small)
+    md = page(rows, ns, command.strip(), small, ns_small, objs)
     print(md)
     if a.doc:
         Path(a.doc).write_text(md)

@@ -1,5 +1,5 @@
 """Shared device primitives: particle flags, history keys, fault codes, the periodic separation, the
-moving-particle test, the index form, and the one-kernel step's share vectors.
+moving-particle test, the index form, the code fence, and the one-kernel step's share vectors.
 
 Every other kernel module imports from here; this module imports no other kernel module, so
 ``kernels/`` has no import cycle.  Factories take the scene's ``ContactLaw`` (``contact_law.py``) as
@@ -88,6 +88,13 @@ def make_geometry(law):
         return vec3(dx, dy, dz)
 
     return separation
+
+
+@wp.func_native('asm volatile("");')
+def code_fence():
+    """Nothing: an empty volatile statement, which the C++ compiler may not remove, move or merge, so that
+    two otherwise identical copies of code stay apart (``rows.make_row_pass``).  It emits no instruction."""
+    ...
 
 
 def share_vector(law):

@@ -28,7 +28,7 @@ from .contact_law import make_contact_law
 from .integrate import make_advance, make_motion_struct
 from .neighbours import make_domain_keeper
 from .primitives import FAULT_OVERLAP, FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_asleep, is_moving, make_deferred_struct, \
-    make_geometry, share_vector
+    code_fence, make_geometry, share_vector
 from .sleep import make_sleep_functions
 from .walls import make_wall_functions, make_wall_shape_struct
 
@@ -37,6 +37,12 @@ ROW_FUNCTIONS = ("load_springs", "store_springs", "set_outputs", "particle_state
                  "row_pass_threaded", "take_step", "still", "pair_mode", "full_step", "wake_check", "wall_wake")
 RowFunctions = collections.namedtuple("RowFunctions", ROW_FUNCTIONS)
 RowFunctions.__doc__ = "The shared ``@wp.func`` row functions of one ``ContactLaw`` (``make_row_functions``)."
+
+
+# the row pass evaluates an owned pair entry in one of two copies chosen by its touch flag (``make_row_pass``);
+# False builds the single copy instead, with the same bits: for the benchmark of the split
+# (``bench/entry_split.py``) and its test, which clear the factories' caches around it
+SPLIT_BY_TOUCH = True
 
 
 @functools.cache
@@ -313,8 +319,20 @@ def make_row_functions(law) -> RowFunctions:
         array on one thread; with ``threaded`` a ``Deferred``, whose ``partner`` array takes the shares
         of partners on the same thread, while a partner whose step is deferred (``Deferred.defer``)
         gets its share in its own slot (``Deferred.slot[i, k]``: the partner sums its slots after the
-        barrier, in owner order)."""
+        barrier, in owner order).
+
+        An owned pair entry is evaluated by one of two identical copies of ``pair_entry``, chosen by the
+        entry's touch flag (whether it touched at the last step).  The flag is read from the row, in order,
+        so that branch is decided early; the distance test inside each copy, which waits for the partner's
+        position, is then a branch of its own that almost always goes one way (a contact that touched
+        touches again, a gap stays a gap), which the branch predictor learns.  With one copy, that test's
+        outcome follows the row's mix of contacts and gaps, and each miss discards the work begun on the
+        wrong side.  The copies differ only by an empty ``code_fence``, at the head of one and the tail of
+        the other, which keeps the compiler from merging them; the arithmetic, and so every bit, is the
+        same (``bench/step_instructions.py`` counts the mispredicted branches).  CPU only, as ``row_pass``
+        is: on CUDA the two copies would diverge within a warp."""
         Sink = Deferred if threaded else wp.array(dtype=Share)
+        split = SPLIT_BY_TOUCH
 
         @wp.func
         def row_pass(
@@ -374,11 +392,30 @@ def make_row_functions(law) -> RowFunctions:
                     tj = f
                     e = ft(0.0)
                     if evaluate:
-                        touching, f, ti, tj, e = pair_entry(
-                            particle_radius, particle_rolling_inertia, particle_material, material_count, pair_params,
-                            particle_flags, motion.particle_x, motion.particle_v, motion.particle_omega,
-                            contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi, inertia_i, dt, box_len,
-                            max_overlap, motion.overflow, motion.step, motion.fault, outputs, store)
+                        if wp.static(split):  # two copies, chosen by the touch flag (make_row_pass)
+                            if contact_touch[i, k] != wp.int8(0):
+                                code_fence()
+                                touching, f, ti, tj, e = pair_entry(
+                                    particle_radius, particle_rolling_inertia, particle_material, material_count,
+                                    pair_params, particle_flags, motion.particle_x, motion.particle_v,
+                                    motion.particle_omega, contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi,
+                                    inertia_i, dt, box_len, max_overlap, motion.overflow, motion.step, motion.fault,
+                                    outputs, store)
+                            else:
+                                touching, f, ti, tj, e = pair_entry(
+                                    particle_radius, particle_rolling_inertia, particle_material, material_count,
+                                    pair_params, particle_flags, motion.particle_x, motion.particle_v,
+                                    motion.particle_omega, contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi,
+                                    inertia_i, dt, box_len, max_overlap, motion.overflow, motion.step, motion.fault,
+                                    outputs, store)
+                                code_fence()
+                        else:
+                            touching, f, ti, tj, e = pair_entry(
+                                particle_radius, particle_rolling_inertia, particle_material, material_count,
+                                pair_params, particle_flags, motion.particle_x, motion.particle_v,
+                                motion.particle_omega, contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi,
+                                inertia_i, dt, box_len, max_overlap, motion.overflow, motion.step, motion.fault,
+                                outputs, store)
                     if touching:
                         own_f = own_f + f
                         own_t = own_t + ti

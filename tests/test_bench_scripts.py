@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import warp as wp
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 
@@ -375,3 +376,25 @@ def test_the_instructions_page_sets_the_small_pack_beside():
     assert "fall to 0.4 per particle-step at float64 (20 times fewer), and the step takes 136.0 ns against 140.0" in md
     assert md.index("| 1000 | float64") < md.index("| 4000 | float64")
     assert "fall to" not in mod.page(rows, {"float64": 140.0, "float32": 115.0}, "cmd")
+    assert "does not follow the L2 misses" in md
+    noisy = mod.page(rows, {"float64": 140.0, "float32": 115.0}, "cmd", small, {"float64": 204.0, "float32": 114.0})
+    assert "more than 10 % apart" in noisy and "does not follow" not in noisy
+
+
+def test_the_row_pass_copies_of_an_entry_change_no_bit():
+    """The row pass with two copies of an owned entry (the solver's) and with one build different kernels
+    that end a run of the settled pack bitwise the same (``bench/entry_split.py`` stops otherwise)."""
+    from rollsim.kernels.step_one_kernel import make_one_kernel_step
+    from rollsim.scenes.speed_pack import build, settled_tile, tiled, tiles
+
+    mod = load(BENCH / "entry_split.py")
+    r = mod.measure(1000, "float32", 1, 20)
+    assert r["n"] >= 1000 and r["one_copy_ns"] > 0 and r["two_copies_ns"] > 0
+    model, _ = build(tiled(settled_tile(lambda m: None), tiles(1000)), tiles(1000), True, "float32")
+    ids = {}
+    for split in (True, False):
+        with mod.row_pass(split):
+            kern = make_one_kernel_step(model.law)
+            wp.load_module(kern.module, device="cpu")
+            ids[split] = kern.module.get_module_identifier()  # from the hash of the kernel's code
+    assert ids[True] != ids[False]
