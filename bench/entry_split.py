@@ -11,7 +11,9 @@ roofline's step alone, ``bench/roofline.py``).  The two are timed in ``--blocks`
 ``--steps`` steps, so that both meet the same machine load; printed: each one's best block in ns per
 particle-step, and the ratio one copy / two copies as the median of the blocks' ratios with their range.
 Both packs then have run the same steps, and their positions, velocities and springs must be bitwise the same
-(the copies do the same arithmetic); the script stops if they are not.
+(the copies do the same arithmetic); the script stops if they are not.  Then the two-copy pack runs
+``--steps`` single steps, and the share of listed entries whose touch flag changed from one step to the next
+is printed: how often the copy an entry goes to is the wrong guess for its distance test.
 """
 
 import argparse
@@ -58,20 +60,39 @@ def measure(n: int, precision: str, blocks: int, steps: int) -> dict:
         with row_pass(split):
             model, state = build(tiled(x1, tiles(n)), tiles(n), True, precision)
             solver, launches = roofline.recorded_step(model, state)
-        runs[split] = (model, state, launches, [])
+        runs[split] = (model, state, launches, [], solver)
     for _ in range(blocks):
-        for model, state, launches, t in runs.values():
+        for model, state, launches, t, _ in runs.values():
             t.append(roofline.time_launches(launches, steps))
-    (m2, s2, _, t2), (m1, s1, _, t1) = runs[True], runs[False]
+    (m2, s2, _, t2, solver), (m1, s1, _, t1, _) = runs[True], runs[False]
     a, b = s2.numpy(), s1.numpy()
     for f in FIELDS:
         if not np.array_equal(a[f], b[f]):
             raise SystemExit(f"N {n} {precision}: {f} differs between the two row passes")
     ratios = sorted(x / y for x, y in zip(t1, t2))
+    changed = flag_changes(solver, steps)
     count = m2.particle_count
     return {"n": count, "precision": precision, "two_copies_ns": min(t2) * 1e9 / count,
             "one_copy_ns": min(t1) * 1e9 / count, "ratio_median": ratios[len(ratios) // 2],
-            "ratio_lo": ratios[0], "ratio_hi": ratios[-1], "blocks": blocks, "steps": steps}
+            "ratio_lo": ratios[0], "ratio_hi": ratios[-1], "blocks": blocks, "steps": steps,
+            "flag_changes": changed}
+
+
+def flag_changes(solver, steps: int) -> float:
+    """The share of listed entries whose touch flag (touching or not) differs from the step before, over
+    ``steps`` single steps (the rows compared only across steps that kept them)."""
+    st = solver.state
+    changed = listed = 0
+    ids, touch = st.contact_id.numpy(), st.contact_touch.numpy() != 0
+    for _ in range(steps):
+        solver.run(steps=1)
+        ids1, touch1 = st.contact_id.numpy(), st.contact_touch.numpy() != 0
+        if np.array_equal(ids, ids1):
+            live = ids1 != -1
+            changed += int(np.count_nonzero(live & (touch != touch1)))
+            listed += int(np.count_nonzero(live))
+        ids, touch = ids1, touch1
+    return changed / listed if listed else float("nan")
 
 
 def page(rows: list, command: str) -> str:
@@ -81,10 +102,12 @@ def page(rows: list, command: str) -> str:
           "(`rows.SPLIT_BY_TOUCH` off), both in one process, timed in alternating blocks (the method: "
           "`bench/entry_split.py`). Both end bitwise the same (positions, velocities, springs, touch flags).", "",
           "| N | precision | two copies [ns per particle-step] | one copy [ns per particle-step] | "
-          "one copy / two copies (median of the blocks, range) |", "|---|---|---|---|---|"]
+          "one copy / two copies (median of the blocks, range) | listed entries whose touch flag changes in a "
+          "step |", "|---|---|---|---|---|---|"]
     for r in rows:
         md.append(f"| {r['n']} | {r['precision']} | {r['two_copies_ns']:.1f} | {r['one_copy_ns']:.1f} | "
-                  f"x{r['ratio_median']:.3f} ({r['ratio_lo']:.3f}-{r['ratio_hi']:.3f}) |")
+                  f"x{r['ratio_median']:.3f} ({r['ratio_lo']:.3f}-{r['ratio_hi']:.3f}) | "
+                  f"{100 * r['flag_changes']:.3f} % |")
     return "\n".join(md) + "\n"
 
 

@@ -329,8 +329,8 @@ def make_row_functions(law) -> RowFunctions:
         outcome follows the row's mix of contacts and gaps, and each miss discards the work begun on the
         wrong side.  The copies differ only by an empty ``code_fence``, at the head of one and the tail of
         the other, which keeps the compiler from merging them; the arithmetic, and so every bit, is the
-        same (``bench/step_instructions.py`` counts the mispredicted branches).  CPU only, as ``row_pass``
-        is: on CUDA the two copies would diverge within a warp."""
+        same (``bench/entry_split.py`` times the two forms and counts how often a flag changes in a step).
+        CPU only, as ``row_pass`` is: on CUDA the two copies would diverge within a warp."""
         Sink = Deferred if threaded else wp.array(dtype=Share)
         split = SPLIT_BY_TOUCH
 
