@@ -430,8 +430,9 @@ def page(mach, rows, command, orders=()) -> str:
                      "Warp's CPU back end runs each index as scalar code (even the triad's loop is scalar, "
                      "above), and a float32 add or multiply costs what a float64 one does (the independent "
                      "chains' rates), so float32 saves bytes, which are not the limit, and not instructions. "
-                     "It would pay where several contacts shared a vector register (SIMD across contacts), "
-                     "which this back end does not generate.")
+                     "These ceilings do not say that fewer arithmetic instructions would pay: what the step's "
+                     "time follows, measured at two sizes with its mispredicted branches and cache misses, is on "
+                     "docs/bench/step-instructions.md.")
     if dv:
         def share_range(part=None):
             """The divisions and roots' time over a contact's measured time, per precision, min-max over N."""
