@@ -398,3 +398,20 @@ def test_the_row_pass_copies_of_an_entry_change_no_bit():
             wp.load_module(kern.module, device="cpu")
             ids[split] = kern.module.get_module_identifier()  # from the hash of the kernel's code
     assert ids[True] != ids[False]
+
+
+def test_the_static_mix_counts_stack_operands_and_the_upper_vector_registers(tmp_path):
+    """``static_mix`` reads an object's instructions with objdump: those with a stack operand, and those that
+    name xmm16-31 (AVX-512's registers, which valgrind's CPU lacks)."""
+    import shutil
+    import subprocess
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None or shutil.which("objdump") is None:
+        pytest.skip("needs a C compiler and objdump")
+    mod = load(BENCH / "step_instructions.py")
+    src = tmp_path / "t.s"
+    src.write_text(".text\n.globl f\nf:\n  movq %rax, 8(%rsp)\n  vaddps %xmm17, %xmm1, %xmm2\n"
+                   "  vaddps %xmm3, %xmm1, %xmm2\n  ret\n")
+    subprocess.run([cc, "-c", str(src), "-o", str(tmp_path / "t.o")], check=True)
+    assert mod.static_mix(str(tmp_path / "t.o")) == {"instructions": 4, "stack": 1, "upper_registers": 1}
