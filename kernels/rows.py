@@ -392,23 +392,15 @@ def make_row_functions(law) -> RowFunctions:
                     tj = f
                     e = ft(0.0)
                     if evaluate:
-                        if wp.static(split):  # two copies, chosen by the touch flag (make_row_pass)
-                            if contact_touch[i, k] != wp.int8(0):
-                                code_fence()
-                                touching, f, ti, tj, e = pair_entry(
-                                    particle_radius, particle_rolling_inertia, particle_material, material_count,
-                                    pair_params, particle_flags, motion.particle_x, motion.particle_v,
-                                    motion.particle_omega, contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi,
-                                    inertia_i, dt, box_len, max_overlap, motion.overflow, motion.step, motion.fault,
-                                    outputs, store)
-                            else:
-                                touching, f, ti, tj, e = pair_entry(
-                                    particle_radius, particle_rolling_inertia, particle_material, material_count,
-                                    pair_params, particle_flags, motion.particle_x, motion.particle_v,
-                                    motion.particle_omega, contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi,
-                                    inertia_i, dt, box_len, max_overlap, motion.overflow, motion.step, motion.fault,
-                                    outputs, store)
-                                code_fence()
+                        # two copies, chosen by the touch flag (make_row_pass); one copy without the split
+                        if wp.static(split) and contact_touch[i, k] != wp.int8(0):
+                            code_fence()
+                            touching, f, ti, tj, e = pair_entry(
+                                particle_radius, particle_rolling_inertia, particle_material, material_count,
+                                pair_params, particle_flags, motion.particle_x, motion.particle_v,
+                                motion.particle_omega, contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi,
+                                inertia_i, dt, box_len, max_overlap, motion.overflow, motion.step, motion.fault,
+                                outputs, store)
                         else:
                             touching, f, ti, tj, e = pair_entry(
                                 particle_radius, particle_rolling_inertia, particle_material, material_count,
@@ -416,6 +408,8 @@ def make_row_functions(law) -> RowFunctions:
                                 motion.particle_omega, contact_shear, contact_roll, i, k, key, xi, vi, wi, ri, mi,
                                 inertia_i, dt, box_len, max_overlap, motion.overflow, motion.step, motion.fault,
                                 outputs, store)
+                            if wp.static(split):
+                                code_fence()
                     if touching:
                         own_f = own_f + f
                         own_t = own_t + ti
