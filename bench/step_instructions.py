@@ -201,10 +201,11 @@ def classify(counts: dict, particle_steps: int, rates: dict) -> dict:
     return out
 
 
-def summarise(counts: dict, ins: dict, particle_steps: int, rates: dict) -> dict:
+def summarise(counts: dict, ins: dict, particle_steps: int, rates: dict, cls: dict | None = None) -> dict:
     """Instructions per particle-step in all and per class; per unit of each class (per particle, per row
-    entry, per touching contact); the contact body's instructions per contact by kind."""
-    cls = classify(counts, particle_steps, rates)
+    entry, per touching contact); the contact body's instructions per contact by kind (``cls``: the
+    addresses' classes, ``classify``'s, where the caller has them)."""
+    cls = classify(counts, particle_steps, rates) if cls is None else cls
     per_class = {c: sum(n for a, n in counts.items() if cls[a] == c) / particle_steps for c in CLASSES}
     body = collections.Counter()
     for a, n in counts.items():
@@ -294,9 +295,10 @@ def count(precision: str, size: int, steps: int, work: Path) -> dict:
     ins = disassemble(dump.read_bytes())
     n = info["moving"]
     rates = {"particle": 1.0, "entry": info["entries"] / n, "contact": info["touching"] / n}
+    cls = classify(counts, steps * n, rates)
     return {"precision": precision, "size": size, "steps": steps, "rates": rates, "l2": l2, "object": info["object"],
-            "moving_share": n / info["particles"], **summarise(counts, ins, steps * n, rates),
-            "waits": waits(events, all_counts, classify(counts, steps * n, rates), steps * n)}
+            "moving_share": n / info["particles"], **summarise(counts, ins, steps * n, rates, cls),
+            "waits": waits(events, all_counts, cls, steps * n)}
 
 
 def static_mix(obj: str) -> dict:
