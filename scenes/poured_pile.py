@@ -402,6 +402,10 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         # with partial rebuilds: the rows rebuilt in all and the rebuilds that were partial (bench/pile_partial.py)
         **{f"list_{k}": v for k, v in solver.rebuild_stats().items()},
         "device_bytes_per_particle": model.bytes_per_particle(state, cells=True),  # as it ended
+        # what the memory is made of: entries per row and places per cell slot as the run ended
+        "contact_slots": int(state.contact_id.shape[1]), "row_widenings": solver.row_widenings,
+        "cell_slots": int(state.cell_particles.shape[0]), "cell_places": int(state.cell_particles.shape[1]),
+        "cell_widenings": solver.cell_widenings,
         "contact_law": {"precision": solver.law.precision, "tangential": solver.law.tangential,
                         "rolling": list(solver.law.rolling)},
         "protocol": cfg["protocol"],

@@ -16,7 +16,8 @@ PILE = ["poured-pile", "--set", "pour.count=100", "--set", "base.radius=0.02", "
 # the state it restores, not for the widest they grew to before, and lists its neighbours afresh: the same
 # rows, so the same bits, and a rebuild more at each resume)
 NOT_COMPARED = {"wall_time_s", "particle_steps_per_s", "steps_per_s", "provenance", "resumed", "checkpoints",
-                "device_bytes_per_particle", "list_rebuilds", "list_rows_rebuilt", "list_partial_rebuilds"}
+                "device_bytes_per_particle", "list_rebuilds", "list_rows_rebuilt", "list_partial_rebuilds",
+                "contact_slots", "row_widenings", "cell_slots", "cell_places", "cell_widenings"}
 
 
 def cli(*args, timeout=300):

@@ -271,6 +271,56 @@ def test_a_full_cell_slot_gets_more_places_and_changes_nothing():
     assert np.array_equal(ref.particle_x.numpy(), st.particle_x.numpy())
 
 
+def _fcc(radius, spacing, n=12):
+    """Centres of an fcc crystal of spheres of ``radius``, neighbours ``spacing`` x 2 R apart (1: touching)."""
+    a = 2.0 * math.sqrt(2.0) * radius * spacing
+    basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    g = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return ((g[:, None, :] + basis[None]) * a).reshape(-1, 3)
+
+
+def _most_centres_in_a_cell(x, h, rng, shifts=50):
+    most = 0
+    for _ in range(shifts):  # the grid's origin anywhere against the crystal
+        _, counts = np.unique(np.floor((x + rng.uniform(0.0, h, 3)) / h).astype(int), axis=0, return_counts=True)
+        most = max(most, int(counts.max()))
+    return most
+
+
+@pytest.mark.parametrize("side", [2.2, 2.6, 4.0])
+def test_cell_places_the_densest_pack_needs_fit_the_estimate_and_crushed_ones_the_bound(side):
+    """The places per cell slot when none are given (``builder.cell_places``), against brute-force counts
+    of centres in the cells of an fcc crystal (the densest packing): the touching crystal fits the
+    estimate, so a dense pack never widens the slots; the crystal crushed to 0.9 of its spacing (an
+    overlap of 0.2 R at every contact) fits the bound a monitored run gets."""
+    from rollsim.engine.builder import cell_places
+
+    rng = np.random.default_rng(3)
+    radius = 0.002
+    h = np.full(3, side * radius)
+    cap, bound = cell_places(h, radius, hashed=False)
+    assert _most_centres_in_a_cell(_fcc(radius, 1.0), h[0], rng) <= cap < bound
+    assert _most_centres_in_a_cell(_fcc(radius, 0.9), h[0], rng) <= bound
+    cap_h, bound_h = cell_places(h, radius, hashed=True)
+    assert (cap_h, bound_h) == (cap + (cap + 1) // 2, bound + (bound + 1) // 2)
+
+
+def test_a_monitored_run_gets_the_bound_of_places_at_once():
+    """A monitored chunk cannot be run again, so its cell slots cannot widen on demand (``Solver.add_monitor``)."""
+    b = rs.ModelBuilder()
+    m = b.add_material(rs.Material("m", 2500.0))
+    b.set_contact(m, m, rs.ContactParams(kn=1e3, kt=300.0, cn=0.0, ct=0.0, mu=0.5))
+    b.set_domain((-0.05, -0.05, -0.05), (0.05, 0.05, 0.05))
+    b.add_spheres(np.array([[0.0, 0.0, 0.0], [0.0039, 0.0, 0.0]]), 0.002, m)
+    model, state = b.finalize()
+    solver = rs.Solver(model, state, dt=1e-5, gravity=(0, 0, 0))
+    assert state.cell_particles.shape[1] == model.grid.capacity < model.grid.capacity_bound
+    solver.add_monitor(rs.TrackParticle(model, state, index=0, record_every=1))
+    assert state.cell_particles.shape[1] == model.grid.capacity_bound
+    solver.run(steps=10)
+    assert state.contact_id.numpy()[0, 0] == 1
+
+
 def test_a_domain_of_any_size_fits_in_a_table_sized_by_the_particles():
     b = rs.ModelBuilder()
     m = b.add_material(rs.Material("m", 2500.0))

@@ -42,6 +42,26 @@ def spatial_order(x: np.ndarray, r: np.ndarray, active: np.ndarray) -> np.ndarra
     return np.concatenate([order_active, order_inactive])
 
 
+def cell_places(h, r_min: float, hashed: bool) -> tuple[int, int]:
+    """Places per cell slot when none are given: (the estimate allocated, the bound no packing exceeds).
+
+    The bound: every sphere whose centre lies in a cell of sides h lies in the cell grown by R_min on
+    every side, so it holds at most the smallest spheres densely packed (0.74) in that volume, plus 2 for
+    overlaps.  It is several times what a pile needs (the converged pile scaled to 32 000 spheres, cells of
+    2.6 R: at most 6 centres in a cell and 10 in a hashed slot, against a bound of 30), and at 200 000
+    spheres it was a fifth of the device memory.  The estimate: twice the mean count of a dense pack of
+    the smallest spheres, 0.74 h^3 / (4/3 pi R_min^3), plus 2; the solver widens the slots if a rebuild
+    ever needs more (``Solver._widen_cells``: the chunk is run again, no bit changes), and a run with a
+    monitor, which cannot be rerun, gets the bound (``Solver.add_monitor``).  A hashed slot may hold
+    the particles of two cells (collisions): half as much again, either way."""
+    vol = 4.0 / 3.0 * math.pi * r_min**3
+    bound = int(math.ceil(0.74 * float(np.prod(np.asarray(h) + 2 * r_min)) / vol)) + 2
+    cap = min(bound, int(math.ceil(2.0 * 0.74 * float(np.prod(h)) / vol)) + 2)
+    if hashed:
+        cap, bound = cap + (cap + 1) // 2, bound + (bound + 1) // 2
+    return cap, bound
+
+
 class ModelBuilder:
     """Collects particles, walls and material pairs, then allocates the device arrays.
 
@@ -443,19 +463,12 @@ class ModelBuilder:
         if np.any(dims > 2**30):
             raise ConfigError("domain", f"{_corner(lo)} .. {_corner(hi)} m", f"at most 2^30 cells of side "
                               f"{h_min:.3g} m along an axis")
-        cap = self.cell_capacity
+        cap = bound = self.cell_capacity
         if cap is None:
-            # centres in one cell: at most the smallest spheres densely packed (0.74) in the cell grown by
-            # R_min on every side (each centre's sphere lies in it), plus margin for overlaps; a hashed slot
-            # may hold the particles of two cells (collisions): half as much again (the solver widens
-            # the slots if ever that is not enough)
-            rm = float(r.min())
-            cap = int(math.ceil(0.74 * float(np.prod(h + 2 * rm)) / (4.0 / 3.0 * math.pi * rm**3))) + 2
-            if hashed:
-                cap += (cap + 1) // 2
+            cap, bound = cell_places(h, float(r.min()), hashed)
         return GridSpec(vec3(*lo), vec3(*hi), vec3(*span), h, vec3(*(1.0 / h)), wp.vec3i(*dims.tolist()),
                         table if hashed else dense_total, int(cap), lo, hi, table - 1 if hashed else -1,
-                        self.cell_capacity is None)
+                        self.cell_capacity is None, int(bound))
 
     @staticmethod
     def _pair_struct(PairParams, ft, c, mat_i: Material | None = None, mat_j: Material | None = None,

@@ -107,7 +107,8 @@ class GridSpec:
     Hashed (``table_mask`` = T - 1): cell (cx, cy, cz) lives in slot hash(cx, cy, cz) & (T - 1) of a table
     of T = ``cell_total`` slots (a power of two >= 2 N), so the memory grows with the particles, not with
     the box (``kernels/neighbours.py``).  ``auto_capacity``: the places per slot were estimated (no
-    ``cell_capacity`` given): the solver widens them when a slot overflows."""
+    ``cell_capacity`` given): the solver widens them when a slot overflows, up to ``capacity_bound``
+    at once for a run with a monitor (it cannot be rerun)."""
 
     lo: object  # vec3 of the law's precision
     hi: object
@@ -121,6 +122,7 @@ class GridSpec:
     hi_np: np.ndarray
     table_mask: int = -1
     auto_capacity: bool = False
+    capacity_bound: int = 0  # places no packing exceeds (``builder.cell_places``); a monitored run gets these
 
     @property
     def hashed(self) -> bool:

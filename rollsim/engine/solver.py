@@ -247,6 +247,11 @@ class Solver:
             raise ConfigError("sort_every", self.sort_every, "0 with a particle monitor (it follows a slot, and "
                               "sorting moves the particles between slots)")
         wp.load_module(make_monitor_kernel(self.law).module, device=self.model.device)
+        grid, st = self.model.grid, self.state
+        if grid.auto_capacity and st.cell_particles.shape[1] < grid.capacity_bound:
+            # a monitored chunk cannot be rerun, so the cell slots cannot widen on demand: the bound at once
+            st.cell_particles = wp.zeros((grid.cell_total, grid.capacity_bound), dtype=wp.int32, device=self.model.device)
+            self.request_rebuild()
         self.monitors.append(monitor)
         self._graphs.clear()  # captured graphs do not include the new monitor
         return monitor
