@@ -12,7 +12,9 @@ into, in the order they arrived; ``rollsim/engine/reorder.py``). One run at a ti
 simulation alone), its peak resident memory (``getrusage`` of the child: the whole process, Python, Warp
 and the host copies included), and the device arrays per particle (``Model.bytes_per_particle`` with the cell table: as the run ended,
 in its summary, the rows widened as the pile grew, and as the same configuration's model is allocated
-before the pour, built apart). An existing run is reused (its memory is then not measured), a stopped one
+before the pour, built apart), and what they are made of as the run ended: the entries per row (each row
+as wide as the longest, ``Solver._widen_rows``) and the places per cell slot (``builder.cell_places``), with
+the times each was widened. An existing run is reused (its memory is then not measured), a stopped one
 resumed; ``--partial`` reports a run that has not ended from its last checkpoint instead: its steps,
 particle-steps and wall time so far.
 """
@@ -105,8 +107,9 @@ def main(argv=None):
     md = [f"# Scale on one machine (`python bench/pile_large.py {' '.join(argv if argv is not None else sys.argv[1:])}`)",
           "", (__doc__ or "").split("\n\n", 2)[2].strip(), "",
           "| N poured | settings | grains in all (with the base) | steps | wall [s] | M particle-steps/s | over the "
-          f"first row | peak resident memory [MB] | device arrays per particle at the end (at the start) [B] | angle [deg] | "
-          "settled |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+          f"first row | peak resident memory [MB] | device arrays per particle at the end (at the start) [B] | "
+          "entries per row (widenings) | places per cell slot (widenings), slots | angle [deg] | settled |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, every, s in rows:
         st = ", ".join(f"{k} {v:g}" for k, v in settings(n).items() if k != "pour.count")
         st += "" if every is None else f", neighbours.sort_every {every}"
@@ -117,6 +120,8 @@ def main(argv=None):
                   f"{s['particle_steps_per_s'] / 1e6:.2f} | {s['particle_steps_per_s'] / ref:.2f} | {rss} | "
                   + ("- " if s.get("partial") else f"{s['device_bytes_per_particle']:.0f} ")
                   + f"({s['device_bytes_at_start']:.0f}) | "
+                  + (f"{s['contact_slots']} ({s['row_widenings']}) | {s['cell_places']} ({s['cell_widenings']}), "
+                     f"{s['cell_slots']} | " if "contact_slots" in s else "- | - | ")
                   + ("- | - |" if s.get("partial") else f"{s['angle_of_repose_deg']:.2f} | {s['settled']} |"))
     text = "\n".join(md) + "\n"
     print(text)

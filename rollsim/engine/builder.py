@@ -47,13 +47,14 @@ def cell_places(h, r_min: float, hashed: bool) -> tuple[int, int]:
 
     The bound: every sphere whose centre lies in a cell of sides h lies in the cell grown by R_min on
     every side, so it holds at most the smallest spheres densely packed (0.74) in that volume, plus 2 for
-    overlaps.  It is several times what a pile needs (the converged pile scaled to 32 000 spheres, cells of
-    2.6 R: at most 6 centres in a cell and 10 in a hashed slot, against a bound of 30), and at 200 000
-    spheres it was a fifth of the device memory.  The estimate: twice the mean count of a dense pack of
-    the smallest spheres, 0.74 h^3 / (4/3 pi R_min^3), plus 2; the solver widens the slots if a rebuild
-    ever needs more (``Solver._widen_cells``: the chunk is run again, no bit changes), and a run with a
-    monitor, which cannot be rerun, gets the bound (``Solver.add_monitor``).  A hashed slot may hold
-    the particles of two cells (collisions): half as much again, either way."""
+    overlaps.  It is several times what a pile needs, and the cell table is then a large share of the
+    device memory (``bench/pile_large.py`` lists each pile's places and widenings, and its bytes per
+    particle).  The estimate: twice the mean count of a dense pack of the smallest spheres,
+    0.74 h^3 / (4/3 pi R_min^3), plus 2 (an fcc crystal fits it: ``tests/test_neighbours.py``); the
+    solver widens the slots if a rebuild ever needs more (``Solver._widen_cells``: the chunk is run
+    again, no bit changes), and a run with a monitor, which cannot be rerun, gets the bound
+    (``Solver.add_monitor``).  A hashed slot may hold the particles of two cells (collisions): half as
+    much again, either way."""
     vol = 4.0 / 3.0 * math.pi * r_min**3
     bound = int(math.ceil(0.74 * float(np.prod(np.asarray(h) + 2 * r_min)) / vol)) + 2
     cap = min(bound, int(math.ceil(2.0 * 0.74 * float(np.prod(h)) / vol)) + 2)
