@@ -272,6 +272,12 @@ class State:
             a.assign(new)
         return int(kept.sum(axis=1).max()) if n else 0
 
+    def resize_cells(self, places: int):
+        """Cell slots of ``places`` places each, empty: the table is binned afresh at every list rebuild, so
+        nothing in it needs keeping.  Host side, between steps."""
+        a = self.cell_particles
+        self.cell_particles = wp.zeros((a.shape[0], places), dtype=wp.int32, device=a.device)
+
     def resize_rows(self, k: int):
         """Rows of k entries (k >= the longest row in use): each (N, K) array is reallocated, its rows
         copied into the first columns, the rest free (-1) and zero.  Host side, between steps."""

@@ -247,11 +247,10 @@ class Solver:
             raise ConfigError("sort_every", self.sort_every, "0 with a particle monitor (it follows a slot, and "
                               "sorting moves the particles between slots)")
         wp.load_module(make_monitor_kernel(self.law).module, device=self.model.device)
-        grid, st = self.model.grid, self.state
-        if grid.auto_capacity and st.cell_particles.shape[1] < grid.capacity_bound:
+        grid = self.model.grid
+        if grid.auto_capacity and self.state.cell_particles.shape[1] < grid.capacity_bound:
             # a monitored chunk cannot be rerun, so the cell slots cannot widen on demand: the bound at once
-            st.cell_particles = wp.zeros((grid.cell_total, grid.capacity_bound), dtype=wp.int32, device=self.model.device)
-            self.request_rebuild()
+            self.state.resize_cells(grid.capacity_bound)
         self.monitors.append(monitor)
         self._graphs.clear()  # captured graphs do not include the new monitor
         return monitor
@@ -610,10 +609,7 @@ class Solver:
         check_memory(estimate_bytes(m.law, m.particle_count, st.contact_id.shape[1], m.grid.cell_total, c,
                                     self.way.owner_rows, wp.get_device(m.device).is_cpu),
                      f"{m.particle_count} particles and {m.grid.cell_total} cell slots of {c} places", device=m.device)
-        def grow():
-            st.cell_particles = wp.zeros((m.grid.cell_total, c), dtype=wp.int32, device=m.device)
-
-        self._restart_chunk(grow)
+        self._restart_chunk(lambda: st.resize_cells(c))
         self.cell_widenings += 1
         return True
 
