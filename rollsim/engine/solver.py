@@ -6,10 +6,10 @@
 
 With several CPU threads the chunks run on ``threads.ThreadDriver`` instead (the same bits).
 
-``run()`` captures a chunk of steps once with ``wp.ScopedCapture`` and replays
-it: measured on the ball scene, a step costs ~300 us when launched from Python
+``run()`` captures a few steps once with ``wp.ScopedCapture`` and replays them
+(``GRAPH_STEPS``): measured on the ball scene, a step costs ~300 us when launched from Python
 (argument packing of four launches) and ~2.5 us when replayed.  Capturing costs
-as much as launching, so the chunk is short (250 steps) and its graph is kept.
+as much as launching, so the graphs are short and kept; a chunk (250 steps) replays them.
 There is no host round trip inside a chunk.  Between chunks the host
 only advances the progress bar, checks the flags (contact-slot or cell overflow, the
 integrator's blow-up guard) and keeps a device-side copy of the state at the chunk's
@@ -325,11 +325,14 @@ class Solver:
         s = self.state.rebuild_stats.numpy()
         return {"rows_rebuilt": int(s[STAT_ROWS]), "partial_rebuilds": int(s[STAT_PARTIAL])}
 
-    # steps per captured graph: a chunk is replayed as several such graphs.  Recording a launch costs
-    # about as much as running it on a small pile, and a graph is captured again whenever the rows or the
-    # cell slots widen (a growing pile: six captures of a 250-step chunk took 10 of the 56 s of the
-    # 4000-sphere pile), so a short graph replayed is cheaper than a long one; the launches are the same.
-    GRAPH_STEPS = 25
+    # steps per captured graph: a chunk is replayed as several such graphs.  On the CPU, Warp records a launch
+    # in Python at about the cost of running it on a small pile, and a graph is captured again whenever the
+    # rows or the cell slots widen (a growing pile widens its rows several times), while a replay is one call:
+    # on the default pile graphs of 1 to 10 steps ran alike, and 25 steps spent several times as long
+    # capturing (``bench/graph_steps.py``, docs/bench/graph-steps.md); the launches, and the bits, are the
+    # same for any length.  CUDA captures natively and pays per graph launched instead: longer graphs there.
+    GRAPH_STEPS = 2
+    GRAPH_STEPS_CUDA = 25
 
     def _capture(self, steps: int, outputs: bool = True):
         with wp.ScopedCapture(device=self.model.device) as cap:
@@ -338,12 +341,13 @@ class Solver:
         return cap.graph
 
     def _replay(self, n: int):
-        """n steps as captured graphs of ``GRAPH_STEPS`` (outputs only on the last step of the n), the same
-        launches in the same order as n calls of ``step``."""
-        full, rest = divmod(n, self.GRAPH_STEPS)
+        """n steps as captured graphs of ``GRAPH_STEPS`` (``GRAPH_STEPS_CUDA`` on CUDA; outputs only on the
+        last step of the n), the same launches in the same order as n calls of ``step``."""
+        g = self.GRAPH_STEPS if wp.get_device(self.model.device).is_cpu else self.GRAPH_STEPS_CUDA
+        full, rest = divmod(n, g)
         if rest == 0:
-            full, rest = full - 1, self.GRAPH_STEPS
-        for key in [(self.GRAPH_STEPS, False)] * full + [(rest, True)]:
+            full, rest = full - 1, g
+        for key in [(g, False)] * full + [(rest, True)]:
             if key not in self._graphs:
                 self._graphs[key] = self._capture(*key)
             wp.capture_launch(self._graphs[key])
