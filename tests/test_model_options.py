@@ -52,6 +52,50 @@ def test_spatial_order_puts_inactive_particles_last_in_their_order():
     assert state.particle_flags.numpy().tolist()[3:] == [0, 0]
 
 
+def _interleaved(c, bits):
+    """The Morton index by its definition, one cell at a time: bit b of axis d is bit 3 b + d."""
+    return [sum(((int(v) >> b) & 1) << (3 * b + d) for b in range(bits) for d, v in enumerate(cell)) for cell in c]
+
+
+@pytest.mark.parametrize("bits", [1, 2, 3, 4])
+def test_curve_keys_number_every_cell_once_and_hilbert_steps_to_a_face_neighbour(bits):
+    n = 1 << bits
+    c = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    m = rm.morton_key(c, bits)
+    assert m.tolist() == _interleaved(c, bits)
+    h = rm.hilbert_key(c, bits)
+    assert sorted(h.tolist()) == list(range(n**3))  # a bijection of the cube's cells onto 0 .. n^3 - 1
+    walk = c[np.argsort(h)]
+    assert (np.abs(np.diff(walk, axis=0)).sum(axis=1) == 1).all()  # the curve moves one face at a time
+    assert walk[0].tolist() == [0, 0, 0]
+    mw = c[np.argsort(m)]
+    assert (np.abs(np.diff(mw, axis=0)).sum(axis=1) > 1).any() or bits == 1  # Z-order jumps: not a Hilbert walk
+
+
+@pytest.mark.parametrize("curve", rm.SORT_CURVES)
+def test_each_curve_sorts_a_permutation_with_the_inactive_last(curve):
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 1, (500, 3))
+    r = np.full(500, 0.02)
+    active = rng.uniform(size=500) > 0.2
+    o = rm.spatial_order(x, r, active, curve)
+    assert sorted(o.tolist()) == list(range(500))
+    na = int(active.sum())
+    assert active[o[:na]].all() and o[na:].tolist() == np.flatnonzero(~active).tolist()
+    c = np.floor((x[o[:na]] - x[active].min(0)) / 0.04).astype(int)
+    bits = int(c.max()).bit_length()
+    key = {"zyx": lambda c: (c[:, 2] * 64 + c[:, 1]) * 64 + c[:, 0], "morton": lambda c: rm.morton_key(c, bits),
+           "hilbert": lambda c: rm.hilbert_key(c, bits)}[curve](c)
+    assert (np.diff(key) >= 0).all()  # stored along the curve's cells
+
+
+def test_an_unknown_curve_is_refused_naming_the_choices():
+    with pytest.raises(rm.ConfigError, match="zyx, morton, hilbert"):
+        rm.ModelBuilder(sort="peano")
+    with pytest.raises(rm.ConfigError, match="curve"):
+        rm.spatial_order(np.zeros((2, 3)), np.ones(2), np.ones(2, bool), "peano")
+
+
 @pytest.mark.parametrize("orientation", [False])
 def test_no_orientation_changes_nothing_else(monkeypatch, orientation):
     _, m0, s0 = _pack(monkeypatch, orientation=True)

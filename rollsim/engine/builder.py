@@ -27,10 +27,59 @@ from .walls import wall_shape_struct
 from .model import PRECISIONS, ROW_MARGIN, SKIN_FRACTION, GridSpec, Model, State, estimate_bytes
 
 
-def spatial_order(x: np.ndarray, r: np.ndarray, active: np.ndarray) -> np.ndarray:
+SORT_CURVES = ("zyx", "morton", "hilbert")  # the storage orders of ``spatial_order``; "zyx" is ``sort=True``'s
+
+
+def morton_key(c: np.ndarray, bits: int) -> np.ndarray:
+    """The Morton (Z-order) index of integer cells c (n, 3), each coordinate < 2^bits: the coordinates'
+    bits interleaved, x lowest (Morton 1966)."""
+    k = np.zeros(len(c), dtype=np.int64)
+    for b in range(bits):
+        for d in range(3):
+            k |= ((c[:, d].astype(np.int64) >> b) & 1) << (3 * b + d)
+    return k
+
+
+def hilbert_key(c: np.ndarray, bits: int) -> np.ndarray:
+    """The Hilbert index of integer cells c (n, 3), each coordinate < 2^bits: consecutive indices are
+    face neighbours (``tests/test_model_options.py``).  Skilling's transform (J. Skilling, "Programming
+    the Hilbert curve", AIP Conf. Proc. 707, 381 (2004): ``AxestoTranspose``), on all cells at once: the
+    inverse undo of the excess work, the Gray encoding, then the transposed index's bits read out
+    most significant first."""
+    X = [c[:, d].astype(np.int64).copy() for d in range(3)]
+    q = 1 << (bits - 1)
+    while q > 1:
+        p = q - 1
+        for i in range(3):
+            hi = (X[i] & q) != 0
+            if i == 0:
+                X[0] = np.where(hi, X[0] ^ p, X[0])
+            else:
+                t = (X[0] ^ X[i]) & p
+                X[0], X[i] = np.where(hi, X[0] ^ p, X[0] ^ t), np.where(hi, X[i], X[i] ^ t)
+        q >>= 1
+    for i in (1, 2):
+        X[i] ^= X[i - 1]
+    t = np.zeros_like(X[0])
+    q = 1 << (bits - 1)
+    while q > 1:
+        t = np.where((X[2] & q) != 0, t ^ (q - 1), t)
+        q >>= 1
+    k = np.zeros(len(c), dtype=np.int64)
+    for b in range(bits - 1, -1, -1):
+        for i in range(3):
+            k = (k << 1) | (((X[i] ^ t) >> b) & 1)
+    return k
+
+
+def spatial_order(x: np.ndarray, r: np.ndarray, active: np.ndarray, curve: str = "zyx") -> np.ndarray:
     """A storage order for memory locality: the active particles by the cell of side 2 R_max they are in,
-    z-major (then y, then x; ties by index), then the inactive ones in their order.  Returns the
-    permutation (new position -> old index)."""
+    along ``curve`` ("zyx": z-major, then y, then x; "morton" or "hilbert": that space-filling curve over
+    the cells), ties by index, then the inactive ones in their order.  Returns the permutation (new
+    position -> old index).  Measured on whole piles (``bench/pile_curves.py``,
+    docs/bench/pile-curves.md): the step is fastest in "zyx", the order the solver's re-sorts use."""
+    if curve not in SORT_CURVES:
+        raise ConfigError("curve", curve, "one of " + ", ".join(SORT_CURVES))
     idx = np.arange(len(x))
     order_inactive = idx[~active]
     xa = x[active]
@@ -38,7 +87,12 @@ def spatial_order(x: np.ndarray, r: np.ndarray, active: np.ndarray) -> np.ndarra
         return idx
     h = 2.0 * float(r.max())
     c = np.floor((xa - xa.min(0)) / h).astype(np.int64)
-    order_active = idx[active][np.lexsort((idx[active], c[:, 0], c[:, 1], c[:, 2]))]
+    if curve == "zyx":
+        keys = (idx[active], c[:, 0], c[:, 1], c[:, 2])
+    else:
+        bits = max(1, int(c.max()).bit_length())
+        keys = (idx[active], (morton_key if curve == "morton" else hilbert_key)(c, bits))
+    order_active = idx[active][np.lexsort(keys)]
     return np.concatenate([order_active, order_inactive])
 
 
@@ -73,7 +127,7 @@ class ModelBuilder:
 
     def __init__(self, *, precision: str = "float64", device: str | None = None, contact_slots: int | None = None,
                  particle_pairs: bool | None = None, normal_tension: bool = False, origin=None,
-                 skin: float | None = None, orientation: bool = True, sort: bool = False,
+                 skin: float | None = None, orientation: bool = True, sort: bool | str = False,
                  sleep: tuple[float, float] | None = None):
         """particle_pairs: None = particle-particle contacts whenever there is more than one particle;
         False = particles only meet walls (e.g. many independent balls, one per parameter set).
@@ -93,7 +147,8 @@ class ModelBuilder:
         in the order of the cells of side 2 R_max they start in (z, then y, then x; inactive ones after
         them, in their order), so that contact partners sit close in memory (as LIGGGHTS' atom sorting
         does): ``Model.builder_index`` maps a particle back to its add_spheres index.  Done once, here:
-        particles that travel far lose the locality (no re-sorting at list rebuilds).
+        particles that travel far lose the locality (``Solver(sort_every=...)`` re-sorts during a run).
+        A curve name of ``SORT_CURVES`` sorts along that curve (``spatial_order``; True is "zyx").
         sleep: None (default) or (speed [m/s], time [s]): a particle whose speed |v| and spin |w| R stay
         below ``speed`` for ``time`` and whose net force is below half its weight sleeps until its force
         balance moves by its weight, a contact with an awake particle starts, opens or moves fast, or a
@@ -110,7 +165,9 @@ class ModelBuilder:
         self.particle_pairs = particle_pairs
         self.normal_tension = bool(normal_tension)
         self.orientation = bool(orientation)
-        self.sort = bool(sort)
+        if not (isinstance(sort, bool) or sort in SORT_CURVES):
+            raise ConfigError("sort", sort, "True, False or one of " + ", ".join(SORT_CURVES))
+        self.sort = ("zyx" if sort else None) if isinstance(sort, bool) else sort
         self.origin = origin
         if sleep is not None:
             speed, duration = sleep
@@ -289,7 +346,7 @@ class ModelBuilder:
         n = len(x)
         builder_index = None
         if self.sort:
-            builder_index = spatial_order(x, r, active)
+            builder_index = spatial_order(x, r, active, self.sort)
             x, v, w, r, mat, fixed, active = (a[builder_index] for a in (x, v, w, r, mat, fixed, active))
         nm = len(self.materials)
         dens = np.array([m.density for m in self.materials])[mat]

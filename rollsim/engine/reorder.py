@@ -10,8 +10,9 @@ At every step > 0 that is a multiple of ``S`` (``Solver.run`` ends a chunk there
 do not depend on how a run was split into calls, and a resumed run sorts where the first did) the host:
 
 1. orders the active particles by the cell of side 2 R_max they are in (``builder.spatial_order``: z, then
-   y, then x; ties by slot), among the slots that active particles hold: an inactive slot (a grain still
-   to be poured, or removed) stays where it is, so insertion that activates slots in order is unchanged;
+   y, then x; ties by slot; the Morton and Hilbert curves ran the step slower, docs/bench/pile-curves.md),
+   among the slots that active particles hold: an inactive slot (a grain still to be poured, or removed)
+   stays where it is, so insertion that activates slots in order is unchanged;
 2. moves every particle-long array of the model and the state to the new slots (``PARTICLE_FIELDS``,
    ``MODEL_FIELDS``);
 3. renumbers the rows: an entry keeps its history; a pair of two moving particles is evaluated by the
