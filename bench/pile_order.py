@@ -9,7 +9,8 @@ cone's flank were poured seconds apart and sit far apart in memory: a row's part
 ``neighbours.sort_every`` (``rollsim/engine/reorder.py``) re-sorts them in cell order every so many steps.
 
 1. **The step at each pile's end** (``final.vtu`` of a run without sorting, whose slots are in the order
-   of arrival): the same grains at rest built twice with the run's materials, in that stored order and in
+   of arrival: ``python bench/pile_large.py --counts 4000 32000 200000 --sort-every 0`` makes the piles
+   ``out/pile-large/n*-sort0``): the same grains at rest built twice with the run's materials, in that stored order and in
    cell order (``builder.spatial_order``, the order a sort leaves), one thread, 100 steps to settle the
    rows, then 4 blocks of 250 steps each, alternating, the best block of each; ns per particle-step over
    every grain (the fixed base included).  The sort's own cost: one ``reorder.resort`` of the stored
@@ -189,6 +190,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     rows = []
     for d in a.piles:
+        if not (d / "final.vtu").exists():
+            raise SystemExit(f"{d}/final.vtu is missing: python bench/pile_large.py --sort-every 0 makes the unsorted piles")
         rows.append(step_row(d))
         print(rows[-1], flush=True)
     ens = ensemble(a.ensemble) if a.ensemble else {}

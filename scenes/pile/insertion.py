@@ -77,11 +77,11 @@ def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, x
     """Up to ``want`` sites uniform in the cylinder (axis z, radius rc, from zb to zb + hc), each a sphere of
     radius rmax wholly inside it, clear of each other and of the spheres (xe, re) already there: Monte Carlo
     with ``tries`` candidates at most (LIGGGHTS ``insert/rate/region ... overlapcheck yes ntry_mc``).  A
-    candidate is taken when it is clear of every site taken before it (farther than 2 rmax + 1e-9), tested
-    against the sites in its 27 neighbour cells (side 2.5 rmax: a site farther away cannot be that close)."""
-    out = []
-    h = 2.5 * rmax
-    cells: dict = {}
+    candidate is taken when it is clear of every site taken before it (farther than 2 rmax + 1e-9), in the
+    order drawn.  The distances are those of the pairs a cell list finds (``near_pairs``, NumPy), so only the
+    greedy choice itself, over the candidates that conflict with an earlier one, runs one at a time."""
+    out = np.zeros((0, 3))
+    lim = 2 * rmax + 1e-9
     left = tries
     while len(out) < want and left > 0:
         n = min(left, 4 * want)
@@ -89,16 +89,31 @@ def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, x
         rho = (rc - rmax) * np.sqrt(rng.uniform(0.0, 1.0, n))  # uniform over the disc's area
         phi = rng.uniform(0.0, 2.0 * np.pi, n)
         cand = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), rng.uniform(zb + rmax, zb + hc - rmax, n)])
-        for c in clear_of(cand, xe, re, rmax):
-            if len(out) == want:
+        cand = clear_of(cand, xe, re, rmax)
+        # a candidate too near a site of an earlier round is never taken; one too near an earlier candidate
+        # of this round is not taken if that one was (not (d > lim): a nan distance takes no site)
+        blocked = np.zeros(len(cand), dtype=bool)
+        if len(out):
+            i, j = near_pairs(cand, out, 2.5 * rmax)
+            blocked[i[~(np.linalg.norm(out[j] - cand[i], axis=1) > lim)]] = True
+        i, j = near_pairs(cand, cand, 2.5 * rmax)
+        i, j = i[j < i], j[j < i]
+        hit = ~(np.linalg.norm(cand[j] - cand[i], axis=1) > lim)
+        i, j = i[hit], j[hit]
+        order = np.argsort(i, kind="stable")
+        i, j = i[order], j[order]
+        start = np.searchsorted(i, np.arange(len(cand) + 1))
+        taken = np.zeros(len(cand), dtype=bool)
+        room = want - len(out)
+        for k in range(len(cand)):
+            if room == 0:
                 break
-            cx, cy, cz = (int(v) for v in np.floor(c / h))
-            near = [out[k] for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
-                    for k in cells.get((cx + dx, cy + dy, cz + dz), ())]
-            if not near or np.all(np.linalg.norm(np.asarray(near) - c, axis=1) > 2 * rmax + 1e-9):
-                cells.setdefault((cx, cy, cz), []).append(len(out))
-                out.append(c)
-    return np.asarray(out).reshape(-1, 3)
+            if blocked[k] or (start[k] < start[k + 1] and taken[j[start[k]:start[k + 1]]].any()):
+                continue
+            taken[k] = True
+            room -= 1
+        out = np.concatenate([out, cand[taken]])
+    return out
 
 
 class Pour:
