@@ -350,6 +350,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
     if loop["phase"] == "pour":
         loop["phase"] = "settle"
         loop["pour_end"] = solver.time
+        loop["pour_wall_s"] = wall()  # the pour's share of the wall time (the rest: settling, lifting)
     # settle: kinetic energy per moving particle below the threshold for settle.hold seconds (rollsim/measure/settling.py)
     bar.phase("settle", cfg["settle.max_time"], "s simulated", solver.time - loop["pour_end"], bound=True)
     if loop["phase"] == "settle":
@@ -395,6 +396,7 @@ def simulate_run(cfg: dict, *, progress: bool = False, frame_cb=None, checkpoint
         "settled": loop["settled"],
         "final_ke_per_particle": loop["ke_per"],
         "wall_time_s": wall_s,
+        "pour_wall_s": loop.get("pour_wall_s"),
         "particle_steps_per_s": loop["particle_steps"] / wall_s if wall_s > 0 else None,
         "thread_steps": dict(loop.get("thread_steps", {})),  # threads of the step -> steps run on them
         "mean_contacts_per_particle": float(counts[moving].mean()) if moving.any() else 0.0,

@@ -15,7 +15,7 @@ PILE = ["poured-pile", "--set", "pour.count=100", "--set", "base.radius=0.02", "
 # numbers that depend on the wall clock or on how the run was started (a resumed run allocates its arrays for
 # the state it restores, not for the widest they grew to before, and lists its neighbours afresh: the same
 # rows, so the same bits, and a rebuild more at each resume)
-NOT_COMPARED = {"wall_time_s", "particle_steps_per_s", "steps_per_s", "provenance", "resumed", "checkpoints",
+NOT_COMPARED = {"wall_time_s", "pour_wall_s", "particle_steps_per_s", "steps_per_s", "provenance", "resumed", "checkpoints",
                 "device_bytes_per_particle", "list_rebuilds", "list_rows_rebuilt", "list_partial_rebuilds",
                 "contact_slots", "row_widenings", "cell_slots", "cell_places", "cell_widenings"}
 

@@ -202,6 +202,7 @@ def test_small_pile_end_to_end(tmp_path):
     assert 100 < s["device_bytes_per_particle"] < 5000
     # what the memory is made of: the rows grew from the base's short ones as the pile formed
     assert s["contact_slots"] >= 4 and s["row_widenings"] >= 1 and s["cell_places"] >= 2 and s["cell_slots"] >= 64
+    assert 0 < s["pour_wall_s"] < s["wall_time_s"]  # the pour, then its settling
     final = meshio.read(out / "final.vtu")
     assert set(final.point_data) >= {"radius", "velocity", "angular_velocity", "id", "contact_count"}
     assert len(final.points) == s["n_in_pile"] + s["n_base_particles"]
