@@ -85,9 +85,9 @@ def report(summary: dict) -> str:
             f"{summary['silhouette_angle_deg']:.1f} +- {summary['silhouette_std_deg']:.1f}), height "
             f"{summary['pile_height'] * 1e3:.1f} mm, base radius "
             f"{summary['pile_base_radius'] * 1e3:.1f} mm; {summary['n_in_pile']} in the pile, "
-            f"{summary['n_removed']} removed; {summary['steps']} steps in {duration(summary['wall_time_s'])} "
-            + (f"(the pour {duration(summary['pour_wall_s'])}) " if summary.get("pour_wall_s") is not None else "")
-            + f"({summary['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s)"
+            f"{summary['n_removed']} removed; {summary['steps']} steps in {duration(summary['wall_time_s'])}"
+            + (f", the pour {duration(summary['pour_wall_s'])} of it" if summary.get("pour_wall_s") is not None else "")
+            + f" ({summary['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s)"
             + ("" if summary["settled"] else "; NOT settled within settle.max_time")
             + (f"; a TRUNCATED cone: a flat top {summary['top_radius'] * 1e3:.1f} mm in radius (more than a quarter "
                f"of the base radius), so its height and 2H/D read a plateau" if summary.get("truncated_cone") else "")
