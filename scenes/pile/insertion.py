@@ -89,13 +89,10 @@ def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, x
         rho = (rc - rmax) * np.sqrt(rng.uniform(0.0, 1.0, n))  # uniform over the disc's area
         phi = rng.uniform(0.0, 2.0 * np.pi, n)
         cand = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), rng.uniform(zb + rmax, zb + hc - rmax, n)])
-        cand = clear_of(cand, xe, re, rmax)
-        # a candidate too near a site of an earlier round is never taken; one too near an earlier candidate
-        # of this round is not taken if that one was (not (d > lim): a nan distance takes no site)
-        blocked = np.zeros(len(cand), dtype=bool)
-        if len(out):
-            i, j = near_pairs(cand, out, 2.5 * rmax)
-            blocked[i[~(np.linalg.norm(out[j] - cand[i], axis=1) > lim)]] = True
+        # clear of the spheres there and of the sites of earlier rounds (spheres of rmax: the same limit);
+        # one too near an earlier candidate of this round is not taken if that one was (not (d > lim): a
+        # nan distance takes no site)
+        cand = clear_of(clear_of(cand, xe, re, rmax), out, np.full(len(out), rmax), rmax)
         i, j = near_pairs(cand, cand, 2.5 * rmax)
         i, j = i[j < i], j[j < i]
         hit = ~(np.linalg.norm(cand[j] - cand[i], axis=1) > lim)
@@ -108,7 +105,7 @@ def random_sites(rng, want: int, zb: float, rc: float, hc: float, rmax: float, x
         for k in range(len(cand)):
             if room == 0:
                 break
-            if blocked[k] or (start[k] < start[k + 1] and taken[j[start[k]:start[k + 1]]].any()):
+            if start[k] < start[k + 1] and taken[j[start[k]:start[k + 1]]].any():
                 continue
             taken[k] = True
             room -= 1
