@@ -90,7 +90,7 @@ import functools
 import warp as wp
 
 from .contact_law import ContactLaw
-from .primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_moving, make_geometry
+from .primitives import FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, index_hint, is_moving, make_geometry
 from .walls import make_wall_functions, make_wall_shape_struct
 
 # rebuild flags (an int32 array of 3): [0] rebuild in this step, [1] requested for the next step
@@ -407,7 +407,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         after row j's own test."""
         if rebuild[REBUILD_NOW] != REBUILD_MOVED:
             return
-        i = wp.tid()
+        i = index_hint(wp.tid())  # (as in ``build_rows``: the indices are >= 0, the compiler is shown it)
         mi = moved[i]
         if mi == wp.int8(1):
             xi = x_ref[i]
@@ -419,25 +419,31 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                 for my in range(lo[1], hi[1]):
                     ny = wrap_cell(my, dims[1], py)
                     for mx in range(lo[0], hi[0]):
-                        cell = cell_slot(wrap_cell(mx, dims[0], px), ny, nz, dims, table_mask)
-                        for q in range(wp.min(cell_count[cell], cap)):
-                            j = cell_particles[cell, q]
+                        cell = index_hint(cell_slot(wrap_cell(mx, dims[0], px), ny, nz, dims, table_mask))
+                        q_end = wp.min(cell_count[cell], cap)
+                        q = int(0)
+                        while q < q_end:
+                            j = index_hint(cell_particles[cell, q])
                             if j < i and moved[j] == wp.int8(0) and is_moving(particle_flags[j]):
                                 delta = separation(xi, x_ref[j], box_len)
                                 reach = ri + particle_radius[j] + skin
                                 if wp.dot(delta, delta) < reach * reach:
                                     moved[j] = wp.int8(2)
                                     wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
+                            q += 1
         elif is_moving(particle_flags[i]):
-            for k in range(contact_id.shape[1]):
+            k_end = contact_id.shape[1]
+            k = int(0)
+            while k < k_end:
                 key = contact_id[i, k]
                 if key == SLOT_FREE:
                     break
                 if key >= 0:
-                    if moved[key] == wp.int8(1):
+                    if moved[index_hint(key)] == wp.int8(1):
                         moved[i] = wp.int8(2)
                         wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
                         break
+                k += 1
 
     @wp.func
     def insert_key(contact_id: wp.array2d(dtype=wp.int32), i: int, n: int, key: int,
@@ -503,7 +509,9 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
     ):
         if rebuild[REBUILD_NOW] == 0:
             return
-        i = wp.tid() + first
+        # every index of the row, the cell slots and the candidates is >= 0; ``index_hint`` lets the compiler
+        # see it (no negative-index wrap per access), and counted while loops keep their counters visible
+        i = index_hint(wp.tid() + first)
         if partial != 0 and rebuild[REBUILD_NOW] != REBUILD_FULL and moved[i] == wp.int8(0):
             return  # a partial rebuild: this row stays as it is
         k_max = contact_id.shape[1]
@@ -516,7 +524,9 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         sr = i
         if scratch_row >= 0:
             sr = scratch_row
-        for k in range(k_max):
+        sr = index_hint(sr)
+        k = int(0)
+        while k < k_max:
             key = contact_id[i, k]
             scratch_id[sr, k] = key
             if key == SLOT_FREE:
@@ -528,6 +538,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                     scratch_shear[sr, k] = contact_shear[i, k]
                 if wp.static(law.rolling_spring):
                     scratch_roll[sr, k] = contact_roll[i, k]
+            k += 1
         xi = x_ref[i]  # the rows are those of the reference positions (``bin_particles``, ``select_moved``)
         ri = particle_radius[i]
         n = int(0)
@@ -542,9 +553,11 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
             for my in range(lo[1], hi[1]):
                 ny = wrap_cell(my, dims[1], py)
                 for mx in range(lo[0], hi[0]):
-                    cell = cell_slot(wrap_cell(mx, dims[0], px), ny, nz, dims, table_mask)
-                    for q in range(wp.min(cell_count[cell], cap)):
-                        j = cell_particles[cell, q]
+                    cell = index_hint(cell_slot(wrap_cell(mx, dims[0], px), ny, nz, dims, table_mask))
+                    q_end = wp.min(cell_count[cell], cap)
+                    q = int(0)
+                    while q < q_end:
+                        j = index_hint(cell_particles[cell, q])
                         keep = j != i
                         if owned_only != 0 and j < i:
                             keep = (particle_flags[j] & FLAG_FIXED) != 0  # a moving j < i owns the pair
@@ -553,12 +566,14 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                             reach = ri + particle_radius[j] + skin
                             if wp.dot(delta, delta) < reach * reach:
                                 n = insert_key(contact_id, i, n, j, overflow_out)
+                        q += 1
         if n < k_max:
             contact_id[i, n] = SLOT_FREE
         # history: each new entry takes the old entry of the same key (both rows sorted)
         zero = vec3(ft(0.0), ft(0.0), ft(0.0))
         o = int(0)
-        for e in range(n):
+        e = int(0)
+        while e < n:
             key = contact_id[i, e]
             found = bool(False)
             while o < k_max:
@@ -584,6 +599,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                 contact_shear[i, e] = s
             if wp.static(law.rolling_spring):
                 contact_roll[i, e] = r
+            e += 1
 
     @wp.kernel(enable_backward=False, module="unique")
     def link_rows(

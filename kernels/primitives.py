@@ -50,7 +50,9 @@ def index_hint(i: int):
     unless the compiler proves i >= 0; max(i, 0) is i here and proves it for every access through
     i.  With row loops written as counted ``while`` loops (whose counter the compiler sees starting at
     0) it made the one-kernel step about 10 % faster with the same bits (an A/B of the two revisions on
-    the speed pack, interleaved in one process)."""
+    the speed pack, interleaved in one process).  An index read from memory (a candidate from a cell
+    slot in the list rebuild, ``neighbours.build_rows``) needs it too: nothing else tells the compiler
+    its sign."""
     return wp.max(i, 0)
 
 

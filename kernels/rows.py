@@ -28,7 +28,7 @@ from .contact_law import make_contact_law
 from .integrate import make_advance, make_motion_struct
 from .neighbours import make_domain_keeper
 from .primitives import FAULT_OVERLAP, FLAG_ACTIVE, FLAG_FIXED, SLOT_FREE, is_asleep, is_moving, make_deferred_struct, \
-    code_fence, make_geometry, share_vector
+    code_fence, index_hint, make_geometry, share_vector
 from .sleep import make_sleep_functions
 from .walls import make_wall_functions, make_wall_shape_struct
 
@@ -162,7 +162,7 @@ def make_row_functions(law) -> RowFunctions:
             touching = True
             if d > max_overlap * ri:
                 overlap_fault(overflow_out, fault_out, i, step_in)
-            p = pair_params[material_count * material_count + wall_material[w] * material_count + mi]
+            p = pair_params[index_hint(material_count * material_count + wall_material[w] * material_count + mi)]
             s, r = load_springs(contact_shear, contact_roll, i, k, False)  # zero for a new contact
             f, t, s1, r1 = wall_contact(p, nw, d, ri, vi, wi, vw, ww, inertia_i, s, r, dt)
             if outputs != 0:
@@ -236,7 +236,7 @@ def make_row_functions(law) -> RowFunctions:
                 if d > max_overlap * wp.min(ri, rj):
                     overlap_fault(overflow_out, fault_out, i, step_in)
                 n = delta * (ft(1.0) / dist)  # from j to i
-                p = pair_params[mi * material_count + particle_material[j]]
+                p = pair_params[index_hint(mi * material_count + particle_material[j])]  # (>= 0: index_hint)
                 wj = zero
                 if wp.static(law.rotation):
                     wj = particle_omega_in[j]
