@@ -415,3 +415,20 @@ def test_the_static_mix_counts_stack_operands_and_the_upper_vector_registers(tmp
                    "  vaddps %xmm3, %xmm1, %xmm2\n  ret\n")
     subprocess.run([cc, "-c", str(src), "-o", str(tmp_path / "t.o")], check=True)
     assert mod.static_mix(str(tmp_path / "t.o")) == {"instructions": 4, "stack": 1, "upper_registers": 1}
+
+
+def test_the_revision_ab_lays_out_a_revision_as_the_package_and_pairs_its_runs(tmp_path):
+    mod = load(BENCH / "revision_ab.py")
+    tree = mod.package_tree(tmp_path / "head", "HEAD")
+    # pyproject.toml's package-dir: kernels/ and scenes/ are rollsim.kernels and rollsim.scenes
+    assert (tree / "rollsim" / "__init__.py").exists()
+    assert (tree / "rollsim" / "kernels" / "contact_law.py").exists()
+    assert (tree / "rollsim" / "scenes" / "poured_pile.py").exists()
+    with pytest.raises(SystemExit, match="no-such-revision"):
+        mod.package_tree(tmp_path / "bad", "no-such-revision")
+    rows = [{"wall_s": 12.0, "steps": 10, "angle_deg": 23.5}, {"wall_s": 10.0, "steps": 10, "angle_deg": 23.5},
+            {"wall_s": 11.0, "steps": 10, "angle_deg": 23.5}, {"wall_s": 11.0, "steps": 10, "angle_deg": 23.5}]
+    s = mod.summary(rows)
+    assert s["ratios"] == [1.2, 1.0] and abs(s["mean"] - 1.1) < 1e-12 and s["same_bits"]
+    rows[3]["angle_deg"] = 23.4
+    assert not mod.summary(rows)["same_bits"]
