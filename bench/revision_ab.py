@@ -126,7 +126,10 @@ def package_tree(dest: Path, rev: str | None) -> Path:
         except subprocess.CalledProcessError as e:
             raise SystemExit(f"--baseline {rev}: git archive failed ({e.stderr.decode().strip()})") from None
         with tempfile.TemporaryDirectory() as tmp, tarfile.open(fileobj=BytesIO(data)) as tar:
-            tar.extractall(tmp, filter="data")
+            try:
+                tar.extractall(tmp, filter="data")  # (the filter argument: Python 3.11.4 and later)
+            except TypeError:
+                tar.extractall(tmp)  # git archive of this repository: no links out of the tree
             shutil.move(str(Path(tmp) / src), str(target))
     return dest
 
