@@ -178,8 +178,8 @@ def summary(runs: list[dict]) -> dict:
     """Piles, alternating baseline, working tree: the ratios and whether every pile kept its bits."""
     base, new = runs[0::2], runs[1::2]
     ratios, mean, half = ratio_ci([b["wall_s"] for b in base], [n["wall_s"] for n in new])
-    same = all(b["steps"] == n["steps"] and b["angle_deg"] == n["angle_deg"] for b, n in zip(base, new))
-    return {"ratios": ratios, "mean": mean, "half": half, "same_bits": same}
+    same = [(b["steps"], b["angle_deg"]) == (n["steps"], n["angle_deg"]) for b, n in zip(base, new)]
+    return {"ratios": ratios, "mean": mean, "half": half, "same": same, "same_bits": all(same)}
 
 
 def piles_page(rows: list[dict], a, command: str) -> str:
@@ -190,9 +190,8 @@ def piles_page(rows: list[dict], a, command: str) -> str:
           f"; seeds {', '.join(map(str, a.seeds))}; {a.rounds} rounds.", "",
           "| round | seed | baseline wall [s] | working tree wall [s] | baseline / working tree | steps | angle [deg] | "
           "same steps and angle |", "|---|---|---|---|---|---|---|---|"]
-    for b, n, ratio in zip(base, new, s["ratios"]):
-        same = "yes" if (b["steps"], b["angle_deg"]) == (n["steps"], n["angle_deg"]) else \
-            f"no ({b['steps']} / {n['steps']} steps, {b['angle_deg']:.6f} / {n['angle_deg']:.6f})"
+    for b, n, ratio, kept in zip(base, new, s["ratios"], s["same"]):
+        same = "yes" if kept else f"no ({b['steps']} / {n['steps']} steps, {b['angle_deg']:.6f} / {n['angle_deg']:.6f})"
         md.append(f"| {b['round']} | {b['seed']} | {b['wall_s']:.2f} | {n['wall_s']:.2f} | {ratio:.3f} | {n['steps']} | "
                   f"{n['angle_deg']:.6f} | {same} |")
     mb = sum(r["wall_s"] for r in base) / len(base)

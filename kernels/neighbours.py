@@ -439,7 +439,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                 if key == SLOT_FREE:
                     break
                 if key >= 0:
-                    if moved[index_hint(key)] == wp.int8(1):
+                    if moved[key] == wp.int8(1):  # (key >= 0 here: no hint needed)
                         moved[i] = wp.int8(2)
                         wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
                         break

@@ -236,7 +236,7 @@ def make_row_functions(law) -> RowFunctions:
                 if d > max_overlap * wp.min(ri, rj):
                     overlap_fault(overflow_out, fault_out, i, step_in)
                 n = delta * (ft(1.0) / dist)  # from j to i
-                p = pair_params[index_hint(mi * material_count + particle_material[j])]  # (>= 0: index_hint)
+                p = pair_params[index_hint(mi * material_count + particle_material[j])]
                 wj = zero
                 if wp.static(law.rotation):
                     wj = particle_omega_in[j]
