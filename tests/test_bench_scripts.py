@@ -5,6 +5,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import warp as wp
 
@@ -432,3 +433,61 @@ def test_the_revision_ab_lays_out_a_revision_as_the_package_and_pairs_its_runs(t
     assert s["ratios"] == [1.2, 1.0] and abs(s["mean"] - 1.1) < 1e-12 and s["same_bits"]
     rows[3]["angle_deg"] = 23.4
     assert not mod.summary(rows)["same_bits"]
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+@pytest.mark.parametrize("rolling", [(), ("epsd",)])
+def test_the_law_in_lanes_is_the_scalar_law_bit_for_bit(precision, rolling):
+    """``bench/law_lanes.py``'s vector law against ``contact_law.contact_pair`` on random contacts that take
+    every branch (997 of them: the last vector partly padding)."""
+    from rollsim.kernels.contact_law import ContactLaw
+
+    mod = load(BENCH / "law_lanes.py")
+    law = ContactLaw(precision=precision, tangential=True, rolling=rolling, pairs=True)
+    assert mod.lanes_law_supported(law)
+    r = mod.law_alone(law, 997, rounds=1, reps=1)
+    assert r["same_bits"], r
+    dtype = np.float32 if precision == "float32" else np.float64
+    b = mod.random_contacts(np.random.default_rng(3), 997, dtype)
+    # the branches are there to be taken: fast (sliding, separating) contacts, k_t = 0, new springs
+    assert np.count_nonzero(np.abs(b[mod.IN["vi0"]]) > 0.01) > 100 and np.count_nonzero(b[mod.IN["kt"]] == 0) > 10
+    assert np.count_nonzero(np.all(b[mod.IN["s0"]:mod.IN["s0"] + 3] == 0, axis=0)) > 10
+    for law in (ContactLaw(normal=("hertz",), tangential=True, rolling=rolling, pairs=True),
+                ContactLaw(precision=precision, tangential=True, rolling=("cdt",), pairs=True),
+                ContactLaw(precision=precision, tangential=True, rolling=rolling, pairs=True, tension=True)):
+        assert not mod.lanes_law_supported(law)
+        with pytest.raises(ValueError):
+            mod.make_lanes_law(law)
+
+
+def test_the_batched_step_is_pair_step_bit_for_bit():
+    """One step of a speed-pack tile thrown upwards (contacts opening and closing, sliding), from the same
+    state by ``pair_step`` and by ``bench/law_lanes.py``'s batched step: every output and the motion the same."""
+    from rollsim.engine.solver import Solver
+    from rollsim.kernels.integrate import motion
+    from rollsim.kernels.step_one_kernel import launch_one_kernel_step
+    from rollsim.scenes import speed_pack as bs
+
+    mod = load(BENCH / "law_lanes.py")
+    model, state = bs.build(bs.settled_tile(), (1, 1))
+    v = np.zeros((model.particle_count, 3))
+    v[:, 2] = 0.5
+    v[:, 0] = np.linspace(-0.2, 0.2, model.particle_count)
+    state.particle_v.assign(v.astype(state.particle_v.numpy().dtype))
+    s = Solver(model, state, dt=bs.DT)
+    s.run(steps=30)
+    assert mod.lanes_law_supported(s.law)
+    keys = ("particle_x", "particle_v", "particle_omega", "particle_f", "particle_t", "particle_e", "contact_count",
+            "contact_shear", "contact_roll", "contact_touch", "share", "rebuild", "step")
+    saved = {k: getattr(state, k).numpy().copy() for k in keys if getattr(state, k) is not None}
+    adv = motion(s.law, model, state, s.gravity, s.dt)
+    out = []
+    for run in (lambda: launch_one_kernel_step(s.law, model, state, adv, outputs=True),
+                lambda: mod.launch_batched(s.law, model, state, adv, mod.lanes_arrays(s.law, state), outputs=True)):
+        for k, a in saved.items():
+            getattr(state, k).assign(a)
+        run()
+        out.append({k: getattr(state, k).numpy().copy() for k in saved})
+    assert np.count_nonzero(out[0]["contact_count"]) > 0.5 * model.particle_count
+    for k in saved:
+        assert np.array_equal(out[0][k], out[1][k]), k
