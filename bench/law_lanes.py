@@ -610,12 +610,14 @@ def pile_step(pile: Path, precision: str, rounds: int, launches: int) -> dict:
     best = dict.fromkeys(names, np.inf)
     for _ in range(rounds):
         for name, run in zip(names, runs):
+            for k in keys:  # each block from the same state (the last variant's results are garbage)
+                getattr(st, k).assign(saved[k])
             t = time.perf_counter()
             for _ in range(launches):
                 run()
             wp.synchronize_device(m.device)
             best[name] = min(best[name], (time.perf_counter() - t) / launches / m.particle_count * 1e9)
-    for k in keys:  # the garbage of the last variant out of the state
+    for k in keys:
         getattr(st, k).assign(saved[k])
     return {"n": m.particle_count, "moving": int(is_moving_np(st)), "best": best, "same_bits": same}
 
