@@ -375,7 +375,7 @@ def make_batched_step(law, with_law: bool = True):
         particle_e_out: wp.array(dtype=ft),
         motion: Motion,
         removed_out: wp.array(dtype=wp.int32),
-        # Scratch (``State.lanes_*``): the block's gathered contacts, their entries, its rows' wall sums and
+        # Scratch (``lanes_arrays``): the block's gathered contacts, their entries, its rows' wall sums and
         # the first column of each of its rows
         lanes_in: wp.array2d(dtype=ft),
         lanes_out: wp.array2d(dtype=ft),
