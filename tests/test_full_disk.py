@@ -47,7 +47,9 @@ def tmpfs(path: Path, size: str = "8m"):
 def fill(disk: Path, leave: int = 4096) -> Path:
     """Fill the disk to ``leave`` free bytes; the filler file (delete it to free the space)."""
     filler = disk / "filler"
-    with open(filler, "wb") as fh:
+    # unbuffered: the run beside it may take some of the space between the measure and the write, and a
+    # buffered file would then keep the bytes that did not fit and fail again when it is closed
+    with open(filler, "wb", buffering=0) as fh:
         free = shutil.disk_usage(disk).free
         with contextlib.suppress(OSError):
             fh.write(b"\0" * max(free - leave, 0))
@@ -60,6 +62,19 @@ def fill_at_first_checkpoint(proc, ckpt_dirs, disk: Path) -> Path:
     assert proc.poll() is None, "the run ended before its first checkpoint was seen"
     return fill(disk)
 
+
+
+def test_fill_ends_short_without_failing_when_another_writer_took_space(tmp_path, monkeypatch):
+    """The run beside ``fill`` may take some of the space between its measure and its write (here 5000
+    bytes: fewer than a file buffer's): the filler ends short of the measure and closing it raises nothing."""
+    with tmpfs(tmp_path / "disk", "1m") as disk:
+        if disk is None:
+            pytest.skip("needs a tmpfs (root)")
+        real = shutil.disk_usage
+        monkeypatch.setattr(shutil, "disk_usage", lambda p: real(p)._replace(free=real(p).free + 5000))
+        filler = fill(disk)
+        monkeypatch.undo()
+        assert filler.exists() and shutil.disk_usage(disk).free < 4096
 
 def rollsim(*args):
     return [sys.executable, "-m", "rollsim", *map(str, args)]
