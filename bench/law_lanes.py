@@ -557,12 +557,13 @@ def law_alone(law, n: int, rounds: int, reps: int) -> dict:
     inputs = wp.array(b, dtype=law.float_type, device="cpu")
     dt = law.float_type(4e-5)
     out, best = {}, {}
-    for name, k in zip(("scalar", "lanes"), law_kernels(law)):
+    kernels = law_kernels(law)
+    for name, k in zip(("scalar", "lanes"), kernels):  # the outputs to compare, and each kernel built
         o = wp.zeros((len(OUT), cols), dtype=law.float_type, device="cpu")
         wp.launch(k, dim=1, inputs=[n, 1, dt, inputs, o], device="cpu")
         out[name], best[name] = o.numpy()[:, :n].copy(), np.inf
     for _ in range(rounds):
-        for name, k in zip(("scalar", "lanes"), law_kernels(law)):
+        for name, k in zip(("scalar", "lanes"), kernels):
             t = time.perf_counter()
             wp.launch(k, dim=1, inputs=[n, reps, dt, inputs, o], device="cpu")
             wp.synchronize_device("cpu")
@@ -607,6 +608,7 @@ def pile_step(pile: Path, precision: str, rounds: int, launches: int) -> dict:
         run()
         results.append({k: getattr(st, k).numpy().copy() for k in keys})
     same = all(np.array_equal(results[0][k], results[1][k]) for k in keys)
+    runs[2]()  # every kernel built before the timing
     best = dict.fromkeys(names, np.inf)
     for _ in range(rounds):
         for name, run in zip(names, runs):
@@ -619,12 +621,10 @@ def pile_step(pile: Path, precision: str, rounds: int, launches: int) -> dict:
             best[name] = min(best[name], (time.perf_counter() - t) / launches / m.particle_count * 1e9)
     for k in keys:
         getattr(st, k).assign(saved[k])
-    return {"n": m.particle_count, "moving": int(is_moving_np(st)), "best": best, "same_bits": same}
+    from rollsim.engine.flags import is_moving as moving
 
-
-def is_moving_np(st) -> int:
-    f = st.particle_flags.numpy()
-    return int(np.count_nonzero((f & 1 != 0) & (f & 2 == 0)))
+    return {"n": m.particle_count, "moving": int(np.count_nonzero(moving(st.particle_flags.numpy()))), "best": best,
+            "same_bits": same}
 
 
 def main(argv=None):
