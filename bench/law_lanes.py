@@ -216,20 +216,19 @@ _PUT_VALUES = {"n0": "n.c[0]", "n1": "n.c[1]", "n2": "n.c[2]", "d": "d", "ri": "
                "inertia_r": "inertia_r", "s0": "s.c[0]", "s1": "s.c[1]", "s2": "s.c[2]", "r0": "r.c[0]", "r1": "r.c[1]",
                "r2": "r.c[2]", "kn": "p.kn", "cn": "p.cn", "kt": "p.kt", "ct": "p.ct", "mu": "p.mu", "mu_r": "p.mu_r",
                "kr_coef": "p.kr_coef", "eta_r": "p.eta_r"}
+assert set(_PUT_VALUES) == set(IN)
 
 
 @functools.cache
 def make_lanes_io(law):
     """``lanes_put(lanes_in, c, n, d, ri, rj, vi, wi, vj, wj, inertia_r, s, r, p)``: one contact's law inputs
-    (``p`` its ``PairParams``) into column c of ``lanes_in``, row after row (a pointer step per row, where
-    Warp's two-index store computes each address anew); ``lanes_get3(lanes_out, row, c)``: rows row .. row + 2
+    (``p`` its ``PairParams``) into column c of ``lanes_in``, each row at a constant multiple of the row length
+    from one address (Warp's two-index store computes each address anew, with its strides); ``lanes_get3(lanes_out, row, c)``: rows row .. row + 2
     of column c as a vector.  Returns (lanes_put, lanes_get3)."""
     cl = make_contact_law(law)
     ft, vec3, P = law.float_type, cl.vec3, cl.PairParams
     t = "float" if law.precision == "float32" else "double"
-    rows = "\n".join(f"q[{IN[name] * 1}* S] = {value};".replace("[0* S]", "[0]") for name, value in
-                     sorted(_PUT_VALUES.items(), key=lambda kv: IN[kv[0]]))
-    assert set(_PUT_VALUES) == set(IN)
+    rows = "\n".join(f"q[{IN[name]} * S] = {value};" for name, value in _PUT_VALUES.items())
 
     @wp.func_native(_PUT.replace("@T@", t).replace("@ROWS@", rows))
     def lanes_put(lanes_in: wp.array2d(dtype=ft), c: int, n: vec3, d: ft, ri: ft, rj: ft, vi: vec3, wi: vec3, vj: vec3,
@@ -249,7 +248,8 @@ def make_batched_step(law, with_law: bool = True):
     order on one CPU thread: a block's rows read (walls evaluated, touching pairs gathered), ``law_lanes``
     once (``with_law`` False: not at all, to time the rest; the results are then garbage), then each
     particle in index order adds its results up in row order, gives its partners their shares, stores its
-    springs and takes its step, as ``step_one_kernel.pair_step`` does: the same bits (``check_bits``)."""
+    springs and takes its step, as ``step_one_kernel.pair_step`` does: the same bits (``pile_step`` checks
+    them on the pile, ``tests/test_bench_scripts.py`` on a speed-pack tile)."""
     ft = law.float_type
     cl = make_contact_law(law)
     vec3 = cl.vec3
@@ -470,8 +470,8 @@ def launch_batched(law, model, state, adv, scratch, with_law=True, outputs=True)
 def law_kernels(law):
     """The law over a batch of contacts in one thread: the scalar law a contact at a time, and ``law_lanes``;
     each ``reps`` times over (one launch: no launch cost in the time)."""
-    cl, ft, vec3 = make_contact_law(law), law.float_type, make_contact_law(law).vec3
-    lanes_put, get = make_lanes_io(law)
+    cl, ft = make_contact_law(law), law.float_type
+    vec3 = cl.vec3
     law_lanes = make_lanes_law(law)
 
     @wp.func
