@@ -19,7 +19,7 @@ and then on the other (the baseline first in odd rounds).
 - ``--rebuild DIR``: a pile's grains at rest (``DIR/final.vtu``, a ``bench/pile_large.py`` run, built by
   each side's own ``bench/pile_order.py`` ``pile_model`` in cell order, with partial rebuilds at 0.25
   of the skin as the pile has them), 100 steps, then per round: 20 full rebuilds (every row), 20
-  partial ones (the grains listed by ``--moved``, a fixed random share, have their reference positions
+  partial ones (the moving grains listed by ``--moved``, a fixed random share, have their reference positions
   shifted by half the skin, so that they and the rows around them are rebuilt) and 200 steps, each
   timed; per side the rows and springs after the last rebuild are compared with the other side's, bit
   for bit.
@@ -83,11 +83,13 @@ def flag(mode):
     a[nb.REBUILD_NOW] = mode
     return wp.array(a, dtype=wp.int32, device=m.device)
 full, part = flag(nb.REBUILD_FULL), flag(nb.REBUILD_MOVED)
-xr = st.x_ref.numpy().copy()
-pick = np.random.default_rng(1).random(len(xr)) < moved
-xr[pick, 2] += 0.5 * m.skin
-shifted = wp.array(xr, dtype=st.x_ref.dtype, device=m.device)
+# moving grains only: a fixed one never moves, so the solver never changes its reference
+pick = (np.random.default_rng(1).random(m.particle_count) < moved) & ((st.particle_flags.numpy() & 3) == 1)
 def rebuilds(f, k=20):
+    if f is part:  # the references the rows were built from, the picked ones shifted (the others' rows stay valid)
+        xr = st.x_ref.numpy().copy()
+        xr[pick, 2] += 0.5 * m.skin
+        shifted = wp.array(xr, dtype=st.x_ref.dtype, device=m.device)
     t = time.perf_counter()
     for _ in range(k):
         if f is part:

@@ -30,17 +30,21 @@ row: the host asked, after it changed particles) or ``REBUILD_MOVED`` (the integ
 2. ``bin_particles``    each active particle takes a place in the cell of its reference (a full
                         rebuild first sets every reference to the position) with an atomic counter (an
                         overfull slot sets ``overflow[0] = 2``: never silent);
-3. ``mark_rows``        (a partial rebuild) ``moved = 2`` for each row that must change: one that lists
-                        a moved particle (its entry may go) or comes within reach of a moved one's new
-                        reference (an entry to add, found in the moved one's 27 cells).  A pair of two
-                        particles that did not move keeps its entry;
-4. ``build_rows``       every row of a full rebuild, the marked ones of a partial one: row i is copied
-                        aside (``scratch_*``: a row per launch on the CPU, which runs its rows one after
-                        the other; a row per particle on CUDA), rebuilt from the walls and the 27 cells
-                        around i's reference by insertion in key order, and each entry takes the history of
-                        the same key in the old row (a merge of two sorted rows), or none (a new entry:
-                        not in contact).  A row with more than K partners sets ``overflow[0] = 1``.  A
-                        fixed particle gets an empty row (its moving partners own their contacts with it);
+3. ``mark_rows``        (a partial rebuild) marks each row of a particle that did not move but must change
+                        (``MARK_EDIT``): one that lists a moved particle (its entry may go) or comes within
+                        reach of a moved one's new reference (an entry to add, found in the moved one's 27
+                        cells and appended to the row's edit list).  A pair of two particles that did not
+                        move keeps its entry;
+4. ``build_rows``       every row of a full rebuild, the moved and marked ones of a partial one: row i is
+                        copied aside (``scratch_*``: a row per launch on the CPU, which runs its rows one
+                        after the other; a row per particle on CUDA), and its keys are found again: from
+                        the walls and the 27 cells around i's reference by insertion in key order
+                        (``scan_row``), or, for a marked row, its old keys less the moved particles merged
+                        with its edit list (``edit_row``: the same keys without the cells; a row whose list
+                        found the edit pool full is scanned instead).  Each entry takes the history of the
+                        same key in the old row (a merge of two sorted rows), or none (a new entry: not in
+                        contact).  A row with more than K partners sets ``overflow[0] = 1``.  A fixed
+                        particle gets an empty row (its moving partners own their contacts with it);
 5. ``link_rows``        after every row is built: for each entry j > i of row i (a pair that
                         row i evaluates, ``rows.py``), ``contact_mirror[i, k]`` = the position of
                         i in row j, where the force pass writes the partner's share.  Rows are
@@ -79,7 +83,7 @@ x <- lo + (x - lo) - L floor((x - lo) / L).  Cells may be boxes: a periodic axis
 number of cells, at least 3, across its length.  wp.HashGrid would do the binning too, but
 its CPU build is a host call that a CPU graph does not record.
 
-Why one module of about 750 lines: the rebuild's kernels (the partial rebuild's choice, binning, row
+Why one module of about 880 lines: the rebuild's kernels (the partial rebuild's choice, binning, row
 building, linking, removal, the deferred marking) share the cell layout and the row invariants above, and
 must change together.
 """
@@ -105,6 +109,9 @@ REBUILD_MOVED, REBUILD_FULL = 1, 2
 STAT_MOVED, STAT_MOVING, STAT_ROWS, STAT_PARTIAL = 0, 1, 2, 3
 # a partial rebuild becomes a full one when more than this fraction of the moving particles moved
 PARTIAL_FULL_ABOVE = 0.5
+# a particle's mark in a partial rebuild (``State.moved``): moved (its row from the cells), its row from the cells
+# (the edit pool was full), its row edited (``mark_rows``); 0: the row stays
+MARK_MOVED, MARK_REBUILD, MARK_EDIT = 1, 2, 3
 
 
 @wp.kernel(enable_backward=False)
@@ -298,7 +305,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
     ):
         """A partial rebuild's first pass (``rebuild[0] == REBUILD_MOVED``): ``moved[i] = 1`` for a moving
         particle more than sqrt(moved_sq) from its reference position, which becomes its position; 0 for
-        the rest (``mark_rows`` marks 2 the rows that list a moved particle or come into its reach)."""
+        the rest (``mark_rows`` then marks the rows that list a moved particle or come into its reach)."""
         if rebuild[REBUILD_NOW] != REBUILD_MOVED:
             return
         i = wp.tid()
@@ -308,7 +315,7 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
             x = particle_x[i]
             u = separation(x, x_ref[i], box_len)
             if wp.dot(u, u) > moved_sq:
-                m = wp.int8(1)
+                m = wp.int8(MARK_MOVED)
                 x_ref[i] = x
                 wp.atomic_add(stats, STAT_MOVED, wp.int64(1))
         moved[i] = m
@@ -378,73 +385,6 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
             if overflow_out[0] == 0:  # the first cause of a chunk is the one reported (``primitives``)
                 overflow_out[0] = 2
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def mark_rows(
-        # Model:
-        skin: ft,
-        particle_radius: wp.array(dtype=ft),
-        box_len: vec3,
-        domain_lo: vec3,
-        inv_h: vec3,
-        dims: wp.vec3i,
-        table_mask: int,
-        # State in:
-        rebuild: wp.array(dtype=wp.int32),
-        cell_count: wp.array(dtype=wp.int32),
-        cell_particles: wp.array2d(dtype=wp.int32),
-        particle_flags: wp.array(dtype=wp.int32),
-        x_ref: wp.array(dtype=vec3),
-        contact_id: wp.array2d(dtype=wp.int32),
-        # State out:
-        moved: wp.array(dtype=wp.int8),
-        stats: wp.array(dtype=wp.int64),
-    ):
-        """A partial rebuild's rows (after the binning): ``moved[j] = 2`` for the owner row j of a moving
-        particle that did not move and lists a moved one (its entry may go) or comes within reach of a moved
-        one's new reference (j < i: an entry to add).  A moved particle's row is rebuilt anyway, and a pair
-        of two that did not move keeps its entry, so every row is again the set of partners within reach
-        of the reference positions.  One launch in index order (dim N, CPU): the marks of j < i come
-        after row j's own test."""
-        if rebuild[REBUILD_NOW] != REBUILD_MOVED:
-            return
-        i = index_hint(wp.tid())  # (as in ``build_rows``: the indices are >= 0, the compiler is shown it)
-        mi = moved[i]
-        if mi == wp.int8(1):
-            xi = x_ref[i]
-            ri = particle_radius[i]
-            lo, hi = stencil(cell_of(xi, domain_lo, inv_h, dims), dims)
-            cap = cell_particles.shape[1]
-            for mz in range(lo[2], hi[2]):
-                nz = wrap_cell(mz, dims[2], pz)
-                for my in range(lo[1], hi[1]):
-                    ny = wrap_cell(my, dims[1], py)
-                    for mx in range(lo[0], hi[0]):
-                        cell = index_hint(cell_slot(wrap_cell(mx, dims[0], px), ny, nz, dims, table_mask))
-                        q_end = wp.min(cell_count[cell], cap)
-                        q = int(0)
-                        while q < q_end:
-                            j = index_hint(cell_particles[cell, q])
-                            if j < i and moved[j] == wp.int8(0) and is_moving(particle_flags[j]):
-                                delta = separation(xi, x_ref[j], box_len)
-                                reach = ri + particle_radius[j] + skin
-                                if wp.dot(delta, delta) < reach * reach:
-                                    moved[j] = wp.int8(2)
-                                    wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
-                            q += 1
-        elif is_moving(particle_flags[i]):
-            k_end = contact_id.shape[1]
-            k = int(0)
-            while k < k_end:
-                key = contact_id[i, k]
-                if key == SLOT_FREE:
-                    break
-                if key >= 0:
-                    if moved[key] == wp.int8(1):  # (key >= 0 here: no hint needed)
-                        moved[i] = wp.int8(2)
-                        wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
-                        break
-                k += 1
-
     @wp.func
     def insert_key(contact_id: wp.array2d(dtype=wp.int32), i: int, n: int, key: int,
                    overflow: wp.array(dtype=wp.int32)):
@@ -470,75 +410,48 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
             out = n + 1
         return out
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def build_rows(
-        # Model:
-        skin: ft,
-        particle_radius: wp.array(dtype=ft),
-        wall_count: int,
-        wall_point: wp.array(dtype=vec3),
-        wall_normal: wp.array(dtype=vec3),
-        wall_shape: WallShape,
-        domain_lo: vec3,
-        box_len: vec3,
-        inv_h: vec3,
-        dims: wp.vec3i,
-        table_mask: int,
-        # State in:
-        rebuild: wp.array(dtype=wp.int32),
-        cell_count: wp.array(dtype=wp.int32),
-        cell_particles: wp.array2d(dtype=wp.int32),
-        particle_flags: wp.array(dtype=wp.int32),
-        x_ref: wp.array(dtype=vec3),
-        moved: wp.array(dtype=wp.int8),
-        # In:
-        first: int,
-        owned_only: int,
-        scratch_row: int,
-        partial: int,
-        # State out:
-        contact_id: wp.array2d(dtype=wp.int32),
-        contact_touch: wp.array2d(dtype=wp.int8),
-        contact_shear: wp.array2d(dtype=vec3),
-        contact_roll: wp.array2d(dtype=vec3),
-        scratch_id: wp.array2d(dtype=wp.int32),
-        scratch_touch: wp.array2d(dtype=wp.int8),
-        scratch_shear: wp.array2d(dtype=vec3),
-        scratch_roll: wp.array2d(dtype=vec3),
-        overflow_out: wp.array(dtype=wp.int32),
-    ):
-        if rebuild[REBUILD_NOW] == 0:
-            return
-        # every index of the row, the cell slots and the candidates is >= 0; ``index_hint`` lets the compiler
-        # see it (no negative-index wrap per access), and counted while loops keep their counters visible
-        i = index_hint(wp.tid() + first)
-        if partial != 0 and rebuild[REBUILD_NOW] != REBUILD_FULL and moved[i] == wp.int8(0):
-            return  # a partial rebuild: this row stays as it is
-        k_max = contact_id.shape[1]
-        f = particle_flags[i]
-        if not is_moving(f):
-            contact_id[i, 0] = SLOT_FREE  # a fixed particle's contacts live in its moving partners' rows
-            return
-        # the old row aside (its history only where in contact), in the scratch row of this launch (a CPU
-        # launch runs its rows one after the other) or of this row (CUDA: every row at once)
-        sr = i
-        if scratch_row >= 0:
-            sr = scratch_row
-        sr = index_hint(sr)
-        k = int(0)
-        while k < k_max:
-            key = contact_id[i, k]
-            scratch_id[sr, k] = key
-            if key == SLOT_FREE:
-                break
-            t = contact_touch[i, k]
-            scratch_touch[sr, k] = t
-            if t != wp.int8(0):
-                if wp.static(law.tangential):
-                    scratch_shear[sr, k] = contact_shear[i, k]
-                if wp.static(law.rolling_spring):
-                    scratch_roll[sr, k] = contact_roll[i, k]
-            k += 1
+    @wp.func
+    def add_to_edit(j: int, i: int, moved: wp.array(dtype=wp.int8), edit_ends: wp.array2d(dtype=wp.int32),
+                    edit_pool: wp.array2d(dtype=wp.int32), edit_used: wp.array(dtype=wp.int32),
+                    stats: wp.array(dtype=wp.int64)):
+        """Moved particle i is in reach of row j (j < i, which did not move): row j is marked ``MARK_EDIT``
+        and i appended to its edit list, once (a hashed table can show one slot twice); when the pool is
+        full, row j is marked ``MARK_REBUILD`` instead (its row from the cells)."""
+        if moved[j] == wp.int8(0):
+            moved[j] = wp.int8(MARK_EDIT)
+            wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
+        head = edit_ends[j, 0]
+        tail = index_hint(edit_ends[j, 1])
+        again = False
+        if head >= 0:
+            again = edit_pool[tail, 0] == i
+        if not again:
+            c = edit_used[0]
+            if c < edit_pool.shape[0]:
+                edit_used[0] = c + 1
+                edit_pool[c, 0] = i
+                edit_pool[c, 1] = -1
+                if head < 0:
+                    edit_ends[j, 0] = c
+                else:
+                    edit_pool[tail, 1] = c
+                edit_ends[j, 1] = c
+            else:
+                moved[j] = wp.int8(MARK_REBUILD)
+
+    @wp.func
+    def scan_row(skin: ft, particle_radius: wp.array(dtype=ft), wall_count: int, wall_point: wp.array(dtype=vec3),
+                 wall_normal: wp.array(dtype=vec3), wall_shape: WallShape, domain_lo: vec3, box_len: vec3, inv_h: vec3,
+                 dims: wp.vec3i, table_mask: int, cell_count: wp.array(dtype=wp.int32),
+                 cell_particles: wp.array2d(dtype=wp.int32), particle_flags: wp.array(dtype=wp.int32),
+                 x_ref: wp.array(dtype=vec3), owned_only: int, contact_id: wp.array2d(dtype=wp.int32),
+                 overflow_out: wp.array(dtype=wp.int32), i: int, marks: int, moved: wp.array(dtype=wp.int8),
+                 edit_ends: wp.array2d(dtype=wp.int32), edit_pool: wp.array2d(dtype=wp.int32),
+                 edit_used: wp.array(dtype=wp.int32), stats: wp.array(dtype=wp.int64)):
+        """Row i's keys from the walls and the 27 cells around its reference, by insertion in key order (the
+        row rebuilt from the cells); returns its length.  With ``marks`` (a moved particle's row in
+        ``mark_rows``), each moving j < i that did not move and is in reach is also given i in its edit list
+        (``add_to_edit``), from the same scan."""
         xi = x_ref[i]  # the rows are those of the reference positions (``bin_particles``, ``select_moved``)
         ri = particle_radius[i]
         n = int(0)
@@ -559,14 +472,109 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
                     while q < q_end:
                         j = index_hint(cell_particles[cell, q])
                         keep = j != i
+                        lower = False  # a moving j < i that did not move: its row may gain i (``marks``)
                         if owned_only != 0 and j < i:
-                            keep = (particle_flags[j] & FLAG_FIXED) != 0  # a moving j < i owns the pair
-                        if keep:
+                            fj = particle_flags[j]
+                            keep = (fj & FLAG_FIXED) != 0  # a moving j < i owns the pair
+                            if marks != 0 and is_moving(fj):
+                                mj = moved[j]
+                                lower = mj == wp.int8(0) or mj == wp.int8(MARK_EDIT)
+                        if keep or lower:
                             delta = separation(xi, x_ref[j], box_len)
                             reach = ri + particle_radius[j] + skin
                             if wp.dot(delta, delta) < reach * reach:
-                                n = insert_key(contact_id, i, n, j, overflow_out)
+                                if keep:
+                                    n = insert_key(contact_id, i, n, j, overflow_out)
+                                else:
+                                    add_to_edit(j, i, moved, edit_ends, edit_pool, edit_used, stats)
                         q += 1
+        return n
+
+    @wp.func
+    def edit_row(contact_id: wp.array2d(dtype=wp.int32), scratch_id: wp.array2d(dtype=wp.int32),
+                 particle_flags: wp.array(dtype=wp.int32), moved: wp.array(dtype=wp.int8), edit_ends: wp.array2d(dtype=wp.int32),
+                 edit_pool: wp.array2d(dtype=wp.int32), i: int, sr: int, overflow_out: wp.array(dtype=wp.int32)):
+        """Row i of a particle that did not move (``MARK_EDIT``): its old entries (scratch row ``sr``) with
+        walls and active partners that did not move, merged in key order with its edit list (the moved partners in
+        reach, ``mark_rows``; the two sets are disjoint); returns its length.  The same keys as
+        ``scan_row`` finds, without the cells."""
+        k_max = contact_id.shape[1]
+        n = int(0)
+        o = int(0)
+        c = edit_ends[i, 0]
+        while True:
+            ko = int(SLOT_FREE)  # the next kept old entry
+            while o < k_max:
+                key = scratch_id[sr, o]
+                if key == SLOT_FREE:
+                    o = k_max
+                elif key < 0:
+                    ko = key
+                    break
+                elif moved[key] != wp.int8(MARK_MOVED) and (particle_flags[key] & FLAG_ACTIVE) != 0:
+                    ko = key  # (a partner removed since is not binned, so a scan would not find it either)
+                    break
+                else:
+                    o += 1
+            if ko == SLOT_FREE and c < 0:
+                break
+            take_old = c < 0
+            if not take_old and ko != SLOT_FREE:
+                take_old = ko < edit_pool[index_hint(c), 0]
+            key = ko
+            if take_old:
+                o += 1
+            else:
+                key = edit_pool[index_hint(c), 0]
+                c = edit_pool[index_hint(c), 1]
+            if n >= k_max:
+                if overflow_out[0] == 0:
+                    overflow_out[0] = 1
+                break
+            contact_id[i, n] = key
+            n += 1
+        return n
+
+    @wp.func
+    def build_row(skin: ft, particle_radius: wp.array(dtype=ft), wall_count: int, wall_point: wp.array(dtype=vec3),
+                  wall_normal: wp.array(dtype=vec3), wall_shape: WallShape, domain_lo: vec3, box_len: vec3,
+                  inv_h: vec3, dims: wp.vec3i, table_mask: int, cell_count: wp.array(dtype=wp.int32),
+                  cell_particles: wp.array2d(dtype=wp.int32), particle_flags: wp.array(dtype=wp.int32),
+                  x_ref: wp.array(dtype=vec3), moved: wp.array(dtype=wp.int8), edit_ends: wp.array2d(dtype=wp.int32),
+                  edit_pool: wp.array2d(dtype=wp.int32), edit_used: wp.array(dtype=wp.int32),
+                  stats: wp.array(dtype=wp.int64), owned_only: int, contact_id: wp.array2d(dtype=wp.int32),
+                  contact_touch: wp.array2d(dtype=wp.int8), contact_shear: wp.array2d(dtype=vec3),
+                  contact_roll: wp.array2d(dtype=vec3), scratch_id: wp.array2d(dtype=wp.int32),
+                  scratch_touch: wp.array2d(dtype=wp.int8), scratch_shear: wp.array2d(dtype=vec3),
+                  scratch_roll: wp.array2d(dtype=vec3), overflow_out: wp.array(dtype=wp.int32), i: int, sr: int,
+                  edit: wp.bool, marks: int):
+        """Moving particle i's row anew, its old row set aside in scratch row ``sr``: its keys by ``edit_row``
+        (``edit``) or ``scan_row`` (with ``marks``: the moved row's scan in ``mark_rows``, which also fills
+        the edit lists), then each entry's history from the old row."""
+        k_max = contact_id.shape[1]
+        # the old row aside (its history only where in contact), in the scratch row of this launch (a CPU
+        # launch runs its rows one after the other) or of this row (CUDA: every row at once)
+        k = int(0)
+        while k < k_max:
+            key = contact_id[i, k]
+            scratch_id[sr, k] = key
+            if key == SLOT_FREE:
+                break
+            t = contact_touch[i, k]
+            scratch_touch[sr, k] = t
+            if t != wp.int8(0):
+                if wp.static(law.tangential):
+                    scratch_shear[sr, k] = contact_shear[i, k]
+                if wp.static(law.rolling_spring):
+                    scratch_roll[sr, k] = contact_roll[i, k]
+            k += 1
+        n = int(0)
+        if edit:
+            n = edit_row(contact_id, scratch_id, particle_flags, moved, edit_ends, edit_pool, i, sr, overflow_out)
+        else:
+            n = scan_row(skin, particle_radius, wall_count, wall_point, wall_normal, wall_shape, domain_lo, box_len,
+                         inv_h, dims, table_mask, cell_count, cell_particles, particle_flags, x_ref, owned_only,
+                         contact_id, overflow_out, i, marks, moved, edit_ends, edit_pool, edit_used, stats)
         if n < k_max:
             contact_id[i, n] = SLOT_FREE
         # history: each new entry takes the old entry of the same key (both rows sorted)
@@ -600,6 +608,149 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
             if wp.static(law.rolling_spring):
                 contact_roll[i, e] = r
             e += 1
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def mark_rows(
+        # Model:
+        skin: ft,
+        particle_radius: wp.array(dtype=ft),
+        wall_count: int,
+        wall_point: wp.array(dtype=vec3),
+        wall_normal: wp.array(dtype=vec3),
+        wall_shape: WallShape,
+        box_len: vec3,
+        domain_lo: vec3,
+        inv_h: vec3,
+        dims: wp.vec3i,
+        table_mask: int,
+        # State in:
+        rebuild: wp.array(dtype=wp.int32),
+        cell_count: wp.array(dtype=wp.int32),
+        cell_particles: wp.array2d(dtype=wp.int32),
+        particle_flags: wp.array(dtype=wp.int32),
+        x_ref: wp.array(dtype=vec3),
+        # In:
+        scratch_row: int,
+        # State out:
+        moved: wp.array(dtype=wp.int8),
+        stats: wp.array(dtype=wp.int64),
+        edit_ends: wp.array2d(dtype=wp.int32),
+        edit_pool: wp.array2d(dtype=wp.int32),
+        edit_used: wp.array(dtype=wp.int32),
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        contact_shear: wp.array2d(dtype=vec3),
+        contact_roll: wp.array2d(dtype=vec3),
+        scratch_id: wp.array2d(dtype=wp.int32),
+        scratch_touch: wp.array2d(dtype=wp.int8),
+        scratch_shear: wp.array2d(dtype=vec3),
+        scratch_roll: wp.array2d(dtype=vec3),
+        overflow_out: wp.array(dtype=wp.int32),
+    ):
+        """A partial rebuild's marks and its moved rows (after the binning; owner rows), one launch in index
+        order (dim N, CPU).  A moved particle (``MARK_MOVED``) has its row built here, from the cells
+        (``build_row``).  The owner row j of a moving particle that did not move changes only in its entries
+        with moved particles, since a pair of two that did not move keeps its entry: it is marked
+        ``MARK_EDIT`` when it lists a moved one (the entry may go) or comes within reach of a moved one's new
+        reference (j < i: an entry to add), and the same scan that builds moved row i appends i to the edit
+        list of each such j (``add_to_edit``: ``edit_ends[j]`` holds its head and tail in ``edit_pool``, rows
+        (key, next)).  The moved particles are visited in index order, so each list is sorted; ``build_rows``
+        merges it into the row's kept entries (``edit_row``).  When the pool is full, the row is rebuilt from
+        the cells instead (``MARK_REBUILD``).  Either way every row is again the set of partners within reach
+        of the reference positions.  Row j's list is emptied when j is visited, before any i > j appends to
+        it; a row marked or built here is read by no later particle of this pass (the marks read the rows
+        of particles that did not move, which change in ``build_rows``)."""
+        if rebuild[REBUILD_NOW] != REBUILD_MOVED:
+            return
+        i = index_hint(wp.tid())  # (as in ``build_rows``: the indices are >= 0, the compiler is shown it)
+        if i == 0:
+            edit_used[0] = 0
+        edit_ends[i, 0] = -1
+        if moved[i] == wp.int8(MARK_MOVED):
+            build_row(skin, particle_radius, wall_count, wall_point, wall_normal, wall_shape, domain_lo, box_len,
+                      inv_h, dims, table_mask, cell_count, cell_particles, particle_flags, x_ref, moved, edit_ends,
+                      edit_pool, edit_used, stats, 1, contact_id, contact_touch, contact_shear, contact_roll,
+                      scratch_id, scratch_touch, scratch_shear, scratch_roll, overflow_out, i,
+                      index_hint(scratch_row), False, 1)
+        elif is_moving(particle_flags[i]):
+            k_end = contact_id.shape[1]
+            k = int(0)
+            while k < k_end:
+                key = contact_id[i, k]
+                if key == SLOT_FREE:
+                    break
+                if key >= 0:
+                    if moved[key] == wp.int8(MARK_MOVED):  # (key >= 0 here: no hint needed)
+                        moved[i] = wp.int8(MARK_EDIT)
+                        wp.atomic_add(stats, STAT_ROWS, wp.int64(1))
+                        break
+                k += 1
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def build_rows(
+        # Model:
+        skin: ft,
+        particle_radius: wp.array(dtype=ft),
+        wall_count: int,
+        wall_point: wp.array(dtype=vec3),
+        wall_normal: wp.array(dtype=vec3),
+        wall_shape: WallShape,
+        domain_lo: vec3,
+        box_len: vec3,
+        inv_h: vec3,
+        dims: wp.vec3i,
+        table_mask: int,
+        # State in:
+        rebuild: wp.array(dtype=wp.int32),
+        cell_count: wp.array(dtype=wp.int32),
+        cell_particles: wp.array2d(dtype=wp.int32),
+        particle_flags: wp.array(dtype=wp.int32),
+        x_ref: wp.array(dtype=vec3),
+        moved: wp.array(dtype=wp.int8),
+        edit_ends: wp.array2d(dtype=wp.int32),
+        edit_pool: wp.array2d(dtype=wp.int32),
+        edit_used: wp.array(dtype=wp.int32),
+        stats: wp.array(dtype=wp.int64),
+        # In:
+        first: int,
+        owned_only: int,
+        scratch_row: int,
+        partial: int,
+        # State out:
+        contact_id: wp.array2d(dtype=wp.int32),
+        contact_touch: wp.array2d(dtype=wp.int8),
+        contact_shear: wp.array2d(dtype=vec3),
+        contact_roll: wp.array2d(dtype=vec3),
+        scratch_id: wp.array2d(dtype=wp.int32),
+        scratch_touch: wp.array2d(dtype=wp.int8),
+        scratch_shear: wp.array2d(dtype=vec3),
+        scratch_roll: wp.array2d(dtype=vec3),
+        overflow_out: wp.array(dtype=wp.int32),
+    ):
+        if rebuild[REBUILD_NOW] == 0:
+            return
+        # every index of the row, the cell slots and the candidates is >= 0; ``index_hint`` lets the compiler
+        # see it (no negative-index wrap per access), and counted while loops keep their counters visible
+        i = index_hint(wp.tid() + first)
+        edit = False  # a partial rebuild's row that did not move: edited (``mark_rows``); in a full one the marks are stale
+        if partial != 0 and rebuild[REBUILD_NOW] != REBUILD_FULL:
+            mi = moved[i]
+            if mi == wp.int8(0) or mi == wp.int8(MARK_MOVED):
+                return  # a partial rebuild: this row stays as it is, or ``mark_rows`` built it (it moved)
+            edit = mi == wp.int8(MARK_EDIT)
+        f = particle_flags[i]
+        if not is_moving(f):
+            contact_id[i, 0] = SLOT_FREE  # a fixed particle's contacts live in its moving partners' rows
+            return
+        # the old row's scratch row: this launch's (a CPU launch runs its rows one after the other) or this
+        # row's (CUDA: every row at once)
+        sr = i
+        if scratch_row >= 0:
+            sr = scratch_row
+        build_row(skin, particle_radius, wall_count, wall_point, wall_normal, wall_shape, domain_lo, box_len, inv_h,
+                  dims, table_mask, cell_count, cell_particles, particle_flags, x_ref, moved, edit_ends, edit_pool,
+                  edit_used, stats, owned_only, contact_id, contact_touch, contact_shear, contact_roll, scratch_id,
+                  scratch_touch, scratch_shear, scratch_roll, overflow_out, i, index_hint(sr), edit, 0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def link_rows(
@@ -733,9 +884,12 @@ def launch_rebuild(law: ContactLaw, model, state, record: bool = False, rows: bo
     ]
     if on:
         out.append(wp.launch(gk.mark_rows, dim=n, inputs=[
-            law.float_type(model.skin), model.particle_radius, g.length, g.lo, g.inv_h, g.dims, g.table_mask,
-            state.rebuild, state.cell_count, state.cell_particles, state.particle_flags, state.x_ref, state.contact_id,
-            state.moved, state.rebuild_stats], device=dev, record_cmd=record))
+            law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point, model.wall_normal,
+            model.wall_shape, g.length, g.lo, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
+            state.cell_particles, state.particle_flags, state.x_ref, 0, state.moved, state.rebuild_stats,
+            state.edit_ends, state.edit_pool, state.edit_used, state.contact_id, state.contact_touch,
+            state.contact_shear, state.contact_roll, state.scratch_id, state.scratch_touch, state.scratch_shear,
+            state.scratch_roll, state.overflow], device=dev, record_cmd=record))
     if rows:
         out.append(launch_build_rows(law, model, state, record=record, owned_only=owned_only, partial=bool(on)))
         if not owned_only:  # owner rows have no mirror entries to link
@@ -757,7 +911,8 @@ def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int 
         build_rows, dim=model.particle_count - first if count is None else count,
         inputs=[law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point,
                 model.wall_normal, model.wall_shape, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
-                state.cell_particles, state.particle_flags, state.x_ref, state.moved, int(first), int(owned_only),
+                state.cell_particles, state.particle_flags, state.x_ref, state.moved, state.edit_ends, state.edit_pool, state.edit_used,
+                state.rebuild_stats, int(first), int(owned_only),
                 int(scratch_row), int(partial),
                 state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.scratch_id,
                 state.scratch_touch, state.scratch_shear, state.scratch_roll, state.overflow],

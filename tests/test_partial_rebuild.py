@@ -141,3 +141,31 @@ def test_the_two_pass_step_rebuilds_every_row():
     solver = rs.Solver(model, state, dt=1e-5, max_initial_overlap=float("inf"), guards=False, two_pass=True,
                        partial_rebuild=0.25)
     assert solver.partial_rebuild == 0.0  # its full rows carry links into other rows
+
+
+def test_rows_that_did_not_move_are_edited_and_a_full_edit_pool_falls_back_to_the_cells():
+    """A partial rebuild edits the rows of grains that did not move (their entries with moved grains dropped,
+    the moved grains now in reach merged in: ``MARK_EDIT``) and rebuilds a row from the cells when the edit
+    pool is full (``MARK_REBUILD``); both keep the trajectory bitwise that of rebuilding every row."""
+    from rollsim.kernels.neighbours import MARK_EDIT, MARK_REBUILD
+    import warp as wp
+
+    runs = []
+    for partial, pool in ((0.0, None), (0.25, None), (0.25, 3)):
+        model, state, solver, _ = falling_cloud(partial)
+        if pool is not None:  # a pool of 3 places: most lists find it full
+            state.edit_pool = wp.zeros((pool, 2), dtype=wp.int32, device=state.edit_pool.device)
+        marks = set()
+        solver.run(steps=1)
+        for _ in range(1500):  # step by step (``run`` starts with a full rebuild): the marks of each rebuild
+            solver.step()
+            if partial:
+                marks |= set(np.unique(state.moved.numpy()).tolist())
+        runs.append((state.numpy(), marks, solver))
+    (ref, _, _), (edited, marks, s1), (fallback, marks_small, s2) = runs
+    assert MARK_EDIT in marks and MARK_REBUILD not in marks, marks
+    assert MARK_REBUILD in marks_small and MARK_EDIT in marks_small, marks_small
+    for st in (edited, fallback):
+        for name in ("particle_x", "particle_v", "particle_omega", "particle_f", "contact_count"):
+            np.testing.assert_array_equal(ref[name], st[name], err_msg=name)
+    assert s1.rebuild_stats() == s2.rebuild_stats() and s1.rebuild_stats()["partial_rebuilds"] > 5

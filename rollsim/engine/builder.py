@@ -475,7 +475,7 @@ class ModelBuilder:
             state.wake = wp.zeros(n, dtype=wp.int32, device=dev)
         if law.pairs:
             state.allocate_scratch(law, 1 if wp.get_device(dev).is_cpu else n)
-            state.moved = wp.zeros(1, dtype=wp.int8, device=dev)  # N of them with partial rebuilds (``Solver``)
+            state.allocate_partial(1)  # N with partial rebuilds (``Solver``)
             state.rebuild_stats = wp.zeros(4, dtype=wp.int64, device=dev)
         if not rot and np.any(w != 0):
             raise ConfigError("particle.omega", "non-zero", "zero when the contact law has no rotation "

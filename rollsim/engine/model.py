@@ -187,14 +187,29 @@ class State:
     # (N,) int8 (one entry without; transient), and the rebuild statistics, int64 (``neighbours.STAT_*``; saved)
     moved: wp.array | None = None
     rebuild_stats: wp.array | None = None
+    # a partial rebuild's edit lists (``neighbours.mark_rows``; transient): each row's head and tail (N, 2) in a
+    # pool of (key, next) (P, 2), and the pool's places used (1,)
+    edit_ends: wp.array | None = None
+    edit_pool: wp.array | None = None
+    edit_used: wp.array | None = None
 
     # rebuilt or recomputed from the rest (cell list, the old rows during a rebuild, the force step's
     # per-entry results and shares): not checkpointed, not kept as the last good state
     TRANSIENT = ("contact_mirror", "cell_count", "cell_particles", "scratch_id", "scratch_touch", "scratch_shear", "scratch_roll",
                  "entry_f", "entry_t", "entry_e", "share", "defer", "defer_slot", "defer_head", "defer_tail",
-                 "defer_link", "defer_share", "moved")
+                 "defer_link", "defer_share", "moved", "edit_ends", "edit_pool", "edit_used")
     ROW_FIELDS = ("contact_id", "contact_shear", "contact_roll", "contact_touch", "contact_mirror", "scratch_id",
                   "scratch_touch", "scratch_shear", "scratch_roll", "entry_f", "entry_t", "entry_e", "defer_slot")
+
+    def allocate_partial(self, n: int):
+        """The partial rebuild's marks and edit lists for ``n`` particles (1: placeholders, without partial
+        rebuilds); the pool has a place per particle (a row whose list finds the pool full is rebuilt from the
+        cells instead: ``neighbours.mark_rows``)."""
+        dev = self.contact_id.device
+        self.moved = wp.zeros(n, dtype=wp.int8, device=dev)
+        self.edit_ends = wp.zeros((n, 2), dtype=wp.int32, device=dev)
+        self.edit_pool = wp.zeros((max(n, 64) if n > 1 else 1, 2), dtype=wp.int32, device=dev)
+        self.edit_used = wp.zeros(1, dtype=wp.int32, device=dev)
 
     def allocate_step_arrays(self, law, fused: bool, threads: int = 1):
         """The arrays the force step of ``law`` needs (particle pairs only): ``fused`` (the one-kernel

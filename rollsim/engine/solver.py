@@ -167,7 +167,7 @@ class Solver:
         # the two-pass step's full rows carry mirror links into other rows: those are rebuilt all at once
         self.partial_rebuild = float(partial_rebuild) if self.law.pairs and self.way.owner_rows else 0.0
         if self.partial_rebuild and state.moved.shape[0] != model.particle_count:
-            state.moved = wp.zeros(model.particle_count, dtype=wp.int8, device=model.device)
+            state.allocate_partial(model.particle_count)
         self._fit_rows()
         # the rebuild launches behind a conditional (``wp.capture_if``) on the CPU, where reading the
         # flag costs no transfer; on CUDA they are launched every step and return at once unless flagged
