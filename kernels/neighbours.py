@@ -30,21 +30,23 @@ row: the host asked, after it changed particles) or ``REBUILD_MOVED`` (the integ
 2. ``bin_particles``    each active particle takes a place in the cell of its reference (a full
                         rebuild first sets every reference to the position) with an atomic counter (an
                         overfull slot sets ``overflow[0] = 2``: never silent);
-3. ``mark_rows``        (a partial rebuild) marks each row of a particle that did not move but must change
-                        (``MARK_EDIT``): one that lists a moved particle (its entry may go) or comes within
-                        reach of a moved one's new reference (an entry to add, found in the moved one's 27
-                        cells and appended to the row's edit list).  A pair of two particles that did not
-                        move keeps its entry;
-4. ``build_rows``       every row of a full rebuild, the moved and marked ones of a partial one: row i is
-                        copied aside (``scratch_*``: a row per launch on the CPU, which runs its rows one
-                        after the other; a row per particle on CUDA), and its keys are found again: from
-                        the walls and the 27 cells around i's reference by insertion in key order
-                        (``scan_row``), or, for a marked row, its old keys less the moved particles merged
-                        with its edit list (``edit_row``: the same keys without the cells; a row whose list
-                        found the edit pool full is scanned instead).  Each entry takes the history of the
-                        same key in the old row (a merge of two sorted rows), or none (a new entry: not in
-                        contact).  A row with more than K partners sets ``overflow[0] = 1``.  A fixed
-                        particle gets an empty row (its moving partners own their contacts with it);
+3. ``mark_rows``        (a partial rebuild, one pass in index order) builds each moved particle's row (as
+                        in 4, from its cells) and marks each row of a particle that did not move but must
+                        change (``MARK_EDIT``): one that lists a moved particle (its entry may go) or comes
+                        within reach of a moved one's new reference (an entry to add: the moved row's own
+                        scan finds it and appends the moved particle to the row's edit list).  A pair of two
+                        particles that did not move keeps its entry;
+4. ``build_rows``       every row of a full rebuild, the marked ones of a partial one: row i is copied
+                        aside (``scratch_*``: a row per launch on the CPU, which runs its rows one after
+                        the other; a row per particle on CUDA), and its keys are found again: from the
+                        walls and the 27 cells around i's reference by insertion in key order
+                        (``scan_row``), or, for a marked row, its old keys less the moved (and removed)
+                        particles merged with its edit list (``edit_row``: the same keys without the cells;
+                        a row whose list found the edit pool full, ``MARK_REBUILD``, is scanned instead).
+                        Each entry takes the history of the same key in the old row (a merge of two sorted
+                        rows), or none (a new entry: not in contact).  A row with more than K partners sets
+                        ``overflow[0] = 1``.  A fixed particle gets an empty row (its moving partners own
+                        their contacts with it);
 5. ``link_rows``        after every row is built: for each entry j > i of row i (a pair that
                         row i evaluates, ``rows.py``), ``contact_mirror[i, k]`` = the position of
                         i in row j, where the force pass writes the partner's share.  Rows are
@@ -492,11 +494,12 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
 
     @wp.func
     def edit_row(contact_id: wp.array2d(dtype=wp.int32), scratch_id: wp.array2d(dtype=wp.int32),
-                 particle_flags: wp.array(dtype=wp.int32), moved: wp.array(dtype=wp.int8), edit_ends: wp.array2d(dtype=wp.int32),
-                 edit_pool: wp.array2d(dtype=wp.int32), i: int, sr: int, overflow_out: wp.array(dtype=wp.int32)):
+                 particle_flags: wp.array(dtype=wp.int32), moved: wp.array(dtype=wp.int8),
+                 edit_ends: wp.array2d(dtype=wp.int32), edit_pool: wp.array2d(dtype=wp.int32), i: int, sr: int,
+                 overflow_out: wp.array(dtype=wp.int32)):
         """Row i of a particle that did not move (``MARK_EDIT``): its old entries (scratch row ``sr``) with
-        walls and active partners that did not move, merged in key order with its edit list (the moved partners in
-        reach, ``mark_rows``; the two sets are disjoint); returns its length.  The same keys as
+        walls and active partners that did not move, merged in key order with its edit list (the moved
+        partners in reach, ``mark_rows``; the two sets are disjoint); returns its length.  The same keys as
         ``scan_row`` finds, without the cells."""
         k_max = contact_id.shape[1]
         n = int(0)
@@ -732,7 +735,8 @@ def make_grid_kernels(law: ContactLaw) -> GridKernels:
         # every index of the row, the cell slots and the candidates is >= 0; ``index_hint`` lets the compiler
         # see it (no negative-index wrap per access), and counted while loops keep their counters visible
         i = index_hint(wp.tid() + first)
-        edit = False  # a partial rebuild's row that did not move: edited (``mark_rows``); in a full one the marks are stale
+        # a partial rebuild's marked row that did not move is edited (``mark_rows``); a full one's marks are stale
+        edit = False
         if partial != 0 and rebuild[REBUILD_NOW] != REBUILD_FULL:
             mi = moved[i]
             if mi == wp.int8(0) or mi == wp.int8(MARK_MOVED):
@@ -910,9 +914,9 @@ def launch_build_rows(law: ContactLaw, model, state, first: int = 0, count: int 
     return wp.launch(
         build_rows, dim=model.particle_count - first if count is None else count,
         inputs=[law.float_type(model.skin), model.particle_radius, model.wall_count, model.wall_point,
-                model.wall_normal, model.wall_shape, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild, state.cell_count,
-                state.cell_particles, state.particle_flags, state.x_ref, state.moved, state.edit_ends, state.edit_pool, state.edit_used,
-                state.rebuild_stats, int(first), int(owned_only),
+                model.wall_normal, model.wall_shape, g.lo, g.length, g.inv_h, g.dims, g.table_mask, state.rebuild,
+                state.cell_count, state.cell_particles, state.particle_flags, state.x_ref, state.moved, state.edit_ends,
+                state.edit_pool, state.edit_used, state.rebuild_stats, int(first), int(owned_only),
                 int(scratch_row), int(partial),
                 state.contact_id, state.contact_touch, state.contact_shear, state.contact_roll, state.scratch_id,
                 state.scratch_touch, state.scratch_shear, state.scratch_roll, state.overflow],
