@@ -16,7 +16,8 @@ import os
 import numpy as np
 import warp as wp
 
-from ..kernels.neighbours import MARK_REBUILD, REBUILD_FULL, REBUILD_NOW, launch_build_rows, launch_rebuild, mark_deferred
+from ..kernels.neighbours import (MARK_EDIT, MARK_REBUILD, REBUILD_FULL, REBUILD_NOW, launch_build_rows, launch_rebuild,
+                                  mark_deferred)
 from ..kernels.step_threads import deferred_struct, launch_pair_threads
 from .flags import is_moving
 from .model import SCRATCH_STRIDE
@@ -168,7 +169,10 @@ class ThreadDriver:
         # row is empty), in a partial rebuild those marked
         is_partial = bool(partial) and st.rebuild.numpy()[REBUILD_NOW] != REBUILD_FULL
         # a partial rebuild's rows left to build: the marked ones (``mark_rows`` built the moved ones)
-        work = st.moved.numpy() >= MARK_REBUILD if is_partial else is_moving(st.particle_flags.numpy())
+        if is_partial:
+            work = np.isin(st.moved.numpy(), (MARK_REBUILD, MARK_EDIT))
+        else:
+            work = is_moving(st.particle_flags.numpy())
         cum = np.cumsum(work)
         cuts = [0] + [int(np.searchsorted(cum, cum[-1] * t / T, side="right")) for t in range(1, T)] + [n]
 
